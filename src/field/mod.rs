@@ -1,0 +1,113 @@
+//! Field backends: the voxel coverage field `Q` and every reduction over it.
+//!
+//! The simulation loop talks only to [`CoverageField`]; the CPU reference
+//! backend ([`cpu::CpuField`]) and the GPU backend implement it, and the tests
+//! are written once against the trait.
+
+pub mod cpu;
+pub mod footprint;
+pub mod grid;
+
+pub use grid::{Grid, Subdomains};
+
+use crate::error::Error;
+use crate::model::coverage::LocalIntegrals;
+use crate::model::sensing::Sensor;
+
+/// A closed ball of map augmentation (eq. 24–26): inside it agent `i` treats
+/// the field as `Q + C*`, i.e. fully covered.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ball {
+    /// Centre `p_j`, m.
+    pub centre: [f64; 3],
+    /// Radius `R_b = R_i + r_i + r_j`, m.
+    pub radius: f64,
+}
+
+impl Ball {
+    /// Whether `x` lies in the closed ball.
+    #[inline]
+    pub fn contains(&self, x: [f64; 3]) -> bool {
+        let d = [
+            x[0] - self.centre[0],
+            x[1] - self.centre[1],
+            x[2] - self.centre[2],
+        ];
+        d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= self.radius * self.radius
+    }
+}
+
+/// What a backend needs of one agent for its local terms: its sensor and the
+/// augmentation balls of the neighbours it knows.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentView {
+    /// The agent's sensor pose.
+    pub sensor: Sensor,
+    /// Augmentation balls (one per neighbour within range).
+    pub balls: Vec<Ball>,
+}
+
+/// The local terms of every agent on `Q(t)` and the error `E(t)` of that field.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepTerms {
+    /// Per agent, in the order of the views.
+    pub agents: Vec<LocalIntegrals>,
+    /// `E(t) = ∫ h(C* − Q) dp̃` (eq. 8) of the field the terms were computed on.
+    pub error: f64,
+}
+
+/// One subdomain's anticipated coverage (eq. 29) for one agent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SubdomainSum {
+    /// `∫_{D_j} min(C*, Q́_i) dp̃`, m³ (finite even when full).
+    pub covered: f64,
+    /// Every voxel of `D_j` has `Q́_i ≥ C*` (then `Ĉ_j = ∞`).
+    pub full: bool,
+}
+
+/// Backend and device a field runs on, for `summary.json`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BackendInfo {
+    /// `"cpu"` or `"gpu"`.
+    pub backend: String,
+    /// Adapter name (the CPU model for the CPU backend).
+    pub adapter: String,
+}
+
+/// The voxel coverage field and the reductions the automaton needs.
+///
+/// Every query reads the field as left by the last [`CoverageField::deposit`];
+/// a backend may defer the deposit's work until the next query.
+pub trait CoverageField {
+    /// The backend and its device.
+    fn info(&self) -> BackendInfo;
+
+    /// The grid this field lives on.
+    fn grid(&self) -> &Grid;
+
+    /// Local terms (eq. 12, 15–21, with augmentation eq. 24–26) of every agent
+    /// on the current field, and the current error `E`.
+    fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error>;
+
+    /// `Q ← Q + dt Σ_i S(q_i, ·)` (eq. 6, explicit Euler in time).
+    fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error>;
+
+    /// `E` recomputed from the whole field (eq. 8), not incrementally.
+    fn recompute_error(&mut self) -> Result<f64, Error>;
+
+    /// `∫_{D_j} min(C*, Q́_i)` and the full flag of every subdomain (eq. 29),
+    /// with the augmentation balls of the agent doing the selection.
+    fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error>;
+
+    /// Scores `∫ h'(C* − Q́_i) S((p, Ω), p̃) dp̃` of eq. 32 for candidate
+    /// orientations `(Θ, Ψ)` (rad) of a sensor at `sensor.p` (its own Θ, Ψ ignored).
+    fn orientation_scores(
+        &mut self,
+        sensor: &Sensor,
+        balls: &[Ball],
+        candidates: &[(f64, f64)],
+    ) -> Result<Vec<f64>, Error>;
+
+    /// A copy of `Q`, `(nz, ny, nx)` C order.
+    fn read_field(&mut self) -> Result<Vec<f32>, Error>;
+}

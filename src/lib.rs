@@ -1,0 +1,18 @@
+//! # covsim
+//!
+//! Energy-aware 3-D dynamic coverage by teams of power-constrained UAVs with
+//! forward-facing cameras, after Bentz & Panagou (ICUAS 2017).
+//!
+//! Architecture, from input to output:
+//! - [`scene`]: the TOML scene schema, its validation, and the resolved [`scene::Scene`].
+//! - [`model`]: pure functions of the paper: kinematics, sensing, coverage
+//!   penalty, control laws, navigation, waypoint and orientation choice, guards.
+//! - [`sim`]: plain agent state and the stepping loop that runs the hybrid automaton.
+//! - [`field`]: the [`field::CoverageField`] trait and its CPU and GPU backends.
+//! - [`output`]: `summary.json`, `metrics.csv`, `trajectory.csv`, `field.npy`.
+
+pub mod error;
+pub mod field;
+pub mod model;
+
+pub use error::Error;

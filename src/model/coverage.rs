@@ -1,0 +1,95 @@
+//! The coverage error penalty `h` and its derivatives (paper eq. 7–8, 12), and
+//! the combination of the backend's reductions into `a0..a5` (eq. 15–21).
+
+use super::kinematics::body_axis;
+
+/// `h(w) = max(0, w)³` (eq. 7).
+#[inline]
+pub fn h(w: f64) -> f64 {
+    let m = w.max(0.0);
+    m * m * m
+}
+
+/// `h'(w) = 3 max(0, w)²`.
+#[inline]
+pub fn h_prime(w: f64) -> f64 {
+    let m = w.max(0.0);
+    3.0 * m * m
+}
+
+/// `h''(w) = 6 max(0, w)`.
+#[inline]
+pub fn h_second(w: f64) -> f64 {
+    6.0 * w.max(0.0)
+}
+
+/// The raw per-agent reductions a field backend computes over the footprint,
+/// with `w = C* − Q́_i` (map augmentation applied), each already times `h³`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LocalIntegrals {
+    /// `∫ h'(w) ∇_p S dp̃` (world frame).
+    pub grad_p: [f64; 3],
+    /// `∫ h'(w) ∂S/∂Θ dp̃`.
+    pub d_theta: f64,
+    /// `∫ h'(w) ∂S/∂Ψ dp̃`.
+    pub d_psi: f64,
+    /// `a0 = ∫ h''(w) S² dp̃`.
+    pub a0: f64,
+    /// `∫ h'(w) S dp̃ = −ê_i` (eq. 12).
+    pub h1_s: f64,
+}
+
+impl LocalIntegrals {
+    /// `ê_i = −∫ h'(C* − Q́_i) S dp̃` (eq. 12), never positive.
+    pub fn e_hat(&self) -> f64 {
+        -self.h1_s
+    }
+
+    /// Component-wise sum (for partial reductions).
+    pub fn add(&mut self, o: &LocalIntegrals) {
+        for a in 0..3 {
+            self.grad_p[a] += o.grad_p[a];
+        }
+        self.d_theta += o.d_theta;
+        self.d_psi += o.d_psi;
+        self.a0 += o.a0;
+        self.h1_s += o.h1_s;
+    }
+
+    /// Scale every component (the voxel volume `h³`).
+    pub fn scaled(mut self, f: f64) -> LocalIntegrals {
+        for a in 0..3 {
+            self.grad_p[a] *= f;
+        }
+        self.d_theta *= f;
+        self.d_psi *= f;
+        self.a0 *= f;
+        self.h1_s *= f;
+        self
+    }
+
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.grad_p.iter().all(|x| x.is_finite())
+            && [self.d_theta, self.d_psi, self.a0, self.h1_s]
+                .iter()
+                .all(|x| x.is_finite())
+    }
+}
+
+/// `a0..a5` of eq. 15–21 from the reductions and the agent's attitude:
+/// `a_k = ∫h' ∇_pS · R1 e_k` for k = 1..3,
+/// `a4 = ∫h'(∂S/∂Ψ sΦ/cΘ + ∂S/∂Θ cΦ)`, `a5 = ∫h'(∂S/∂Ψ cΦ/cΘ − ∂S/∂Θ sΦ)`.
+pub fn local_terms(li: &LocalIntegrals, att: [f64; 3]) -> [f64; 6] {
+    let (sf, cf) = att[0].sin_cos();
+    let ct = att[1].cos();
+    let mut a = [0.0; 6];
+    a[0] = li.a0;
+    for k in 0..3 {
+        let e = body_axis(att, k);
+        a[k + 1] = li.grad_p[0] * e[0] + li.grad_p[1] * e[1] + li.grad_p[2] * e[2];
+    }
+    a[4] = li.d_psi * sf / ct + li.d_theta * cf;
+    a[5] = li.d_psi * cf / ct - li.d_theta * sf;
+    a
+}

@@ -1,0 +1,190 @@
+//! The spherical-sector sensing function `S` (paper eq. 3–5) and its analytic
+//! derivatives with respect to the agent's position, pitch and yaw.
+//!
+//! Mirrored line by line by `shaders/sensing.wgsl`; keep the two in sync.
+//! All quantities are SI (metres, radians). `S` does not depend on roll.
+
+/// Below this polar angle φ (rad) the factor `(1/C3² − 1/C2²)/sin φ` is
+/// replaced by its limit `−4/α³` (SPEC §1.4).
+pub const PHI_SMALL: f64 = 1e-4;
+
+/// Below this distance (m) from the apex a point is treated as unseen: the
+/// direction to it is undefined. Voxel centres essentially never fall there.
+pub const D_MIN: f64 = 1e-9;
+
+/// A sensor pose and its cone, the `q_i` of the paper restricted to what `S` needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sensor {
+    /// Apex position `p`, m.
+    pub p: [f64; 3],
+    /// Pitch Θ, rad.
+    pub theta: f64,
+    /// Yaw Ψ, rad.
+    pub psi: f64,
+    /// Range `R`, m.
+    pub range: f64,
+    /// Half-angle `α` of the spherical sector, rad.
+    pub half_angle: f64,
+}
+
+/// `S` and its derivatives with respect to the agent's state at one point.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensingGrad {
+    /// `S(q, p̃)`.
+    pub s: f64,
+    /// `∇_p S`, the gradient in the agent's position.
+    pub dp: [f64; 3],
+    /// `∂S/∂Θ`.
+    pub dtheta: f64,
+    /// `∂S/∂Ψ`.
+    pub dpsi: f64,
+}
+
+impl Sensor {
+    /// Camera axis `x̂_B = (cΨcΘ, sΨcΘ, −sΘ)` (eq. 4).
+    #[inline]
+    pub fn axis(&self) -> [f64; 3] {
+        camera_axis(self.theta, self.psi)
+    }
+}
+
+/// Camera axis `x̂_B = (cΨcΘ, sΨcΘ, −sΘ)` for pitch `theta` and yaw `psi` (eq. 4).
+#[inline]
+pub fn camera_axis(theta: f64, psi: f64) -> [f64; 3] {
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    [cp * ct, sp * ct, -st]
+}
+
+/// `∂x̂_B/∂Θ = (−cΨsΘ, −sΨsΘ, −cΘ)`.
+#[inline]
+fn axis_dtheta(theta: f64, psi: f64) -> [f64; 3] {
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    [-cp * st, -sp * st, -ct]
+}
+
+/// `∂x̂_B/∂Ψ = (−sΨcΘ, cΨcΘ, 0)`.
+#[inline]
+fn axis_dpsi(theta: f64, psi: f64) -> [f64; 3] {
+    let (st, ct) = theta.sin_cos();
+    let _ = st;
+    let (sp, cp) = psi.sin_cos();
+    [-sp * ct, cp * ct, 0.0]
+}
+
+#[inline]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Combine the three clipped terms: `S = C1C2C3 / (C2C3 + C1C3 + C1C2)` (eq. 5),
+/// written as `1 / (1/C1 + 1/C2 + 1/C3)`; zero when any `Ck` is zero.
+#[inline]
+pub fn sector_combine(c1: f64, c2: f64, c3: f64) -> f64 {
+    if c1 <= 0.0 || c2 <= 0.0 || c3 <= 0.0 {
+        0.0
+    } else {
+        c1 * c2 * c3 / (c2 * c3 + c1 * c3 + c1 * c2)
+    }
+}
+
+/// The sensing function `S(q, p̃)` (eq. 3–5) at point `x`.
+#[inline]
+pub fn sensing(sensor: &Sensor, x: [f64; 3]) -> f64 {
+    let r = [x[0] - sensor.p[0], x[1] - sensor.p[1], x[2] - sensor.p[2]];
+    let d2 = dot(r, r);
+    let c1 = sensor.range * sensor.range - d2;
+    if c1 <= 0.0 || d2 < D_MIN * D_MIN {
+        return 0.0;
+    }
+    let d = d2.sqrt();
+    let mu = (dot(r, sensor.axis()) / d).clamp(-1.0, 1.0);
+    // Reject by the dot product before any acos: φ < α ⇔ μ > cos α.
+    if mu <= sensor.half_angle.cos() {
+        return 0.0;
+    }
+    let phi = mu.acos();
+    sector_combine(c1, sensor.half_angle - phi, sensor.half_angle + phi)
+}
+
+/// `S` and its analytic derivatives in the agent's position, pitch and yaw at `x`.
+///
+/// With `r⃗ = p̃ − p`, `r̂ = r⃗/d`, `μ = r̂·x̂_B = cos φ` (SPEC §1.4):
+/// `∂S/∂Ck = S²/Ck²`, `∂c1/∂p = 2r⃗`, `∂μ/∂p = −(x̂_B − μr̂)/d`,
+/// `∂φ/∂(·) = −∂μ/∂(·) / sin φ`, `∂S/∂φ = S²(1/C3² − 1/C2²)`.
+#[inline]
+pub fn sensing_grad(sensor: &Sensor, x: [f64; 3]) -> SensingGrad {
+    let r = [x[0] - sensor.p[0], x[1] - sensor.p[1], x[2] - sensor.p[2]];
+    let d2 = dot(r, r);
+    let c1 = sensor.range * sensor.range - d2;
+    if c1 <= 0.0 || d2 < D_MIN * D_MIN {
+        return SensingGrad::default();
+    }
+    let d = d2.sqrt();
+    let axis = sensor.axis();
+    let mu = (dot(r, axis) / d).clamp(-1.0, 1.0);
+    let alpha = sensor.half_angle;
+    if mu <= alpha.cos() {
+        return SensingGrad::default();
+    }
+    let phi = mu.acos();
+    let c2 = alpha - phi;
+    let c3 = alpha + phi;
+    let s = sector_combine(c1, c2, c3);
+    if s <= 0.0 {
+        return SensingGrad::default();
+    }
+    let s2 = s * s;
+    let ds_dc1 = s2 / (c1 * c1);
+    // k = (1/C3² − 1/C2²) / sin φ, finite as φ → 0.
+    let sin_phi = phi.sin();
+    let k = if phi < PHI_SMALL {
+        -4.0 / (alpha * alpha * alpha)
+    } else {
+        (1.0 / (c3 * c3) - 1.0 / (c2 * c2)) / sin_phi
+    };
+    // ∂S/∂(·) = ∂S/∂φ · ∂φ/∂(·) = −S² k ∂μ/∂(·).
+    let rhat = [r[0] / d, r[1] / d, r[2] / d];
+    let mut dp = [0.0; 3];
+    for a in 0..3 {
+        // ∂c1/∂p = 2 r⃗ ; ∂μ/∂p = −(x̂ − μ r̂)/d
+        let dmu_dp = -(axis[a] - mu * rhat[a]) / d;
+        dp[a] = ds_dc1 * 2.0 * r[a] - s2 * k * dmu_dp;
+    }
+    let dmu_dtheta = dot(rhat, axis_dtheta(sensor.theta, sensor.psi));
+    let dmu_dpsi = dot(rhat, axis_dpsi(sensor.theta, sensor.psi));
+    SensingGrad {
+        s,
+        dp,
+        dtheta: -s2 * k * dmu_dtheta,
+        dpsi: -s2 * k * dmu_dpsi,
+    }
+}
+
+/// `∫ S dV` of one footprint by midpoint quadrature on a grid of edge `h`
+/// centred on the apex (used by `covsim check` and the efficiency bound of SPEC §3).
+pub fn footprint_integral(range: f64, half_angle: f64, h: f64) -> f64 {
+    let sensor = Sensor {
+        p: [0.0; 3],
+        theta: 0.0,
+        psi: 0.0,
+        range,
+        half_angle,
+    };
+    let n = (range / h).ceil() as i64 + 1;
+    let mut sum = 0.0;
+    for k in -n..n {
+        for j in -n..n {
+            for i in -n..n {
+                let x = [
+                    (i as f64 + 0.5) * h,
+                    (j as f64 + 0.5) * h,
+                    (k as f64 + 0.5) * h,
+                ];
+                sum += sensing(&sensor, x);
+            }
+        }
+    }
+    sum * h * h * h
+}
