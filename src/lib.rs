@@ -15,4 +15,8 @@ pub mod error;
 pub mod field;
 pub mod model;
 
+
+pub mod output;
+pub mod scene;
+pub mod sim;
 pub use error::Error;

@@ -7,8 +7,10 @@
 pub mod cpu;
 pub mod footprint;
 pub mod grid;
+pub mod select;
 
 pub use grid::{Grid, Subdomains};
+pub use select::{open_backend, BackendKind};
 
 use crate::error::Error;
 use crate::model::coverage::LocalIntegrals;

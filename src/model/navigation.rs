@@ -1,0 +1,146 @@
+//! Global-mode navigation: the recentered-barrier Lyapunov function with the
+//! C² bump (eq. 33–36) and the velocity it induces.
+
+/// Lower guard on `c4` when a waypoint lies inside a neighbour's collision ball.
+pub const C4_MIN: f64 = 1e-9;
+
+/// Another agent as an obstacle: position and body radius.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Obstacle {
+    /// Position `p_j`, m.
+    pub p: [f64; 3],
+    /// Body radius `r_j`, m.
+    pub r: f64,
+    /// `R_z` for this pair, m.
+    pub rz: f64,
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn norm2(a: [f64; 3]) -> f64 {
+    a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+}
+
+/// The C² bump `σ(d)` and `dσ/dd` (eq. 35): 1 up to `R_z`, a cubic between
+/// `R_z` and `R_i`, 0 beyond.
+pub fn bump(d: f64, rz: f64, ri: f64) -> (f64, f64) {
+    if d <= rz {
+        (1.0, 0.0)
+    } else if d >= ri {
+        (0.0, 0.0)
+    } else {
+        let k = (rz - ri).powi(3);
+        let a = -2.0 / k;
+        let b = 3.0 * (rz + ri) / k;
+        let c = -6.0 * rz * ri / k;
+        let dd = ri * ri * (3.0 * rz - ri) / k;
+        (
+            a * d * d * d + b * d * d + c * d + dd,
+            3.0 * a * d * d + 2.0 * b * d + c,
+        )
+    }
+}
+
+/// `c4_ij = ‖p − p_j‖² − (r_i + r_j)²`, guarded below by [`C4_MIN`] (eq. 33).
+fn c4(p: [f64; 3], o: &Obstacle, ri: f64) -> f64 {
+    (norm2(sub(p, o.p)) - (ri + o.r).powi(2)).max(C4_MIN)
+}
+
+/// `ν = V0 + Σ_j σ_ij q_ij²` and its gradient in `p` (eq. 33–34), for agent
+/// `i` at `p` with body radius `ri` and range `range` heading to `target`.
+pub fn nu_and_grad(
+    p: [f64; 3],
+    target: [f64; 3],
+    ri: f64,
+    range: f64,
+    obstacles: &[Obstacle],
+) -> (f64, [f64; 3]) {
+    let e = sub(p, target);
+    let mut nu = norm2(e);
+    let mut g = [2.0 * e[0], 2.0 * e[1], 2.0 * e[2]];
+    for o in obstacles {
+        let rel = sub(p, o.p);
+        let d = norm2(rel).sqrt();
+        let (sigma, dsigma) = bump(d, o.rz, range);
+        if sigma == 0.0 && dsigma == 0.0 {
+            continue;
+        }
+        let c_now = c4(p, o, ri);
+        let q = -c_now.ln() + c4(target, o, ri).ln(); // b(p) − b(p*)
+        nu += sigma * q * q;
+        for a in 0..3 {
+            let dq = -2.0 * rel[a] / c_now; // ∇b = −∇c4 / c4
+            let dd = if d > 0.0 { rel[a] / d } else { 0.0 };
+            g[a] += dsigma * dd * q * q + 2.0 * sigma * q * dq;
+        }
+    }
+    (nu, g)
+}
+
+/// `V = ν / (1 + ν)` (eq. 36).
+pub fn lyapunov(nu: f64) -> f64 {
+    nu / (1.0 + nu)
+}
+
+/// World-frame navigation velocity `−U ∇V/‖∇V‖` with `U = min(U_max, ‖p − p*‖/dt)`.
+/// A deadlock leader follows `V0` alone (`leader = true`).
+pub fn navigation_velocity(
+    p: [f64; 3],
+    target: [f64; 3],
+    ri: f64,
+    range: f64,
+    obstacles: &[Obstacle],
+    u_max: f64,
+    dt: f64,
+    leader: bool,
+) -> [f64; 3] {
+    let dist = norm2(sub(p, target)).sqrt();
+    let u = u_max.min(dist / dt);
+    let obs: &[Obstacle] = if leader { &[] } else { obstacles };
+    let (_, g) = nu_and_grad(p, target, ri, range, obs);
+    // ∇V = ∇ν / (1 + ν)²: same direction as ∇ν.
+    let n = norm2(g).sqrt();
+    if n == 0.0 || !n.is_finite() || u == 0.0 {
+        return [0.0; 3];
+    }
+    [-u * g[0] / n, -u * g[1] / n, -u * g[2] / n]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bump_is_c1_at_its_knots() {
+        let (rz, ri) = (8.5, 10.0);
+        let (s0, d0) = bump(rz + 1e-9, rz, ri);
+        assert!((s0 - 1.0).abs() < 1e-7 && d0.abs() < 1e-6);
+        let (s1, d1) = bump(ri - 1e-9, rz, ri);
+        assert!(s1.abs() < 1e-7 && d1.abs() < 1e-6);
+        // derivative matches finite differences in the middle
+        let d = 9.2;
+        let fd = (bump(d + 1e-6, rz, ri).0 - bump(d - 1e-6, rz, ri).0) / 2e-6;
+        assert!((fd - bump(d, rz, ri).1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn nu_gradient_matches_finite_differences() {
+        let obs = [
+            Obstacle { p: [3.0, 8.0, 1.0], r: 3.5, rz: 8.5 },
+            Obstacle { p: [-6.0, 1.0, 2.0], r: 3.5, rz: 8.5 },
+        ];
+        let p = [0.5, 1.2, -0.3];
+        let t = [20.0, 5.0, 3.0];
+        let (_, g) = nu_and_grad(p, t, 3.5, 10.0, &obs);
+        for a in 0..3 {
+            let mut pp = p;
+            let mut pm = p;
+            pp[a] += 1e-6;
+            pm[a] -= 1e-6;
+            let fd = (nu_and_grad(pp, t, 3.5, 10.0, &obs).0 - nu_and_grad(pm, t, 3.5, 10.0, &obs).0) / 2e-6;
+            assert!((fd - g[a]).abs() < 1e-4 * (1.0 + g[a].abs()), "axis {a}: fd {fd} vs {}", g[a]);
+        }
+    }
+}

@@ -1,0 +1,7 @@
+//! Run outputs (SPEC §4): `summary.json`, `metrics.csv`, `trajectory.csv`,
+//! `field.npy`, written into the run directory.
+
+pub mod atomic;
+pub mod npy;
+pub mod records;
+pub mod summary;

@@ -1,0 +1,39 @@
+//! `.npy` reading and writing of `float32` fields (through `npyz`).
+
+use std::io::Write;
+use std::path::Path;
+
+use npyz::WriterBuilder;
+
+use super::atomic::write_atomic;
+use crate::error::Error;
+
+/// Write `data` with `shape` (C order) as a `float32` `.npy`, atomically.
+pub fn write_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<(), Error> {
+    let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
+    write_atomic(path, |w| {
+        let mut wr = npyz::WriteOptions::new()
+            .default_dtype()
+            .shape(&shape)
+            .writer(&mut *w)
+            .begin_nd()?;
+        wr.extend(data.iter().copied())?;
+        wr.finish()?;
+        w.flush()
+    })
+}
+
+/// Read a `float32` `.npy` in C order: `(shape, data)`; the message says what
+/// is wrong otherwise.
+pub fn read_f32(path: &Path) -> Result<(Vec<usize>, Vec<f32>), String> {
+    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    let npy = npyz::NpyFile::new(&bytes[..]).map_err(|e| format!("not a .npy file ({e})"))?;
+    if npy.order() != npyz::Order::C {
+        return Err("array is in Fortran order; C order is required".into());
+    }
+    let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
+    let data: Vec<f32> = npy
+        .into_vec::<f32>()
+        .map_err(|e| format!("not a float32 array ({e})"))?;
+    Ok((shape, data))
+}

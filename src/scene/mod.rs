@@ -1,0 +1,167 @@
+//! Scenes: the TOML schema ([`schema`]), its validation, and the resolved
+//! [`Scene`] every other part reads. Units: metres, seconds, radians inside
+//! (degrees only in the file, in keys ending in `_deg`).
+
+pub mod schema;
+mod validate;
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+use crate::field::Grid;
+
+pub use validate::{parse_scene, MAX_FIELD_BYTES};
+
+/// The domain `D` and its voxel grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Domain {
+    /// Lower corner, m.
+    pub min: [f64; 3],
+    /// Upper corner, m.
+    pub max: [f64; 3],
+    /// Voxel edge `h`, m.
+    pub voxel: f64,
+}
+
+impl Domain {
+    /// The voxel grid (extents are whole voxels for a validated scene).
+    pub fn grid(&self) -> Grid {
+        let n = |a: usize| ((self.max[a] - self.min[a]) / self.voxel).round() as usize;
+        Grid {
+            min: self.min,
+            h: self.voxel,
+            n: [n(0), n(1), n(2)],
+        }
+    }
+}
+
+/// Time stepping.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Time {
+    /// Step `dt`, s.
+    pub dt: f64,
+    /// Horizon, s.
+    pub t_max: f64,
+    /// Stop when `E/E0 ≤ stop_error`.
+    pub stop_error: f64,
+}
+
+/// Network-wide planner parameters (SPEC §1.5–1.6).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Planner {
+    /// Subdomain edge `ℓ`, m.
+    pub subdomain: f64,
+    /// Θ samples × Ψ samples for eq. 32.
+    pub orientation_grid: [usize; 2],
+    /// Pitch limit, rad.
+    pub theta_max: f64,
+    /// Navigation speed `U_max`, m/s.
+    pub u_max: f64,
+    /// Hold time `t_h*`, s.
+    pub hold_time: f64,
+    /// Stall window, s.
+    pub stall_time: f64,
+    /// Stall distance, m.
+    pub stall_distance: f64,
+}
+
+/// One agent's parameters, `[agent_defaults]` with its overrides applied.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentParams {
+    /// Start position, m.
+    pub position: [f64; 3],
+    /// Start attitude Φ Θ Ψ, rad.
+    pub attitude: [f64; 3],
+    /// Range `R`, m.
+    pub range: f64,
+    /// Body radius `r`, m.
+    pub body_radius: f64,
+    /// Half-angle `α`, rad.
+    pub half_angle: f64,
+    /// `k_u k_v k_w k_r k_s`.
+    pub gains: [f64; 5],
+    /// `ε1` (on `|ê_i|`), `ε2` (m), `ε3` (rad).
+    pub eps: [f64; 3],
+    /// `Λ0`.
+    pub lambda0: f64,
+    /// `Λ1`.
+    pub lambda1: f64,
+    /// `γ1..γ5`.
+    pub gamma: [f64; 5],
+    /// Cap on `‖(u, v, w)‖`, m/s.
+    pub max_speed: f64,
+    /// Cap on each body rate, rad/s.
+    pub max_rate: f64,
+    /// `R_z`, m; `None` for the pairwise default `(r_i + r_j + R_i)/2`.
+    pub rz: Option<f64>,
+}
+
+impl AgentParams {
+    /// `R_z` for the pair (this agent, a neighbour of body radius `r_j`).
+    pub fn rz_with(&self, r_j: f64) -> f64 {
+        self.rz
+            .unwrap_or((self.body_radius + r_j + self.range) / 2.0)
+    }
+}
+
+/// A validated scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// The file it came from.
+    pub source: PathBuf,
+    /// RNG seed.
+    pub seed: u64,
+    /// Domain and voxels.
+    pub domain: Domain,
+    /// `C*`.
+    pub target: f64,
+    /// Initial field path (resolved against the scene's folder).
+    pub initial: Option<PathBuf>,
+    /// Time stepping.
+    pub time: Time,
+    /// Planner parameters.
+    pub planner: Planner,
+    /// Agents, in file order.
+    pub agents: Vec<AgentParams>,
+}
+
+impl Scene {
+    /// Read and validate a scene file.
+    pub fn load(path: &Path) -> Result<Scene, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::input(path, "-", e.to_string()))?;
+        parse_scene(&text, path)
+    }
+
+    /// Subdomain edge in voxels.
+    pub fn subdomain_side(&self) -> usize {
+        (self.planner.subdomain / self.domain.voxel).round() as usize
+    }
+
+    /// Load the initial field, if the scene names one: `float32`, shape
+    /// `(nz, ny, nx)`, finite and non-negative.
+    pub fn load_initial(&self) -> Result<Option<Vec<f32>>, Error> {
+        let Some(p) = &self.initial else {
+            return Ok(None);
+        };
+        let g = self.domain.grid();
+        let want = vec![g.n[2], g.n[1], g.n[0]];
+        let (shape, data) = crate::output::npy::read_f32(p).map_err(|m| {
+            Error::input(&self.source, "coverage.initial", format!("{}: {m}", p.display()))
+        })?;
+        if shape != want {
+            return Err(Error::input(
+                &self.source,
+                "coverage.initial",
+                format!("{}: shape {shape:?}, the domain needs {want:?} (nz, ny, nx)", p.display()),
+            ));
+        }
+        if let Some(i) = data.iter().position(|v| !v.is_finite() || *v < 0.0) {
+            return Err(Error::input(
+                &self.source,
+                "coverage.initial",
+                format!("{}: value {} at flat index {i} is not a finite non-negative number", p.display(), data[i]),
+            ));
+        }
+        Ok(Some(data))
+    }
+}

@@ -1,0 +1,348 @@
+//! Scene validation: every invalid value gets a one-line [`Error::Input`]
+//! naming the file, the key and what is wrong.
+
+use std::path::Path;
+
+use super::schema::{AgentKeys, SceneFile};
+use super::{AgentParams, Domain, Planner, Scene, Time};
+use crate::error::Error;
+
+/// The largest field (`f32` voxels) a scene may ask for, bytes. Larger grids are
+/// refused before anything is allocated.
+pub const MAX_FIELD_BYTES: u64 = 12 << 30;
+
+struct Ctx<'a> {
+    file: &'a Path,
+}
+
+impl Ctx<'_> {
+    fn err(&self, key: &str, msg: impl Into<String>) -> Error {
+        Error::input(self.file, key, msg)
+    }
+
+    fn finite(&self, key: &str, v: f64) -> Result<f64, Error> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("must be a finite number, got {v}")))
+        }
+    }
+
+    fn positive(&self, key: &str, v: f64) -> Result<f64, Error> {
+        let v = self.finite(key, v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("must be positive, got {v}")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, v: f64) -> Result<f64, Error> {
+        let v = self.finite(key, v)?;
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(key, format!("must not be negative, got {v}")))
+        }
+    }
+
+    fn array<const N: usize>(&self, key: &str, v: &[f64]) -> Result<[f64; N], Error> {
+        if v.len() != N {
+            return Err(self.err(key, format!("expected {N} numbers, got {}", v.len())));
+        }
+        let mut out = [0.0; N];
+        for (i, x) in v.iter().enumerate() {
+            out[i] = self.finite(&format!("{key}[{i}]"), *x)?;
+        }
+        Ok(out)
+    }
+
+    fn array_nonneg<const N: usize>(&self, key: &str, v: &[f64]) -> Result<[f64; N], Error> {
+        let a = self.array::<N>(key, v)?;
+        for (i, x) in a.iter().enumerate() {
+            self.non_negative(&format!("{key}[{i}]"), *x)?;
+        }
+        Ok(a)
+    }
+}
+
+/// Whether `x` is a whole multiple of `unit` (within rounding).
+fn whole_multiple(x: f64, unit: f64) -> bool {
+    let r = x / unit;
+    (r - r.round()).abs() < 1e-6 * r.abs().max(1.0) && r.round() >= 1.0
+}
+
+/// Parse a TOML error into a one-line message with the line number.
+fn toml_error(file: &Path, text: &str, e: &toml::de::Error, key: &str) -> Error {
+    let line = e
+        .span()
+        .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+    let msg = e.message().lines().next().unwrap_or("invalid TOML").trim().to_string();
+    let msg = match line {
+        Some(l) => format!("{msg} (line {l})"),
+        None => msg,
+    };
+    Error::input(file, if key.is_empty() { "-" } else { key }, msg)
+}
+
+/// Parse and validate scene text read from `file`.
+pub fn parse_scene(text: &str, file: &Path) -> Result<Scene, Error> {
+    let de = toml::de::Deserializer::parse(text).map_err(|e| toml_error(file, text, &e, ""))?;
+    let raw: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        let key = if key == "." { String::new() } else { key };
+        toml_error(file, text, e.inner(), &key)
+    })?;
+    resolve(raw, file)
+}
+
+fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
+    let c = Ctx { file };
+    let seed = raw.seed.unwrap_or(1);
+    if seed < 0 {
+        return Err(c.err("seed", format!("must not be negative, got {seed}")));
+    }
+
+    // [domain]
+    let d = raw.domain.unwrap_or_default();
+    let min = c.array::<3>("domain.min", d.min.as_deref().ok_or_else(|| c.err("domain.min", "is required"))?)?;
+    let max = c.array::<3>("domain.max", d.max.as_deref().ok_or_else(|| c.err("domain.max", "is required"))?)?;
+    let voxel = c.positive("domain.voxel", d.voxel.unwrap_or(1.0))?;
+    let mut voxels: u64 = 1;
+    for a in 0..3 {
+        let ext = max[a] - min[a];
+        if ext <= 0.0 {
+            return Err(c.err("domain.max", format!("must exceed domain.min on axis {a} ({} ≤ {})", max[a], min[a])));
+        }
+        if !whole_multiple(ext, voxel) {
+            return Err(c.err(
+                "domain.voxel",
+                format!("the extent {ext} m on axis {a} is not a whole number of {voxel} m voxels"),
+            ));
+        }
+        voxels = voxels.saturating_mul((ext / voxel).round() as u64);
+    }
+    let bytes = voxels.saturating_mul(4);
+    if bytes > MAX_FIELD_BYTES {
+        return Err(c.err(
+            "domain.voxel",
+            format!("{voxels} voxels need {bytes} bytes of field, more than the {MAX_FIELD_BYTES} allowed"),
+        ));
+    }
+    let domain = Domain { min, max, voxel };
+
+    // [coverage]
+    let cov = raw.coverage.unwrap_or_default();
+    let target = c.positive("coverage.target", cov.target.unwrap_or(0.5))?;
+    let initial = cov.initial.map(|p| {
+        let base = file.parent().unwrap_or_else(|| Path::new("."));
+        base.join(p)
+    });
+
+    // [time]
+    let t = raw.time.unwrap_or_default();
+    let time = Time {
+        dt: c.positive("time.dt", t.dt.unwrap_or(0.1))?,
+        t_max: c.positive("time.t_max", t.t_max.unwrap_or(30000.0))?,
+        stop_error: c.non_negative("time.stop_error", t.stop_error.unwrap_or(1e-10))?,
+    };
+
+    // [planner]
+    let p = raw.planner.unwrap_or_default();
+    let og = p.orientation_grid.unwrap_or_else(|| vec![19, 36]);
+    if og.len() != 2 {
+        return Err(c.err("planner.orientation_grid", format!("expected 2 integers, got {}", og.len())));
+    }
+    for (i, n) in og.iter().enumerate() {
+        if !(1..=4096).contains(n) {
+            return Err(c.err(&format!("planner.orientation_grid[{i}]"), format!("must be in 1..=4096, got {n}")));
+        }
+    }
+    let theta_max_deg = c.finite("planner.theta_max_deg", p.theta_max_deg.unwrap_or(89.0))?;
+    if !(theta_max_deg > 0.0 && theta_max_deg < 90.0) {
+        return Err(c.err("planner.theta_max_deg", format!("must be in (0, 90) degrees, got {theta_max_deg}")));
+    }
+    let planner = Planner {
+        subdomain: c.positive("planner.subdomain", p.subdomain.unwrap_or(10.0))?,
+        orientation_grid: [og[0] as usize, og[1] as usize],
+        theta_max: theta_max_deg.to_radians(),
+        u_max: c.positive("planner.u_max", p.u_max.unwrap_or(2.0))?,
+        hold_time: c.positive("planner.hold_time", p.hold_time.unwrap_or(1.0))?,
+        stall_time: c.positive("planner.stall_time", p.stall_time.unwrap_or(10.0))?,
+        stall_distance: c.non_negative("planner.stall_distance", p.stall_distance.unwrap_or(0.5))?,
+    };
+    if !whole_multiple(planner.subdomain, voxel) {
+        return Err(c.err("planner.subdomain", format!("{} m is not a whole number of {voxel} m voxels", planner.subdomain)));
+    }
+    for a in 0..3 {
+        if !whole_multiple(max[a] - min[a], planner.subdomain) {
+            return Err(c.err(
+                "planner.subdomain",
+                format!("the extent {} m on axis {a} is not a whole number of {} m subdomains", max[a] - min[a], planner.subdomain),
+            ));
+        }
+    }
+
+    // [agent_defaults] and [[agents]]
+    let defaults = raw.agent_defaults.unwrap_or_default();
+    if defaults.position.is_some() {
+        return Err(c.err("agent_defaults.position", "belongs to each [[agents]] entry, not to the defaults"));
+    }
+    if defaults.attitude_deg.is_some() {
+        return Err(c.err("agent_defaults.attitude_deg", "belongs to each [[agents]] entry, not to the defaults"));
+    }
+    let entries = raw.agents.unwrap_or_default();
+    if entries.is_empty() {
+        return Err(c.err("agents", "at least one [[agents]] entry is required"));
+    }
+    let mut agents = Vec::with_capacity(entries.len());
+    for (i, e) in entries.iter().enumerate() {
+        agents.push(resolve_agent(&c, i, e, &defaults, &domain, &planner)?);
+    }
+
+    // Pairwise: no overlap at the start; R_z inside (r_i + r_j, R_i).
+    for i in 0..agents.len() {
+        for j in 0..agents.len() {
+            if i == j {
+                continue;
+            }
+            let (a, b) = (&agents[i], &agents[j]);
+            let rr = a.body_radius + b.body_radius;
+            if j > i {
+                let d = dist(a.position, b.position);
+                if d <= rr {
+                    return Err(c.err(
+                        &format!("agents[{j}].position"),
+                        format!("overlaps agent {} (distance {d:.3} m ≤ r_i + r_j = {rr} m)", i + 1),
+                    ));
+                }
+            }
+            let rz = a.rz_with(b.body_radius);
+            if !(rz > rr && rz < a.range) {
+                return Err(c.err(
+                    &format!("agents[{i}].rz"),
+                    format!("R_z = {rz} m must lie strictly between r_i + r_j = {rr} m and R_i = {} m", a.range),
+                ));
+            }
+        }
+    }
+
+    // Reachability of every subdomain cube (SPEC §1.5): the farthest voxel
+    // centre from a centroid must lie strictly within the smallest range.
+    let r_min = agents.iter().map(|a| a.range).fold(f64::INFINITY, f64::min);
+    let reach = 3f64.sqrt() * (planner.subdomain / 2.0 - voxel / 2.0);
+    if reach >= r_min {
+        return Err(c.err(
+            "planner.subdomain",
+            format!(
+                "{} m cubes put voxel centres {reach:.3} m from their centroid, not within the smallest range {r_min} m (need ℓ < 2R/√3 + h)",
+                planner.subdomain
+            ),
+        ));
+    }
+
+    Ok(Scene {
+        source: file.to_path_buf(),
+        seed: seed as u64,
+        domain,
+        target,
+        initial,
+        time,
+        planner,
+        agents,
+    })
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+fn resolve_agent(
+    c: &Ctx,
+    i: usize,
+    e: &AgentKeys,
+    d: &AgentKeys,
+    domain: &Domain,
+    planner: &Planner,
+) -> Result<AgentParams, Error> {
+    // A key's name: the agent's own when it sets it, else the default's.
+    let key = |k: &str, own: bool| if own { format!("agents[{i}].{k}") } else { format!("agent_defaults.{k}") };
+    macro_rules! pick {
+        ($f:ident, $def:expr) => {
+            match (&e.$f, &d.$f) {
+                (Some(v), _) => (v.clone(), key(stringify!($f), true)),
+                (None, Some(v)) => (v.clone(), key(stringify!($f), false)),
+                (None, None) => ($def, key(stringify!($f), false)),
+            }
+        };
+    }
+    let pos_v = e.position.as_deref().ok_or_else(|| c.err(&format!("agents[{i}].position"), "is required"))?;
+    let position = c.array::<3>(&format!("agents[{i}].position"), pos_v)?;
+    for a in 0..3 {
+        if position[a] < domain.min[a] || position[a] > domain.max[a] {
+            return Err(c.err(
+                &format!("agents[{i}].position"),
+                format!("{position:?} lies outside the domain {:?}–{:?}", domain.min, domain.max),
+            ));
+        }
+    }
+    let att_v = e.attitude_deg.clone().unwrap_or_else(|| vec![0.0; 3]);
+    let akey = format!("agents[{i}].attitude_deg");
+    let att = c.array::<3>(&akey, &att_v)?;
+    let tmax = planner.theta_max.to_degrees();
+    if att[1].abs() > tmax {
+        return Err(c.err(&akey, format!("pitch {} is outside ±theta_max_deg = {tmax}", att[1])));
+    }
+    for k in [0, 2] {
+        if !(-180.0..=180.0).contains(&att[k]) {
+            return Err(c.err(&akey, format!("angle {} is outside [-180, 180] degrees", att[k])));
+        }
+    }
+
+    let (range, k) = pick!(range, 10.0);
+    let range = c.positive(&k, range)?;
+    let (body_radius, k) = pick!(body_radius, 3.5);
+    let body_radius = c.positive(&k, body_radius)?;
+    let (ha, k) = pick!(half_angle_deg, 90.0);
+    let ha = c.finite(&k, ha)?;
+    if !(ha > 0.0 && ha <= 180.0) {
+        return Err(c.err(&k, format!("must be in (0, 180] degrees, got {ha}")));
+    }
+    let (gains, k) = pick!(gains, vec![0.07, 0.07, 0.07, 0.015, 0.015]);
+    let gains = c.array_nonneg::<5>(&k, &gains)?;
+    let (eps, k) = pick!(eps, vec![0.05, 0.1, 0.01]);
+    let eps = c.array::<3>(&k, &eps)?;
+    for (j, x) in eps.iter().enumerate() {
+        c.positive(&format!("{k}[{j}]"), *x)?;
+    }
+    let (lambda0, k) = pick!(lambda0, 0.5);
+    let lambda0 = c.non_negative(&k, lambda0)?;
+    let (lambda1, k) = pick!(lambda1, 1.0);
+    let lambda1 = c.non_negative(&k, lambda1)?;
+    let (gamma, k) = pick!(gamma, vec![0.0; 5]);
+    let gamma = c.array_nonneg::<5>(&k, &gamma)?;
+    let (max_speed, k) = pick!(max_speed, 10.0);
+    let max_speed = c.positive(&k, max_speed)?;
+    let (max_rate, k) = pick!(max_rate, 1.0);
+    let max_rate = c.positive(&k, max_rate)?;
+    let rz = match (&e.rz, &d.rz) {
+        (Some(v), _) => Some(c.positive(&key("rz", true), *v)?),
+        (None, Some(v)) => Some(c.positive(&key("rz", false), *v)?),
+        (None, None) => None,
+    };
+    Ok(AgentParams {
+        position,
+        attitude: [att[0].to_radians(), att[1].to_radians(), att[2].to_radians()],
+        range,
+        body_radius,
+        half_angle: ha.to_radians(),
+        gains,
+        eps,
+        lambda0,
+        lambda1,
+        gamma,
+        max_speed,
+        max_rate,
+        rz,
+    })
+}

@@ -1,0 +1,315 @@
+//! One step of the simulation (SPEC §2), in two phases:
+//! [`decide`] computes every agent's terms from `Q(t)`, runs the automaton's
+//! guards and entry actions, and sets the commands; [`advance`] deposits
+//! `dt Σ S(q_i(t), ·)` and integrates the kinematics to `t + dt`.
+
+use rand::Rng;
+
+use super::state::{AgentState, SimState};
+use crate::error::Error;
+use crate::field::{AgentView, Ball, CoverageField, Grid, Subdomains};
+use crate::model::automaton::{at_target, guard, small, Mode, Transition};
+use crate::model::control::{attitude_rates, cap, effort_rate, local_command, weighted_effort_rate, world_to_body};
+use crate::model::coverage::local_terms;
+use crate::model::kinematics::{integrate, Command};
+use crate::model::navigation::{navigation_velocity, Obstacle};
+use crate::model::planner::{best_orientation, choose_waypoint, orientation_candidates};
+use crate::model::sensing::Sensor;
+use crate::scene::Scene;
+
+/// What stepping needs besides the state: the scene and derived tables.
+pub struct StepContext<'a> {
+    /// The scene.
+    pub scene: &'a Scene,
+    /// The grid.
+    pub grid: Grid,
+    /// Subdomain centroids `W_j`.
+    pub centroids: Vec<[f64; 3]>,
+    /// Candidate orientations for eq. 32.
+    pub candidates: Vec<(f64, f64)>,
+}
+
+impl<'a> StepContext<'a> {
+    /// Tables for `scene`.
+    pub fn new(scene: &'a Scene) -> StepContext<'a> {
+        let grid = scene.domain.grid();
+        let subs = Subdomains::new(&grid, scene.subdomain_side());
+        let centroids = (0..subs.len()).map(|j| subs.centroid(&grid, j)).collect();
+        let [nt, np] = scene.planner.orientation_grid;
+        StepContext {
+            scene,
+            grid,
+            centroids,
+            candidates: orientation_candidates(nt, np, scene.planner.theta_max),
+        }
+    }
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Map augmentation (eq. 24–26): the balls of radius `R_i + r_i + r_j`
+/// around every neighbour `j` within `R_i` of agent `i`.
+pub fn augmentation_balls(scene: &Scene, agents: &[AgentState], i: usize) -> Vec<Ball> {
+    let a = &scene.agents[i];
+    let mut balls = Vec::new();
+    for (j, o) in agents.iter().enumerate() {
+        if j != i && dist(agents[i].p, o.p) <= a.range {
+            balls.push(Ball {
+                centre: o.p,
+                radius: a.range + a.body_radius + scene.agents[j].body_radius,
+            });
+        }
+    }
+    balls
+}
+
+/// The sensors of every agent at the current state.
+pub fn sensors(scene: &Scene, agents: &[AgentState]) -> Vec<Sensor> {
+    agents.iter().zip(&scene.agents).map(|(s, a)| s.sensor(a)).collect()
+}
+
+/// Waypoint selection on entry to global mode (eq. 31) and the orientation
+/// `Ω*` at the chosen waypoint (eq. 32).
+fn enter_global(ctx: &StepContext, st: &mut SimState, i: usize, balls: &[Ball], field: &mut dyn CoverageField) -> Result<(), Error> {
+    let a = &ctx.scene.agents[i];
+    let sums = field.subdomain_sums(balls)?;
+    let ag = &mut st.agents[i];
+    ag.leader = false;
+    ag.wait_clock = 0.0;
+    ag.stall_ref = (ag.p, st.t);
+    ag.waypoint = choose_waypoint(ag.p, &ctx.centroids, &sums, a.lambda0, a.lambda1, ag.gamma_acc);
+    if let Some(j) = ag.waypoint {
+        ag.p_star = ctx.centroids[j];
+        let sensor = Sensor { p: ag.p_star, ..ag.sensor(a) };
+        let scores = field.orientation_scores(&sensor, balls, &ctx.candidates)?;
+        ag.att_star = best_orientation(&ctx.candidates, &scores);
+    }
+    Ok(())
+}
+
+/// `Ω**` at the current waypoint (eq. 32), on entry to scan.
+fn enter_scan(ctx: &StepContext, st: &mut SimState, i: usize, balls: &[Ball], field: &mut dyn CoverageField) -> Result<(), Error> {
+    let a = &ctx.scene.agents[i];
+    let ag = &mut st.agents[i];
+    let sensor = Sensor { p: ag.p_star, ..ag.sensor(a) };
+    let scores = field.orientation_scores(&sensor, balls, &ctx.candidates)?;
+    ag.att_star = best_orientation(&ctx.candidates, &scores);
+    Ok(())
+}
+
+fn check_finite(vals: &[f64], quantity: &str, agent: usize, t: f64) -> Result<(), Error> {
+    if vals.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite {
+            quantity: quantity.into(),
+            agent: agent + 1,
+            time: t,
+        })
+    }
+}
+
+/// Phase 1 at time `t`: terms from `Q(t)`, guards and entry actions, commands.
+/// Sets `st.error = E(t)` and every agent's `e_hat`, `terms`, `mode`, `cmd`.
+pub fn decide(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageField) -> Result<(), Error> {
+    let scene = ctx.scene;
+    let n = st.agents.len();
+    let balls: Vec<Vec<Ball>> = (0..n).map(|i| augmentation_balls(scene, &st.agents, i)).collect();
+    let views: Vec<AgentView> = (0..n)
+        .map(|i| AgentView {
+            sensor: st.agents[i].sensor(&scene.agents[i]),
+            balls: balls[i].clone(),
+        })
+        .collect();
+    let terms = field.local_terms(&views)?;
+    if !terms.error.is_finite() {
+        return Err(Error::NonFinite { quantity: "field error E".into(), agent: 0, time: st.t });
+    }
+    st.error = terms.error;
+    for (i, li) in terms.agents.iter().enumerate() {
+        if !li.is_finite() {
+            return Err(Error::NonFinite { quantity: "local terms a0..a5".into(), agent: i + 1, time: st.t });
+        }
+        let ag = &mut st.agents[i];
+        ag.e_hat = li.e_hat();
+        ag.terms = local_terms(li, ag.att);
+    }
+
+    // Guards and entry actions (Fig. 2).
+    let hold_time = scene.planner.hold_time;
+    for i in 0..n {
+        let a = &scene.agents[i];
+        let ag = &st.agents[i];
+        let is_small = small(ag.e_hat, a.eps[0]);
+        let at = match ag.mode {
+            Mode::Global => ag.waypoint.is_some() && at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2]),
+            Mode::Scan => at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2]),
+            _ => false,
+        };
+        let hold_done = ag.mode == Mode::Hold && ag.hold_clock >= hold_time - 1e-9;
+        let mut query_err = None;
+        let tr = guard(ag.mode, is_small, at, hold_done, || match (ag.waypoint, field.subdomain_sums(&balls[i])) {
+            (Some(j), Ok(s)) => s[j].full,
+            (None, _) => true,
+            (_, Err(e)) => {
+                query_err = Some(e);
+                false
+            }
+        });
+        if let Some(e) = query_err {
+            return Err(e);
+        }
+        if let Transition::To(m) = tr {
+            st.agents[i].mode = m;
+            st.agents[i].mode_switches += 1;
+            match m {
+                Mode::Global => enter_global(ctx, st, i, &balls[i], field)?,
+                Mode::Scan => enter_scan(ctx, st, i, &balls[i], field)?,
+                Mode::Hold => st.agents[i].hold_clock = 0.0,
+                Mode::Local => st.agents[i].leader = false,
+            }
+        } else if st.agents[i].mode == Mode::Global && st.agents[i].waypoint.is_none() && st.agents[i].wait_clock >= hold_time - 1e-9 {
+            // Every subdomain was full: select again after waiting hold_time.
+            enter_global(ctx, st, i, &balls[i], field)?;
+        }
+    }
+
+    // Commands.
+    for i in 0..n {
+        let a = &scene.agents[i];
+        let ag = &st.agents[i];
+        let cmd = match ag.mode {
+            Mode::Local => local_command(&ag.terms, &a.gains),
+            Mode::Global => match ag.waypoint {
+                Some(_) => {
+                    let obstacles: Vec<Obstacle> = (0..n)
+                        .filter(|&j| j != i)
+                        .map(|j| Obstacle {
+                            p: st.agents[j].p,
+                            r: scene.agents[j].body_radius,
+                            rz: a.rz_with(scene.agents[j].body_radius),
+                        })
+                        .collect();
+                    let u_max = scene_u_max(scene);
+                    let v = navigation_velocity(ag.p, ag.p_star, a.body_radius, a.range, &obstacles, u_max, scene.time.dt, ag.leader);
+                    Command {
+                        lin: world_to_body(ag.att, v),
+                        rates: attitude_rates(ag.att_star, ag.att),
+                    }
+                }
+                None => Command::default(),
+            },
+            Mode::Scan => Command {
+                lin: [0.0; 3],
+                rates: attitude_rates(ag.att_star, ag.att),
+            },
+            Mode::Hold => Command::default(),
+        };
+        let cmd = cap(cmd, a.max_speed, a.max_rate);
+        if !cmd.is_finite() {
+            return Err(Error::NonFinite { quantity: "command".into(), agent: i + 1, time: st.t });
+        }
+        st.agents[i].cmd = cmd;
+    }
+    Ok(())
+}
+
+/// `U_max`: the planner's navigation speed, never above the slowest agent's cap.
+fn scene_u_max(scene: &Scene) -> f64 {
+    scene
+        .agents
+        .iter()
+        .map(|a| a.max_speed)
+        .fold(scene.planner.u_max, f64::min)
+}
+
+/// Phase 2: `Q(t + dt) = Q(t) + dt Σ S(q_i(t), ·)`, kinematics to `t + dt`,
+/// effort, clocks, and the deadlock rule.
+pub fn advance(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageField) -> Result<(), Error> {
+    let scene = ctx.scene;
+    let dt = scene.time.dt;
+    field.deposit(&sensors(scene, &st.agents), dt)?;
+    let lo = ctx.grid.min;
+    let hi = ctx.grid.max();
+    for (i, ag) in st.agents.iter_mut().enumerate() {
+        let a = &scene.agents[i];
+        let (p, att) = integrate(ag.p, ag.att, &ag.cmd, dt, scene.planner.theta_max, lo, hi);
+        check_finite(&p, "position", i, st.t)?;
+        check_finite(&att, "attitude", i, st.t)?;
+        ag.p = p;
+        ag.att = att;
+        ag.effort += effort_rate(&ag.cmd) * dt;
+        ag.gamma_acc += weighted_effort_rate(&ag.cmd, &a.gamma) * dt;
+        ag.time_in_mode[ag.mode.index()] += dt;
+        match ag.mode {
+            Mode::Hold => ag.hold_clock += dt,
+            Mode::Global if ag.waypoint.is_none() => ag.wait_clock += dt,
+            _ => {}
+        }
+    }
+    st.steps += 1;
+    st.t = st.steps as f64 * dt;
+    deadlock_rule(scene, st);
+    Ok(())
+}
+
+/// Sec. IV-C: when two or more agents in global mode have moved less than
+/// `stall_distance` over `stall_time` while away from their waypoints, one of
+/// them (seeded draw) becomes leader and follows `V0` alone until it arrives.
+fn deadlock_rule(scene: &Scene, st: &mut SimState) {
+    let pl = &scene.planner;
+    let t = st.t;
+    let mut stalled = Vec::new();
+    for (i, ag) in st.agents.iter_mut().enumerate() {
+        let eps2 = scene.agents[i].eps[1];
+        let away = dist(ag.p, ag.p_star) >= eps2;
+        if ag.leader && !away {
+            ag.leader = false;
+        }
+        if ag.mode != Mode::Global || ag.waypoint.is_none() || !away {
+            ag.stall_ref = (ag.p, t);
+            continue;
+        }
+        if dist(ag.p, ag.stall_ref.0) >= pl.stall_distance {
+            ag.stall_ref = (ag.p, t);
+        } else if t - ag.stall_ref.1 >= pl.stall_time - 1e-9 {
+            stalled.push(i);
+        }
+    }
+    if stalled.len() >= 2 && !stalled.iter().any(|&i| st.agents[i].leader) {
+        let k = st.rng.random_range(0..stalled.len());
+        st.agents[stalled[k]].leader = true;
+        for &i in &stalled {
+            st.agents[i].stall_ref = (st.agents[i].p, t);
+        }
+    }
+}
+
+/// Update the safety monitors with the state at `st.t`: the separation
+/// margin and collision events (`d_ij ≤ r_i + r_j`). Returns this instant's
+/// minimum margin (∞ with one agent).
+pub fn monitor_separation(scene: &Scene, st: &mut SimState) -> f64 {
+    let n = st.agents.len();
+    let mut min_margin = f64::INFINITY;
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let d = dist(st.agents[i].p, st.agents[j].p);
+            let rr = scene.agents[i].body_radius + scene.agents[j].body_radius;
+            let m = d - rr;
+            min_margin = min_margin.min(m);
+            let contact = m <= 0.0;
+            let flag = &mut st.monitors.in_contact[i * n + j];
+            if contact && !*flag {
+                st.monitors.collisions += 1;
+                if st.monitors.first_collision.is_none() {
+                    st.monitors.first_collision = Some((st.t, i + 1, j + 1));
+                }
+            }
+            *flag = contact;
+        }
+    }
+    st.monitors.min_separation_margin = st.monitors.min_separation_margin.min(min_margin);
+    min_margin
+}
