@@ -15,7 +15,6 @@ pub mod error;
 pub mod field;
 pub mod model;
 
-
 pub mod output;
 pub mod scene;
 pub mod sim;

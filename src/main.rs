@@ -72,7 +72,10 @@ fn positive_arg(name: &str, v: Option<f64>) -> Result<(), Error> {
     }
 }
 
-fn open_field(scene: &Scene, backend: BackendArg) -> Result<Box<dyn covsim::field::CoverageField>, Error> {
+fn open_field(
+    scene: &Scene,
+    backend: BackendArg,
+) -> Result<Box<dyn covsim::field::CoverageField>, Error> {
     let initial = scene.load_initial()?;
     let grid = scene.domain.grid();
     let side = scene.subdomain_side();
@@ -98,13 +101,13 @@ fn cmd_run(
     positive_arg("--t-max", t_max)?;
     positive_arg("--record-every", Some(record_every))?;
     let sc = Scene::load(&scene)?;
-    let out = out.unwrap_or_else(|| {
-        PathBuf::from("runs").join(scene.file_stem().unwrap_or_default())
-    });
+    let out =
+        out.unwrap_or_else(|| PathBuf::from("runs").join(scene.file_stem().unwrap_or_default()));
     let mut field = open_field(&sc, backend)?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop)).map_err(|e| Error::Other(e.to_string()))?;
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| Error::Other(e.to_string()))?;
     }
     let opts = RunOptions {
         out_dir: out.clone(),
@@ -130,10 +133,17 @@ fn cmd_run(
         s.adapter
     );
     if s.collisions > 0 {
-        eprintln!("warning: {} collision(s); first {:?}", s.collisions, s.first_collision);
+        eprintln!(
+            "warning: {} collision(s); first {:?}",
+            s.collisions, s.first_collision
+        );
     }
     if s.stop_reason == "interrupted" {
-        eprintln!("interrupted at t = {:.1} s; outputs written to {}", s.sim_time, out.display());
+        eprintln!(
+            "interrupted at t = {:.1} s; outputs written to {}",
+            s.sim_time,
+            out.display()
+        );
         return Ok(ExitCode::from(130));
     }
     Ok(ExitCode::SUCCESS)
@@ -187,7 +197,11 @@ fn cmd_check(scene: PathBuf) -> Result<ExitCode, Error> {
             fi
         );
     }
-    let initial = if sc.initial.is_some() { " (ignoring the initial field)" } else { "" };
+    let initial = if sc.initial.is_some() {
+        " (ignoring the initial field)"
+    } else {
+        ""
+    };
     println!(
         "  bound    t_90 ≥ 0.9 V_D C* / Σ∫S dV = {:.0} s{initial}",
         0.9 * g.volume() * sc.target / rate

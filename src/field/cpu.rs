@@ -274,6 +274,10 @@ impl CoverageField for CpuField {
                     self.sub_covered[sub] += c.min(n) - o;
                     if n >= c {
                         self.sub_under[sub] -= 1;
+                        if self.sub_under[sub] == 0 {
+                            // Every voxel covered: the sums are exact.
+                            self.sub_error[sub] = 0.0;
+                        }
                     }
                 }
             }

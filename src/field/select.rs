@@ -24,7 +24,12 @@ pub fn open_backend(
     initial: Option<Vec<f32>>,
 ) -> Result<Box<dyn CoverageField>, Error> {
     match kind {
-        BackendKind::Cpu | BackendKind::Auto => Ok(Box::new(CpuField::new(grid, target, subdomain_side, initial))),
+        BackendKind::Cpu | BackendKind::Auto => Ok(Box::new(CpuField::new(
+            grid,
+            target,
+            subdomain_side,
+            initial,
+        ))),
         BackendKind::Gpu => Err(Error::Gpu("this build has no GPU backend yet".into())),
     }
 }

@@ -41,8 +41,16 @@ pub fn small(e_hat: f64, eps1: f64) -> bool {
 }
 
 /// `at(Ω⋆)`: `‖p − p*‖ < ε2 ∧ ‖Ω − Ω⋆‖ < ε3`, angle differences wrapped.
-pub fn at_target(p: [f64; 3], att: [f64; 3], p_star: [f64; 3], att_star: [f64; 3], eps2: f64, eps3: f64) -> bool {
-    let dp = ((p[0] - p_star[0]).powi(2) + (p[1] - p_star[1]).powi(2) + (p[2] - p_star[2]).powi(2)).sqrt();
+pub fn at_target(
+    p: [f64; 3],
+    att: [f64; 3],
+    p_star: [f64; 3],
+    att_star: [f64; 3],
+    eps2: f64,
+    eps3: f64,
+) -> bool {
+    let dp = ((p[0] - p_star[0]).powi(2) + (p[1] - p_star[1]).powi(2) + (p[2] - p_star[2]).powi(2))
+        .sqrt();
     let e = attitude_error(att_star, att);
     let da = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
     dp < eps2 && da < eps3
@@ -59,7 +67,13 @@ pub enum Transition {
 
 /// The guards of Fig. 2. `target_full` (is `Ĉ_j̃ = ∞`?) is asked only where
 /// the scan guards need it; `hold_done` is `clock ≥ hold_time`.
-pub fn guard(mode: Mode, small: bool, at: bool, hold_done: bool, target_full: impl FnOnce() -> bool) -> Transition {
+pub fn guard(
+    mode: Mode,
+    small: bool,
+    at: bool,
+    hold_done: bool,
+    target_full: impl FnOnce() -> bool,
+) -> Transition {
     use Mode::*;
     match mode {
         Local if small => Transition::To(Global),
@@ -87,17 +101,35 @@ mod tests {
     fn every_guard_of_fig_2() {
         let never = || panic!("Ĉ_j̃ asked where no guard needs it");
         // local
-        assert_eq!(guard(Local, true, false, false, never), Transition::To(Global));
+        assert_eq!(
+            guard(Local, true, false, false, never),
+            Transition::To(Global)
+        );
         assert_eq!(guard(Local, false, true, true, never), Transition::Stay);
         // global
-        assert_eq!(guard(Global, false, true, false, never), Transition::To(Local));
-        assert_eq!(guard(Global, true, true, false, never), Transition::To(Scan));
+        assert_eq!(
+            guard(Global, false, true, false, never),
+            Transition::To(Local)
+        );
+        assert_eq!(
+            guard(Global, true, true, false, never),
+            Transition::To(Scan)
+        );
         assert_eq!(guard(Global, true, false, true, never), Transition::Stay);
         assert_eq!(guard(Global, false, false, true, never), Transition::Stay);
         // scan
-        assert_eq!(guard(Scan, false, true, false, never), Transition::To(Local));
-        assert_eq!(guard(Scan, true, true, false, || true), Transition::To(Global));
-        assert_eq!(guard(Scan, true, true, false, || false), Transition::To(Hold));
+        assert_eq!(
+            guard(Scan, false, true, false, never),
+            Transition::To(Local)
+        );
+        assert_eq!(
+            guard(Scan, true, true, false, || true),
+            Transition::To(Global)
+        );
+        assert_eq!(
+            guard(Scan, true, true, false, || false),
+            Transition::To(Hold)
+        );
         assert_eq!(guard(Scan, true, false, true, never), Transition::Stay);
         // hold
         assert_eq!(guard(Hold, true, true, false, never), Transition::Stay);

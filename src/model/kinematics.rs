@@ -89,9 +89,33 @@ impl Command {
     }
 }
 
-/// One explicit-Euler step of eq. 1–2: returns the new position and attitude.
-/// Pitch is limited to `±theta_max`, yaw and roll wrapped, and the position
-/// clipped to the box `[lo, hi]` (agents are confined to `D`).
+/// World-frame velocity `ṗ = R1(Ω) (u, v, w)` (eq. 1).
+pub fn world_velocity(att: [f64; 3], cmd: &Command) -> [f64; 3] {
+    mat_vec(&r1(att), cmd.lin)
+}
+
+/// One explicit-Euler step of the attitude (eq. 2): `Ω + dt R2(Ω)(q, r, s)`,
+/// pitch limited to `±theta_max`, roll and yaw wrapped.
+pub fn attitude_step(att: [f64; 3], cmd: &Command, dt: f64, theta_max: f64) -> [f64; 3] {
+    let om = mat_vec(&r2(att), cmd.rates);
+    [
+        wrap_angle(att[0] + dt * om[0]),
+        (att[1] + dt * om[1]).clamp(-theta_max, theta_max),
+        wrap_angle(att[2] + dt * om[2]),
+    ]
+}
+
+/// Clip a position to the box `[lo, hi]` (agents are confined to `D`).
+pub fn clip_to_box(p: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
+    [
+        p[0].clamp(lo[0], hi[0]),
+        p[1].clamp(lo[1], hi[1]),
+        p[2].clamp(lo[2], hi[2]),
+    ]
+}
+
+/// One explicit-Euler step of eq. 1–2: the new position (clipped to the box
+/// `[lo, hi]`) and attitude (see [`attitude_step`]).
 pub fn integrate(
     p: [f64; 3],
     att: [f64; 3],
@@ -101,18 +125,13 @@ pub fn integrate(
     lo: [f64; 3],
     hi: [f64; 3],
 ) -> ([f64; 3], [f64; 3]) {
-    let v = mat_vec(&r1(att), cmd.lin);
-    let om = mat_vec(&r2(att), cmd.rates);
-    let mut np = [0.0; 3];
-    for a in 0..3 {
-        np[a] = (p[a] + dt * v[a]).clamp(lo[a], hi[a]);
-    }
-    let na = [
-        wrap_angle(att[0] + dt * om[0]),
-        (att[1] + dt * om[1]).clamp(-theta_max, theta_max),
-        wrap_angle(att[2] + dt * om[2]),
-    ];
-    (np, na)
+    let v = world_velocity(att, cmd);
+    let np = clip_to_box(
+        [p[0] + dt * v[0], p[1] + dt * v[1], p[2] + dt * v[2]],
+        lo,
+        hi,
+    );
+    (np, attitude_step(att, cmd, dt, theta_max))
 }
 
 #[cfg(test)]

@@ -128,8 +128,16 @@ mod tests {
     #[test]
     fn nu_gradient_matches_finite_differences() {
         let obs = [
-            Obstacle { p: [3.0, 8.0, 1.0], r: 3.5, rz: 8.5 },
-            Obstacle { p: [-6.0, 1.0, 2.0], r: 3.5, rz: 8.5 },
+            Obstacle {
+                p: [3.0, 8.0, 1.0],
+                r: 3.5,
+                rz: 8.5,
+            },
+            Obstacle {
+                p: [-6.0, 1.0, 2.0],
+                r: 3.5,
+                rz: 8.5,
+            },
         ];
         let p = [0.5, 1.2, -0.3];
         let t = [20.0, 5.0, 3.0];
@@ -139,8 +147,71 @@ mod tests {
             let mut pm = p;
             pp[a] += 1e-6;
             pm[a] -= 1e-6;
-            let fd = (nu_and_grad(pp, t, 3.5, 10.0, &obs).0 - nu_and_grad(pm, t, 3.5, 10.0, &obs).0) / 2e-6;
-            assert!((fd - g[a]).abs() < 1e-4 * (1.0 + g[a].abs()), "axis {a}: fd {fd} vs {}", g[a]);
+            let fd = (nu_and_grad(pp, t, 3.5, 10.0, &obs).0
+                - nu_and_grad(pm, t, 3.5, 10.0, &obs).0)
+                / 2e-6;
+            assert!(
+                (fd - g[a]).abs() < 1e-4 * (1.0 + g[a].abs()),
+                "axis {a}: fd {fd} vs {}",
+                g[a]
+            );
         }
     }
+}
+
+/// Clearance the contact filter keeps beyond `r_i + r_j`, m.
+pub const CONTACT_CLEARANCE: f64 = 0.1;
+
+/// The contact filter, a last line of defence that the paper's laws do not
+/// need in continuous time but explicit Euler does: a world displacement `dp`
+/// of an agent at `p` (body radius `ri`) that would bring it within
+/// `r_i + r_j + CONTACT_CLEARANCE` of an obstacle while closing in loses its
+/// component towards that obstacle. Removing only radial components means no
+/// pair can close in, whatever the others do in the same step. Returns the
+/// filtered displacement and whether it changed.
+pub fn contact_filter(
+    p: [f64; 3],
+    dp: [f64; 3],
+    ri: f64,
+    obstacles: &[Obstacle],
+) -> ([f64; 3], bool) {
+    let mut out = dp;
+    let mut changed = false;
+    // A few sweeps: projecting out one neighbour may point at another.
+    for _ in 0..4 {
+        let mut any = false;
+        for o in obstacles {
+            let x = sub(p, o.p);
+            let d = norm2(x).sqrt();
+            if d == 0.0 {
+                continue;
+            }
+            let np = [p[0] + out[0], p[1] + out[1], p[2] + out[2]];
+            let nd = norm2(sub(np, o.p)).sqrt();
+            let limit = ri + o.r + CONTACT_CLEARANCE;
+            let radial = (out[0] * x[0] + out[1] * x[1] + out[2] * x[2]) / d;
+            if nd < limit && radial < 0.0 {
+                for a in 0..3 {
+                    out[a] -= radial * x[a] / d;
+                }
+                any = true;
+            }
+        }
+        if !any {
+            break;
+        }
+        changed = true;
+    }
+    // Still closing in on someone inside the limit: stay put.
+    let closing = obstacles.iter().any(|o| {
+        let x = sub(p, o.p);
+        let d = norm2(x).sqrt();
+        let np = [p[0] + out[0], p[1] + out[1], p[2] + out[2]];
+        let nd = norm2(sub(np, o.p)).sqrt();
+        nd < ri + o.r + CONTACT_CLEARANCE && nd < d - 1e-12
+    });
+    if closing {
+        return ([0.0; 3], true);
+    }
+    (out, changed)
 }

@@ -72,9 +72,15 @@ mod tests {
         // Λ0 = 0.5: costs 5 + 300 vs 50 + 0 → the far empty one.
         assert_eq!(choose_waypoint([0.0; 3], &w, &sums, 0.5, 1.0, 0.0), Some(2));
         // Γ = 10 makes distance expensive: 105 + 300 vs 1050.
-        assert_eq!(choose_waypoint([0.0; 3], &w, &sums, 0.5, 1.0, 10.0), Some(1));
+        assert_eq!(
+            choose_waypoint([0.0; 3], &w, &sums, 0.5, 1.0, 10.0),
+            Some(1)
+        );
         let all_full = [s(1.0, true), s(1.0, true), s(1.0, true)];
-        assert_eq!(choose_waypoint([0.0; 3], &w, &all_full, 0.5, 1.0, 0.0), None);
+        assert_eq!(
+            choose_waypoint([0.0; 3], &w, &all_full, 0.5, 1.0, 0.0),
+            None
+        );
     }
 
     #[test]
@@ -85,6 +91,9 @@ mod tests {
         assert!((c[683].0 - 89f64.to_radians()).abs() < 1e-12);
         assert!((c[0].1 + std::f64::consts::PI).abs() < 1e-12);
         assert!(c.iter().all(|x| x.1 < std::f64::consts::PI));
-        assert_eq!(best_orientation(&c[..3], &[1.0, 2.0, 2.0]), [0.0, c[1].0, c[1].1]);
+        assert_eq!(
+            best_orientation(&c[..3], &[1.0, 2.0, 2.0]),
+            [0.0, c[1].0, c[1].1]
+        );
     }
 }

@@ -49,7 +49,11 @@ impl Records {
                 h.push_str(&format!(",mode_{i},effort_{i}"));
             }
             writeln!(r.metrics, "{h}").map_err(|e| Error::io(&r.paths[0], e))?;
-            writeln!(r.trajectory, "t,agent,mode,x,y,z,phi,theta,psi,u,v,w,q,r,s,e_hat").map_err(|e| Error::io(&r.paths[1], e))?;
+            writeln!(
+                r.trajectory,
+                "t,agent,mode,x,y,z,phi,theta,psi,u,v,w,q,r,s,e_hat"
+            )
+            .map_err(|e| Error::io(&r.paths[1], e))?;
         }
         Ok(r)
     }
@@ -90,7 +94,11 @@ impl Records {
 
     /// Flush both files to the OS.
     pub fn flush(&mut self) -> Result<(), Error> {
-        self.metrics.flush().map_err(|e| Error::io(&self.paths[0], e))?;
-        self.trajectory.flush().map_err(|e| Error::io(&self.paths[1], e))
+        self.metrics
+            .flush()
+            .map_err(|e| Error::io(&self.paths[0], e))?;
+        self.trajectory
+            .flush()
+            .map_err(|e| Error::io(&self.paths[1], e))
     }
 }

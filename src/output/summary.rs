@@ -6,8 +6,8 @@ use serde::Serialize;
 
 use super::atomic::write_atomic;
 use crate::error::Error;
-use crate::sim::state::SimState;
 use crate::scene::Scene;
+use crate::sim::state::SimState;
 
 /// Seconds in each mode.
 #[derive(Clone, Debug, Serialize)]
@@ -90,6 +90,8 @@ pub struct Summary {
     pub collisions: u64,
     /// First collision: `{t, pair}`.
     pub first_collision: Option<serde_json::Value>,
+    /// Agent-steps in which the contact filter changed a displacement.
+    pub contact_filter_steps: u64,
     /// Rises of `E` beyond float tolerance.
     pub error_rises: u64,
     /// First rise: `{t, amount}`.
@@ -108,7 +110,14 @@ pub struct Summary {
 
 impl Summary {
     /// The summary of state `st` of `scene` run on `backend`/`adapter`.
-    pub fn new(scene: &Scene, st: &SimState, backend: &str, adapter: &str, wall: f64, stop_reason: &str) -> Summary {
+    pub fn new(
+        scene: &Scene,
+        st: &SimState,
+        backend: &str,
+        adapter: &str,
+        wall: f64,
+        stop_reason: &str,
+    ) -> Summary {
         let g = scene.domain.grid();
         let m = &st.monitors;
         Summary {
@@ -124,13 +133,19 @@ impl Summary {
             t_99: st.milestones.t_99,
             t_999: st.milestones.t_999,
             t_full: st.milestones.t_full,
-            min_separation_margin: m.min_separation_margin.is_finite().then_some(m.min_separation_margin),
+            min_separation_margin: m
+                .min_separation_margin
+                .is_finite()
+                .then_some(m.min_separation_margin),
             collisions: m.collisions,
             first_collision: m
                 .first_collision
                 .map(|(t, i, j)| serde_json::json!({"t": t, "pair": [i, j]})),
+            contact_filter_steps: m.contact_filter_steps,
             error_rises: m.error_rises,
-            first_error_rise: m.first_error_rise.map(|(t, a)| serde_json::json!({"t": t, "amount": a})),
+            first_error_rise: m
+                .first_error_rise
+                .map(|(t, a)| serde_json::json!({"t": t, "amount": a})),
             stop_reason: stop_reason.into(),
             target: scene.target,
             grid: GridSummary {

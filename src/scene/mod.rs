@@ -128,7 +128,8 @@ pub struct Scene {
 impl Scene {
     /// Read and validate a scene file.
     pub fn load(path: &Path) -> Result<Scene, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::input(path, "-", e.to_string()))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| Error::input(path, "-", e.to_string()))?;
         parse_scene(&text, path)
     }
 
@@ -146,20 +147,31 @@ impl Scene {
         let g = self.domain.grid();
         let want = vec![g.n[2], g.n[1], g.n[0]];
         let (shape, data) = crate::output::npy::read_f32(p).map_err(|m| {
-            Error::input(&self.source, "coverage.initial", format!("{}: {m}", p.display()))
+            Error::input(
+                &self.source,
+                "coverage.initial",
+                format!("{}: {m}", p.display()),
+            )
         })?;
         if shape != want {
             return Err(Error::input(
                 &self.source,
                 "coverage.initial",
-                format!("{}: shape {shape:?}, the domain needs {want:?} (nz, ny, nx)", p.display()),
+                format!(
+                    "{}: shape {shape:?}, the domain needs {want:?} (nz, ny, nx)",
+                    p.display()
+                ),
             ));
         }
         if let Some(i) = data.iter().position(|v| !v.is_finite() || *v < 0.0) {
             return Err(Error::input(
                 &self.source,
                 "coverage.initial",
-                format!("{}: value {} at flat index {i} is not a finite non-negative number", p.display(), data[i]),
+                format!(
+                    "{}: value {} at flat index {i} is not a finite non-negative number",
+                    p.display(),
+                    data[i]
+                ),
             ));
         }
         Ok(Some(data))

@@ -77,7 +77,13 @@ fn toml_error(file: &Path, text: &str, e: &toml::de::Error, key: &str) -> Error 
     let line = e
         .span()
         .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-    let msg = e.message().lines().next().unwrap_or("invalid TOML").trim().to_string();
+    let msg = e
+        .message()
+        .lines()
+        .next()
+        .unwrap_or("invalid TOML")
+        .trim()
+        .to_string();
     let msg = match line {
         Some(l) => format!("{msg} (line {l})"),
         None => msg,
@@ -105,14 +111,30 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
 
     // [domain]
     let d = raw.domain.unwrap_or_default();
-    let min = c.array::<3>("domain.min", d.min.as_deref().ok_or_else(|| c.err("domain.min", "is required"))?)?;
-    let max = c.array::<3>("domain.max", d.max.as_deref().ok_or_else(|| c.err("domain.max", "is required"))?)?;
+    let min = c.array::<3>(
+        "domain.min",
+        d.min
+            .as_deref()
+            .ok_or_else(|| c.err("domain.min", "is required"))?,
+    )?;
+    let max = c.array::<3>(
+        "domain.max",
+        d.max
+            .as_deref()
+            .ok_or_else(|| c.err("domain.max", "is required"))?,
+    )?;
     let voxel = c.positive("domain.voxel", d.voxel.unwrap_or(1.0))?;
     let mut voxels: u64 = 1;
     for a in 0..3 {
         let ext = max[a] - min[a];
         if ext <= 0.0 {
-            return Err(c.err("domain.max", format!("must exceed domain.min on axis {a} ({} ≤ {})", max[a], min[a])));
+            return Err(c.err(
+                "domain.max",
+                format!(
+                    "must exceed domain.min on axis {a} ({} ≤ {})",
+                    max[a], min[a]
+                ),
+            ));
         }
         if !whole_multiple(ext, voxel) {
             return Err(c.err(
@@ -151,16 +173,25 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
     let p = raw.planner.unwrap_or_default();
     let og = p.orientation_grid.unwrap_or_else(|| vec![19, 36]);
     if og.len() != 2 {
-        return Err(c.err("planner.orientation_grid", format!("expected 2 integers, got {}", og.len())));
+        return Err(c.err(
+            "planner.orientation_grid",
+            format!("expected 2 integers, got {}", og.len()),
+        ));
     }
     for (i, n) in og.iter().enumerate() {
         if !(1..=4096).contains(n) {
-            return Err(c.err(&format!("planner.orientation_grid[{i}]"), format!("must be in 1..=4096, got {n}")));
+            return Err(c.err(
+                &format!("planner.orientation_grid[{i}]"),
+                format!("must be in 1..=4096, got {n}"),
+            ));
         }
     }
     let theta_max_deg = c.finite("planner.theta_max_deg", p.theta_max_deg.unwrap_or(89.0))?;
     if !(theta_max_deg > 0.0 && theta_max_deg < 90.0) {
-        return Err(c.err("planner.theta_max_deg", format!("must be in (0, 90) degrees, got {theta_max_deg}")));
+        return Err(c.err(
+            "planner.theta_max_deg",
+            format!("must be in (0, 90) degrees, got {theta_max_deg}"),
+        ));
     }
     let planner = Planner {
         subdomain: c.positive("planner.subdomain", p.subdomain.unwrap_or(10.0))?,
@@ -169,16 +200,27 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         u_max: c.positive("planner.u_max", p.u_max.unwrap_or(2.0))?,
         hold_time: c.positive("planner.hold_time", p.hold_time.unwrap_or(1.0))?,
         stall_time: c.positive("planner.stall_time", p.stall_time.unwrap_or(10.0))?,
-        stall_distance: c.non_negative("planner.stall_distance", p.stall_distance.unwrap_or(0.5))?,
+        stall_distance: c
+            .non_negative("planner.stall_distance", p.stall_distance.unwrap_or(0.5))?,
     };
     if !whole_multiple(planner.subdomain, voxel) {
-        return Err(c.err("planner.subdomain", format!("{} m is not a whole number of {voxel} m voxels", planner.subdomain)));
+        return Err(c.err(
+            "planner.subdomain",
+            format!(
+                "{} m is not a whole number of {voxel} m voxels",
+                planner.subdomain
+            ),
+        ));
     }
     for a in 0..3 {
         if !whole_multiple(max[a] - min[a], planner.subdomain) {
             return Err(c.err(
                 "planner.subdomain",
-                format!("the extent {} m on axis {a} is not a whole number of {} m subdomains", max[a] - min[a], planner.subdomain),
+                format!(
+                    "the extent {} m on axis {a} is not a whole number of {} m subdomains",
+                    max[a] - min[a],
+                    planner.subdomain
+                ),
             ));
         }
     }
@@ -186,10 +228,16 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
     // [agent_defaults] and [[agents]]
     let defaults = raw.agent_defaults.unwrap_or_default();
     if defaults.position.is_some() {
-        return Err(c.err("agent_defaults.position", "belongs to each [[agents]] entry, not to the defaults"));
+        return Err(c.err(
+            "agent_defaults.position",
+            "belongs to each [[agents]] entry, not to the defaults",
+        ));
     }
     if defaults.attitude_deg.is_some() {
-        return Err(c.err("agent_defaults.attitude_deg", "belongs to each [[agents]] entry, not to the defaults"));
+        return Err(c.err(
+            "agent_defaults.attitude_deg",
+            "belongs to each [[agents]] entry, not to the defaults",
+        ));
     }
     let entries = raw.agents.unwrap_or_default();
     if entries.is_empty() {
@@ -213,7 +261,10 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
                 if d <= rr {
                     return Err(c.err(
                         &format!("agents[{j}].position"),
-                        format!("overlaps agent {} (distance {d:.3} m ≤ r_i + r_j = {rr} m)", i + 1),
+                        format!(
+                            "overlaps agent {} (distance {d:.3} m ≤ r_i + r_j = {rr} m)",
+                            i + 1
+                        ),
                     ));
                 }
             }
@@ -221,7 +272,10 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
             if !(rz > rr && rz < a.range) {
                 return Err(c.err(
                     &format!("agents[{i}].rz"),
-                    format!("R_z = {rz} m must lie strictly between r_i + r_j = {rr} m and R_i = {} m", a.range),
+                    format!(
+                        "R_z = {rz} m must lie strictly between r_i + r_j = {rr} m and R_i = {} m",
+                        a.range
+                    ),
                 ));
             }
         }
@@ -266,7 +320,13 @@ fn resolve_agent(
     planner: &Planner,
 ) -> Result<AgentParams, Error> {
     // A key's name: the agent's own when it sets it, else the default's.
-    let key = |k: &str, own: bool| if own { format!("agents[{i}].{k}") } else { format!("agent_defaults.{k}") };
+    let key = |k: &str, own: bool| {
+        if own {
+            format!("agents[{i}].{k}")
+        } else {
+            format!("agent_defaults.{k}")
+        }
+    };
     macro_rules! pick {
         ($f:ident, $def:expr) => {
             match (&e.$f, &d.$f) {
@@ -276,13 +336,19 @@ fn resolve_agent(
             }
         };
     }
-    let pos_v = e.position.as_deref().ok_or_else(|| c.err(&format!("agents[{i}].position"), "is required"))?;
+    let pos_v = e
+        .position
+        .as_deref()
+        .ok_or_else(|| c.err(&format!("agents[{i}].position"), "is required"))?;
     let position = c.array::<3>(&format!("agents[{i}].position"), pos_v)?;
     for a in 0..3 {
         if position[a] < domain.min[a] || position[a] > domain.max[a] {
             return Err(c.err(
                 &format!("agents[{i}].position"),
-                format!("{position:?} lies outside the domain {:?}–{:?}", domain.min, domain.max),
+                format!(
+                    "{position:?} lies outside the domain {:?}–{:?}",
+                    domain.min, domain.max
+                ),
             ));
         }
     }
@@ -291,11 +357,17 @@ fn resolve_agent(
     let att = c.array::<3>(&akey, &att_v)?;
     let tmax = planner.theta_max.to_degrees();
     if att[1].abs() > tmax {
-        return Err(c.err(&akey, format!("pitch {} is outside ±theta_max_deg = {tmax}", att[1])));
+        return Err(c.err(
+            &akey,
+            format!("pitch {} is outside ±theta_max_deg = {tmax}", att[1]),
+        ));
     }
     for k in [0, 2] {
         if !(-180.0..=180.0).contains(&att[k]) {
-            return Err(c.err(&akey, format!("angle {} is outside [-180, 180] degrees", att[k])));
+            return Err(c.err(
+                &akey,
+                format!("angle {} is outside [-180, 180] degrees", att[k]),
+            ));
         }
     }
 
@@ -332,7 +404,11 @@ fn resolve_agent(
     };
     Ok(AgentParams {
         position,
-        attitude: [att[0].to_radians(), att[1].to_radians(), att[2].to_radians()],
+        attitude: [
+            att[0].to_radians(),
+            att[1].to_radians(),
+            att[2].to_radians(),
+        ],
         range,
         body_radius,
         half_angle: ha.to_radians(),

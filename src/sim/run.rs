@@ -52,7 +52,12 @@ fn mode_counts(st: &SimState) -> String {
 
 /// Run `scene` on `field`, writing into `opts.out_dir`. `stop` ends the run
 /// early (after the current step, with every output written).
-pub fn run(scene: &Scene, field: &mut dyn CoverageField, opts: &RunOptions, stop: &AtomicBool) -> Result<RunOutcome, Error> {
+pub fn run(
+    scene: &Scene,
+    field: &mut dyn CoverageField,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+) -> Result<RunOutcome, Error> {
     let wall = Instant::now();
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
@@ -110,7 +115,12 @@ pub fn run(scene: &Scene, field: &mut dyn CoverageField, opts: &RunOptions, stop
         advance(&ctx, &mut st, field)?;
         if st.steps % 256 == 0 {
             bar.set_position(st.steps);
-            bar.set_message(format!("t={:.0}s E/E0={:.3e} {}", st.t, st.error_norm(), mode_counts(&st)));
+            bar.set_message(format!(
+                "t={:.0}s E/E0={:.3e} {}",
+                st.t,
+                st.error_norm(),
+                mode_counts(&st)
+            ));
         }
     })();
     bar.finish_and_clear();
@@ -126,7 +136,14 @@ pub fn run(scene: &Scene, field: &mut dyn CoverageField, opts: &RunOptions, stop
     if q.iter().all(|v| v.is_finite()) {
         write_f32(&out.join("field.npy"), &[g.n[2], g.n[1], g.n[0]], &q)?;
     }
-    let summary = Summary::new(scene, &st, &info.backend, &info.adapter, wall.elapsed().as_secs_f64(), reason);
+    let summary = Summary::new(
+        scene,
+        &st,
+        &info.backend,
+        &info.adapter,
+        wall.elapsed().as_secs_f64(),
+        reason,
+    );
     summary.write(&out.join("summary.json"))?;
     result?;
     Ok(RunOutcome { summary, state: st })

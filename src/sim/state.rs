@@ -96,6 +96,8 @@ pub struct Monitors {
     pub first_collision: Option<(f64, usize, usize)>,
     /// Pairs in contact at the last check (row-major upper triangle flags).
     pub in_contact: Vec<bool>,
+    /// Agent-steps in which the contact filter changed a displacement.
+    pub contact_filter_steps: u64,
     /// Rises of `E` beyond float tolerance.
     pub error_rises: u64,
     /// First rise: time and size.
@@ -168,6 +170,7 @@ impl SimState {
                 collisions: 0,
                 first_collision: None,
                 in_contact: vec![false; n * n],
+                contact_filter_steps: 0,
                 error_rises: 0,
                 first_error_rise: None,
             },

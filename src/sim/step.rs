@@ -9,10 +9,12 @@ use super::state::{AgentState, SimState};
 use crate::error::Error;
 use crate::field::{AgentView, Ball, CoverageField, Grid, Subdomains};
 use crate::model::automaton::{at_target, guard, small, Mode, Transition};
-use crate::model::control::{attitude_rates, cap, effort_rate, local_command, weighted_effort_rate, world_to_body};
+use crate::model::control::{
+    attitude_rates, cap, effort_rate, local_command, weighted_effort_rate, world_to_body,
+};
 use crate::model::coverage::local_terms;
-use crate::model::kinematics::{integrate, Command};
-use crate::model::navigation::{navigation_velocity, Obstacle};
+use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity, Command};
+use crate::model::navigation::{contact_filter, navigation_velocity, Obstacle};
 use crate::model::planner::{best_orientation, choose_waypoint, orientation_candidates};
 use crate::model::sensing::Sensor;
 use crate::scene::Scene;
@@ -67,22 +69,55 @@ pub fn augmentation_balls(scene: &Scene, agents: &[AgentState], i: usize) -> Vec
 
 /// The sensors of every agent at the current state.
 pub fn sensors(scene: &Scene, agents: &[AgentState]) -> Vec<Sensor> {
-    agents.iter().zip(&scene.agents).map(|(s, a)| s.sensor(a)).collect()
+    agents
+        .iter()
+        .zip(&scene.agents)
+        .map(|(s, a)| s.sensor(a))
+        .collect()
+}
+
+/// The other agents as obstacles of agent `i`, with the pair's `R_z`.
+pub fn obstacles_of(scene: &Scene, agents: &[AgentState], i: usize) -> Vec<Obstacle> {
+    let a = &scene.agents[i];
+    (0..agents.len())
+        .filter(|&j| j != i)
+        .map(|j| Obstacle {
+            p: agents[j].p,
+            r: scene.agents[j].body_radius,
+            rz: a.rz_with(scene.agents[j].body_radius),
+        })
+        .collect()
 }
 
 /// Waypoint selection on entry to global mode (eq. 31) and the orientation
 /// `Ω*` at the chosen waypoint (eq. 32).
-fn enter_global(ctx: &StepContext, st: &mut SimState, i: usize, balls: &[Ball], field: &mut dyn CoverageField) -> Result<(), Error> {
+fn enter_global(
+    ctx: &StepContext,
+    st: &mut SimState,
+    i: usize,
+    balls: &[Ball],
+    field: &mut dyn CoverageField,
+) -> Result<(), Error> {
     let a = &ctx.scene.agents[i];
     let sums = field.subdomain_sums(balls)?;
     let ag = &mut st.agents[i];
     ag.leader = false;
     ag.wait_clock = 0.0;
     ag.stall_ref = (ag.p, st.t);
-    ag.waypoint = choose_waypoint(ag.p, &ctx.centroids, &sums, a.lambda0, a.lambda1, ag.gamma_acc);
+    ag.waypoint = choose_waypoint(
+        ag.p,
+        &ctx.centroids,
+        &sums,
+        a.lambda0,
+        a.lambda1,
+        ag.gamma_acc,
+    );
     if let Some(j) = ag.waypoint {
         ag.p_star = ctx.centroids[j];
-        let sensor = Sensor { p: ag.p_star, ..ag.sensor(a) };
+        let sensor = Sensor {
+            p: ag.p_star,
+            ..ag.sensor(a)
+        };
         let scores = field.orientation_scores(&sensor, balls, &ctx.candidates)?;
         ag.att_star = best_orientation(&ctx.candidates, &scores);
     }
@@ -90,10 +125,19 @@ fn enter_global(ctx: &StepContext, st: &mut SimState, i: usize, balls: &[Ball], 
 }
 
 /// `Ω**` at the current waypoint (eq. 32), on entry to scan.
-fn enter_scan(ctx: &StepContext, st: &mut SimState, i: usize, balls: &[Ball], field: &mut dyn CoverageField) -> Result<(), Error> {
+fn enter_scan(
+    ctx: &StepContext,
+    st: &mut SimState,
+    i: usize,
+    balls: &[Ball],
+    field: &mut dyn CoverageField,
+) -> Result<(), Error> {
     let a = &ctx.scene.agents[i];
     let ag = &mut st.agents[i];
-    let sensor = Sensor { p: ag.p_star, ..ag.sensor(a) };
+    let sensor = Sensor {
+        p: ag.p_star,
+        ..ag.sensor(a)
+    };
     let scores = field.orientation_scores(&sensor, balls, &ctx.candidates)?;
     ag.att_star = best_orientation(&ctx.candidates, &scores);
     Ok(())
@@ -113,10 +157,16 @@ fn check_finite(vals: &[f64], quantity: &str, agent: usize, t: f64) -> Result<()
 
 /// Phase 1 at time `t`: terms from `Q(t)`, guards and entry actions, commands.
 /// Sets `st.error = E(t)` and every agent's `e_hat`, `terms`, `mode`, `cmd`.
-pub fn decide(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageField) -> Result<(), Error> {
+pub fn decide(
+    ctx: &StepContext,
+    st: &mut SimState,
+    field: &mut dyn CoverageField,
+) -> Result<(), Error> {
     let scene = ctx.scene;
     let n = st.agents.len();
-    let balls: Vec<Vec<Ball>> = (0..n).map(|i| augmentation_balls(scene, &st.agents, i)).collect();
+    let balls: Vec<Vec<Ball>> = (0..n)
+        .map(|i| augmentation_balls(scene, &st.agents, i))
+        .collect();
     let views: Vec<AgentView> = (0..n)
         .map(|i| AgentView {
             sensor: st.agents[i].sensor(&scene.agents[i]),
@@ -125,12 +175,20 @@ pub fn decide(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageFiel
         .collect();
     let terms = field.local_terms(&views)?;
     if !terms.error.is_finite() {
-        return Err(Error::NonFinite { quantity: "field error E".into(), agent: 0, time: st.t });
+        return Err(Error::NonFinite {
+            quantity: "field error E".into(),
+            agent: 0,
+            time: st.t,
+        });
     }
     st.error = terms.error;
     for (i, li) in terms.agents.iter().enumerate() {
         if !li.is_finite() {
-            return Err(Error::NonFinite { quantity: "local terms a0..a5".into(), agent: i + 1, time: st.t });
+            return Err(Error::NonFinite {
+                quantity: "local terms a0..a5".into(),
+                agent: i + 1,
+                time: st.t,
+            });
         }
         let ag = &mut st.agents[i];
         ag.e_hat = li.e_hat();
@@ -144,18 +202,23 @@ pub fn decide(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageFiel
         let ag = &st.agents[i];
         let is_small = small(ag.e_hat, a.eps[0]);
         let at = match ag.mode {
-            Mode::Global => ag.waypoint.is_some() && at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2]),
+            Mode::Global => {
+                ag.waypoint.is_some()
+                    && at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2])
+            }
             Mode::Scan => at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2]),
             _ => false,
         };
         let hold_done = ag.mode == Mode::Hold && ag.hold_clock >= hold_time - 1e-9;
         let mut query_err = None;
-        let tr = guard(ag.mode, is_small, at, hold_done, || match (ag.waypoint, field.subdomain_sums(&balls[i])) {
-            (Some(j), Ok(s)) => s[j].full,
-            (None, _) => true,
-            (_, Err(e)) => {
-                query_err = Some(e);
-                false
+        let tr = guard(ag.mode, is_small, at, hold_done, || {
+            match (ag.waypoint, field.subdomain_sums(&balls[i])) {
+                (Some(j), Ok(s)) => s[j].full,
+                (None, _) => true,
+                (_, Err(e)) => {
+                    query_err = Some(e);
+                    false
+                }
             }
         });
         if let Some(e) = query_err {
@@ -170,7 +233,10 @@ pub fn decide(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageFiel
                 Mode::Hold => st.agents[i].hold_clock = 0.0,
                 Mode::Local => st.agents[i].leader = false,
             }
-        } else if st.agents[i].mode == Mode::Global && st.agents[i].waypoint.is_none() && st.agents[i].wait_clock >= hold_time - 1e-9 {
+        } else if st.agents[i].mode == Mode::Global
+            && st.agents[i].waypoint.is_none()
+            && st.agents[i].wait_clock >= hold_time - 1e-9
+        {
             // Every subdomain was full: select again after waiting hold_time.
             enter_global(ctx, st, i, &balls[i], field)?;
         }
@@ -184,16 +250,18 @@ pub fn decide(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageFiel
             Mode::Local => local_command(&ag.terms, &a.gains),
             Mode::Global => match ag.waypoint {
                 Some(_) => {
-                    let obstacles: Vec<Obstacle> = (0..n)
-                        .filter(|&j| j != i)
-                        .map(|j| Obstacle {
-                            p: st.agents[j].p,
-                            r: scene.agents[j].body_radius,
-                            rz: a.rz_with(scene.agents[j].body_radius),
-                        })
-                        .collect();
+                    let obstacles = obstacles_of(scene, &st.agents, i);
                     let u_max = scene_u_max(scene);
-                    let v = navigation_velocity(ag.p, ag.p_star, a.body_radius, a.range, &obstacles, u_max, scene.time.dt, ag.leader);
+                    let v = navigation_velocity(
+                        ag.p,
+                        ag.p_star,
+                        a.body_radius,
+                        a.range,
+                        &obstacles,
+                        u_max,
+                        scene.time.dt,
+                        ag.leader,
+                    );
                     Command {
                         lin: world_to_body(ag.att, v),
                         rates: attitude_rates(ag.att_star, ag.att),
@@ -209,7 +277,11 @@ pub fn decide(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageFiel
         };
         let cmd = cap(cmd, a.max_speed, a.max_rate);
         if !cmd.is_finite() {
-            return Err(Error::NonFinite { quantity: "command".into(), agent: i + 1, time: st.t });
+            return Err(Error::NonFinite {
+                quantity: "command".into(),
+                agent: i + 1,
+                time: st.t,
+            });
         }
         st.agents[i].cmd = cmd;
     }
@@ -227,15 +299,48 @@ fn scene_u_max(scene: &Scene) -> f64 {
 
 /// Phase 2: `Q(t + dt) = Q(t) + dt Σ S(q_i(t), ·)`, kinematics to `t + dt`,
 /// effort, clocks, and the deadlock rule.
-pub fn advance(ctx: &StepContext, st: &mut SimState, field: &mut dyn CoverageField) -> Result<(), Error> {
+pub fn advance(
+    ctx: &StepContext,
+    st: &mut SimState,
+    field: &mut dyn CoverageField,
+) -> Result<(), Error> {
     let scene = ctx.scene;
     let dt = scene.time.dt;
     field.deposit(&sensors(scene, &st.agents), dt)?;
     let lo = ctx.grid.min;
     let hi = ctx.grid.max();
-    for (i, ag) in st.agents.iter_mut().enumerate() {
+    let n = st.agents.len();
+    // Agents move in order, each against the others' latest positions, so the
+    // contact filter bounds every pair's distance below by min(limit, before).
+    for i in 0..n {
         let a = &scene.agents[i];
-        let (p, att) = integrate(ag.p, ag.att, &ag.cmd, dt, scene.planner.theta_max, lo, hi);
+        let obstacles = obstacles_of(scene, &st.agents, i);
+        let ag = &mut st.agents[i];
+        let v = world_velocity(ag.att, &ag.cmd);
+        let p0 = ag.p;
+        let clipped = clip_to_box(
+            [p0[0] + dt * v[0], p0[1] + dt * v[1], p0[2] + dt * v[2]],
+            lo,
+            hi,
+        );
+        let dp = [clipped[0] - p0[0], clipped[1] - p0[1], clipped[2] - p0[2]];
+        let (dp, filtered) = contact_filter(p0, dp, a.body_radius, &obstacles);
+        let mut p = clip_to_box([p0[0] + dp[0], p0[1] + dp[1], p0[2] + dp[2]], lo, hi);
+        if p != [p0[0] + dp[0], p0[1] + dp[1], p0[2] + dp[2]]
+            && contact_filter(
+                p0,
+                [p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]],
+                a.body_radius,
+                &obstacles,
+            )
+            .1
+        {
+            p = p0; // the box and a neighbour disagree: stay put
+        }
+        if filtered {
+            st.monitors.contact_filter_steps += 1;
+        }
+        let att = attitude_step(ag.att, &ag.cmd, dt, scene.planner.theta_max);
         check_finite(&p, "position", i, st.t)?;
         check_finite(&att, "attitude", i, st.t)?;
         ag.p = p;
