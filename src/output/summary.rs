@@ -92,6 +92,8 @@ pub struct Summary {
     pub first_collision: Option<serde_json::Value>,
     /// Agent-steps in which the contact filter changed a displacement.
     pub contact_filter_steps: u64,
+    /// Waypoints given up because a neighbour sat on them.
+    pub waypoint_reselections: u64,
     /// Rises of `E` beyond float tolerance.
     pub error_rises: u64,
     /// First rise: `{t, amount}`.
@@ -142,6 +144,7 @@ impl Summary {
                 .first_collision
                 .map(|(t, i, j)| serde_json::json!({"t": t, "pair": [i, j]})),
             contact_filter_steps: m.contact_filter_steps,
+            waypoint_reselections: m.waypoint_reselections,
             error_rises: m.error_rises,
             first_error_rise: m
                 .first_error_rise

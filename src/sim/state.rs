@@ -98,6 +98,8 @@ pub struct Monitors {
     pub in_contact: Vec<bool>,
     /// Agent-steps in which the contact filter changed a displacement.
     pub contact_filter_steps: u64,
+    /// Waypoints given up because a neighbour sat on them.
+    pub waypoint_reselections: u64,
     /// Rises of `E` beyond float tolerance.
     pub error_rises: u64,
     /// First rise: time and size.
@@ -171,6 +173,7 @@ impl SimState {
                 first_collision: None,
                 in_contact: vec![false; n * n],
                 contact_filter_steps: 0,
+                waypoint_reselections: 0,
                 error_rises: 0,
                 first_error_rise: None,
             },

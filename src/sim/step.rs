@@ -14,7 +14,7 @@ use crate::model::control::{
 };
 use crate::model::coverage::local_terms;
 use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity, Command};
-use crate::model::navigation::{contact_filter, navigation_velocity, Obstacle};
+use crate::model::navigation::{contact_filter, navigation_velocity, Obstacle, CONTACT_CLEARANCE};
 use crate::model::planner::{best_orientation, choose_waypoint, orientation_candidates};
 use crate::model::sensing::Sensor;
 use crate::scene::Scene;
@@ -74,6 +74,20 @@ pub fn sensors(scene: &Scene, agents: &[AgentState]) -> Vec<Sensor> {
         .zip(&scene.agents)
         .map(|(s, a)| s.sensor(a))
         .collect()
+}
+
+/// Whether agent `i`'s waypoint lies within `r_i + r_j + CONTACT_CLEARANCE` of
+/// a neighbour `j` that is within `R_i` of `i`: the recentered barrier
+/// (eq. 34) would then draw `i` to contact with `j` instead of to `p*`.
+pub fn waypoint_occupied(scene: &Scene, agents: &[AgentState], i: usize) -> bool {
+    let a = &scene.agents[i];
+    let me = &agents[i];
+    me.waypoint.is_some()
+        && agents.iter().enumerate().any(|(j, o)| {
+            j != i
+                && dist(me.p, o.p) <= a.range
+                && dist(me.p_star, o.p) <= a.body_radius + scene.agents[j].body_radius + CONTACT_CLEARANCE
+        })
 }
 
 /// The other agents as obstacles of agent `i`, with the pair's `R_z`.
@@ -239,6 +253,12 @@ pub fn decide(
         {
             // Every subdomain was full: select again after waiting hold_time.
             enter_global(ctx, st, i, &balls[i], field)?;
+        } else if st.agents[i].mode == Mode::Global && waypoint_occupied(scene, &st.agents, i) {
+            // A neighbour within range sits on the waypoint: give it up. The
+            // neighbour's augmentation ball makes that subdomain full for i,
+            // so the new choice differs.
+            enter_global(ctx, st, i, &balls[i], field)?;
+            st.monitors.waypoint_reselections += 1;
         }
     }
 

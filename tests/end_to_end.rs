@@ -1,0 +1,74 @@
+//! End to end through the binary: `quick.toml` and a crowded scene reach full
+//! coverage, `E/E0` never increases, no pair ever touches, every mode of the
+//! automaton is visited, and the output files have the columns of SPEC §4.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+fn run_scene(name: &str, out: &Path) -> serde_json::Value {
+    let status = Command::new(env!("CARGO_BIN_EXE_covsim"))
+        .args(["run", common::scene_path(name).to_str().unwrap(), "--backend", "cpu", "--quiet", "--out"])
+        .arg(out)
+        .status()
+        .expect("run covsim");
+    assert!(status.success(), "covsim run {name} failed: {status}");
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn check_run(name: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_scene(name, dir.path());
+    // Full coverage in finite time, and the milestones in order.
+    let t = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{name}: {k} is null"));
+    assert!(t("t_90") <= t("t_99") && t("t_99") <= t("t_999") && t("t_999") <= t("t_full"));
+    assert!(s["error_norm_final"].as_f64().unwrap() <= 1e-10);
+    assert_eq!(s["stop_reason"], "full_coverage");
+    // Safety.
+    assert_eq!(s["collisions"], 0, "{name}: collisions");
+    assert!(s["min_separation_margin"].as_f64().unwrap() > 0.0);
+    assert_eq!(s["error_rises"], 0);
+    // Every mode visited by some agent.
+    for m in ["local", "global", "scan", "hold"] {
+        let total: f64 = s["agents"].as_array().unwrap().iter().map(|a| a["time_in_mode"][m].as_f64().unwrap()).sum();
+        assert!(total > 0.0, "{name}: mode {m} never visited");
+    }
+    // E/E0 never increases, row by row of metrics.csv.
+    let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    let mut lines = metrics.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("t,error_norm,min_separation_margin,mode_1,effort_1"));
+    let mut prev = f64::INFINITY;
+    let mut rows = 0;
+    for l in lines {
+        let e: f64 = l.split(',').nth(1).unwrap().parse().unwrap();
+        assert!(e <= prev * (1.0 + 1e-12) + 1e-300, "{name}: E/E0 rose from {prev} to {e}");
+        let margin: f64 = l.split(',').nth(2).unwrap().parse().unwrap();
+        assert!(margin > 0.0, "{name}: contact in metrics row {l}");
+        prev = e;
+        rows += 1;
+    }
+    assert!(rows > 10);
+    // trajectory.csv has the SPEC columns and one row per agent per record.
+    let traj = std::fs::read_to_string(dir.path().join("trajectory.csv")).unwrap();
+    assert_eq!(traj.lines().next().unwrap(), "t,agent,mode,x,y,z,phi,theta,psi,u,v,w,q,r,s,e_hat");
+    let n = s["agents"].as_array().unwrap().len();
+    assert_eq!(traj.lines().count() - 1, rows * n);
+    // field.npy: float32 (nz, ny, nx), every voxel covered.
+    let (shape, q) = covsim::output::npy::read_f32(&dir.path().join("field.npy")).unwrap();
+    let g = &s["grid"]["shape"];
+    assert_eq!(shape, (0..3).map(|k| g[k].as_u64().unwrap() as usize).collect::<Vec<_>>());
+    let target = s["target"].as_f64().unwrap() as f32;
+    assert!(q.iter().all(|&v| v >= target), "{name}: a voxel below C* at full coverage");
+}
+
+#[test]
+fn quick_scene_reaches_full_coverage_safely() {
+    check_run("quick.toml");
+}
+
+#[test]
+fn crowded_scene_reaches_full_coverage_safely() {
+    check_run("crowded.toml");
+}
