@@ -10,7 +10,10 @@
 //! - [`sim`]: plain agent state and the stepping loop that runs the hybrid automaton.
 //! - [`field`]: the [`field::CoverageField`] trait and its CPU and GPU backends.
 //! - [`output`]: `summary.json`, `metrics.csv`, `trajectory.csv`, `field.npy`.
+//! - [`bench`]: the benchmark matrix of `covsim bench`.
+//! - [`viz`]: plots, slice renders, VTK export and the reproduction report.
 
+pub mod bench;
 pub mod error;
 pub mod field;
 pub mod model;
@@ -18,4 +21,5 @@ pub mod model;
 pub mod output;
 pub mod scene;
 pub mod sim;
+pub mod viz;
 pub use error::Error;

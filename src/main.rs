@@ -35,31 +35,69 @@ enum BackendArg {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Simulate a scene and write summary.json, metrics.csv, trajectory.csv, field.npy.
-    Run {
-        /// Scene file (TOML).
-        scene: PathBuf,
-        /// Field backend.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: BackendArg,
-        /// Output directory (default: runs/<scene name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Override the scene's time.t_max, s.
-        #[arg(long)]
-        t_max: Option<f64>,
-        /// Record interval in simulated seconds.
-        #[arg(long, default_value_t = 1.0)]
-        record_every: f64,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    /// Simulate a scene and write summary.json, metrics.csv, trajectory.csv, field.npy
+    /// (and a checkpoint); or continue a run with --resume.
+    Run(RunArgs),
     /// Validate a scene and print what it implies.
     Check {
         /// Scene file (TOML).
         scene: PathBuf,
     },
+    /// Benchmark the scene matrix on every available backend.
+    Bench {
+        /// Backends to compare, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "cpu,gpu")]
+        backends: Vec<String>,
+        /// Also write the results as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Only these scenes of the matrix (file names), comma-separated.
+        #[arg(long, value_delimiter = ',')]
+        scenes: Vec<String>,
+        /// Folder holding the matrix's scenes.
+        #[arg(long, default_value = "scenes")]
+        scenes_dir: PathBuf,
+        /// Wall seconds of stepping per scene and backend.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+    },
+    /// Plot a run: RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png.
+    Plot(covsim::viz::cli::PlotArgs),
+    /// Overlay the error and effort curves of several runs; print a table.
+    Compare(covsim::viz::cli::CompareArgs),
+    /// Render a slice of the coverage field Q (or every snapshot with --frames).
+    Render(covsim::viz::cli::RenderArgs),
+    /// Regenerate docs/reproduction.md from the paper trials' run directories.
+    Report(covsim::viz::cli::ReportArgs),
+}
+
+/// Arguments of `covsim run`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scene file (TOML); with --resume, default RUN_DIR/scene.toml.
+    #[arg(required_unless_present = "resume")]
+    scene: Option<PathBuf>,
+    /// Field backend.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendArg,
+    /// Output directory (default: runs/<scene name>).
+    #[arg(long, conflicts_with = "resume")]
+    out: Option<PathBuf>,
+    /// Override the scene's time.t_max, s (with --resume: default the run's horizon).
+    #[arg(long, allow_hyphen_values = true)]
+    t_max: Option<f64>,
+    /// Record interval in simulated seconds [default: 1; with --resume, the run's].
+    #[arg(long, allow_hyphen_values = true)]
+    record_every: Option<f64>,
+    /// Checkpoint interval in simulated seconds (a checkpoint is also written at the end).
+    #[arg(long, allow_hyphen_values = true, default_value_t = covsim::sim::run::DEFAULT_CHECKPOINT_EVERY)]
+    checkpoint_every: f64,
+    /// Continue the run in RUN_DIR from RUN_DIR/checkpoint, appending to its outputs.
+    #[arg(long, value_name = "RUN_DIR")]
+    resume: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 fn positive_arg(name: &str, v: Option<f64>) -> Result<(), Error> {
@@ -90,32 +128,55 @@ fn backend_kind(b: BackendArg) -> covsim::field::BackendKind {
     }
 }
 
-fn cmd_run(
-    scene: PathBuf,
-    backend: BackendArg,
-    out: Option<PathBuf>,
-    t_max: Option<f64>,
-    record_every: f64,
-    quiet: bool,
-) -> Result<ExitCode, Error> {
-    positive_arg("--t-max", t_max)?;
-    positive_arg("--record-every", Some(record_every))?;
-    let sc = Scene::load(&scene)?;
-    let out =
-        out.unwrap_or_else(|| PathBuf::from("runs").join(scene.file_stem().unwrap_or_default()));
-    let mut field = open_field(&sc, backend)?;
+fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
+    positive_arg("--t-max", a.t_max)?;
+    positive_arg("--record-every", a.record_every)?;
+    positive_arg("--checkpoint-every", Some(a.checkpoint_every))?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
+        // A second signal while the first is being handled ends at once (exit 1).
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&stop))
+            .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&stop)))
             .map_err(|e| Error::Other(e.to_string()))?;
     }
-    let opts = RunOptions {
-        out_dir: out.clone(),
-        t_max,
-        record_every,
-        quiet,
+    let (out, res) = if let Some(dir) = a.resume {
+        let r = covsim::sim::run::load_resumable(&dir, a.scene.as_deref())?;
+        let mut ck = r.checkpoint;
+        let sc = r.scene;
+        let initial = Some(std::mem::take(&mut ck.field));
+        let mut field = covsim::field::open_backend(
+            backend_kind(a.backend),
+            sc.domain.grid(),
+            sc.target,
+            sc.subdomain_side(),
+            initial,
+        )?;
+        let opts = RunOptions {
+            out_dir: dir.clone(),
+            t_max: a.t_max,
+            record_every: a.record_every.unwrap_or(ck.record_every),
+            quiet: a.quiet,
+            checkpoint_every: a.checkpoint_every,
+        };
+        let res = covsim::sim::run::resume(&sc, field.as_mut(), &opts, &stop, ck, &r.path)?;
+        (dir, res)
+    } else {
+        let scene = a.scene.unwrap_or_default();
+        let sc = Scene::load(&scene)?;
+        covsim::sim::run::check_memory(&sc)?;
+        let out = a
+            .out
+            .unwrap_or_else(|| PathBuf::from("runs").join(scene.file_stem().unwrap_or_default()));
+        let mut field = open_field(&sc, a.backend)?;
+        let opts = RunOptions {
+            out_dir: out.clone(),
+            t_max: a.t_max,
+            record_every: a.record_every.unwrap_or(1.0),
+            quiet: a.quiet,
+            checkpoint_every: a.checkpoint_every,
+        };
+        (out, run(&sc, field.as_mut(), &opts, &stop)?)
     };
-    let res = run(&sc, field.as_mut(), &opts, &stop)?;
     let s = &res.summary;
     let fmt = |t: Option<f64>| t.map_or("—".to_string(), |v| format!("{v:.1} s"));
     println!(
@@ -134,14 +195,27 @@ fn cmd_run(
     );
     if s.collisions > 0 {
         eprintln!(
-            "warning: {} collision(s); first {:?}",
-            s.collisions, s.first_collision
+            "warning: {} collision(s); first {}",
+            s.collisions,
+            s.first_collision
+                .as_ref()
+                .map_or("?".into(), |v| v.to_string())
+        );
+    }
+    if s.error_rises > 0 {
+        eprintln!(
+            "warning: E rose {} time(s) beyond float tolerance; first {}",
+            s.error_rises,
+            s.first_error_rise
+                .as_ref()
+                .map_or("?".into(), |v| v.to_string())
         );
     }
     if s.stop_reason == "interrupted" {
         eprintln!(
-            "interrupted at t = {:.1} s; outputs written to {}",
+            "interrupted at t = {:.1} s; outputs and checkpoint written to {} (continue with --resume {})",
             s.sim_time,
+            out.display(),
             out.display()
         );
         return Ok(ExitCode::from(130));
@@ -209,18 +283,82 @@ fn cmd_check(scene: PathBuf) -> Result<ExitCode, Error> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn cmd_bench(
+    backends: Vec<String>,
+    json: Option<PathBuf>,
+    scenes: Vec<String>,
+    scenes_dir: PathBuf,
+    seconds: f64,
+) -> Result<ExitCode, Error> {
+    positive_arg("--seconds", Some(seconds))?;
+    let kinds = backends
+        .iter()
+        .map(|b| match b.as_str() {
+            "cpu" => Ok(covsim::field::BackendKind::Cpu),
+            "gpu" => Ok(covsim::field::BackendKind::Gpu),
+            other => Err(Error::Argument {
+                arg: "--backends".into(),
+                msg: format!("unknown backend `{other}` (cpu, gpu)"),
+            }),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    for s in &scenes {
+        if !covsim::bench::MATRIX.contains(&s.as_str()) {
+            return Err(Error::Argument {
+                arg: "--scenes".into(),
+                msg: format!("`{s}` is not in the matrix {:?}", covsim::bench::MATRIX),
+            });
+        }
+    }
+    let rows = covsim::bench::run_bench(&covsim::bench::BenchOptions {
+        backends: kinds,
+        scenes_dir,
+        only: scenes,
+        seconds,
+    })?;
+    print!("{}", covsim::bench::markdown(&rows));
+    if let Some(p) = json {
+        covsim::bench::write_json(&p, &rows)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // Die quietly on a closed pipe (`covsim check … | head`) instead of panicking.
+    #[cfg(unix)]
+    // SAFETY: setting a signal disposition to its default before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            // One line, like every other error (exit 2: bad command line).
+            let text = e.render().to_string();
+            let para: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .take_while(|l| !l.is_empty())
+                .collect();
+            eprintln!("{} (see --help)", para.join(" "));
+            return ExitCode::from(2);
+        }
+    };
     let res = match cli.command {
-        Command::Run {
-            scene,
-            backend,
-            out,
-            t_max,
-            record_every,
-            quiet,
-        } => cmd_run(scene, backend, out, t_max, record_every, quiet),
+        Command::Run(a) => cmd_run(a),
         Command::Check { scene } => cmd_check(scene),
+        Command::Bench {
+            backends,
+            json,
+            scenes,
+            scenes_dir,
+            seconds,
+        } => cmd_bench(backends, json, scenes, scenes_dir, seconds),
+        Command::Plot(a) => covsim::viz::cli::plot(&a).map(|_| ExitCode::SUCCESS),
+        Command::Compare(a) => covsim::viz::cli::compare(&a).map(|_| ExitCode::SUCCESS),
+        Command::Render(a) => covsim::viz::cli::render(&a).map(|_| ExitCode::SUCCESS),
+        Command::Report(a) => covsim::viz::cli::report(&a).map(|_| ExitCode::SUCCESS),
     };
     match res {
         Ok(code) => code,

@@ -9,7 +9,14 @@ use std::process::Command;
 
 fn run_scene(name: &str, out: &Path) -> serde_json::Value {
     let status = Command::new(env!("CARGO_BIN_EXE_covsim"))
-        .args(["run", common::scene_path(name).to_str().unwrap(), "--backend", "cpu", "--quiet", "--out"])
+        .args([
+            "run",
+            common::scene_path(name).to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+        ])
         .arg(out)
         .status()
         .expect("run covsim");
@@ -21,7 +28,10 @@ fn check_run(name: &str) {
     let dir = tempfile::tempdir().unwrap();
     let s = run_scene(name, dir.path());
     // Full coverage in finite time, and the milestones in order.
-    let t = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{name}: {k} is null"));
+    let t = |k: &str| {
+        s[k].as_f64()
+            .unwrap_or_else(|| panic!("{name}: {k} is null"))
+    };
     assert!(t("t_90") <= t("t_99") && t("t_99") <= t("t_999") && t("t_999") <= t("t_full"));
     assert!(s["error_norm_final"].as_f64().unwrap() <= 1e-10);
     assert_eq!(s["stop_reason"], "full_coverage");
@@ -31,7 +41,12 @@ fn check_run(name: &str) {
     assert_eq!(s["error_rises"], 0);
     // Every mode visited by some agent.
     for m in ["local", "global", "scan", "hold"] {
-        let total: f64 = s["agents"].as_array().unwrap().iter().map(|a| a["time_in_mode"][m].as_f64().unwrap()).sum();
+        let total: f64 = s["agents"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| a["time_in_mode"][m].as_f64().unwrap())
+            .sum();
         assert!(total > 0.0, "{name}: mode {m} never visited");
     }
     // E/E0 never increases, row by row of metrics.csv.
@@ -43,7 +58,10 @@ fn check_run(name: &str) {
     let mut rows = 0;
     for l in lines {
         let e: f64 = l.split(',').nth(1).unwrap().parse().unwrap();
-        assert!(e <= prev * (1.0 + 1e-12) + 1e-300, "{name}: E/E0 rose from {prev} to {e}");
+        assert!(
+            e <= prev * (1.0 + 1e-12) + 1e-300,
+            "{name}: E/E0 rose from {prev} to {e}"
+        );
         let margin: f64 = l.split(',').nth(2).unwrap().parse().unwrap();
         assert!(margin > 0.0, "{name}: contact in metrics row {l}");
         prev = e;
@@ -52,15 +70,26 @@ fn check_run(name: &str) {
     assert!(rows > 10);
     // trajectory.csv has the SPEC columns and one row per agent per record.
     let traj = std::fs::read_to_string(dir.path().join("trajectory.csv")).unwrap();
-    assert_eq!(traj.lines().next().unwrap(), "t,agent,mode,x,y,z,phi,theta,psi,u,v,w,q,r,s,e_hat");
+    assert_eq!(
+        traj.lines().next().unwrap(),
+        "t,agent,mode,x,y,z,phi,theta,psi,u,v,w,q,r,s,e_hat"
+    );
     let n = s["agents"].as_array().unwrap().len();
     assert_eq!(traj.lines().count() - 1, rows * n);
     // field.npy: float32 (nz, ny, nx), every voxel covered.
     let (shape, q) = covsim::output::npy::read_f32(&dir.path().join("field.npy")).unwrap();
     let g = &s["grid"]["shape"];
-    assert_eq!(shape, (0..3).map(|k| g[k].as_u64().unwrap() as usize).collect::<Vec<_>>());
+    assert_eq!(
+        shape,
+        (0..3)
+            .map(|k| g[k].as_u64().unwrap() as usize)
+            .collect::<Vec<_>>()
+    );
     let target = s["target"].as_f64().unwrap() as f32;
-    assert!(q.iter().all(|&v| v >= target), "{name}: a voxel below C* at full coverage");
+    assert!(
+        q.iter().all(|&v| v >= target),
+        "{name}: a voxel below C* at full coverage"
+    );
 }
 
 #[test]

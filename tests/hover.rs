@@ -8,16 +8,38 @@ use covsim::model::sensing::{sensing, Sensor};
 
 #[test]
 fn zero_command_for_t_seconds_gives_t_times_s() {
-    let grid = Grid { min: [0.0; 3], h: 1.0, n: [30, 24, 20] };
+    let grid = Grid {
+        min: [0.0; 3],
+        h: 1.0,
+        n: [30, 24, 20],
+    };
     let sensors = [
-        Sensor { p: [10.3, 12.1, 9.7], theta: 0.4, psi: -0.8, range: 8.0, half_angle: 1.2 },
+        Sensor {
+            p: [10.3, 12.1, 9.7],
+            theta: 0.4,
+            psi: -0.8,
+            range: 8.0,
+            half_angle: 1.2,
+        },
         // Overlapping footprint, another attitude and range.
-        Sensor { p: [16.0, 11.0, 11.0], theta: -0.2, psi: 2.5, range: 6.5, half_angle: 1.57 },
+        Sensor {
+            p: [16.0, 11.0, 11.0],
+            theta: -0.2,
+            psi: 2.5,
+            range: 6.5,
+            half_angle: 1.57,
+        },
     ];
     let (dt, steps) = (0.1, 50);
     let t = dt * steps as f64;
     for (name, mut f) in common::all_backends(&grid, 0.5, 2, None) {
-        let views: Vec<AgentView> = sensors.iter().map(|s| AgentView { sensor: *s, balls: vec![] }).collect();
+        let views: Vec<AgentView> = sensors
+            .iter()
+            .map(|s| AgentView {
+                sensor: *s,
+                balls: vec![],
+            })
+            .collect();
         for _ in 0..steps {
             f.local_terms(&views).unwrap();
             f.deposit(&sensors, dt).unwrap();
@@ -38,7 +60,13 @@ fn zero_command_for_t_seconds_gives_t_times_s() {
                 }
             }
         }
-        assert!(nonzero > 1000, "{name}: footprints too small to test ({nonzero} voxels)");
-        assert!(worst < 2e-5, "{name}: Q differs from T·S by {worst:e} (relative)");
+        assert!(
+            nonzero > 1000,
+            "{name}: footprints too small to test ({nonzero} voxels)"
+        );
+        assert!(
+            worst < 2e-5,
+            "{name}: Q differs from T·S by {worst:e} (relative)"
+        );
     }
 }

@@ -39,7 +39,14 @@ fn scripted_trace_local_global_local() {
             }
         }
     }
-    let mut field = open_backend(BackendKind::Cpu, grid.clone(), 0.5, scene.subdomain_side(), Some(q)).unwrap();
+    let mut field = open_backend(
+        BackendKind::Cpu,
+        grid.clone(),
+        0.5,
+        scene.subdomain_side(),
+        Some(q),
+    )
+    .unwrap();
     let ctx = StepContext::new(&scene);
     let e0 = field.recompute_error().unwrap();
     let mut st = SimState::new(&scene, e0);
@@ -56,7 +63,11 @@ fn scripted_trace_local_global_local() {
         advance(&ctx, &mut st, field.as_mut()).unwrap();
     }
     let modes: Vec<Mode> = trace.iter().map(|x| x.0).collect();
-    assert_eq!(&modes[..3], &[Mode::Local, Mode::Global, Mode::Local], "trace {trace:?}");
+    assert_eq!(
+        &modes[..3],
+        &[Mode::Local, Mode::Global, Mode::Local],
+        "trace {trace:?}"
+    );
     // Left local mode in the first step: nothing to cover around it.
     assert_eq!(trace[1].1, 0.0);
     // The waypoint is the one uncovered subdomain's centroid, and local mode
@@ -65,6 +76,14 @@ fn scripted_trace_local_global_local() {
     let p = trace[2].2;
     let d = ((p[0] - w[0]).powi(2) + (p[1] - w[1]).powi(2) + (p[2] - w[2]).powi(2)).sqrt();
     assert!(d < 0.1, "resumed local {d} m from the waypoint");
-    assert!(trace[2].1 >= 22.5_f64.hypot(2.5f64.hypot(2.5)) / 2.0, "arrived too early: {}", trace[2].1);
-    assert!(st.error_norm() <= 1e-10, "not covered: E/E0 = {}", st.error_norm());
+    assert!(
+        trace[2].1 >= 22.5_f64.hypot(2.5f64.hypot(2.5)) / 2.0,
+        "arrived too early: {}",
+        trace[2].1
+    );
+    assert!(
+        st.error_norm() <= 1e-10,
+        "not covered: E/E0 = {}",
+        st.error_norm()
+    );
 }

@@ -37,8 +37,15 @@ fn two_agents_swap_places_without_contact() {
             break;
         }
     }
-    assert!(min_d > 2.0 * r, "agents came within {min_d} m < r_i + r_j = {}", 2.0 * r);
-    assert!(arrived.iter().all(|a| a.is_some()), "did not both arrive: {arrived:?}, at {p:?}");
+    assert!(
+        min_d > 2.0 * r,
+        "agents came within {min_d} m < r_i + r_j = {}",
+        2.0 * r
+    );
+    assert!(
+        arrived.iter().all(|a| a.is_some()),
+        "did not both arrive: {arrived:?}, at {p:?}"
+    );
     // They had to go around each other: the pass is closer than the bump range.
     assert!(min_d < range, "never interacted (min distance {min_d})");
 }
@@ -53,5 +60,9 @@ fn lone_agent_goes_straight_and_stops_on_the_waypoint() {
             p[a] += 0.1 * v[a];
         }
     }
-    assert!(dist(p, goal) < 1e-9, "ended {} m from the waypoint", dist(p, goal));
+    assert!(
+        dist(p, goal) < 1e-9,
+        "ended {} m from the waypoint",
+        dist(p, goal)
+    );
 }

@@ -30,8 +30,18 @@ fn fd(s: &Sensor, x: [f64; 3], which: usize, h: f64) -> f64 {
 fn point_at(s: &Sensor, d: f64, phi: f64, around: f64) -> [f64; 3] {
     // A point at distance d and polar angle phi from the camera axis.
     let ax = s.axis();
-    let helper = if ax[2].abs() < 0.9 { [0.0, 0.0, 1.0] } else { [1.0, 0.0, 0.0] };
-    let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let helper = if ax[2].abs() < 0.9 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
     let n = |v: [f64; 3]| {
         let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         [v[0] / l, v[1] / l, v[2] / l]
@@ -46,13 +56,20 @@ fn point_at(s: &Sensor, d: f64, phi: f64, around: f64) -> [f64; 3] {
 
 fn check(s: &Sensor, x: [f64; 3], h: f64, tol: f64) -> f64 {
     let g = sensing_grad(s, x);
-    assert!((g.s - sensing(s, x)).abs() < 1e-12, "S differs between sensing and sensing_grad");
+    assert!(
+        (g.s - sensing(s, x)).abs() < 1e-12,
+        "S differs between sensing and sensing_grad"
+    );
     let an = [g.dp[0], g.dp[1], g.dp[2], g.dtheta, g.dpsi];
     let mut worst: f64 = 0.0;
     for k in 0..5 {
         let f = fd(s, x, k, h);
         let err = (f - an[k]).abs() / (1.0 + an[k].abs());
-        assert!(err < tol, "derivative {k} at {x:?} of {s:?}: analytic {} vs fd {f}", an[k]);
+        assert!(
+            err < tol,
+            "derivative {k} at {x:?} of {s:?}: analytic {} vs fd {f}",
+            an[k]
+        );
         worst = worst.max(err);
     }
     worst
@@ -60,7 +77,11 @@ fn check(s: &Sensor, x: [f64; 3], h: f64, tol: f64) -> f64 {
 
 fn random_sensor(rng: &mut ChaCha8Rng) -> Sensor {
     Sensor {
-        p: [rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0), rng.random_range(0.0..50.0)],
+        p: [
+            rng.random_range(-50.0..50.0),
+            rng.random_range(-50.0..50.0),
+            rng.random_range(0.0..50.0),
+        ],
         theta: rng.random_range(-1.4..1.4),
         psi: rng.random_range(-3.1..3.1),
         range: rng.random_range(3.0..15.0),
@@ -110,14 +131,25 @@ fn gradient_near_the_rim() {
         let x = point_at(&s, d, phi, rng.random_range(0.0..6.28));
         check(&s, x, 1e-8, 1e-3);
         // And at the cone boundary, inside by a little.
-        let x2 = point_at(&s, 0.5 * s.range, s.half_angle - 1e-3, rng.random_range(0.0..6.28));
+        let x2 = point_at(
+            &s,
+            0.5 * s.range,
+            s.half_angle - 1e-3,
+            rng.random_range(0.0..6.28),
+        );
         check(&s, x2, 1e-9, 1e-3);
     }
 }
 
 #[test]
 fn sensing_is_zero_outside_and_independent_of_roll() {
-    let s = Sensor { p: [0.0; 3], theta: 0.3, psi: 1.0, range: 10.0, half_angle: 1.0 };
+    let s = Sensor {
+        p: [0.0; 3],
+        theta: 0.3,
+        psi: 1.0,
+        range: 10.0,
+        half_angle: 1.0,
+    };
     assert_eq!(sensing(&s, point_at(&s, 10.5, 0.2, 0.0)), 0.0);
     assert_eq!(sensing(&s, point_at(&s, 5.0, 1.05, 0.0)), 0.0);
     // S = C1C2C3/(C2C3 + C1C3 + C1C2) at a known point: d = 5, φ = 0.5.

@@ -10,19 +10,62 @@
 
 use rayon::prelude::*;
 
-use super::footprint::for_each_in_ball;
+mod resume;
+
+use super::footprint::{ball_slabs, for_each_in_ball, for_each_in_ball_rows, front_of};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
 use crate::error::Error;
 use crate::model::coverage::{h, h_prime, h_second, LocalIntegrals};
-use crate::model::sensing::{camera_axis, sensing, sensing_grad, Sensor};
+use crate::model::sensing::{sensing_grad_in, sensing_in, Sensor, SensorFrame};
 
-/// Sensed values of one footprint: `(voxel index, S)` pairs.
+/// One sensed voxel of a footprint: its index, its subdomain and `S` there.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sensed {
+    /// Linear voxel index.
+    pub idx: u32,
+    /// Subdomain of the voxel.
+    pub sub: u32,
+    /// `S(q, p̃)`.
+    pub s: f32,
+}
+
+/// Sensed values of one slab of one agent's footprint, for the deposit.
 #[derive(Clone, Debug, Default)]
 struct Footprint {
     sensor: Option<Sensor>,
-    voxels: Vec<(u32, f32)>,
+    voxels: Vec<Sensed>,
+}
+
+/// Subdomain lookup by voxel coordinate: `sub = (z[k]·my + y[j])·mx + x[i]`.
+#[derive(Clone, Debug)]
+pub struct SubLookup {
+    x: Vec<u32>,
+    y: Vec<u32>,
+    z: Vec<u32>,
+    mx: u32,
+    my: u32,
+}
+
+impl SubLookup {
+    /// Tables for `subs` on `grid`.
+    pub fn new(grid: &Grid, subs: &Subdomains) -> SubLookup {
+        let t = |n: usize| (0..n).map(|i| (i / subs.side) as u32).collect();
+        SubLookup {
+            x: t(grid.n[0]),
+            y: t(grid.n[1]),
+            z: t(grid.n[2]),
+            mx: subs.m[0] as u32,
+            my: subs.m[1] as u32,
+        }
+    }
+
+    /// Subdomain of voxel `(i, j, k)`.
+    #[inline]
+    pub fn of(&self, i: usize, j: usize, k: usize) -> u32 {
+        (self.z[k] * self.my + self.y[j]) * self.mx + self.x[i]
+    }
 }
 
 /// The CPU field backend.
@@ -37,7 +80,11 @@ pub struct CpuField {
     sub_covered: Vec<f64>,
     /// Per subdomain: how many voxels have `Q < C*`.
     sub_under: Vec<u32>,
+    lookup: SubLookup,
+    /// Per (agent, slab) task of the last `local_terms`.
     cache: Vec<Footprint>,
+    /// Slabs per agent in the last `local_terms`.
+    slabs: usize,
     parallel: bool,
 }
 
@@ -56,6 +103,7 @@ impl CpuField {
         assert_eq!(q.len(), n, "initial field has the wrong length");
         let subs = Subdomains::new(&grid, side);
         let m = subs.len();
+        let lookup = SubLookup::new(&grid, &subs);
         let mut f = CpuField {
             grid,
             target,
@@ -64,7 +112,9 @@ impl CpuField {
             sub_error: vec![0.0; m],
             sub_covered: vec![0.0; m],
             sub_under: vec![0; m],
+            lookup,
             cache: Vec::new(),
+            slabs: 1,
             parallel: true,
         };
         f.resync();
@@ -117,53 +167,68 @@ impl CpuField {
     }
 }
 
-/// Kernel `local_terms` for one agent: the reductions of eq. 12, 15–21 over
-/// its footprint with `w = C* − Q́_i`, and the sensed values for the deposit.
+/// Kernel `local_terms` for one slab `ks` of one agent's footprint: the
+/// reductions of eq. 12, 15–21 with `w = C* − Q́_i`, and the sensed values
+/// for the deposit. The agent's terms are the sum over its slabs.
 pub fn local_terms_one(
     grid: &Grid,
     q: &[f32],
     target: f64,
     view: &AgentView,
-    out: &mut Vec<(u32, f32)>,
+    lookup: &SubLookup,
+    ks: (usize, usize),
+    out: &mut Vec<Sensed>,
 ) -> LocalIntegrals {
     out.clear();
     let s = &view.sensor;
-    let axis = camera_axis(s.theta, s.psi);
-    let cos_a = s.half_angle.cos();
+    let fr = SensorFrame::new(s);
+    let axis = fr.axis;
+    let cos_a = fr.cos_alpha;
     let mut acc = LocalIntegrals::default();
-    for_each_in_ball(grid, s.p, s.range, |idx, x| {
-        let r = [x[0] - s.p[0], x[1] - s.p[1], x[2] - s.p[2]];
-        let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-        let dot = r[0] * axis[0] + r[1] * axis[1] + r[2] * axis[2];
-        // Cone rejection without acos: φ < α ⇔ r·x̂ > cos α · d.
-        if dot <= cos_a * d2.sqrt() {
-            return;
-        }
-        let w = if in_any(&view.balls, x) {
-            -1.0
-        } else {
-            target - q[idx] as f64
-        };
-        if w > 0.0 {
-            let g = sensing_grad(s, x);
-            if g.s > 0.0 {
-                let h1 = h_prime(w);
-                acc.grad_p[0] += h1 * g.dp[0];
-                acc.grad_p[1] += h1 * g.dp[1];
-                acc.grad_p[2] += h1 * g.dp[2];
-                acc.d_theta += h1 * g.dtheta;
-                acc.d_psi += h1 * g.dpsi;
-                acc.a0 += h_second(w) * g.s * g.s;
-                acc.h1_s += h1 * g.s;
-                out.push((idx as u32, g.s as f32));
+    for_each_in_ball_rows(
+        grid,
+        s.p,
+        s.range,
+        front_of(axis, s.half_angle),
+        ks,
+        |idx, i, j, k, x| {
+            let r = [x[0] - s.p[0], x[1] - s.p[1], x[2] - s.p[2]];
+            let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+            let dot = r[0] * axis[0] + r[1] * axis[1] + r[2] * axis[2];
+            // Cone rejection without acos: φ < α ⇔ r·x̂ > cos α · d.
+            if dot <= cos_a * d2.sqrt() {
+                return;
             }
-        } else {
-            let v = sensing(s, x);
-            if v > 0.0 {
-                out.push((idx as u32, v as f32));
+            let w = if in_any(&view.balls, x) {
+                -1.0
+            } else {
+                target - q[idx] as f64
+            };
+            let sv = if w > 0.0 {
+                let g = sensing_grad_in(&fr, x);
+                if g.s > 0.0 {
+                    let h1 = h_prime(w);
+                    acc.grad_p[0] += h1 * g.dp[0];
+                    acc.grad_p[1] += h1 * g.dp[1];
+                    acc.grad_p[2] += h1 * g.dp[2];
+                    acc.d_theta += h1 * g.dtheta;
+                    acc.d_psi += h1 * g.dpsi;
+                    acc.a0 += h_second(w) * g.s * g.s;
+                    acc.h1_s += h1 * g.s;
+                }
+                g.s
+            } else {
+                sensing_in(&fr, x)
+            };
+            if sv > 0.0 {
+                out.push(Sensed {
+                    idx: idx as u32,
+                    sub: lookup.of(i, j, k),
+                    s: sv as f32,
+                });
             }
-        }
-    });
+        },
+    );
     acc.scaled(grid.cell_volume())
 }
 
@@ -190,12 +255,12 @@ pub fn orientation_scores(
         }
     });
     let score = |&(theta, psi): &(f64, f64)| -> f64 {
-        let cand = Sensor {
+        let cand = SensorFrame::new(&Sensor {
             theta,
             psi,
             ..*sensor
-        };
-        let sum: f64 = pts.iter().map(|(x, h1)| h1 * sensing(&cand, *x)).sum();
+        });
+        let sum: f64 = pts.iter().map(|(x, h1)| h1 * sensing_in(&cand, *x)).sum();
         sum * grid.cell_volume()
     };
     if parallel && pts.len() * candidates.len() > 20_000 {
@@ -227,49 +292,106 @@ impl CoverageField for CpuField {
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
-        self.cache.resize_with(views.len(), Footprint::default);
-        let (grid, q, target) = (&self.grid, &self.q[..], self.target);
-        let run = |(fp, v): (&mut Footprint, &AgentView)| {
-            fp.sensor = Some(v.sensor);
-            local_terms_one(grid, q, target, v, &mut fp.voxels)
+        // Few agents: cut each footprint into z-slabs so both cores stay busy.
+        let threads = if self.parallel {
+            rayon::current_num_threads()
+        } else {
+            1
         };
-        let agents: Vec<LocalIntegrals> = if self.parallel && views.len() > 1 {
+        let slabs = if views.is_empty() {
+            1
+        } else {
+            (2 * threads).div_ceil(views.len()).clamp(1, 8)
+        };
+        self.slabs = slabs;
+        self.cache
+            .resize_with(views.len() * slabs, Footprint::default);
+        let tasks: Vec<(usize, (usize, usize))> = views
+            .iter()
+            .enumerate()
+            .flat_map(|(a, v)| {
+                let mut s = ball_slabs(&self.grid, v.sensor.p, v.sensor.range, slabs);
+                s.resize(slabs, (0, 0));
+                s.into_iter().map(move |ks| (a, ks))
+            })
+            .collect();
+        let (grid, q, target, lookup) = (&self.grid, &self.q[..], self.target, &self.lookup);
+        let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
+            fp.sensor = Some(views[a].sensor);
+            local_terms_one(grid, q, target, &views[a], lookup, ks, &mut fp.voxels)
+        };
+        let parts: Vec<LocalIntegrals> = if self.parallel && tasks.len() > 1 {
             self.cache
                 .par_iter_mut()
-                .zip(views.par_iter())
+                .zip(tasks.par_iter())
                 .map(run)
                 .collect()
         } else {
-            self.cache.iter_mut().zip(views.iter()).map(run).collect()
+            self.cache.iter_mut().zip(tasks.iter()).map(run).collect()
         };
+        // Sum the slabs of each agent in order: deterministic.
+        let agents = parts
+            .chunks(slabs)
+            .map(|c| {
+                let mut acc = LocalIntegrals::default();
+                for p in c {
+                    acc.add(p);
+                }
+                acc
+            })
+            .collect();
         let error = self.sub_error.iter().sum::<f64>() * self.grid.cell_volume();
         Ok(StepTerms { agents, error })
     }
 
     fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
-        self.cache.resize_with(sensors.len(), Footprint::default);
-        let c = self.target;
-        for (a, s) in sensors.iter().enumerate() {
-            let mut fp = std::mem::take(&mut self.cache[a]);
-            if fp.sensor != Some(*s) {
-                // Not the pose of the last local_terms: sense again.
+        let slabs = self.slabs;
+        let fresh = self.cache.len() == sensors.len() * slabs
+            && sensors.iter().enumerate().all(|(a, s)| {
+                self.cache[a * slabs..(a + 1) * slabs]
+                    .iter()
+                    .all(|fp| fp.sensor == Some(*s))
+            });
+        if !fresh {
+            // Not the poses of the last local_terms: sense again, one slab each.
+            self.slabs = 1;
+            self.cache.resize_with(sensors.len(), Footprint::default);
+            for (a, s) in sensors.iter().enumerate() {
+                let fp = &mut self.cache[a];
                 fp.voxels.clear();
-                for_each_in_ball(&self.grid, s.p, s.range, |idx, x| {
-                    let v = sensing(s, x);
-                    if v > 0.0 {
-                        fp.voxels.push((idx as u32, v as f32));
-                    }
-                });
                 fp.sensor = Some(*s);
+                let fr = SensorFrame::new(s);
+                let lookup = &self.lookup;
+                for_each_in_ball_rows(
+                    &self.grid,
+                    s.p,
+                    s.range,
+                    front_of(fr.axis, s.half_angle),
+                    (0, usize::MAX),
+                    |idx, i, j, k, x| {
+                        let v = sensing_in(&fr, x);
+                        if v > 0.0 {
+                            fp.voxels.push(Sensed {
+                                idx: idx as u32,
+                                sub: lookup.of(i, j, k),
+                                s: v as f32,
+                            });
+                        }
+                    },
+                );
             }
-            for &(idx, sv) in &fp.voxels {
-                let idx = idx as usize;
+        }
+        let c = self.target;
+        let dtf = dt as f32;
+        for fp in &self.cache {
+            for e in &fp.voxels {
+                let idx = e.idx as usize;
                 let old = self.q[idx];
-                let new = old + (dt as f32) * sv;
+                let new = old + dtf * e.s;
                 self.q[idx] = new;
                 let (o, n) = (old as f64, new as f64);
                 if o < c {
-                    let sub = self.sub_of_index(idx);
+                    let sub = e.sub as usize;
                     self.sub_error[sub] += h(c - n) - h(c - o);
                     self.sub_covered[sub] += c.min(n) - o;
                     if n >= c {
@@ -281,8 +403,10 @@ impl CoverageField for CpuField {
                     }
                 }
             }
-            // Deposited: the cached values stay valid only for an unchanged pose.
-            self.cache[a] = fp;
+        }
+        // The cached values stay valid only for unchanged poses: forget them.
+        for fp in &mut self.cache {
+            fp.sensor = None;
         }
         Ok(())
     }
@@ -339,6 +463,16 @@ impl CoverageField for CpuField {
 
     fn read_field(&mut self) -> Result<Vec<f32>, Error> {
         Ok(self.q.clone())
+    }
+
+    fn export_sums(&self) -> Option<super::IncrementalSums> {
+        Some(self.export_incremental())
+    }
+
+    fn import_sums(&mut self, sums: &super::IncrementalSums) -> Result<bool, Error> {
+        self.import_incremental(sums)
+            .map_err(resume::import_error)?;
+        Ok(true)
     }
 }
 

@@ -1,42 +1,158 @@
 //! Footprint traversal shared by the CPU kernels: the voxels whose centres lie
 //! in the ball of radius `R` around an apex, row by row, so that work scales
-//! with the footprint and not with the domain (SPEC §2).
+//! with the footprint and not with the domain (SPEC §2). For a sector of
+//! half-angle `α ≤ 90°` each row is also cut to the half-space in front of
+//! the camera, which halves the work.
 
 use super::Grid;
 
 /// Calls `f(index, centre)` for every voxel centre within distance `radius` of
-/// `c` (closed ball), clipped to the grid. Rows along x are cut analytically.
+/// `c` (closed ball), clipped to the grid, and, when `front` is given as the
+/// camera axis, with `(x − c)·axis ≥ 0`. Rows along x are cut analytically.
 #[inline]
-pub fn for_each_in_ball(grid: &Grid, c: [f64; 3], radius: f64, mut f: impl FnMut(usize, [f64; 3])) {
+pub fn for_each_in_ball_front(
+    grid: &Grid,
+    c: [f64; 3],
+    radius: f64,
+    front: Option<[f64; 3]>,
+    mut f: impl FnMut(usize, [f64; 3]),
+) {
+    for_each_in_ball_rows(
+        grid,
+        c,
+        radius,
+        front,
+        (0, usize::MAX),
+        |idx, _, _, _, x| f(idx, x),
+    )
+}
+
+/// The slab `k ∈ [ks.0, ks.1)` of [`for_each_in_ball_front`], calling
+/// `f(index, i, j, k, centre)`.
+#[inline]
+pub fn for_each_in_ball_rows(
+    grid: &Grid,
+    c: [f64; 3],
+    radius: f64,
+    front: Option<[f64; 3]>,
+    ks: (usize, usize),
+    mut f: impl FnMut(usize, usize, usize, usize, [f64; 3]),
+) {
     let r2 = radius * radius;
     let Some((k0, k1)) = grid.span(2, c[2] - radius, c[2] + radius) else {
         return;
     };
+    let (k0, k1) = (k0.max(ks.0), k1.min(ks.1.saturating_sub(1)));
+    if k0 > k1 {
+        return;
+    }
     let Some((j0, j1)) = grid.span(1, c[1] - radius, c[1] + radius) else {
         return;
     };
     let h = grid.h;
+    // Slack so that rounding never drops a voxel the exact tests would keep.
+    let slack = 1e-9 * (1.0 + radius);
     for k in k0..=k1 {
         let z = grid.min[2] + (k as f64 + 0.5) * h;
-        let dz2 = (z - c[2]) * (z - c[2]);
-        if dz2 > r2 {
+        let dz = z - c[2];
+        if dz * dz > r2 {
             continue;
         }
         for j in j0..=j1 {
             let y = grid.min[1] + (j as f64 + 0.5) * h;
-            let rem = r2 - dz2 - (y - c[1]) * (y - c[1]);
+            let dy = y - c[1];
+            let rem = r2 - dz * dz - dy * dy;
             if rem < 0.0 {
                 continue;
             }
             let half = rem.sqrt();
-            let Some((i0, i1)) = grid.span(0, c[0] - half, c[0] + half) else {
+            let (mut lo, mut hi) = (c[0] - half, c[0] + half);
+            if let Some(a) = front {
+                // a_x (x − c_x) ≥ −(a_y dy + a_z dz)
+                let rhs = -(a[1] * dy + a[2] * dz);
+                if a[0].abs() < 1e-12 {
+                    if rhs > slack {
+                        continue;
+                    }
+                } else if a[0] > 0.0 {
+                    lo = lo.max(c[0] + rhs / a[0] - slack);
+                } else {
+                    hi = hi.min(c[0] + rhs / a[0] + slack);
+                }
+            }
+            let Some((i0, i1)) = grid.span(0, lo, hi) else {
                 continue;
             };
             let base = grid.index(0, j, k);
             for i in i0..=i1 {
                 let x = grid.min[0] + (i as f64 + 0.5) * h;
-                f(base + i, [x, y, z]);
+                f(base + i, i, j, k, [x, y, z]);
             }
+        }
+    }
+}
+
+/// Calls `f(index, centre)` for every voxel centre in the closed ball.
+#[inline]
+pub fn for_each_in_ball(grid: &Grid, c: [f64; 3], radius: f64, f: impl FnMut(usize, [f64; 3])) {
+    for_each_in_ball_front(grid, c, radius, None, f)
+}
+
+/// The camera axis to cut rows with, when the sector lies in front of the
+/// camera (`α ≤ 90°`).
+#[inline]
+pub fn front_of(axis: [f64; 3], half_angle: f64) -> Option<[f64; 3]> {
+    (half_angle <= std::f64::consts::FRAC_PI_2).then_some(axis)
+}
+
+/// The z-slabs `[k0, k1)` that split the ball around `c` into `parts` pieces.
+pub fn ball_slabs(grid: &Grid, c: [f64; 3], radius: f64, parts: usize) -> Vec<(usize, usize)> {
+    let Some((k0, k1)) = grid.span(2, c[2] - radius, c[2] + radius) else {
+        return vec![(0, 0)];
+    };
+    let n = k1 + 1 - k0;
+    let parts = parts.clamp(1, n);
+    (0..parts)
+        .map(|p| (k0 + n * p / parts, k0 + n * (p + 1) / parts))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::sensing::{sensing, Sensor};
+
+    #[test]
+    fn front_cut_keeps_every_sensed_voxel() {
+        let g = Grid {
+            min: [0.0; 3],
+            h: 1.0,
+            n: [30, 30, 30],
+        };
+        for (theta, psi, alpha) in [
+            (0.0, 0.0, 1.5707963267948966),
+            (0.7, -2.0, 1.2),
+            (-1.5, 3.0, 0.5),
+            (0.0, 1.5707963267948966, 1.5707963267948966),
+        ] {
+            let s = Sensor {
+                p: [15.2, 14.9, 15.0],
+                theta,
+                psi,
+                range: 10.0,
+                half_angle: alpha,
+            };
+            let mut all = 0.0;
+            for_each_in_ball(&g, s.p, s.range, |_, x| all += sensing(&s, x));
+            let mut cut = 0.0;
+            let mut n_cut = 0;
+            for_each_in_ball_front(&g, s.p, s.range, front_of(s.axis(), alpha), |_, x| {
+                cut += sensing(&s, x);
+                n_cut += 1;
+            });
+            assert!(all > 0.0);
+            assert_eq!(all, cut, "the cut lost sensed voxels at θ={theta} ψ={psi}");
+            assert!(n_cut < 2500, "cut visits {n_cut} voxels");
         }
     }
 }

@@ -6,6 +6,7 @@
 
 pub mod cpu;
 pub mod footprint;
+pub mod gpu;
 pub mod grid;
 pub mod select;
 
@@ -76,6 +77,17 @@ pub struct BackendInfo {
     pub adapter: String,
 }
 
+/// Backend state beyond `Q` that a checkpoint carries so that a resumed run
+/// continues bit for bit: the incremental per-subdomain sums of the CPU
+/// backend (which differ in the last bits from sums recomputed from `Q`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IncrementalSums {
+    /// Per subdomain: `Σ h(C* − Q)` over its voxels (without `h³`).
+    pub error: Vec<f64>,
+    /// Per subdomain: `Σ min(C*, Q)` over its voxels (without `h³`).
+    pub covered: Vec<f64>,
+}
+
 /// The voxel coverage field and the reductions the automaton needs.
 ///
 /// Every query reads the field as left by the last [`CoverageField::deposit`];
@@ -112,4 +124,19 @@ pub trait CoverageField {
 
     /// A copy of `Q`, `(nz, ny, nx)` C order.
     fn read_field(&mut self) -> Result<Vec<f32>, Error>;
+
+    /// The incremental sums a checkpoint must carry to continue bit for bit;
+    /// `None` (the default) when the backend keeps none or does not promise
+    /// bit-for-bit resumption.
+    fn export_sums(&self) -> Option<IncrementalSums> {
+        None
+    }
+
+    /// Restore sums from [`CoverageField::export_sums`] on a field created from
+    /// the same `Q`. `Ok(false)` (the default): the backend keeps no such sums
+    /// and ignores them; an error when they do not fit this field.
+    fn import_sums(&mut self, sums: &IncrementalSums) -> Result<bool, Error> {
+        let _ = sums;
+        Ok(false)
+    }
 }

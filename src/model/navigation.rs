@@ -68,10 +68,11 @@ pub fn nu_and_grad(
             continue;
         }
         let c_now = c4(p, o, ri);
+        let guarded = c_now <= C4_MIN; // inside the collision ball: b is held constant
         let q = -c_now.ln() + c4(target, o, ri).ln(); // b(p) − b(p*)
         nu += sigma * q * q;
         for a in 0..3 {
-            let dq = -2.0 * rel[a] / c_now; // ∇b = −∇c4 / c4
+            let dq = if guarded { 0.0 } else { -2.0 * rel[a] / c_now }; // ∇b = −∇c4 / c4
             let dd = if d > 0.0 { rel[a] / d } else { 0.0 };
             g[a] += dsigma * dd * q * q + 2.0 * sigma * q * dq;
         }

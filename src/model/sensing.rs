@@ -67,8 +67,7 @@ fn axis_dtheta(theta: f64, psi: f64) -> [f64; 3] {
 /// `∂x̂_B/∂Ψ = (−sΨcΘ, cΨcΘ, 0)`.
 #[inline]
 fn axis_dpsi(theta: f64, psi: f64) -> [f64; 3] {
-    let (st, ct) = theta.sin_cos();
-    let _ = st;
+    let ct = theta.cos();
     let (sp, cp) = psi.sin_cos();
     [-sp * ct, cp * ct, 0.0]
 }
@@ -89,23 +88,65 @@ pub fn sector_combine(c1: f64, c2: f64, c3: f64) -> f64 {
     }
 }
 
+/// What `S` needs of a sensor, precomputed once per pose: the camera axis and
+/// its derivatives, `cos α` and `R²`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorFrame {
+    /// Apex `p`, m.
+    pub p: [f64; 3],
+    /// `x̂_B`.
+    pub axis: [f64; 3],
+    /// `∂x̂_B/∂Θ`.
+    pub axis_dtheta: [f64; 3],
+    /// `∂x̂_B/∂Ψ`.
+    pub axis_dpsi: [f64; 3],
+    /// `R²`, m².
+    pub range2: f64,
+    /// `α`, rad.
+    pub alpha: f64,
+    /// `cos α`.
+    pub cos_alpha: f64,
+}
+
+impl SensorFrame {
+    /// The frame of `sensor`.
+    #[inline]
+    pub fn new(sensor: &Sensor) -> SensorFrame {
+        SensorFrame {
+            p: sensor.p,
+            axis: camera_axis(sensor.theta, sensor.psi),
+            axis_dtheta: axis_dtheta(sensor.theta, sensor.psi),
+            axis_dpsi: axis_dpsi(sensor.theta, sensor.psi),
+            range2: sensor.range * sensor.range,
+            alpha: sensor.half_angle,
+            cos_alpha: sensor.half_angle.cos(),
+        }
+    }
+}
+
 /// The sensing function `S(q, p̃)` (eq. 3–5) at point `x`.
 #[inline]
 pub fn sensing(sensor: &Sensor, x: [f64; 3]) -> f64 {
-    let r = [x[0] - sensor.p[0], x[1] - sensor.p[1], x[2] - sensor.p[2]];
+    sensing_in(&SensorFrame::new(sensor), x)
+}
+
+/// [`sensing`] with a precomputed frame.
+#[inline]
+pub fn sensing_in(f: &SensorFrame, x: [f64; 3]) -> f64 {
+    let r = [x[0] - f.p[0], x[1] - f.p[1], x[2] - f.p[2]];
     let d2 = dot(r, r);
-    let c1 = sensor.range * sensor.range - d2;
+    let c1 = f.range2 - d2;
     if c1 <= 0.0 || d2 < D_MIN * D_MIN {
         return 0.0;
     }
     let d = d2.sqrt();
-    let mu = (dot(r, sensor.axis()) / d).clamp(-1.0, 1.0);
+    let mu = (dot(r, f.axis) / d).clamp(-1.0, 1.0);
     // Reject by the dot product before any acos: φ < α ⇔ μ > cos α.
-    if mu <= sensor.half_angle.cos() {
+    if mu <= f.cos_alpha {
         return 0.0;
     }
     let phi = mu.acos();
-    sector_combine(c1, sensor.half_angle - phi, sensor.half_angle + phi)
+    sector_combine(c1, f.alpha - phi, f.alpha + phi)
 }
 
 /// `S` and its analytic derivatives in the agent's position, pitch and yaw at `x`.
@@ -115,17 +156,23 @@ pub fn sensing(sensor: &Sensor, x: [f64; 3]) -> f64 {
 /// `∂φ/∂(·) = −∂μ/∂(·) / sin φ`, `∂S/∂φ = S²(1/C3² − 1/C2²)`.
 #[inline]
 pub fn sensing_grad(sensor: &Sensor, x: [f64; 3]) -> SensingGrad {
-    let r = [x[0] - sensor.p[0], x[1] - sensor.p[1], x[2] - sensor.p[2]];
+    sensing_grad_in(&SensorFrame::new(sensor), x)
+}
+
+/// [`sensing_grad`] with a precomputed frame.
+#[inline]
+pub fn sensing_grad_in(f: &SensorFrame, x: [f64; 3]) -> SensingGrad {
+    let r = [x[0] - f.p[0], x[1] - f.p[1], x[2] - f.p[2]];
     let d2 = dot(r, r);
-    let c1 = sensor.range * sensor.range - d2;
+    let c1 = f.range2 - d2;
     if c1 <= 0.0 || d2 < D_MIN * D_MIN {
         return SensingGrad::default();
     }
     let d = d2.sqrt();
-    let axis = sensor.axis();
+    let axis = f.axis;
     let mu = (dot(r, axis) / d).clamp(-1.0, 1.0);
-    let alpha = sensor.half_angle;
-    if mu <= alpha.cos() {
+    let alpha = f.alpha;
+    if mu <= f.cos_alpha {
         return SensingGrad::default();
     }
     let phi = mu.acos();
@@ -137,23 +184,23 @@ pub fn sensing_grad(sensor: &Sensor, x: [f64; 3]) -> SensingGrad {
     }
     let s2 = s * s;
     let ds_dc1 = s2 / (c1 * c1);
-    // k = (1/C3² − 1/C2²) / sin φ, finite as φ → 0.
-    let sin_phi = phi.sin();
+    // k = (1/C3² − 1/C2²) / sin φ, finite as φ → 0 (sin φ = √(1 − μ²)).
     let k = if phi < PHI_SMALL {
         -4.0 / (alpha * alpha * alpha)
     } else {
-        (1.0 / (c3 * c3) - 1.0 / (c2 * c2)) / sin_phi
+        (1.0 / (c3 * c3) - 1.0 / (c2 * c2)) / (1.0 - mu * mu).sqrt()
     };
     // ∂S/∂(·) = ∂S/∂φ · ∂φ/∂(·) = −S² k ∂μ/∂(·).
-    let rhat = [r[0] / d, r[1] / d, r[2] / d];
+    let inv_d = 1.0 / d;
+    let rhat = [r[0] * inv_d, r[1] * inv_d, r[2] * inv_d];
     let mut dp = [0.0; 3];
     for a in 0..3 {
         // ∂c1/∂p = 2 r⃗ ; ∂μ/∂p = −(x̂ − μ r̂)/d
-        let dmu_dp = -(axis[a] - mu * rhat[a]) / d;
+        let dmu_dp = -(axis[a] - mu * rhat[a]) * inv_d;
         dp[a] = ds_dc1 * 2.0 * r[a] - s2 * k * dmu_dp;
     }
-    let dmu_dtheta = dot(rhat, axis_dtheta(sensor.theta, sensor.psi));
-    let dmu_dpsi = dot(rhat, axis_dpsi(sensor.theta, sensor.psi));
+    let dmu_dtheta = dot(rhat, f.axis_dtheta);
+    let dmu_dpsi = dot(rhat, f.axis_dpsi);
     SensingGrad {
         s,
         dp,

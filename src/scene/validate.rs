@@ -66,17 +66,25 @@ impl Ctx<'_> {
     }
 }
 
-/// Whether `x` is a whole multiple of `unit` (within rounding).
+/// Whether `x` is a whole multiple of `unit` (within rounding). The
+/// tolerance is a millionth of a unit, widened only by the rounding error of
+/// the quotient itself, so that a large domain cannot hide a fractional voxel.
 fn whole_multiple(x: f64, unit: f64) -> bool {
     let r = x / unit;
-    (r - r.round()).abs() < 1e-6 * r.abs().max(1.0) && r.round() >= 1.0
+    let tol = 1e-6f64.max(8.0 * f64::EPSILON * r.abs());
+    r.is_finite() && (r - r.round()).abs() < tol && r.round() >= 1.0
 }
 
 /// Parse a TOML error into a one-line message with the line number.
 fn toml_error(file: &Path, text: &str, e: &toml::de::Error, key: &str) -> Error {
-    let line = e
-        .span()
-        .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+    // Count bytes, not chars: a span need not fall on a char boundary.
+    let line = e.span().map(|s| {
+        text.as_bytes()[..s.start.min(text.len())]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1
+    });
     let msg = e
         .message()
         .lines()
@@ -124,7 +132,8 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
             .ok_or_else(|| c.err("domain.max", "is required"))?,
     )?;
     let voxel = c.positive("domain.voxel", d.voxel.unwrap_or(1.0))?;
-    let mut voxels: u64 = 1;
+    // Counted in f64: the product of three axes may exceed any integer type.
+    let mut voxels: f64 = 1.0;
     for a in 0..3 {
         let ext = max[a] - min[a];
         if ext <= 0.0 {
@@ -142,13 +151,26 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
                 format!("the extent {ext} m on axis {a} is not a whole number of {voxel} m voxels"),
             ));
         }
-        voxels = voxels.saturating_mul((ext / voxel).round() as u64);
+        voxels *= (ext / voxel).round();
     }
-    let bytes = voxels.saturating_mul(4);
-    if bytes > MAX_FIELD_BYTES {
+    let bytes = voxels * 4.0;
+    if bytes > MAX_FIELD_BYTES as f64 {
+        let count = |x: f64| {
+            if x < 1e30 {
+                format!("{x:.0}")
+            } else {
+                format!("{x:.3e}")
+            }
+        };
         return Err(c.err(
             "domain.voxel",
-            format!("{voxels} voxels need {bytes} bytes of field, more than the {MAX_FIELD_BYTES} allowed"),
+            format!(
+                "{} voxels need {} bytes ({:.3e} GiB) of field, more than the {MAX_FIELD_BYTES} bytes ({} GiB) allowed",
+                count(voxels),
+                count(bytes),
+                bytes / (1u64 << 30) as f64,
+                MAX_FIELD_BYTES >> 30
+            ),
         ));
     }
     let domain = Domain { min, max, voxel };

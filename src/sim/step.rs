@@ -86,7 +86,8 @@ pub fn waypoint_occupied(scene: &Scene, agents: &[AgentState], i: usize) -> bool
         && agents.iter().enumerate().any(|(j, o)| {
             j != i
                 && dist(me.p, o.p) <= a.range
-                && dist(me.p_star, o.p) <= a.body_radius + scene.agents[j].body_radius + CONTACT_CLEARANCE
+                && dist(me.p_star, o.p)
+                    <= a.body_radius + scene.agents[j].body_radius + CONTACT_CLEARANCE
         })
 }
 

@@ -104,7 +104,12 @@ pub fn fmt_seconds(t: f64) -> String {
 
 /// A text style in the embedded font.
 pub fn font(size: f64, color: &RGBColor) -> TextStyle<'static> {
-    TextStyle::from((FONT_FAMILY, size).into_font()).color(color)
+    let c = *color;
+    TextStyle {
+        font: (FONT_FAMILY, size).into_font(),
+        color: c.to_backend_color(),
+        pos: Pos::new(HPos::Left, VPos::Top),
+    }
 }
 
 /// Draw `text` at pixel `(x, y)` anchored by `(h, v)`; `rotate` turns it
@@ -133,11 +138,18 @@ pub fn save_rgb(path: &Path, buf: &[u8], w: u32, h: u32) -> Result<(), Error> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
-    image::save_buffer_with_format(path, buf, w, h, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
-        .map_err(|e| match e {
-            image::ImageError::IoError(io) => Error::io(path, io),
-            other => Error::Other(format!("{}: {other}", path.display())),
-        })
+    image::save_buffer_with_format(
+        path,
+        buf,
+        w,
+        h,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| match e {
+        image::ImageError::IoError(io) => Error::io(path, io),
+        other => Error::Other(format!("{}: {other}", path.display())),
+    })
 }
 
 /// Save an RGBA image as PNG.
@@ -158,8 +170,14 @@ mod tests {
 
     #[test]
     fn ticks_are_nice() {
-        assert_eq!(nice_ticks(0.0, 200.0, 5), vec![0.0, 50.0, 100.0, 150.0, 200.0]);
-        assert_eq!(nice_ticks(0.0, 1.0, 5), vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]);
+        assert_eq!(
+            nice_ticks(0.0, 200.0, 5),
+            vec![0.0, 50.0, 100.0, 150.0, 200.0]
+        );
+        assert_eq!(
+            nice_ticks(0.0, 1.0, 5),
+            vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
+        );
         assert_eq!(fmt_num(0.25), "0.25");
         assert_eq!(fmt_num(150.0), "150");
         assert_eq!(fmt_num(0.6000000000000001), "0.6");

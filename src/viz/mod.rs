@@ -46,7 +46,11 @@ pub fn write_npy(path: &Path, field: &[f32], shape_zyx: [usize; 3]) -> Result<()
     }
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     let mut buf = std::io::BufWriter::new(file);
-    let shape = [shape_zyx[0] as u64, shape_zyx[1] as u64, shape_zyx[2] as u64];
+    let shape = [
+        shape_zyx[0] as u64,
+        shape_zyx[1] as u64,
+        shape_zyx[2] as u64,
+    ];
     let mut w = npyz::WriteOptions::<f32>::new()
         .default_dtype()
         .shape(&shape)
@@ -68,7 +72,12 @@ pub fn snapshot_path(out_dir: &Path, t: f64) -> PathBuf {
 /// Write a field snapshot for `covsim run --snapshot-every S`: the field at
 /// simulated time `t` (s) as `out_dir/snapshots/field_t{t:010.1}.npy`, same
 /// format as `field.npy` (`shape = (nz, ny, nx)`). Creates `snapshots/`.
-pub fn write_snapshot(out_dir: &Path, t: f64, field: &[f32], shape: [usize; 3]) -> Result<(), Error> {
+pub fn write_snapshot(
+    out_dir: &Path,
+    t: f64,
+    field: &[f32],
+    shape: [usize; 3],
+) -> Result<(), Error> {
     let dir = out_dir.join("snapshots");
     std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
     write_npy(&snapshot_path(out_dir, t), field, shape)

@@ -498,7 +498,7 @@ pub fn parse_summary(path: &Path, text: &str) -> Result<Summary, Error> {
             let list = j.array(x, "agents_params", Some(agents.len()))?;
             let mut out = Vec::with_capacity(list.len());
             for (i, p) in list.iter().enumerate() {
-                let mut get = |name: &str| -> Result<f64, Error> {
+                let get = |name: &str| -> Result<f64, Error> {
                     let key = format!("agents_params[{i}].{name}");
                     let x = j.num(j.field(p, &key, name)?, &key)?;
                     if x < 0.0 {
@@ -593,12 +593,14 @@ impl Csv {
     }
 }
 
-/// Open a CSV and call `row(line_number, fields)` for each data row.
-fn read_csv(
-    path: &Path,
-    mut setup: impl FnMut(&Csv) -> Result<(), Error>,
-    mut row: impl FnMut(&Csv, usize, &[&str]) -> Result<(), Error>,
-) -> Result<usize, Error> {
+/// An open CSV whose header has been read.
+struct CsvReader {
+    csv: Csv,
+    lines: std::io::Lines<BufReader<std::fs::File>>,
+}
+
+/// Open a CSV and read its header.
+fn open_csv(path: &Path) -> Result<CsvReader, Error> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut lines = BufReader::new(file).lines();
     let header_line = match lines.next() {
@@ -613,18 +615,33 @@ fn read_csv(
     let mut columns = HashMap::new();
     for (i, h) in header.iter().enumerate() {
         if columns.insert(h.clone(), i).is_some() {
-            return Err(Error::input(path, h.as_str(), "column appears twice in the header"));
+            return Err(Error::input(
+                path,
+                h.as_str(),
+                "column appears twice in the header",
+            ));
         }
     }
-    let csv = Csv {
-        path: path.to_path_buf(),
-        columns,
-        header,
-    };
-    setup(&csv)?;
+    Ok(CsvReader {
+        csv: Csv {
+            path: path.to_path_buf(),
+            columns,
+            header,
+        },
+        lines,
+    })
+}
+
+/// Call `row(csv, line_number, fields)` for each data row; error when none.
+fn for_each_row(
+    reader: CsvReader,
+    mut row: impl FnMut(&Csv, usize, &[&str]) -> Result<(), Error>,
+) -> Result<usize, Error> {
+    let CsvReader { csv, lines } = reader;
+    let path = csv.path.clone();
     let mut rows = 0;
     for (k, line) in lines.enumerate() {
-        let line = line.map_err(|e| csv_io(path, e))?;
+        let line = line.map_err(|e| csv_io(&path, e))?;
         let line_no = k + 2;
         if line.trim().is_empty() {
             continue;
@@ -632,7 +649,7 @@ fn read_csv(
         let fields: Vec<&str> = line.split(',').collect();
         if fields.len() != csv.header.len() {
             return Err(Error::input(
-                path,
+                &path,
                 format!("line {line_no}"),
                 format!(
                     "expected {} fields as in the header, found {}",
@@ -645,7 +662,7 @@ fn read_csv(
         rows += 1;
     }
     if rows == 0 {
-        return Err(Error::input(path, "-", "no data rows"));
+        return Err(Error::input(&path, "-", "no data rows"));
     }
     Ok(rows)
 }
@@ -666,51 +683,53 @@ pub fn read_metrics(dir: &Path) -> Result<Metrics, Error> {
 
 /// Read a `metrics.csv` file.
 pub fn read_metrics_file(path: &Path) -> Result<Metrics, Error> {
-    let mut m = Metrics::default();
-    let mut cols = (0, 0, 0, Vec::<(usize, usize)>::new());
-    read_csv(
-        path,
-        |csv| {
-            cols.0 = csv.col("t")?;
-            cols.1 = csv.col("error_norm")?;
-            cols.2 = csv.col("min_separation_margin")?;
-            let mut i = 1;
-            while csv.columns.contains_key(&format!("mode_{i}")) {
-                cols.3
-                    .push((csv.col(&format!("mode_{i}"))?, csv.col(&format!("effort_{i}"))?));
-                i += 1;
+    let reader = open_csv(path)?;
+    let csv = &reader.csv;
+    let (c_t, c_e, c_s) = (
+        csv.col("t")?,
+        csv.col("error_norm")?,
+        csv.col("min_separation_margin")?,
+    );
+    let mut agent_cols = Vec::new();
+    let mut i = 1;
+    while csv.columns.contains_key(&format!("mode_{i}")) {
+        agent_cols.push((
+            csv.col(&format!("mode_{i}"))?,
+            csv.col(&format!("effort_{i}"))?,
+        ));
+        i += 1;
+    }
+    if agent_cols.is_empty() {
+        return Err(Error::input(
+            path,
+            "mode_1",
+            "column missing (expected mode_i, effort_i for each agent i from 1)",
+        ));
+    }
+    if csv.columns.contains_key(&format!("effort_{i}")) {
+        return Err(Error::input(path, format!("mode_{i}"), "column missing"));
+    }
+    let mut m = Metrics {
+        modes: vec![Vec::new(); agent_cols.len()],
+        effort: vec![Vec::new(); agent_cols.len()],
+        ..Default::default()
+    };
+    for_each_row(reader, |csv, line, f| {
+        let t = csv.num(f, line, c_t)?;
+        if let Some(&last) = m.t.last() {
+            if t < last {
+                return Err(csv.err(line, c_t, format!("time goes backwards ({t} < {last})")));
             }
-            if cols.3.is_empty() {
-                return Err(Error::input(
-                    path,
-                    "mode_1",
-                    "column missing (expected mode_i, effort_i for each agent i from 1)",
-                ));
-            }
-            if csv.columns.contains_key(&format!("effort_{i}")) {
-                return Err(Error::input(path, format!("mode_{i}"), "column missing"));
-            }
-            m.modes = vec![Vec::new(); cols.3.len()];
-            m.effort = vec![Vec::new(); cols.3.len()];
-            Ok(())
-        },
-        |csv, line, f| {
-            let t = csv.num(f, line, cols.0)?;
-            if let Some(&last) = m.t.last() {
-                if t < last {
-                    return Err(csv.err(line, cols.0, format!("time goes backwards ({t} < {last})")));
-                }
-            }
-            m.t.push(t);
-            m.error_norm.push(csv.num(f, line, cols.1)?);
-            m.min_separation_margin.push(csv.lenient(f, cols.2));
-            for (a, &(cm, ce)) in cols.3.iter().enumerate() {
-                m.modes[a].push(csv.mode(f, line, cm)?);
-                m.effort[a].push(csv.num(f, line, ce)?);
-            }
-            Ok(())
-        },
-    )?;
+        }
+        m.t.push(t);
+        m.error_norm.push(csv.num(f, line, c_e)?);
+        m.min_separation_margin.push(csv.lenient(f, c_s));
+        for (a, &(cm, ce)) in agent_cols.iter().enumerate() {
+            m.modes[a].push(csv.mode(f, line, cm)?);
+            m.effort[a].push(csv.num(f, line, ce)?);
+        }
+        Ok(())
+    })?;
     Ok(m)
 }
 
@@ -723,69 +742,63 @@ pub fn read_trajectory(dir: &Path) -> Result<Trajectory, Error> {
 /// Read a `trajectory.csv` file.
 pub fn read_trajectory_file(path: &Path) -> Result<Trajectory, Error> {
     const NUM: [&str; 7] = ["t", "x", "y", "z", "phi", "theta", "psi"];
+    let reader = open_csv(path)?;
+    let csv = &reader.csv;
     let mut c = [0usize; 7];
-    let mut c_agent = 0;
-    let mut c_mode = 0;
-    let mut c_e = None;
+    for (slot, name) in c.iter_mut().zip(NUM) {
+        *slot = csv.col(name)?;
+    }
+    let c_agent = csv.col("agent")?;
+    let c_mode = csv.col("mode")?;
+    let c_e = csv.columns.get("e_hat").copied();
     let mut tracks: Vec<Track> = Vec::new();
-    read_csv(
-        path,
-        |csv| {
-            for (slot, name) in c.iter_mut().zip(NUM) {
-                *slot = csv.col(name)?;
-            }
-            c_agent = csv.col("agent")?;
-            c_mode = csv.col("mode")?;
-            c_e = csv.columns.get("e_hat").copied();
-            Ok(())
-        },
-        |csv, line, f| {
-            let s = f[c_agent].trim();
-            let agent: usize = match s.parse() {
-                Ok(a) if a >= 1 => a,
-                _ => {
-                    return Err(csv.err(
-                        line,
-                        c_agent,
-                        format!("expected an agent number from 1, found {s:?}"),
-                    ))
-                }
-            };
-            if agent > tracks.len() + 1 {
+    for_each_row(reader, |csv, line, f| {
+        let s = f[c_agent].trim();
+        let agent: usize = match s.parse() {
+            Ok(a) if a >= 1 => a,
+            _ => {
                 return Err(csv.err(
                     line,
                     c_agent,
-                    format!(
-                        "agent {agent} appears before agent {} (agents must be numbered 1, 2, …)",
-                        tracks.len() + 1
-                    ),
+                    format!("expected an agent number from 1, found {s:?}"),
+                ))
+            }
+        };
+        if agent > tracks.len() + 1 {
+            return Err(csv.err(
+                line,
+                c_agent,
+                format!(
+                    "agent {agent} appears before agent {} (agents must be numbered 1, 2, …)",
+                    tracks.len() + 1
+                ),
+            ));
+        }
+        if agent > tracks.len() {
+            tracks.push(Track::default());
+        }
+        let mut v = [0.0; 7];
+        for (k, &col) in c.iter().enumerate() {
+            v[k] = csv.num(f, line, col)?;
+        }
+        let tr = &mut tracks[agent - 1];
+        if let Some(&last) = tr.t.last() {
+            if v[0] < last {
+                return Err(csv.err(
+                    line,
+                    c[0],
+                    format!("time of agent {agent} goes backwards ({} < {last})", v[0]),
                 ));
             }
-            if agent > tracks.len() {
-                tracks.push(Track::default());
-            }
-            let mut v = [0.0; 7];
-            for (k, &col) in c.iter().enumerate() {
-                v[k] = csv.num(f, line, col)?;
-            }
-            let tr = &mut tracks[agent - 1];
-            if let Some(&last) = tr.t.last() {
-                if v[0] < last {
-                    return Err(csv.err(
-                        line,
-                        c[0],
-                        format!("time of agent {agent} goes backwards ({} < {last})", v[0]),
-                    ));
-                }
-            }
-            tr.t.push(v[0]);
-            tr.mode.push(csv.mode(f, line, c_mode)?);
-            tr.pos.push([v[1], v[2], v[3]]);
-            tr.att.push([v[4], v[5], v[6]]);
-            tr.e_hat.push(c_e.map(|ce| csv.lenient(f, ce)).unwrap_or(f64::NAN));
-            Ok(())
-        },
-    )?;
+        }
+        tr.t.push(v[0]);
+        tr.mode.push(csv.mode(f, line, c_mode)?);
+        tr.pos.push([v[1], v[2], v[3]]);
+        tr.att.push([v[4], v[5], v[6]]);
+        tr.e_hat
+            .push(c_e.map(|ce| csv.lenient(f, ce)).unwrap_or(f64::NAN));
+        Ok(())
+    })?;
     Ok(Trajectory { tracks })
 }
 
@@ -838,7 +851,11 @@ pub fn read_npy_field(path: &Path) -> Result<(Vec<f32>, [usize; 3]), Error> {
         ));
     };
     if values.len() != dims[0] * dims[1] * dims[2] {
-        return Err(Error::input(path, "-", "data length does not match the shape"));
+        return Err(Error::input(
+            path,
+            "-",
+            "data length does not match the shape",
+        ));
     }
     Ok((values, dims))
 }

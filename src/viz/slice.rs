@@ -295,7 +295,7 @@ pub struct SliceImage {
 }
 
 const LEFT: u32 = 95;
-const TOP: u32 = 90;
+const TOP: u32 = 100;
 const BOTTOM: u32 = 75;
 const BAR_GAP: u32 = 30;
 const BAR_W: u32 = 28;
@@ -357,9 +357,18 @@ pub fn render_slice(
     for py in py0..py0 + ph {
         for px in px0..px0 + pw {
             let (u, v) = lay.world_of(px, py);
-            let iu = (((u - slice.min_uv[0]) / slice.h).floor().max(0.0) as usize).min(slice.nu - 1);
-            let iv = (((v - slice.min_uv[1]) / slice.h).floor().max(0.0) as usize).min(slice.nv - 1);
-            put(&mut buf, w, h, px as i64, py as i64, scaled(slice.at(iu, iv) as f64, opts.vmax));
+            let iu =
+                (((u - slice.min_uv[0]) / slice.h).floor().max(0.0) as usize).min(slice.nu - 1);
+            let iv =
+                (((v - slice.min_uv[1]) / slice.h).floor().max(0.0) as usize).min(slice.nv - 1);
+            put(
+                &mut buf,
+                w,
+                h,
+                px as i64,
+                py as i64,
+                scaled(slice.at(iu, iv) as f64, opts.vmax),
+            );
         }
     }
 
@@ -409,7 +418,10 @@ pub fn render_slice(
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         let frame = |x0: u32, y0: u32, fw: u32, fh: u32| {
             Rectangle::new(
-                [(x0 as i32 - 1, y0 as i32 - 1), ((x0 + fw) as i32, (y0 + fh) as i32)],
+                [
+                    (x0 as i32 - 1, y0 as i32 - 1),
+                    ((x0 + fw) as i32, (y0 + fh) as i32),
+                ],
                 BLACK.stroke_width(1),
             )
         };
@@ -425,7 +437,16 @@ pub fn render_slice(
             let yb = (py0 + ph) as i32;
             root.draw(&PathElement::new(vec![(x, yb), (x, yb + 6)], BLACK))
                 .map_err(draw_err)?;
-            text(&root, &fmt_num(t), (x, yb + 9), tick_font, &BLACK, HPos::Center, VPos::Top, false)?;
+            text(
+                &root,
+                &fmt_num(t),
+                (x, yb + 9),
+                tick_font,
+                &BLACK,
+                HPos::Center,
+                VPos::Top,
+                false,
+            )?;
         }
         text(
             &root,
@@ -444,7 +465,16 @@ pub fn render_slice(
             let xl = px0 as i32 - 1;
             root.draw(&PathElement::new(vec![(xl - 6, y), (xl, y)], BLACK))
                 .map_err(draw_err)?;
-            text(&root, &fmt_num(t), (xl - 9, y), tick_font, &BLACK, HPos::Right, VPos::Center, false)?;
+            text(
+                &root,
+                &fmt_num(t),
+                (xl - 9, y),
+                tick_font,
+                &BLACK,
+                HPos::Right,
+                VPos::Center,
+                false,
+            )?;
         }
         text(
             &root,
@@ -458,17 +488,30 @@ pub fn render_slice(
         )?;
 
         // Colour bar ticks, C* mark, label.
-        let bar_y = |q: f64| -> i32 { (by as f64 + (1.0 - q / opts.vmax) * bh as f64).round() as i32 };
+        let bar_y =
+            |q: f64| -> i32 { (by as f64 + (1.0 - q / opts.vmax) * bh as f64).round() as i32 };
         let target_y = bar_y(opts.target);
         let bar_right = (bx + bw) as i32;
         for t in nice_ticks(0.0, opts.vmax, 5) {
             let y = bar_y(t);
-            root.draw(&PathElement::new(vec![(bar_right, y), (bar_right + 5, y)], BLACK))
-                .map_err(draw_err)?;
+            root.draw(&PathElement::new(
+                vec![(bar_right, y), (bar_right + 5, y)],
+                BLACK,
+            ))
+            .map_err(draw_err)?;
             if opts.target > 0.0 && opts.target <= opts.vmax && (y - target_y).abs() < 20 {
                 continue;
             }
-            text(&root, &fmt_num(t), (bar_right + 8, y), tick_font, &BLACK, HPos::Left, VPos::Center, false)?;
+            text(
+                &root,
+                &fmt_num(t),
+                (bar_right + 8, y),
+                tick_font,
+                &BLACK,
+                HPos::Left,
+                VPos::Center,
+                false,
+            )?;
         }
         if opts.target > 0.0 && opts.target <= opts.vmax {
             let y = target_y;
@@ -493,15 +536,24 @@ pub fn render_slice(
                 false,
             )?;
         }
-        text(&root, "coverage Q", ((bx + bw / 2) as i32, by as i32 - 10), 18.0, &BLACK, HPos::Center, VPos::Bottom, false)?;
+        text(
+            &root,
+            "coverage Q",
+            ((bx + bw / 2) as i32, by as i32 - 10),
+            18.0,
+            &BLACK,
+            HPos::Center,
+            VPos::Bottom,
+            false,
+        )?;
         if slice.max() as f64 > opts.vmax {
             text(
                 &root,
-                &format!("(≥ {} saturates)", fmt_num(opts.vmax)),
-                ((bx + bw / 2) as i32, (by + bh) as i32 + 10),
+                &format!("values ≥ {} saturate", fmt_num(opts.vmax)),
+                (bx as i32, (by + bh) as i32 + 10),
                 15.0,
                 &RGBColor(80, 80, 80),
-                HPos::Center,
+                HPos::Left,
                 VPos::Top,
                 false,
             )?;
@@ -516,7 +568,16 @@ pub fn render_slice(
         if let Some(t) = opts.time {
             title.push_str(&format!(",  t = {}", fmt_seconds(t)));
         }
-        text(&root, &title, ((w / 2) as i32, 14), 26.0, &BLACK, HPos::Center, VPos::Top, false)?;
+        text(
+            &root,
+            &title,
+            ((w / 2) as i32, 14),
+            26.0,
+            &BLACK,
+            HPos::Center,
+            VPos::Top,
+            false,
+        )?;
         let sub = if near.is_empty() {
             format!(
                 "voxel layer {} of {} (h = {} m); no agent within R of the plane",
@@ -544,7 +605,16 @@ pub fn render_slice(
                 list.join(", ")
             )
         };
-        text(&root, &sub, ((w / 2) as i32, 50), 17.0, &RGBColor(60, 60, 60), HPos::Center, VPos::Top, false)?;
+        text(
+            &root,
+            &sub,
+            ((w / 2) as i32, 50),
+            17.0,
+            &RGBColor(60, 60, 60),
+            HPos::Center,
+            VPos::Top,
+            false,
+        )?;
 
         // Markers, heading, number.
         let mpp = lay.metres_per_pixel();
@@ -560,15 +630,35 @@ pub fn render_slice(
             root.draw(&PathElement::new(vec![(x, y), tip], col.stroke_width(2)))
                 .map_err(draw_err)?;
             let rad = ((ag.body_radius / mpp).round() as i32).max(6);
-            root.draw(&Circle::new((x, y), rad, col.filled())).map_err(draw_err)?;
-            root.draw(&Circle::new((x, y), rad, BLACK.stroke_width(2))).map_err(draw_err)?;
+            root.draw(&Circle::new((x, y), rad, col.filled()))
+                .map_err(draw_err)?;
+            root.draw(&Circle::new((x, y), rad, BLACK.stroke_width(2)))
+                .map_err(draw_err)?;
             let label = ag.number.to_string();
             let lx = x + rad + 4;
             let ly = y - rad - 4;
             for (ox, oy) in [(-1, -1), (1, -1), (-1, 1), (1, 1), (0, 2), (2, 0)] {
-                text(&root, &label, (lx + ox, ly + oy), 22.0, &BLACK, HPos::Left, VPos::Bottom, false)?;
+                text(
+                    &root,
+                    &label,
+                    (lx + ox, ly + oy),
+                    22.0,
+                    &BLACK,
+                    HPos::Left,
+                    VPos::Bottom,
+                    false,
+                )?;
             }
-            text(&root, &label, (lx, ly), 22.0, &col, HPos::Left, VPos::Bottom, false)?;
+            text(
+                &root,
+                &label,
+                (lx, ly),
+                22.0,
+                &col,
+                HPos::Left,
+                VPos::Bottom,
+                false,
+            )?;
         }
         root.present().map_err(draw_err)?;
     }
@@ -620,13 +710,20 @@ fn footprint_boundary(slice: &Slice, lay: &SliceLayout, ag: &SliceAgent) -> Vec<
         }
     }
     let inside = |i: i64, j: i64| -> bool {
-        i >= 0 && j >= 0 && (i as usize) < bw && (j as usize) < bh && mask[j as usize * bw + i as usize]
+        i >= 0
+            && j >= 0
+            && (i as usize) < bw
+            && (j as usize) < bh
+            && mask[j as usize * bw + i as usize]
     };
     let mut out = Vec::new();
     for j in 0..bh as i64 {
         for i in 0..bw as i64 {
             if inside(i, j)
-                && (!inside(i - 1, j) || !inside(i + 1, j) || !inside(i, j - 1) || !inside(i, j + 1))
+                && (!inside(i - 1, j)
+                    || !inside(i + 1, j)
+                    || !inside(i, j - 1)
+                    || !inside(i, j + 1))
             {
                 out.push((xlo + i, ylo + j));
             }

@@ -71,7 +71,8 @@ fn header(grid_min: [f64; 3], voxel: f64, shape_zyx: [usize; 3], format: &str) -
     s
 }
 
-const FOOTER: &str = "\n        </DataArray>\n      </CellData>\n    </Piece>\n  </ImageData>\n</VTKFile>\n";
+const FOOTER: &str =
+    "\n        </DataArray>\n      </CellData>\n    </Piece>\n  </ImageData>\n</VTKFile>\n";
 
 fn write_all(path: &Path, parts: &[&[u8]]) -> Result<(), Error> {
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
@@ -100,7 +101,15 @@ pub fn write_vti(
     }
     let head = header(grid_min, voxel, shape_zyx, "binary");
     let body = base64_encode(&raw);
-    write_all(path, &[head.as_bytes(), b"          ", body.as_bytes(), FOOTER.as_bytes()])
+    write_all(
+        path,
+        &[
+            head.as_bytes(),
+            b"          ",
+            body.as_bytes(),
+            FOOTER.as_bytes(),
+        ],
+    )
 }
 
 /// Like [`write_vti`] but in the `ascii` format (larger; readable by eye).
@@ -168,9 +177,15 @@ pub fn read_vti(path: &Path) -> Result<VtiImage, Error> {
     if attr(path, vtk, "type")? != "ImageData" {
         return Err(Error::input(path, "type", "not ImageData"));
     }
-    let header_u64 = attr(path, vtk, "header_type").map(|h| h == "UInt64").unwrap_or(false);
+    let header_u64 = attr(path, vtk, "header_type")
+        .map(|h| h == "UInt64")
+        .unwrap_or(false);
     if attr(path, vtk, "byte_order").unwrap_or("LittleEndian") != "LittleEndian" {
-        return Err(Error::input(path, "byte_order", "only LittleEndian is read"));
+        return Err(Error::input(
+            path,
+            "byte_order",
+            "only LittleEndian is read",
+        ));
     }
     let (img, _) = tag(path, &text, "ImageData")?;
     let ext: Vec<i64> = attr(path, img, "WholeExtent")?
@@ -179,7 +194,11 @@ pub fn read_vti(path: &Path) -> Result<VtiImage, Error> {
         .collect::<Result<_, _>>()
         .map_err(|_| Error::input(path, "WholeExtent", "expected 6 integers"))?;
     if ext.len() != 6 || ext[1] < ext[0] || ext[3] < ext[2] || ext[5] < ext[4] {
-        return Err(Error::input(path, "WholeExtent", "expected 6 integers lo hi lo hi lo hi"));
+        return Err(Error::input(
+            path,
+            "WholeExtent",
+            "expected 6 integers lo hi lo hi lo hi",
+        ));
     }
     let cells = [
         (ext[1] - ext[0]) as usize,
@@ -210,8 +229,8 @@ pub fn read_vti(path: &Path) -> Result<VtiImage, Error> {
             .collect::<Result<_, _>>()
             .map_err(|_| Error::input(path, "DataArray", "bad ascii number"))?,
         "binary" => {
-            let raw = base64_decode(body)
-                .ok_or_else(|| Error::input(path, "DataArray", "bad base64"))?;
+            let raw =
+                base64_decode(body).ok_or_else(|| Error::input(path, "DataArray", "bad base64"))?;
             let hl = if header_u64 { 8 } else { 4 };
             if raw.len() < hl {
                 return Err(Error::input(path, "DataArray", "binary block too short"));

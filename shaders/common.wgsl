@@ -1,0 +1,130 @@
+// common.wgsl: grid, records and the coverage penalty shared by every kernel.
+// Prepended after sensing.wgsl and before the generated field bindings
+// (q_load / q_store, src/field/gpu/source.rs) and the kernel itself.
+
+// Invocations per workgroup of every kernel.
+const WG: u32 = 256u;
+
+// The voxel grid and target (SPEC 2). Layout (nz, ny, nx), x fastest.
+// Keep in sync with GridUniform in src/field/gpu/layout.rs.
+struct Grid {
+    // Voxel counts (nx, ny, nz).
+    n: vec3<u32>,
+    // Voxels along a subdomain edge.
+    side: u32,
+    // Subdomain counts (msx, msy, msz).
+    m: vec3<u32>,
+    _pad0: u32,
+    // Voxel edge h, m.
+    h: f32,
+    // C* = c_hi + c_lo (f32 pair of the f64 target).
+    c_hi: f32,
+    c_lo: f32,
+    // Smallest f32 >= C*: for an f32 q, q < c_up <=> q < C* (exactly, as in f64).
+    c_up: f32,
+}
+
+// One agent: its sensor, its apex as an integer voxel anchor plus a small
+// fractional offset (p = min + (anchor + 1/2) h + frac), its augmentation
+// balls and the voxel box [b0, b0 + bn) of its sensing ball.
+// Keep in sync with AgentRec in src/field/gpu/layout.rs.
+struct AgentRec {
+    sensor: Sensor,
+    anchor: vec3<i32>,
+    ball_start: u32,
+    frac: vec3<f32>,
+    ball_count: u32,
+    b0: vec3<u32>,
+    _pad0: u32,
+    bn: vec3<u32>,
+    _pad1: u32,
+}
+
+// A closed augmentation ball (eq. 24-26), centre as anchor + frac like AgentRec.
+// Keep in sync with BallRec in src/field/gpu/layout.rs.
+struct BallRec {
+    anchor: vec3<i32>,
+    // Radius squared, m^2.
+    r2: f32,
+    frac: vec3<f32>,
+    _pad0: f32,
+}
+
+// Per-subdomain sums: error, sum of Q over the voxels with Q < C*, their count.
+// Keep in sync with SubStat in src/field/gpu/layout.rs.
+struct SubStat {
+    e: f32,
+    under_q: f32,
+    under: u32,
+    _pad0: u32,
+}
+
+@group(1) @binding(0) var<uniform> grid: Grid;
+
+// h(w) = max(0, w)^3 (eq. 7).
+fn h(w: f32) -> f32 {
+    let m = max(w, 0.0);
+    return m * m * m;
+}
+
+// h'(w) = 3 max(0, w)^2.
+fn h_prime(w: f32) -> f32 {
+    let m = max(w, 0.0);
+    return 3.0 * m * m;
+}
+
+// h''(w) = 6 max(0, w).
+fn h_second(w: f32) -> f32 {
+    return 6.0 * max(w, 0.0);
+}
+
+// Whether an f32 field value lies below C* (exactly as the f64 comparison).
+fn is_under(q: f32) -> bool {
+    return q < grid.c_up;
+}
+
+// w = C* - Q with the f64 target carried as c_hi + c_lo.
+fn deficit(q: f32) -> f32 {
+    return (grid.c_hi - q) + grid.c_lo;
+}
+
+// Linear index of voxel g.
+fn voxel_index(g: vec3<u32>) -> u32 {
+    return (g.z * grid.n.y + g.y) * grid.n.x + g.x;
+}
+
+// Offset of the centre of voxel g from the point min + (anchor + 1/2) h + frac.
+fn offset_to(anchor: vec3<i32>, frac: vec3<f32>, g: vec3<u32>) -> vec3<f32> {
+    return vec3<f32>(vec3<i32>(g) - anchor) * grid.h - frac;
+}
+
+// The v-th voxel of the box [b0, b0 + bn), x fastest.
+fn box_voxel(b0: vec3<u32>, bn: vec3<u32>, v: u32) -> vec3<u32> {
+    let t = v / bn.x;
+    return b0 + vec3<u32>(v - t * bn.x, t % bn.y, t / bn.y);
+}
+
+// Whether voxel g lies in the box [b0, b0 + bn).
+fn in_box(b0: vec3<u32>, bn: vec3<u32>, g: vec3<u32>) -> bool {
+    return all(g >= b0) && all(g < b0 + bn);
+}
+
+// Whether the centre of voxel g lies in the closed ball b.
+fn in_ball(b: BallRec, g: vec3<u32>) -> bool {
+    let d = offset_to(b.anchor, b.frac, g);
+    return dot(d, d) <= b.r2;
+}
+
+// Origin voxel of subdomain j (j = (sz msy + sy) msx + sx).
+fn sub_origin(j: u32) -> vec3<u32> {
+    let sx = j % grid.m.x;
+    let sy = (j / grid.m.x) % grid.m.y;
+    let sz = j / (grid.m.x * grid.m.y);
+    return vec3<u32>(sx, sy, sz) * grid.side;
+}
+
+// The v-th voxel of a subdomain with origin o, x fastest.
+fn sub_voxel(o: vec3<u32>, v: u32) -> vec3<u32> {
+    let s = grid.side;
+    return o + vec3<u32>(v % s, (v / s) % s, v / (s * s));
+}

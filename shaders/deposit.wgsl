@@ -1,0 +1,57 @@
+// deposit.wgsl: twin of `deposit` in src/field/cpu.rs: Q <- Q + dt sum_i S(q_i, .)
+// (eq. 6, explicit Euler), over the agents' sensing-ball boxes.
+//
+// Race-free without atomics: a voxel is written only by the invocation of the
+// lowest-numbered agent whose box contains it (its owner), which adds the
+// contributions of every agent covering it in agent order, as the CPU does.
+// Dispatch (wg_per_agent, n_agents, 1).
+
+// Keep in sync with ItemParams in src/field/gpu/layout.rs.
+struct ItemParams {
+    n_items: u32,
+    wg_per_item: u32,
+    dt: f32,
+    _pad0: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: ItemParams;
+@group(0) @binding(1) var<storage, read> agents: array<AgentRec>;
+
+@compute @workgroup_size(256)
+fn deposit(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let a = wid.y;
+    let b0 = agents[a].b0;
+    let bn = agents[a].bn;
+    let nb = bn.x * bn.y * bn.z;
+    let stride = params.wg_per_item * WG;
+    for (var v = wid.x * WG + lid; v < nb; v += stride) {
+        let g = box_voxel(b0, bn, v);
+        var owner = true;
+        for (var b = 0u; b < a; b++) {
+            if (in_box(agents[b].b0, agents[b].bn, g)) {
+                owner = false;
+                break;
+            }
+        }
+        if (!owner) {
+            continue;
+        }
+        let idx = voxel_index(g);
+        var q = q_load(idx);
+        var changed = false;
+        for (var b = a; b < params.n_items; b++) {
+            let o = agents[b];
+            if (!in_box(o.b0, o.bn, g)) {
+                continue;
+            }
+            let s = sensing(o.sensor, offset_to(o.anchor, o.frac, g));
+            if (s > 0.0) {
+                q = q + params.dt * s;
+                changed = true;
+            }
+        }
+        if (changed) {
+            q_store(idx, q);
+        }
+    }
+}

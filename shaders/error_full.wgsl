@@ -1,0 +1,66 @@
+// error_full.wgsl: twin of `error_full` in src/field/cpu.rs, per subdomain:
+//   e = sum h(C* - Q) (eq. 8, times h^3 on the host),
+//   under_q = sum of Q over the voxels with Q < C*, under = their count
+// (so that sum min(C*, Q) = under_q + (side^3 - under) C*, eq. 29).
+// Run over the subdomains a deposit touched (the incremental E of each step:
+// every touched subdomain is summed afresh, so E carries no drift) or over all
+// of them (the full recomputation). One workgroup per listed subdomain; the
+// host sums the subdomains in f64.
+
+// Keep in sync with ListParams in src/field/gpu/layout.rs.
+struct ListParams {
+    n_list: u32,
+    // 0: the t-th workgroup takes subdomain t; 1: subdomain list[t].
+    use_list: u32,
+    // Workgroups along x of the dispatch (t = y * x_groups + x).
+    x_groups: u32,
+    n_balls: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: ListParams;
+@group(0) @binding(1) var<storage, read> list: array<u32>;
+@group(0) @binding(2) var<storage, read_write> stats: array<SubStat>;
+
+var<workgroup> red_e: array<f32, WG>;
+var<workgroup> red_q: array<f32, WG>;
+var<workgroup> red_n: array<u32, WG>;
+
+@compute @workgroup_size(256)
+fn error_full(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let t = wid.y * params.x_groups + wid.x;
+    let live = t < params.n_list;
+    var e = 0.0;
+    var uq = 0.0;
+    var un = 0u;
+    if (live) {
+        var j = t;
+        if (params.use_list != 0u) {
+            j = list[t];
+        }
+        let o = sub_origin(j);
+        let nv = grid.side * grid.side * grid.side;
+        for (var v = lid; v < nv; v += WG) {
+            let q = q_load(voxel_index(sub_voxel(o, v)));
+            if (is_under(q)) {
+                e += h(deficit(q));
+                uq += q;
+                un += 1u;
+            }
+        }
+    }
+    red_e[lid] = e;
+    red_q[lid] = uq;
+    red_n[lid] = un;
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s = s >> 1u) {
+        if (lid < s) {
+            red_e[lid] += red_e[lid + s];
+            red_q[lid] += red_q[lid + s];
+            red_n[lid] += red_n[lid + s];
+        }
+        workgroupBarrier();
+    }
+    if (lid == 0u && live) {
+        stats[t] = SubStat(red_e[0], red_q[0], red_n[0], 0u);
+    }
+}

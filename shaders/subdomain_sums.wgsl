@@ -1,0 +1,70 @@
+// subdomain_sums.wgsl: twin of `subdomain_sums` in src/field/cpu.rs for the
+// subdomains that meet an augmentation ball: with Q'_i = Q + C* inside the balls
+// (eq. 24-26), per listed subdomain
+//   under_q = sum of Q'_i over the voxels with Q'_i < C*, under = their count,
+// so that sum min(C*, Q'_i) = under_q + (side^3 - under) C* and the subdomain is
+// full (C^_j = inf, eq. 29) when under = 0. The other subdomains are answered
+// from the host's per-subdomain sums. One workgroup per listed subdomain.
+
+// Keep in sync with ListParams in src/field/gpu/layout.rs.
+struct ListParams {
+    n_list: u32,
+    use_list: u32,
+    x_groups: u32,
+    n_balls: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: ListParams;
+@group(0) @binding(1) var<storage, read> list: array<u32>;
+@group(0) @binding(2) var<storage, read> balls: array<BallRec>;
+@group(0) @binding(3) var<storage, read_write> stats: array<SubStat>;
+
+var<workgroup> red_q: array<f32, WG>;
+var<workgroup> red_n: array<u32, WG>;
+
+@compute @workgroup_size(256)
+fn subdomain_sums(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let t = wid.y * params.x_groups + wid.x;
+    let live = t < params.n_list;
+    var uq = 0.0;
+    var un = 0u;
+    if (live) {
+        var j = t;
+        if (params.use_list != 0u) {
+            j = list[t];
+        }
+        let o = sub_origin(j);
+        let nv = grid.side * grid.side * grid.side;
+        for (var v = lid; v < nv; v += WG) {
+            let g = sub_voxel(o, v);
+            var covered = false;
+            for (var b = 0u; b < params.n_balls; b++) {
+                if (in_ball(balls[b], g)) {
+                    covered = true;
+                    break;
+                }
+            }
+            if (covered) {
+                continue;
+            }
+            let q = q_load(voxel_index(g));
+            if (is_under(q)) {
+                uq += q;
+                un += 1u;
+            }
+        }
+    }
+    red_q[lid] = uq;
+    red_n[lid] = un;
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s = s >> 1u) {
+        if (lid < s) {
+            red_q[lid] += red_q[lid + s];
+            red_n[lid] += red_n[lid + s];
+        }
+        workgroupBarrier();
+    }
+    if (lid == 0u && live) {
+        stats[t] = SubStat(0.0, red_q[0], red_n[0], 0u);
+    }
+}

@@ -1,0 +1,218 @@
+//! `covsim bench`: a fixed matrix of scenes on every available backend —
+//! local-mode steps per second, the cost of a waypoint selection and of an
+//! orientation search, simulated seconds per wall second, and GPU/CPU ratios
+//! measured in the same run. Markdown on stdout, JSON on request.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::error::Error;
+use crate::field::{open_backend, BackendKind, CoverageField};
+use crate::model::planner::{best_orientation, choose_waypoint};
+use crate::model::sensing::Sensor;
+use crate::scene::Scene;
+use crate::sim::state::SimState;
+use crate::sim::step::{advance, augmentation_balls, decide, StepContext};
+
+/// The scenes of the matrix, relative to the `scenes/` folder.
+pub const MATRIX: [&str; 4] = [
+    "paper-control.toml",
+    "paper-control-fine.toml",
+    "swarm-64.toml",
+    "swarm-256.toml",
+];
+
+/// One scene on one backend.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRow {
+    /// Scene file name.
+    pub scene: String,
+    /// `cpu` or `gpu`.
+    pub backend: String,
+    /// Adapter or CPU name.
+    pub adapter: String,
+    /// Agents.
+    pub agents: usize,
+    /// Voxels in the domain.
+    pub voxels: usize,
+    /// Median steps per wall second in local mode (from the start pose).
+    pub steps_per_second: f64,
+    /// Simulated seconds per wall second.
+    pub sim_seconds_per_second: f64,
+    /// Median wall time of one waypoint selection (subdomain sums + eq. 31), ms.
+    pub waypoint_ms: f64,
+    /// Median wall time of one orientation search (eq. 32, the whole grid), ms.
+    pub orientation_ms: f64,
+    /// Steps timed.
+    pub steps: usize,
+}
+
+/// Options of `covsim bench`.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    /// Backends to try (`cpu`, `gpu`).
+    pub backends: Vec<BackendKind>,
+    /// Folder of the matrix's scenes.
+    pub scenes_dir: PathBuf,
+    /// Only these scenes (file names), if not empty.
+    pub only: Vec<String>,
+    /// Wall seconds to spend timing steps per scene and backend.
+    pub seconds: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
+}
+
+/// Time one scene on one field.
+fn bench_one(
+    scene: &Scene,
+    field: &mut dyn CoverageField,
+    seconds: f64,
+) -> Result<(f64, f64, f64, usize), Error> {
+    let ctx = StepContext::new(scene);
+    let e0 = field.recompute_error()?;
+    let mut st = SimState::new(scene, e0);
+    // Warm up (pipelines, caches), then batches of steps.
+    for _ in 0..3 {
+        decide(&ctx, &mut st, field)?;
+        advance(&ctx, &mut st, field)?;
+    }
+    let mut rates = Vec::new();
+    let mut steps = 0;
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < seconds || rates.len() < 3 {
+        let t0 = Instant::now();
+        let n = 20;
+        for _ in 0..n {
+            decide(&ctx, &mut st, field)?;
+            advance(&ctx, &mut st, field)?;
+        }
+        rates.push(n as f64 / t0.elapsed().as_secs_f64());
+        steps += n;
+        if rates.len() >= 200 {
+            break;
+        }
+    }
+    // Waypoint selection and orientation search of agent 1 at its pose.
+    let a = &scene.agents[0];
+    let balls = augmentation_balls(scene, &st.agents, 0);
+    let mut wp = Vec::new();
+    let mut os = Vec::new();
+    for _ in 0..5 {
+        let t0 = Instant::now();
+        let sums = field.subdomain_sums(&balls)?;
+        let ag = &st.agents[0];
+        let j = choose_waypoint(
+            ag.p,
+            &ctx.centroids,
+            &sums,
+            a.lambda0,
+            a.lambda1,
+            ag.gamma_acc,
+        );
+        wp.push(t0.elapsed().as_secs_f64() * 1e3);
+        let p = j.map_or(ag.p, |j| ctx.centroids[j]);
+        let sensor = Sensor { p, ..ag.sensor(a) };
+        let t1 = Instant::now();
+        let scores = field.orientation_scores(&sensor, &balls, &ctx.candidates)?;
+        let _ = best_orientation(&ctx.candidates, &scores);
+        os.push(t1.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok((median(rates), median(wp), median(os), steps))
+}
+
+/// Run the matrix.
+pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
+    let mut rows = Vec::new();
+    for name in MATRIX {
+        if !opts.only.is_empty() && !opts.only.iter().any(|o| o == name) {
+            continue;
+        }
+        let scene = Scene::load(&opts.scenes_dir.join(name))?;
+        let grid = scene.domain.grid();
+        for &kind in &opts.backends {
+            let mut field = match open_backend(
+                kind,
+                grid.clone(),
+                scene.target,
+                scene.subdomain_side(),
+                None,
+            ) {
+                Ok(f) => f,
+                Err(e) => {
+                    eprintln!("bench: {name}: skipping {kind:?}: {e}");
+                    continue;
+                }
+            };
+            let info = field.info();
+            eprintln!("bench: {name} on {} ({}) …", info.backend, info.adapter);
+            let (sps, wp, os, steps) = bench_one(&scene, field.as_mut(), opts.seconds)?;
+            rows.push(BenchRow {
+                scene: name.into(),
+                backend: info.backend,
+                adapter: info.adapter,
+                agents: scene.agents.len(),
+                voxels: grid.len(),
+                steps_per_second: sps,
+                sim_seconds_per_second: sps * scene.time.dt,
+                waypoint_ms: wp,
+                orientation_ms: os,
+                steps,
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// The markdown table of `rows`, with GPU/CPU ratios per scene.
+pub fn markdown(rows: &[BenchRow]) -> String {
+    let mut s = String::from(
+        "| scene | agents | voxels | backend | steps/s | sim s / wall s | waypoint ms | orientation ms | GPU/CPU steps |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let cpu = rows
+            .iter()
+            .find(|c| c.scene == r.scene && c.backend == "cpu");
+        let ratio = match (r.backend.as_str(), cpu) {
+            ("gpu", Some(c)) => format!("{:.2}×", r.steps_per_second / c.steps_per_second),
+            _ => "—".into(),
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {:.0} | {:.1} | {:.2} | {:.2} | {} |\n",
+            r.scene,
+            r.agents,
+            r.voxels,
+            r.backend,
+            r.steps_per_second,
+            r.sim_seconds_per_second,
+            r.waypoint_ms,
+            r.orientation_ms,
+            ratio
+        ));
+    }
+    let mut adapters: Vec<String> = rows
+        .iter()
+        .map(|r| format!("{}: {}", r.backend, r.adapter))
+        .collect();
+    adapters.sort();
+    adapters.dedup();
+    for a in adapters {
+        s.push_str(&format!("\n- {a}"));
+    }
+    s.push('\n');
+    s
+}
+
+/// Write the rows as JSON.
+pub fn write_json(path: &Path, rows: &[BenchRow]) -> Result<(), Error> {
+    let text = serde_json::to_string_pretty(rows).map_err(|e| Error::Other(e.to_string()))?;
+    crate::output::atomic::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
+}

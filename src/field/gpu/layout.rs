@@ -1,0 +1,357 @@
+//! Records shared with the WGSL kernels: `#[repr(C)]`, `Pod`, laid out exactly
+//! as WGSL lays out the struct of the same name (vec3 aligned to 16 bytes, the
+//! scalar after it filling the fourth lane). Sizes and offsets are checked here
+//! and against naga's layouter in `tests/shaders_validate.rs`.
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::field::{Ball, Grid};
+use crate::model::sensing::{camera_axis, Sensor};
+
+/// The grid and target. Keep in sync with `struct Grid` in shaders/common.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GridUniform {
+    /// Voxel counts `(nx, ny, nz)`.
+    pub n: [u32; 3],
+    /// Voxels along a subdomain edge.
+    pub side: u32,
+    /// Subdomain counts `(msx, msy, msz)`.
+    pub m: [u32; 3],
+    /// Padding.
+    pub _pad0: u32,
+    /// Voxel edge `h`, m.
+    pub h: f32,
+    /// `C*` rounded to f32.
+    pub c_hi: f32,
+    /// `C* − c_hi`.
+    pub c_lo: f32,
+    /// Smallest f32 `≥ C*`.
+    pub c_up: f32,
+}
+
+impl GridUniform {
+    /// The uniform of `grid` with target `target` and subdomains of `side` voxels.
+    pub fn new(grid: &Grid, target: f64, side: usize) -> GridUniform {
+        let c_hi = target as f32;
+        let c_lo = (target - c_hi as f64) as f32;
+        let c_up = if (c_hi as f64) >= target {
+            c_hi
+        } else {
+            f32::from_bits(c_hi.to_bits() + 1)
+        };
+        GridUniform {
+            n: [grid.n[0] as u32, grid.n[1] as u32, grid.n[2] as u32],
+            side: side as u32,
+            m: [
+                (grid.n[0] / side) as u32,
+                (grid.n[1] / side) as u32,
+                (grid.n[2] / side) as u32,
+            ],
+            _pad0: 0,
+            h: grid.h as f32,
+            c_hi,
+            c_lo,
+            c_up,
+        }
+    }
+}
+
+/// A sensor with its axes precomputed in f64. Keep in sync with `struct Sensor`
+/// in shaders/sensing.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct SensorRec {
+    /// Camera axis `x̂_B`.
+    pub axis: [f32; 3],
+    /// Range `R`, m.
+    pub range: f32,
+    /// `∂x̂_B/∂Θ`.
+    pub axis_dtheta: [f32; 3],
+    /// Half-angle `α`, rad.
+    pub half_angle: f32,
+    /// `∂x̂_B/∂Ψ`.
+    pub axis_dpsi: [f32; 3],
+    /// `cos α`.
+    pub cos_half: f32,
+}
+
+/// Camera axis, `∂x̂_B/∂Θ`, `∂x̂_B/∂Ψ` in f64, as f32 (eq. 4).
+fn axes(theta: f64, psi: f64) -> [[f32; 3]; 3] {
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    let a = camera_axis(theta, psi);
+    [
+        [a[0] as f32, a[1] as f32, a[2] as f32],
+        [(-cp * st) as f32, (-sp * st) as f32, (-ct) as f32],
+        [(-sp * ct) as f32, (cp * ct) as f32, 0.0],
+    ]
+}
+
+impl SensorRec {
+    /// The record of `s`.
+    pub fn new(s: &Sensor) -> SensorRec {
+        let [axis, axis_dtheta, axis_dpsi] = axes(s.theta, s.psi);
+        SensorRec {
+            axis,
+            range: s.range as f32,
+            axis_dtheta,
+            half_angle: s.half_angle as f32,
+            axis_dpsi,
+            cos_half: s.half_angle.cos() as f32,
+        }
+    }
+}
+
+/// A point as an integer voxel anchor and a small offset:
+/// `x = min + (anchor + ½) h + frac`, `|frac| ≤ h/2`.
+pub fn anchor_of(grid: &Grid, x: [f64; 3]) -> ([i32; 3], [f32; 3]) {
+    let mut anchor = [0i32; 3];
+    let mut frac = [0f32; 3];
+    for a in 0..3 {
+        let u = ((x[a] - grid.min[a]) / grid.h - 0.5).round();
+        let u = if u.is_finite() {
+            u.clamp(-1e9, 1e9)
+        } else {
+            0.0
+        };
+        anchor[a] = u as i32;
+        frac[a] = (x[a] - (grid.min[a] + (u + 0.5) * grid.h)) as f32;
+    }
+    (anchor, frac)
+}
+
+/// The voxel box `[b0, b0 + bn)` of the centres within `radius` of `c` along
+/// each axis (the outer spans of the CPU's ball traversal); empty when `bn` has a 0.
+pub fn ball_box(grid: &Grid, c: [f64; 3], radius: f64) -> ([u32; 3], [u32; 3]) {
+    let mut b0 = [0u32; 3];
+    let mut bn = [0u32; 3];
+    for a in 0..3 {
+        match grid.span(a, c[a] - radius, c[a] + radius) {
+            Some((lo, hi)) => {
+                b0[a] = lo as u32;
+                bn[a] = (hi - lo + 1) as u32;
+            }
+            None => return ([0; 3], [0; 3]),
+        }
+    }
+    (b0, bn)
+}
+
+/// One agent. Keep in sync with `struct AgentRec` in shaders/common.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct AgentRec {
+    /// Sensor cone and axes.
+    pub sensor: SensorRec,
+    /// Apex voxel anchor.
+    pub anchor: [i32; 3],
+    /// First augmentation ball in the ball buffer.
+    pub ball_start: u32,
+    /// Apex offset from the anchor's centre, m.
+    pub frac: [f32; 3],
+    /// Number of augmentation balls.
+    pub ball_count: u32,
+    /// Box origin voxel.
+    pub b0: [u32; 3],
+    /// Padding.
+    pub _pad0: u32,
+    /// Box size in voxels.
+    pub bn: [u32; 3],
+    /// Padding.
+    pub _pad1: u32,
+}
+
+impl AgentRec {
+    /// The record of sensor `s` on `grid`, with balls `[ball_start, ball_start + ball_count)`.
+    pub fn new(grid: &Grid, s: &Sensor, ball_start: u32, ball_count: u32) -> AgentRec {
+        let (anchor, frac) = anchor_of(grid, s.p);
+        let (b0, bn) = ball_box(grid, s.p, s.range);
+        AgentRec {
+            sensor: SensorRec::new(s),
+            anchor,
+            ball_start,
+            frac,
+            ball_count,
+            b0,
+            _pad0: 0,
+            bn,
+            _pad1: 0,
+        }
+    }
+
+    /// Voxels in the box.
+    pub fn box_len(&self) -> u64 {
+        self.bn.iter().map(|&n| n as u64).product()
+    }
+}
+
+/// An augmentation ball. Keep in sync with `struct BallRec` in shaders/common.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BallRec {
+    /// Centre voxel anchor.
+    pub anchor: [i32; 3],
+    /// Radius², m².
+    pub r2: f32,
+    /// Centre offset from the anchor's centre, m.
+    pub frac: [f32; 3],
+    /// Padding.
+    pub _pad0: f32,
+}
+
+impl BallRec {
+    /// The record of `b` on `grid`.
+    pub fn new(grid: &Grid, b: &Ball) -> BallRec {
+        let (anchor, frac) = anchor_of(grid, b.centre);
+        BallRec {
+            anchor,
+            r2: (b.radius * b.radius) as f32,
+            frac,
+            _pad0: 0.0,
+        }
+    }
+}
+
+/// Per-subdomain sums. Keep in sync with `struct SubStat` in shaders/common.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct SubStat {
+    /// `Σ h(C* − Q)`.
+    pub e: f32,
+    /// `Σ Q` over the voxels with `Q < C*`.
+    pub under_q: f32,
+    /// How many voxels have `Q < C*`.
+    pub under: u32,
+    /// Padding.
+    pub _pad0: u32,
+}
+
+/// Parameters of `local_terms` and `deposit`. Keep in sync with
+/// `struct ItemParams` in shaders/local_terms.wgsl and shaders/deposit.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ItemParams {
+    /// Agents.
+    pub n_items: u32,
+    /// Workgroups per agent (dispatch x).
+    pub wg_per_item: u32,
+    /// Time step, s (deposit).
+    pub dt: f32,
+    /// Padding.
+    pub _pad0: u32,
+}
+
+/// Parameters of `error_full` and `subdomain_sums`. Keep in sync with
+/// `struct ListParams` in shaders/error_full.wgsl and shaders/subdomain_sums.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ListParams {
+    /// Subdomains to sum.
+    pub n_list: u32,
+    /// 0: workgroup `t` takes subdomain `t`; 1: subdomain `list[t]`.
+    pub use_list: u32,
+    /// Dispatch width along x.
+    pub x_groups: u32,
+    /// Augmentation balls (subdomain_sums).
+    pub n_balls: u32,
+}
+
+/// Parameters of `orientation_scores`. Keep in sync with `struct OrientParams`
+/// in shaders/orientation_scores.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct OrientParams {
+    /// The sensor at `p` and its box.
+    pub agent: AgentRec,
+    /// Candidates.
+    pub n_cand: u32,
+    /// Workgroups per candidate (dispatch x).
+    pub wg_per_cand: u32,
+    /// Dispatch height (candidate `c = z·y_groups + y`).
+    pub y_groups: u32,
+    /// Augmentation balls.
+    pub n_balls: u32,
+}
+
+/// One candidate orientation. Keep in sync with `struct CandRec` in
+/// shaders/orientation_scores.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct CandRec {
+    /// Camera axis of the candidate.
+    pub axis: [f32; 3],
+    /// Padding.
+    pub _pad0: f32,
+}
+
+impl CandRec {
+    /// The record of pitch `theta`, yaw `psi` (rad).
+    pub fn new(theta: f64, psi: f64) -> CandRec {
+        let [axis, _, _] = axes(theta, psi);
+        CandRec { axis, _pad0: 0.0 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{offset_of, size_of};
+
+    #[test]
+    fn sizes_and_offsets_match_wgsl() {
+        assert_eq!(size_of::<GridUniform>(), 48);
+        assert_eq!(offset_of!(GridUniform, h), 32);
+        assert_eq!(size_of::<SensorRec>(), 48);
+        assert_eq!(offset_of!(SensorRec, axis_dtheta), 16);
+        assert_eq!(offset_of!(SensorRec, cos_half), 44);
+        assert_eq!(size_of::<AgentRec>(), 112);
+        assert_eq!(offset_of!(AgentRec, anchor), 48);
+        assert_eq!(offset_of!(AgentRec, frac), 64);
+        assert_eq!(offset_of!(AgentRec, b0), 80);
+        assert_eq!(offset_of!(AgentRec, bn), 96);
+        assert_eq!(size_of::<BallRec>(), 32);
+        assert_eq!(offset_of!(BallRec, frac), 16);
+        assert_eq!(size_of::<SubStat>(), 16);
+        assert_eq!(size_of::<ItemParams>(), 16);
+        assert_eq!(size_of::<ListParams>(), 16);
+        assert_eq!(size_of::<OrientParams>(), 128);
+        assert_eq!(offset_of!(OrientParams, n_cand), 112);
+        assert_eq!(size_of::<CandRec>(), 16);
+    }
+
+    #[test]
+    fn target_split_is_exact() {
+        let g = Grid {
+            min: [0.0; 3],
+            h: 1.0,
+            n: [2, 2, 2],
+        };
+        for c in [0.5, 0.3, 1.0 / 3.0, 0.7] {
+            let u = GridUniform::new(&g, c, 1);
+            assert!((u.c_hi as f64 + u.c_lo as f64 - c).abs() < 1e-15);
+            // q < c_up <=> (q as f64) < c for f32 q next to c.
+            let mut q = f32::from_bits(u.c_hi.to_bits() - 3);
+            for _ in 0..6 {
+                assert_eq!(q < u.c_up, (q as f64) < c, "c = {c}, q = {q}");
+                q = f32::from_bits(q.to_bits() + 1);
+            }
+        }
+    }
+
+    #[test]
+    fn anchors_reconstruct_points() {
+        let g = Grid {
+            min: [-3.0, 1.0, 0.0],
+            h: 0.5,
+            n: [40, 40, 40],
+        };
+        let x = [7.123456789, 12.75, 3.0];
+        let (a, f) = anchor_of(&g, x);
+        for k in 0..3 {
+            let back = g.min[k] + (a[k] as f64 + 0.5) * g.h + f[k] as f64;
+            assert!((back - x[k]).abs() < 1e-7);
+            assert!(f[k].abs() <= 0.25 + 1e-6);
+        }
+    }
+}

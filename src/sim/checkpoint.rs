@@ -1,0 +1,853 @@
+//! Checkpoints: everything a run needs to continue bit for bit on the CPU
+//! backend, in one versioned binary file `OUT/checkpoint`.
+//!
+//! A checkpoint holds the state at a step boundary *before* that step's
+//! decision phase: the [`SimState`] (every field of every agent, the monitors,
+//! the milestones and the RNG's position), the field `Q`, the backend's
+//! incremental sums where it keeps any, the byte lengths of `metrics.csv` and
+//! `trajectory.csv` up to the last row the run had recorded *before* that step,
+//! and what identifies the run (covsim version, a fingerprint of the scene's
+//! resolved parameters, the horizon and the record interval).
+//!
+//! Layout (all integers and floats little-endian, floats as their IEEE bits):
+//!
+//! ```text
+//! "COVSIMCK"                 8 bytes, magic
+//! format                     u32 (FORMAT_VERSION)
+//! version                    u16 length + UTF-8, the covsim version that wrote it
+//! body_len                   u64, bytes of the body below
+//! body                       meta, state, field, sums (see `encode_body`)
+//! checksum                   u64, FNV-1a 64 of every byte before it
+//! "END."                     4 bytes
+//! ```
+//!
+//! Reading checks, in order: magic, format, version, length (truncation),
+//! the body's structure, the checksum; then [`Checkpoint::check_scene`]
+//! checks the scene fingerprint and every shape against the scene. Every
+//! refusal is an [`Error::Input`] naming the file and what is wrong.
+
+use std::fs::File;
+use std::io::{BufReader, Read, Write};
+use std::path::Path;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::state::{AgentState, Milestones, Monitors, SimState};
+use crate::error::Error;
+use crate::field::{IncrementalSums, Subdomains};
+use crate::model::automaton::Mode;
+use crate::model::kinematics::Command;
+use crate::scene::Scene;
+
+/// File name of the checkpoint in a run directory.
+pub const FILE_NAME: &str = "checkpoint";
+/// Magic bytes at the start of every checkpoint.
+pub const MAGIC: &[u8; 8] = b"COVSIMCK";
+/// Version of the layout; bumped on any change of it.
+pub const FORMAT_VERSION: u32 = 1;
+const TRAILER: &[u8; 4] = b"END.";
+
+/// The covsim version this build writes and accepts.
+pub fn covsim_version() -> &'static str {
+    env!("CARGO_PKG_VERSION")
+}
+
+/// A checkpoint in memory.
+#[derive(Clone, Debug)]
+pub struct Checkpoint {
+    /// covsim version that wrote it.
+    pub version: String,
+    /// [`scene_fingerprint`] of the scene it was written for.
+    pub fingerprint: u64,
+    /// The scene file of the original run, as `summary.json` names it.
+    pub scene_source: String,
+    /// Backend that wrote it (`"cpu"`, `"gpu"`).
+    pub backend: String,
+    /// Horizon of the run, s (after any `--t-max`).
+    pub t_max: f64,
+    /// Record interval of the run, s.
+    pub record_every: f64,
+    /// Wall time spent up to the checkpoint, s (over every resumption).
+    pub wall_seconds: f64,
+    /// Byte lengths of `metrics.csv` and `trajectory.csv` to keep on resume.
+    pub csv_bytes: [u64; 2],
+    /// State before the decision phase of step `state.steps`.
+    pub state: SimState,
+    /// `(nz, ny, nx)` of the field.
+    pub shape: [usize; 3],
+    /// `Q` at `state.t`, C order.
+    pub field: Vec<f32>,
+    /// The backend's incremental sums, when it keeps any.
+    pub sums: Option<IncrementalSums>,
+}
+
+/// FNV-1a 64.
+#[derive(Clone, Copy)]
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Fnv {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+    fn update(&mut self, bytes: &[u8]) {
+        let mut h = self.0;
+        for &b in bytes {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        self.0 = h;
+    }
+}
+
+/// Fingerprint of a scene's resolved parameters: everything but the file's
+/// location, the initial field's path (the checkpoint carries `Q`) and the
+/// horizon `t_max` (a resumed run may go further). Comments and layout of
+/// the file do not change it.
+pub fn scene_fingerprint(scene: &Scene) -> u64 {
+    let mut s = scene.clone();
+    s.source = Default::default();
+    s.initial = None;
+    s.time.t_max = 0.0;
+    let mut h = Fnv::new();
+    h.update(format!("{s:?}").as_bytes());
+    h.0
+}
+
+// ---------------------------------------------------------------- encoding
+
+/// Little-endian encoder into a byte buffer.
+#[derive(Default)]
+struct Enc(Vec<u8>);
+
+impl Enc {
+    fn u8(&mut self, v: u8) {
+        self.0.push(v);
+    }
+    fn bool(&mut self, v: bool) {
+        self.u8(v as u8);
+    }
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u128(&mut self, v: u128) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_bits().to_le_bytes());
+    }
+    fn f64s(&mut self, v: &[f64]) {
+        for &x in v {
+            self.f64(x);
+        }
+    }
+    fn opt_f64(&mut self, v: Option<f64>) {
+        self.bool(v.is_some());
+        self.f64(v.unwrap_or(0.0));
+    }
+    fn str(&mut self, s: &str) {
+        self.u64(s.len() as u64);
+        self.0.extend_from_slice(s.as_bytes());
+    }
+}
+
+/// Bounded little-endian decoder; every failure is a message.
+struct Dec<'a> {
+    b: &'a [u8],
+}
+
+type R<T> = Result<T, String>;
+
+impl<'a> Dec<'a> {
+    fn take(&mut self, n: usize) -> R<&'a [u8]> {
+        if n > self.b.len() {
+            return Err("the body ends early".into());
+        }
+        let (h, t) = self.b.split_at(n);
+        self.b = t;
+        Ok(h)
+    }
+    fn arr<const N: usize>(&mut self) -> R<[u8; N]> {
+        let mut a = [0u8; N];
+        a.copy_from_slice(self.take(N)?);
+        Ok(a)
+    }
+    fn u8(&mut self) -> R<u8> {
+        Ok(self.take(1)?[0])
+    }
+    fn bool(&mut self) -> R<bool> {
+        match self.u8()? {
+            0 => Ok(false),
+            1 => Ok(true),
+            v => Err(format!("flag byte {v} is neither 0 nor 1")),
+        }
+    }
+    fn u64(&mut self) -> R<u64> {
+        Ok(u64::from_le_bytes(self.arr()?))
+    }
+    fn u128(&mut self) -> R<u128> {
+        Ok(u128::from_le_bytes(self.arr()?))
+    }
+    fn f64(&mut self) -> R<f64> {
+        Ok(f64::from_bits(self.u64()?))
+    }
+    fn f64s<const N: usize>(&mut self) -> R<[f64; N]> {
+        let mut a = [0.0; N];
+        for x in &mut a {
+            *x = self.f64()?;
+        }
+        Ok(a)
+    }
+    fn opt_f64(&mut self) -> R<Option<f64>> {
+        let some = self.bool()?;
+        let v = self.f64()?;
+        Ok(some.then_some(v))
+    }
+    /// A length of items of `size` bytes each that must fit in what is left.
+    fn len(&mut self, size: usize) -> R<usize> {
+        let n = self.u64()?;
+        if n.saturating_mul(size as u64) > self.b.len() as u64 {
+            return Err(format!("a length of {n} exceeds the body"));
+        }
+        Ok(n as usize)
+    }
+    fn str(&mut self) -> R<String> {
+        let n = self.len(1)?;
+        String::from_utf8(self.take(n)?.to_vec()).map_err(|_| "a string is not UTF-8".into())
+    }
+}
+
+fn encode_agent(e: &mut Enc, a: &AgentState) {
+    // Destructured in full: a field added to AgentState fails to compile here
+    // until the checkpoint carries it.
+    let AgentState {
+        p,
+        att,
+        mode,
+        waypoint,
+        p_star,
+        att_star,
+        hold_clock,
+        wait_clock,
+        gamma_acc,
+        effort,
+        time_in_mode,
+        mode_switches,
+        leader,
+        stall_ref,
+        cmd,
+        e_hat,
+        terms,
+    } = a;
+    let Command { lin, rates } = cmd;
+    e.f64s(p);
+    e.f64s(att);
+    e.u8(mode.index() as u8);
+    e.bool(waypoint.is_some());
+    e.u64(waypoint.unwrap_or(0) as u64);
+    e.f64s(p_star);
+    e.f64s(att_star);
+    e.f64(*hold_clock);
+    e.f64(*wait_clock);
+    e.f64(*gamma_acc);
+    e.f64(*effort);
+    e.f64s(time_in_mode);
+    e.u64(*mode_switches);
+    e.bool(*leader);
+    e.f64s(&stall_ref.0);
+    e.f64(stall_ref.1);
+    e.f64s(lin);
+    e.f64s(rates);
+    e.f64(*e_hat);
+    e.f64s(terms);
+}
+
+fn decode_agent(d: &mut Dec) -> R<AgentState> {
+    let p = d.f64s()?;
+    let att = d.f64s()?;
+    let m = d.u8()? as usize;
+    let mode = *Mode::ALL
+        .get(m)
+        .ok_or_else(|| format!("mode index {m} is not a mode"))?;
+    let has_wp = d.bool()?;
+    let wp = d.u64()?;
+    Ok(AgentState {
+        p,
+        att,
+        mode,
+        waypoint: has_wp.then_some(wp as usize),
+        p_star: d.f64s()?,
+        att_star: d.f64s()?,
+        hold_clock: d.f64()?,
+        wait_clock: d.f64()?,
+        gamma_acc: d.f64()?,
+        effort: d.f64()?,
+        time_in_mode: d.f64s()?,
+        mode_switches: d.u64()?,
+        leader: d.bool()?,
+        stall_ref: (d.f64s()?, d.f64()?),
+        cmd: Command {
+            lin: d.f64s()?,
+            rates: d.f64s()?,
+        },
+        e_hat: d.f64()?,
+        terms: d.f64s()?,
+    })
+}
+
+fn encode_state(e: &mut Enc, st: &SimState) {
+    let SimState {
+        t,
+        steps,
+        agents,
+        e0,
+        error,
+        milestones,
+        monitors,
+        rng,
+    } = st;
+    let Milestones {
+        t_90,
+        t_99,
+        t_999,
+        t_full,
+    } = milestones;
+    let Monitors {
+        min_separation_margin,
+        collisions,
+        first_collision,
+        in_contact,
+        contact_filter_steps,
+        waypoint_reselections,
+        error_rises,
+        first_error_rise,
+    } = monitors;
+    e.f64(*t);
+    e.u64(*steps);
+    e.f64(*e0);
+    e.f64(*error);
+    for m in [t_90, t_99, t_999, t_full] {
+        e.opt_f64(*m);
+    }
+    e.f64(*min_separation_margin);
+    e.u64(*collisions);
+    e.bool(first_collision.is_some());
+    let (ct, ci, cj) = first_collision.unwrap_or((0.0, 0, 0));
+    e.f64(ct);
+    e.u64(ci as u64);
+    e.u64(cj as u64);
+    e.u64(in_contact.len() as u64);
+    for &c in in_contact {
+        e.bool(c);
+    }
+    e.u64(*contact_filter_steps);
+    e.u64(*waypoint_reselections);
+    e.u64(*error_rises);
+    e.bool(first_error_rise.is_some());
+    let (rt, ra) = first_error_rise.unwrap_or((0.0, 0.0));
+    e.f64(rt);
+    e.f64(ra);
+    e.0.extend_from_slice(&rng.get_seed());
+    e.u64(rng.get_stream());
+    e.u128(rng.get_word_pos());
+    e.u64(agents.len() as u64);
+    for a in agents {
+        encode_agent(e, a);
+    }
+}
+
+fn decode_state(d: &mut Dec) -> R<SimState> {
+    let t = d.f64()?;
+    let steps = d.u64()?;
+    let e0 = d.f64()?;
+    let error = d.f64()?;
+    let milestones = Milestones {
+        t_90: d.opt_f64()?,
+        t_99: d.opt_f64()?,
+        t_999: d.opt_f64()?,
+        t_full: d.opt_f64()?,
+    };
+    let min_separation_margin = d.f64()?;
+    let collisions = d.u64()?;
+    let has_c = d.bool()?;
+    let c = (d.f64()?, d.u64()? as usize, d.u64()? as usize);
+    let n_contact = d.len(1)?;
+    let mut in_contact = Vec::with_capacity(n_contact);
+    for _ in 0..n_contact {
+        in_contact.push(d.bool()?);
+    }
+    let contact_filter_steps = d.u64()?;
+    let waypoint_reselections = d.u64()?;
+    let error_rises = d.u64()?;
+    let has_r = d.bool()?;
+    let r = (d.f64()?, d.f64()?);
+    let monitors = Monitors {
+        min_separation_margin,
+        collisions,
+        first_collision: has_c.then_some(c),
+        in_contact,
+        contact_filter_steps,
+        waypoint_reselections,
+        error_rises,
+        first_error_rise: has_r.then_some(r),
+    };
+    let seed: [u8; 32] = d.arr()?;
+    let stream = d.u64()?;
+    let word_pos = d.u128()?;
+    let mut rng = ChaCha8Rng::from_seed(seed);
+    rng.set_stream(stream);
+    rng.set_word_pos(word_pos);
+    let n = d.len(1)?;
+    let mut agents = Vec::with_capacity(n);
+    for _ in 0..n {
+        agents.push(decode_agent(d)?);
+    }
+    Ok(SimState {
+        t,
+        steps,
+        agents,
+        e0,
+        error,
+        milestones,
+        monitors,
+        rng,
+    })
+}
+
+/// Writer that hashes what goes through it.
+struct HashWriter<'a, W: Write> {
+    w: &'a mut W,
+    h: Fnv,
+}
+
+impl<W: Write> HashWriter<'_, W> {
+    fn put(&mut self, b: &[u8]) -> std::io::Result<()> {
+        self.h.update(b);
+        self.w.write_all(b)
+    }
+}
+
+/// Reader that hashes what comes through it.
+struct HashReader<R: Read> {
+    r: R,
+    h: Fnv,
+}
+
+impl<Rd: Read> HashReader<Rd> {
+    fn get(&mut self, b: &mut [u8]) -> std::io::Result<()> {
+        self.r.read_exact(b)?;
+        self.h.update(b);
+        Ok(())
+    }
+}
+
+impl Checkpoint {
+    fn meta_and_state(&self) -> Vec<u8> {
+        let mut e = Enc::default();
+        e.u64(self.fingerprint);
+        e.str(&self.scene_source);
+        e.str(&self.backend);
+        e.f64(self.t_max);
+        e.f64(self.record_every);
+        e.f64(self.wall_seconds);
+        e.u64(self.csv_bytes[0]);
+        e.u64(self.csv_bytes[1]);
+        encode_state(&mut e, &self.state);
+        e.0
+    }
+
+    fn sums_bytes(&self) -> Vec<u8> {
+        let mut e = Enc::default();
+        match &self.sums {
+            None => e.bool(false),
+            Some(s) => {
+                e.bool(true);
+                e.u64(s.error.len() as u64);
+                e.f64s(&s.error);
+                e.u64(s.covered.len() as u64);
+                e.f64s(&s.covered);
+            }
+        }
+        e.0
+    }
+
+    /// Write to `path` atomically (temporary file, then rename).
+    pub fn write(&self, path: &Path) -> Result<(), Error> {
+        let head = self.meta_and_state();
+        let sums = self.sums_bytes();
+        let field_bytes = 24 + 4 * self.field.len() as u64;
+        let body_len = 8 + head.len() as u64 + field_bytes + sums.len() as u64;
+        crate::output::atomic::write_atomic(path, |w| {
+            let mut hw = HashWriter { w, h: Fnv::new() };
+            hw.put(MAGIC)?;
+            hw.put(&FORMAT_VERSION.to_le_bytes())?;
+            let v = self.version.as_bytes();
+            hw.put(&(v.len() as u16).to_le_bytes())?;
+            hw.put(v)?;
+            hw.put(&body_len.to_le_bytes())?;
+            hw.put(&(head.len() as u64).to_le_bytes())?;
+            hw.put(&head)?;
+            for s in self.shape {
+                hw.put(&(s as u64).to_le_bytes())?;
+            }
+            let mut buf = Vec::with_capacity(1 << 16);
+            for chunk in self.field.chunks(1 << 14) {
+                buf.clear();
+                for v in chunk {
+                    buf.extend_from_slice(&v.to_le_bytes());
+                }
+                hw.put(&buf)?;
+            }
+            hw.put(&sums)?;
+            let sum = hw.h.0;
+            hw.w.write_all(&sum.to_le_bytes())?;
+            hw.w.write_all(TRAILER)
+        })
+    }
+
+    /// Read and structurally check the checkpoint at `path` (magic, format,
+    /// version, length, checksum). Scene checks: [`Checkpoint::check_scene`].
+    pub fn read(path: &Path) -> Result<Checkpoint, Error> {
+        let bad = |key: &str, msg: String| Error::input(path, key, msg);
+        let meta = std::fs::metadata(path).map_err(|e| {
+            bad(
+                "-",
+                format!("cannot read the checkpoint ({e}); was the run started with this covsim?"),
+            )
+        })?;
+        if !meta.is_file() {
+            return Err(bad("-", "is not a regular file".into()));
+        }
+        let file_len = meta.len();
+        let f = File::open(path).map_err(|e| bad("-", e.to_string()))?;
+        let mut r = HashReader {
+            r: BufReader::with_capacity(1 << 16, f),
+            h: Fnv::new(),
+        };
+        let short = |what: &str| {
+            bad(
+                "-",
+                format!("truncated ({file_len} bytes): ends inside the {what}"),
+            )
+        };
+        let mut magic = [0u8; 8];
+        r.get(&mut magic).map_err(|_| {
+            bad(
+                "format",
+                format!("not a covsim checkpoint ({file_len} bytes, no magic)"),
+            )
+        })?;
+        if &magic != MAGIC {
+            return Err(bad(
+                "format",
+                "not a covsim checkpoint (wrong magic bytes)".into(),
+            ));
+        }
+        let mut b4 = [0u8; 4];
+        r.get(&mut b4).map_err(|_| short("header"))?;
+        let format = u32::from_le_bytes(b4);
+        if format != FORMAT_VERSION {
+            return Err(bad(
+                "format",
+                format!("checkpoint format {format}, this covsim reads format {FORMAT_VERSION}"),
+            ));
+        }
+        let mut b2 = [0u8; 2];
+        r.get(&mut b2).map_err(|_| short("header"))?;
+        let vlen = u16::from_le_bytes(b2) as usize;
+        let mut vb = vec![0u8; vlen];
+        r.get(&mut vb).map_err(|_| short("header"))?;
+        let version = String::from_utf8_lossy(&vb).into_owned();
+        if version != covsim_version() {
+            return Err(bad(
+                "version",
+                format!(
+                    "written by covsim {version}, this is covsim {}; resume with that version",
+                    covsim_version()
+                ),
+            ));
+        }
+        let mut b8 = [0u8; 8];
+        r.get(&mut b8).map_err(|_| short("header"))?;
+        let body_len = u64::from_le_bytes(b8);
+        let header_len = 8 + 4 + 2 + vlen as u64 + 8;
+        let want = header_len
+            .checked_add(body_len)
+            .and_then(|x| x.checked_add(12));
+        match want {
+            Some(w) if w == file_len => {}
+            Some(w) if w > file_len => {
+                return Err(bad(
+                    "-",
+                    format!("truncated: {file_len} bytes, the header announces {w}"),
+                ))
+            }
+            _ => return Err(bad(
+                "-",
+                format!(
+                    "corrupt: {file_len} bytes do not match the announced body of {body_len} bytes"
+                ),
+            )),
+        }
+        let corrupt = |m: String| bad("-", format!("corrupt: {m}"));
+        // Meta and state.
+        r.get(&mut b8).map_err(|_| short("state"))?;
+        let head_len = u64::from_le_bytes(b8);
+        if head_len > body_len {
+            return Err(corrupt(format!("a state of {head_len} bytes")));
+        }
+        let mut head = vec![0u8; head_len as usize];
+        r.get(&mut head).map_err(|_| short("state"))?;
+        let mut d = Dec { b: &head };
+        let decoded = (|| -> R<_> {
+            let fingerprint = d.u64()?;
+            let scene_source = d.str()?;
+            let backend = d.str()?;
+            let t_max = d.f64()?;
+            let record_every = d.f64()?;
+            let wall_seconds = d.f64()?;
+            let csv_bytes = [d.u64()?, d.u64()?];
+            let state = decode_state(&mut d)?;
+            if !d.b.is_empty() {
+                return Err(format!("{} stray bytes after the state", d.b.len()));
+            }
+            Ok((
+                fingerprint,
+                scene_source,
+                backend,
+                t_max,
+                record_every,
+                wall_seconds,
+                csv_bytes,
+                state,
+            ))
+        })();
+        let (
+            fingerprint,
+            scene_source,
+            backend,
+            t_max,
+            record_every,
+            wall_seconds,
+            csv_bytes,
+            state,
+        ) = decoded.map_err(corrupt)?;
+        // Field.
+        let mut shape = [0usize; 3];
+        for s in &mut shape {
+            r.get(&mut b8).map_err(|_| short("field"))?;
+            *s = u64::from_le_bytes(b8) as usize;
+        }
+        let n = (shape[0] as u128) * (shape[1] as u128) * (shape[2] as u128);
+        let left = body_len
+            .checked_sub(8 + head_len + 24)
+            .ok_or_else(|| corrupt(format!("a state of {head_len} bytes leaves no field")))?;
+        if n * 4 > left as u128 {
+            return Err(corrupt(format!(
+                "a field of shape {shape:?} does not fit in the file"
+            )));
+        }
+        let n = n as usize;
+        let mut field = Vec::with_capacity(n);
+        let mut buf = vec![0u8; 1 << 16];
+        while field.len() < n {
+            let k = (n - field.len()).min(1 << 14);
+            let b = &mut buf[..4 * k];
+            r.get(b).map_err(|_| short("field"))?;
+            field.extend(
+                b.chunks_exact(4)
+                    .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+            );
+        }
+        // Sums: the rest of the body.
+        let rest = left - 4 * n as u64;
+        let mut sb = vec![0u8; rest as usize];
+        r.get(&mut sb).map_err(|_| short("sums"))?;
+        let mut d = Dec { b: &sb };
+        let sums = (|| -> R<_> {
+            if !d.bool()? {
+                return Ok(None);
+            }
+            let m = d.len(8)?;
+            let error = (0..m).map(|_| d.f64()).collect::<R<Vec<_>>>()?;
+            let m2 = d.len(8)?;
+            let covered = (0..m2).map(|_| d.f64()).collect::<R<Vec<_>>>()?;
+            if !d.b.is_empty() {
+                return Err(format!("{} stray bytes after the sums", d.b.len()));
+            }
+            Ok(Some(IncrementalSums { error, covered }))
+        })()
+        .map_err(corrupt)?;
+        let computed = r.h.0;
+        let mut trailer = [0u8; 12];
+        r.r.read_exact(&mut trailer).map_err(|_| short("trailer"))?;
+        let stored = u64::from_le_bytes(trailer[..8].try_into().unwrap_or([0; 8]));
+        if &trailer[8..] != TRAILER || stored != computed {
+            return Err(bad(
+                "checksum",
+                format!("corrupt: checksum {stored:016x} stored, {computed:016x} computed"),
+            ));
+        }
+        Ok(Checkpoint {
+            version,
+            fingerprint,
+            scene_source,
+            backend,
+            t_max,
+            record_every,
+            wall_seconds,
+            csv_bytes,
+            state,
+            shape,
+            field,
+            sums,
+        })
+    }
+
+    /// Check that this checkpoint (read from `path`) belongs to `scene`:
+    /// the fingerprint, the number of agents, the field's shape and values,
+    /// the subdomain count of the sums, the clock and the finiteness of the state.
+    pub fn check_scene(&self, path: &Path, scene: &Scene) -> Result<(), Error> {
+        let bad = |key: &str, msg: String| Error::input(path, key, msg);
+        let fp = scene_fingerprint(scene);
+        if fp != self.fingerprint {
+            return Err(bad(
+                "scene",
+                format!(
+                    "written for another scene (fingerprint {:016x}), not {} ({fp:016x})",
+                    self.fingerprint,
+                    scene.source.display()
+                ),
+            ));
+        }
+        let st = &self.state;
+        let n = scene.agents.len();
+        if st.agents.len() != n || st.monitors.in_contact.len() != n * n {
+            return Err(bad(
+                "state",
+                format!(
+                    "holds {} agents ({} contact flags), the scene has {n}",
+                    st.agents.len(),
+                    st.monitors.in_contact.len()
+                ),
+            ));
+        }
+        let g = scene.domain.grid();
+        let want = [g.n[2], g.n[1], g.n[0]];
+        if self.shape != want || self.field.len() != g.len() {
+            return Err(bad(
+                "field",
+                format!(
+                    "shape {:?}, the scene's grid is {want:?} (nz, ny, nx)",
+                    self.shape
+                ),
+            ));
+        }
+        if let Some(i) = self.field.iter().position(|v| !v.is_finite() || *v < 0.0) {
+            return Err(bad(
+                "field",
+                format!(
+                    "value {} at flat index {i} is not a finite non-negative number",
+                    self.field[i]
+                ),
+            ));
+        }
+        let m = Subdomains::new(&g, scene.subdomain_side()).len();
+        if let Some(s) = &self.sums {
+            if s.error.len() != m || s.covered.len() != m {
+                return Err(bad(
+                    "sums",
+                    format!(
+                        "{} / {} subdomain sums, the scene has {m} subdomains",
+                        s.error.len(),
+                        s.covered.len()
+                    ),
+                ));
+            }
+        }
+        let dt = scene.time.dt;
+        if st.t != st.steps as f64 * dt {
+            return Err(bad(
+                "state",
+                format!("time {} s is not {} steps of {dt} s", st.t, st.steps),
+            ));
+        }
+        let finite = [st.t, st.e0, st.error, self.record_every, self.t_max]
+            .iter()
+            .all(|v| v.is_finite())
+            && st.agents.iter().all(agent_finite);
+        if !finite || !(self.record_every > 0.0 && self.t_max > 0.0) {
+            return Err(bad("state", "holds non-finite or invalid numbers".into()));
+        }
+        if let Some(i) = st
+            .agents
+            .iter()
+            .position(|a| a.waypoint.is_some_and(|w| w >= m))
+        {
+            return Err(bad(
+                "state",
+                format!("agent {} has a waypoint outside the subdomains", i + 1),
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn agent_finite(a: &AgentState) -> bool {
+    let scalars = [
+        a.hold_clock,
+        a.wait_clock,
+        a.gamma_acc,
+        a.effort,
+        a.e_hat,
+        a.stall_ref.1,
+    ];
+    a.p.iter()
+        .chain(&a.att)
+        .chain(&a.p_star)
+        .chain(&a.att_star)
+        .chain(&a.time_in_mode)
+        .chain(&a.stall_ref.0)
+        .chain(&a.cmd.lin)
+        .chain(&a.cmd.rates)
+        .chain(&a.terms)
+        .chain(&scalars)
+        .all(|v| v.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn rng_position_round_trips() {
+        let mut a = ChaCha8Rng::seed_from_u64(42);
+        for _ in 0..37 {
+            let _: u32 = a.random();
+        }
+        let mut e = Enc::default();
+        e.0.extend_from_slice(&a.get_seed());
+        e.u64(a.get_stream());
+        e.u128(a.get_word_pos());
+        let mut d = Dec { b: &e.0 };
+        let seed: [u8; 32] = d.arr().unwrap();
+        let mut b = ChaCha8Rng::from_seed(seed);
+        b.set_stream(d.u64().unwrap());
+        b.set_word_pos(d.u128().unwrap());
+        for _ in 0..100 {
+            assert_eq!(a.random::<u64>(), b.random::<u64>());
+            assert_eq!(a.random_range(0..7usize), b.random_range(0..7usize));
+        }
+    }
+
+    #[test]
+    fn decoder_refuses_lengths_beyond_the_body() {
+        let mut e = Enc::default();
+        e.u64(u64::MAX);
+        let mut d = Dec { b: &e.0 };
+        assert!(d.len(1).is_err());
+        let mut d = Dec { b: &[2u8] };
+        assert!(d.bool().is_err());
+    }
+}

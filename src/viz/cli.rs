@@ -1,0 +1,272 @@
+//! The `plot`, `compare`, `render` and `report` subcommands: their clap
+//! arguments and entry points. `main` only has to embed the argument structs
+//! in its `Command` enum and call [`plot`], [`compare`], [`render`] or
+//! [`report`]; each returns the library [`Error`] (input errors → exit 2).
+
+use crate::error::Error;
+use crate::viz::compare::compare_runs;
+use crate::viz::draw::save_rgba;
+use crate::viz::plots::plot_run_to;
+use crate::viz::report::write_report;
+use crate::viz::rundir::{
+    list_snapshots, read_field, read_npy_field, read_summary, read_trajectory, Summary, Trajectory,
+};
+use crate::viz::slice::{extract_slice, render_slice, Axis, RenderOptions, SliceAgent};
+use std::path::{Path, PathBuf};
+
+/// `covsim plot RUN_DIR`: the paper's figures of one run.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PlotArgs {
+    /// Run directory written by `covsim run`.
+    pub run_dir: PathBuf,
+    /// Output folder (default RUN_DIR/plots).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `covsim compare RUN_DIR...`: overlay several runs and print a table.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CompareArgs {
+    /// Run directories written by `covsim run`.
+    #[arg(required = true, num_args = 1..)]
+    pub run_dirs: Vec<PathBuf>,
+    /// Output figure.
+    #[arg(long, default_value = "compare.png")]
+    pub out: PathBuf,
+}
+
+/// The slice plane's normal, for clap.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AxisArg {
+    /// Plane x = const.
+    X,
+    /// Plane y = const.
+    Y,
+    /// Plane z = const.
+    Z,
+}
+
+impl From<AxisArg> for Axis {
+    fn from(a: AxisArg) -> Axis {
+        match a {
+            AxisArg::X => Axis::X,
+            AxisArg::Y => Axis::Y,
+            AxisArg::Z => Axis::Z,
+        }
+    }
+}
+
+/// `covsim render RUN_DIR --axis x|y|z --at METRES`: a slice of Q.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// Run directory written by `covsim run`.
+    pub run_dir: PathBuf,
+    /// Normal of the slice plane.
+    #[arg(long, value_enum)]
+    pub axis: AxisArg,
+    /// Coordinate of the plane along --axis, m (the nearest voxel layer is shown).
+    #[arg(long, allow_negative_numbers = true)]
+    pub at: f64,
+    /// Output PNG (default RUN_DIR/slice_<axis>_<at>.png); with --frames, the
+    /// frames folder (default RUN_DIR/frames).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Render every snapshot in RUN_DIR/snapshots/ as frames/frame_0000.png, …
+    #[arg(long)]
+    pub frames: bool,
+    /// Top of the colour scale (default 2·C*, so C* sits mid-scale).
+    #[arg(long)]
+    pub vmax: Option<f64>,
+    /// Picture size WIDTHxHEIGHT in pixels.
+    #[arg(long, default_value = "1200x800")]
+    pub size: String,
+}
+
+/// `covsim report`: regenerate docs/reproduction.md from the paper trials.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// Folder holding paper-control/, paper-trial1/, paper-trial2/.
+    #[arg(long, default_value = "runs")]
+    pub runs: PathBuf,
+    /// The report to write (images go to its folder's img/).
+    #[arg(long, default_value = "docs/reproduction.md")]
+    pub out: PathBuf,
+}
+
+/// Run `covsim plot`.
+pub fn plot(args: &PlotArgs) -> Result<(), Error> {
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.run_dir.join("plots"));
+    for f in plot_run_to(&args.run_dir, &out)? {
+        println!("{}", f.display());
+    }
+    Ok(())
+}
+
+/// Run `covsim compare`: writes the figure, prints the markdown table.
+pub fn compare(args: &CompareArgs) -> Result<(), Error> {
+    let table = compare_runs(&args.run_dirs, &args.out)?;
+    print!("{table}");
+    eprintln!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// Parse `WIDTHxHEIGHT`.
+pub fn parse_size(s: &str) -> Result<(u32, u32), Error> {
+    let bad = || Error::Argument {
+        arg: "--size".into(),
+        msg: format!("expected WIDTHxHEIGHT (e.g. 1200x800), got {s:?}"),
+    };
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let w: u32 = w.trim().parse().map_err(|_| bad())?;
+    let h: u32 = h.trim().parse().map_err(|_| bad())?;
+    if !(400..=8000).contains(&w) || !(300..=8000).contains(&h) {
+        return Err(Error::Argument {
+            arg: "--size".into(),
+            msg: format!("{w}x{h} is outside 400x300 … 8000x8000"),
+        });
+    }
+    Ok((w, h))
+}
+
+/// The agents' poses at the record nearest `t` (the last record when `None`).
+pub fn agents_at(
+    summary: &Summary,
+    traj: &Trajectory,
+    t: Option<f64>,
+) -> Result<Vec<SliceAgent>, Error> {
+    let params = summary.agents_params()?;
+    if params.len() != traj.tracks.len() {
+        return Err(Error::input(
+            &summary.path,
+            "agents_params",
+            format!(
+                "lists {} agents, trajectory.csv has {}",
+                params.len(),
+                traj.tracks.len()
+            ),
+        ));
+    }
+    let mut out = Vec::new();
+    for (i, (tr, p)) in traj.tracks.iter().zip(params).enumerate() {
+        let k = match t {
+            Some(t) => tr.nearest(t),
+            None => tr.t.len().checked_sub(1),
+        };
+        let Some(k) = k else { continue };
+        out.push(SliceAgent {
+            number: i + 1,
+            p: tr.pos[k],
+            theta: tr.att[k][1],
+            psi: tr.att[k][2],
+            range: p.range,
+            half_angle: p.half_angle_deg.to_radians(),
+            body_radius: p.body_radius,
+            mode: Some(tr.mode[k]),
+        });
+    }
+    Ok(out)
+}
+
+fn default_slice_name(axis: Axis, at: f64) -> String {
+    format!("slice_{}_{}.png", axis.name(), at)
+}
+
+/// Run `covsim render`; returns the files written.
+pub fn render(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
+    let files = render_files(args)?;
+    for f in &files {
+        println!("{}", f.display());
+    }
+    Ok(files)
+}
+
+/// [`render`] without printing.
+pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
+    let dir = &args.run_dir;
+    let (width, height) = parse_size(&args.size)?;
+    let axis: Axis = args.axis.into();
+    let summary = read_summary(dir)?;
+    let grid = summary.grid()?.clone();
+    let target = summary.target()?;
+    let vmax = args.vmax.unwrap_or(2.0 * target);
+    let traj = read_trajectory(dir)?;
+    let mut opts = RenderOptions {
+        width,
+        height,
+        vmax,
+        target,
+        time: None,
+    };
+    if !args.frames {
+        let field = read_field(dir, Some(&grid))?;
+        let slice = extract_slice(&field, &grid, axis, args.at)?;
+        let agents = agents_at(&summary, &traj, None)?;
+        opts.time = summary.sim_time.or_else(|| {
+            traj.tracks
+                .iter()
+                .filter_map(|t| t.t.last())
+                .cloned()
+                .reduce(f64::max)
+        });
+        let img = render_slice(&slice, &agents, &opts)?;
+        let out = args
+            .out
+            .clone()
+            .unwrap_or_else(|| dir.join(default_slice_name(axis, args.at)));
+        save_rgba(&out, &img.image)?;
+        return Ok(vec![out]);
+    }
+    let snaps = list_snapshots(dir)?;
+    if snaps.is_empty() {
+        return Err(Error::input(
+            dir.join("snapshots"),
+            "-",
+            "no snapshots (run `covsim run SCENE --snapshot-every S` to keep them)",
+        ));
+    }
+    let frames_dir = args.out.clone().unwrap_or_else(|| dir.join("frames"));
+    std::fs::create_dir_all(&frames_dir).map_err(|e| Error::io(&frames_dir, e))?;
+    let mut files = Vec::new();
+    for (k, snap) in snaps.iter().enumerate() {
+        let (field, shape) = read_npy_field(&snap.path)?;
+        if shape != grid.shape {
+            return Err(Error::input(
+                &snap.path,
+                "shape",
+                format!(
+                    "{shape:?} does not match summary.json grid.shape {:?}",
+                    grid.shape
+                ),
+            ));
+        }
+        let slice = extract_slice(&field, &grid, axis, args.at)?;
+        let agents = agents_at(&summary, &traj, Some(snap.t))?;
+        opts.time = Some(snap.t);
+        let img = render_slice(&slice, &agents, &opts)?;
+        let out = frames_dir.join(format!("frame_{k:04}.png"));
+        save_rgba(&out, &img.image)?;
+        files.push(out);
+    }
+    Ok(files)
+}
+
+/// Run `covsim report`.
+pub fn report(args: &ReportArgs) -> Result<(), Error> {
+    let outcome = write_report(&args.runs, &args.out)?;
+    println!("{}", outcome.report.display());
+    for (key, why) in &outcome.missing {
+        eprintln!(
+            "warning: {key}: {why}; make it with `{}`",
+            crate::viz::report::make_command(&args.runs, key)
+        );
+    }
+    Ok(())
+}
+
+/// Whether `p` looks like a run directory (has `summary.json`).
+pub fn is_run_dir(p: &Path) -> bool {
+    p.join("summary.json").is_file()
+}
