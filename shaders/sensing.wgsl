@@ -104,8 +104,12 @@ fn sector_combine(c1: f32, c2: f32, c3: f32) -> f32 {
 fn sensing(sensor: Sensor, r: vec3<f32>) -> f32 {
     let d2 = dot(r, r);
     let c1 = sensor.range * sensor.range - d2;
-    if (c1 <= 0.0 || d2 < D_MIN * D_MIN) {
+    if (c1 <= 0.0) {
         return 0.0;
+    }
+    // At the apex the point is taken to lie on the axis (phi = 0); see apex_value in sensing.rs.
+    if (d2 < D_MIN * D_MIN) {
+        return sector_combine(sensor.range * sensor.range, sensor.half_angle, sensor.half_angle);
     }
     let d = sqrt(d2);
     let along = dot(r, sensor.axis);
@@ -125,7 +129,11 @@ fn sensing_grad(sensor: Sensor, r: vec3<f32>) -> SensingGrad {
     var out = SensingGrad(0.0, vec3<f32>(0.0), 0.0, 0.0);
     let d2 = dot(r, r);
     let c1 = sensor.range * sensor.range - d2;
-    if (c1 <= 0.0 || d2 < D_MIN * D_MIN) {
+    if (c1 <= 0.0) {
+        return out;
+    }
+    if (d2 < D_MIN * D_MIN) {
+        out.s = sector_combine(sensor.range * sensor.range, sensor.half_angle, sensor.half_angle);
         return out;
     }
     let d = sqrt(d2);

@@ -85,10 +85,18 @@ fn check_run(name: &str) {
             .map(|k| g[k].as_u64().unwrap() as usize)
             .collect::<Vec<_>>()
     );
-    let target = s["target"].as_f64().unwrap() as f32;
+    // E/E0 ≤ stop_error allows a voxel a deficit w with h³·w³ ≤ stop_error·E0.
+    let target = s["target"].as_f64().unwrap();
+    let h = s["grid"]["voxel"].as_f64().unwrap();
+    let e0 = q.len() as f64 * h.powi(3) * target.powi(3);
+    let slack = (1e-10 * e0 / h.powi(3)).cbrt();
+    let worst = q
+        .iter()
+        .map(|&v| target - v as f64)
+        .fold(f64::MIN, f64::max);
     assert!(
-        q.iter().all(|&v| v >= target),
-        "{name}: a voxel below C* at full coverage"
+        worst <= slack,
+        "{name}: a voxel {worst} below C* at full coverage (allowed {slack})"
     );
 }
 

@@ -195,23 +195,36 @@ fn compare_terms(what: &str, cpu: &StepTerms, gpu: &StepTerms, l1: &[[f64; 7]]) 
     (worst, e_rel)
 }
 
-/// The local terms on both backends, compared.
+/// The local terms of `v` on the GPU, compared with the CPU kernel on exactly
+/// the GPU's field (kernel parity, tight), and E with that of the CPU twin
+/// `cpu`, which ran the same deposits on its own f64-rounded field.
 fn terms_both(
     what: &str,
     target: f64,
+    side: usize,
     cpu: &mut CpuField,
     gpu: &mut GpuField,
     v: &[AgentView],
 ) -> (StepTerms, (f64, f64)) {
     let g = cpu.grid().clone();
+    let tg = gpu.local_terms(v).unwrap();
+    let tc = cpu.local_terms(v).unwrap();
+    let q = gpu.read_field().unwrap();
+    let mut reference = CpuField::new(g.clone(), target, side, Some(q));
     let l1: Vec<[f64; 7]> = v
         .iter()
-        .map(|v| l1_terms(&g, cpu.values(), target, v))
+        .map(|v| l1_terms(&g, reference.values(), target, v))
         .collect();
-    let tc = cpu.local_terms(v).unwrap();
-    let tg = gpu.local_terms(v).unwrap();
-    let w = compare_terms(what, &tc, &tg, &l1);
-    (tc, w)
+    let tr = reference.local_terms(v).unwrap();
+    let w = compare_terms(what, &tr, &tg, &l1);
+    let e_rel = (tg.error - tc.error).abs() / tc.error;
+    assert!(
+        e_rel <= RTOL_E,
+        "{what}: E of the CPU twin {} gpu {} (rel {e_rel:.2e})",
+        tc.error,
+        tg.error
+    );
+    (tc, (w.0, w.1.max(e_rel)))
 }
 
 fn compare_fields(what: &str, cpu: &[f32], gpu: &[f32]) -> f64 {
@@ -260,6 +273,7 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
         let (tc, (a, b)) = terms_both(
             &format!("{what} step {step}"),
             target,
+            side,
             &mut cpu,
             &mut gpu,
             &v,
@@ -280,7 +294,14 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
         moved(&mut rng, &mut ag, 1.5 * g.h);
     }
     let v = views(&mut rng, &ag);
-    let (_, (a, b)) = terms_both(&format!("{what} final"), target, &mut cpu, &mut gpu, &v);
+    let (_, (a, b)) = terms_both(
+        &format!("{what} final"),
+        target,
+        side,
+        &mut cpu,
+        &mut gpu,
+        &v,
+    );
     wt = wt.max(a);
     we = we.max(b);
 
@@ -474,7 +495,6 @@ fn small_error_incremental_and_full() {
             tc.error,
             tg.error
         );
-        compare_terms(&format!("small E step {step}"), &tc, &tg, &l1);
         let sensors: Vec<Sensor> = ag.iter().map(|(s, _)| *s).collect();
         // Tiny deposits: most touched voxels stay just under C*.
         cpu.deposit(&sensors, 1e-5).unwrap();

@@ -21,7 +21,7 @@ fn zero_command_for_t_seconds_gives_t_times_s() {
             range: 8.0,
             half_angle: 1.2,
         },
-        // Overlapping footprint, another attitude and range.
+        // Overlapping footprint, another attitude and range, apex on a voxel centre.
         Sensor {
             p: [16.0, 11.0, 11.0],
             theta: -0.2,

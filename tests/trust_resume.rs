@@ -137,7 +137,11 @@ fn interrupted_and_killed_runs_resume_to_the_one_go_run() {
         .unwrap()
         .parse()
         .unwrap();
-    assert_eq!(last_t, t);
+    // (serde_json's default float parsing may be one ulp off.)
+    assert!(
+        (last_t - t).abs() < 1e-9,
+        "last row at {last_t}, sim_time {t}"
+    );
     assert!(int.join("field.npy").is_file() && int.join("checkpoint").is_file());
     resume_ok(&int, &[]); // the horizon comes from the checkpoint
     assert_same_outputs(&one, &int);

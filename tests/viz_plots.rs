@@ -58,6 +58,7 @@ fn plot_writes_five_readable_figures() {
     for (f, name) in files.iter().zip(FIGURES) {
         assert_eq!(f, &dir.path().join("plots").join(format!("{name}.png")));
         let img = load_png(f);
+        keep(f, &format!("plot_{name}.png"));
         assert_eq!(img.dimensions(), (1200, 800), "{name}");
         let colours = distinct_colors(&img);
         assert!(colours > 40, "{name}: only {colours} colours");
@@ -88,6 +89,7 @@ fn compare_overlays_and_tabulates() {
     let out = root.path().join("cmp.png");
     let table = compare_runs(&[a.clone(), b.clone()], &out).unwrap();
     let img = load_png(&out);
+    keep(&out, "compare.png");
     assert_eq!(img.dimensions(), (1600, 800));
     assert!(distinct_colors(&img) > 40);
     let lines: Vec<&str> = table.lines().collect();
@@ -97,7 +99,7 @@ fn compare_overlays_and_tabulates() {
     // efforts 1 : 1.25 : 1.5 → 67 / 83 / 100 %; wall 1.5 s.
     assert_eq!(
         lines[2],
-        "| run-a | 23.0 | 46.1 | 69.1 | — | 67 / 83 / 100 | 1.5 |"
+        "| run-a | 23.0 | 46.1 | 69.1 | — | 67 / 83 / 100 | 1.50 |"
     );
     assert!(lines[3].starts_with("| run-b |"));
     // Same names get the full path.
@@ -122,6 +124,7 @@ fn report_against_the_paper() {
     let out = root.path().join("docs/reproduction.md");
     let outcome = write_report(&runs, &out).unwrap();
     let md = std::fs::read_to_string(&out).unwrap();
+    keep(&out, "reproduction.md");
     // Paper numbers and ours, with the difference: 23.0 s vs 1,402 s is −98 %.
     assert!(
         md.contains("| control | γ = 0, Λ0 = 0.5 for all | 1,402 | 23.0 | -98 % |"),

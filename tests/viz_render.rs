@@ -129,6 +129,10 @@ fn agents_and_footprints() {
     let s = extract_slice(&f, &grid(), Axis::Z, 10.9).unwrap();
     let out = render_slice(&s, &agents, &opts).unwrap();
     assert_eq!(out.drawn_agents, vec![1, 2, 3]);
+    let tmp = tempfile::tempdir().unwrap();
+    let kept = tmp.path().join("agents.png");
+    out.image.save(&kept).unwrap();
+    keep(&kept, "render_agents.png");
     let lay = out.layout;
     let red = [
         OVERLAY_PALETTE[0].0,
@@ -200,6 +204,7 @@ fn render_command_writes_the_png() {
     a.out = Some(dir.path().join("side.png"));
     let files = render_files(&a).unwrap();
     let img = load_png(&files[0]);
+    keep(&files[0], "render_side.png");
     assert_eq!(img.dimensions(), (800, 500));
     let s = extract_slice(&field(), &grid(), Axis::Y, 7.0).unwrap();
     let lay = layout(&s, 800, 500);

@@ -18,7 +18,9 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::coverage::{h, h_prime, h_second, LocalIntegrals};
-use crate::model::sensing::{sensing_grad_in, sensing_in, Sensor, SensorFrame};
+use crate::model::sensing::{
+    apex_value, sensing_grad_parts, sensing_in, sensing_parts, Sensor, SensorFrame, D_MIN,
+};
 
 /// One sensed voxel of a footprint: its index, its subdomain and `S` there.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -195,8 +197,10 @@ pub fn local_terms_one(
             let r = [x[0] - s.p[0], x[1] - s.p[1], x[2] - s.p[2]];
             let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
             let dot = r[0] * axis[0] + r[1] * axis[1] + r[2] * axis[2];
+            let d = d2.sqrt();
+            let apex = d2 < D_MIN * D_MIN;
             // Cone rejection without acos: φ < α ⇔ r·x̂ > cos α · d.
-            if dot <= cos_a * d2.sqrt() {
+            if d2 >= fr.range2 || (!apex && dot <= cos_a * d) {
                 return;
             }
             let w = if in_any(&view.balls, x) {
@@ -204,8 +208,16 @@ pub fn local_terms_one(
             } else {
                 target - q[idx] as f64
             };
-            let sv = if w > 0.0 {
-                let g = sensing_grad_in(&fr, x);
+            let sv = if apex {
+                // On the apex: S is the on-axis limit, the derivatives vanish.
+                let s0 = apex_value(s.range, s.half_angle);
+                if w > 0.0 {
+                    acc.a0 += h_second(w) * s0 * s0;
+                    acc.h1_s += h_prime(w) * s0;
+                }
+                s0
+            } else if w > 0.0 {
+                let g = sensing_grad_parts(&fr, r, d2, d, (dot / d).min(1.0));
                 if g.s > 0.0 {
                     let h1 = h_prime(w);
                     acc.grad_p[0] += h1 * g.dp[0];
@@ -218,7 +230,7 @@ pub fn local_terms_one(
                 }
                 g.s
             } else {
-                sensing_in(&fr, x)
+                sensing_parts(&fr, d2, (dot / d).min(1.0))
             };
             if sv > 0.0 {
                 out.push(Sensed {

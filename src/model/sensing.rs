@@ -8,9 +8,18 @@
 /// replaced by its limit `−4/α³` (SPEC §1.4).
 pub const PHI_SMALL: f64 = 1e-4;
 
-/// Below this distance (m) from the apex a point is treated as unseen: the
-/// direction to it is undefined. Voxel centres essentially never fall there.
+/// Below this distance (m) from the apex the direction to a point is
+/// undefined; such a point is taken to lie on the camera axis (`φ = 0`), so
+/// `S = 1/(1/R² + 2/α)` there and the derivatives vanish (see [`apex_value`]).
+/// This matters: an agent parked on a waypoint that is a voxel centre (odd
+/// `ℓ/h`) must still cover that voxel, or full coverage is never reached.
 pub const D_MIN: f64 = 1e-9;
+
+/// `S` at the apex itself: the limit along the camera axis, `S(φ = 0, d = 0)`.
+#[inline]
+pub fn apex_value(range: f64, half_angle: f64) -> f64 {
+    sector_combine(range * range, half_angle, half_angle)
+}
 
 /// A sensor pose and its cone, the `q_i` of the paper restricted to what `S` needs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -136,8 +145,11 @@ pub fn sensing_in(f: &SensorFrame, x: [f64; 3]) -> f64 {
     let r = [x[0] - f.p[0], x[1] - f.p[1], x[2] - f.p[2]];
     let d2 = dot(r, r);
     let c1 = f.range2 - d2;
-    if c1 <= 0.0 || d2 < D_MIN * D_MIN {
+    if c1 <= 0.0 {
         return 0.0;
+    }
+    if d2 < D_MIN * D_MIN {
+        return sector_combine(f.range2, f.alpha, f.alpha);
     }
     let d = d2.sqrt();
     let mu = (dot(r, f.axis) / d).clamp(-1.0, 1.0);
@@ -164,48 +176,71 @@ pub fn sensing_grad(sensor: &Sensor, x: [f64; 3]) -> SensingGrad {
 pub fn sensing_grad_in(f: &SensorFrame, x: [f64; 3]) -> SensingGrad {
     let r = [x[0] - f.p[0], x[1] - f.p[1], x[2] - f.p[2]];
     let d2 = dot(r, r);
-    let c1 = f.range2 - d2;
-    if c1 <= 0.0 || d2 < D_MIN * D_MIN {
+    if f.range2 - d2 <= 0.0 {
         return SensingGrad::default();
     }
+    if d2 < D_MIN * D_MIN {
+        return SensingGrad {
+            s: sector_combine(f.range2, f.alpha, f.alpha),
+            ..SensingGrad::default()
+        };
+    }
     let d = d2.sqrt();
-    let axis = f.axis;
-    let mu = (dot(r, axis) / d).clamp(-1.0, 1.0);
-    let alpha = f.alpha;
+    let mu = (dot(r, f.axis) / d).clamp(-1.0, 1.0);
     if mu <= f.cos_alpha {
         return SensingGrad::default();
     }
+    sensing_grad_parts(f, r, d2, d, mu)
+}
+
+/// `S` from the offset `r⃗ = p̃ − p`, `d² = ‖r⃗‖²`, `d` and `μ = cos φ` of a
+/// point already known to lie inside the range (`d² < R²`) and the cone
+/// (`μ > cos α`): the shared tail of [`sensing_in`] for kernels that computed
+/// those numbers for their own culling.
+#[inline]
+pub fn sensing_parts(f: &SensorFrame, d2: f64, mu: f64) -> f64 {
+    let phi = mu.acos();
+    sector_combine(f.range2 - d2, f.alpha - phi, f.alpha + phi)
+}
+
+/// [`sensing_grad_in`] from precomputed parts (see [`sensing_parts`]).
+#[inline]
+pub fn sensing_grad_parts(f: &SensorFrame, r: [f64; 3], d2: f64, d: f64, mu: f64) -> SensingGrad {
+    let c1 = f.range2 - d2;
+    let alpha = f.alpha;
     let phi = mu.acos();
     let c2 = alpha - phi;
     let c3 = alpha + phi;
-    let s = sector_combine(c1, c2, c3);
-    if s <= 0.0 {
+    if c1 <= 0.0 || c2 <= 0.0 {
         return SensingGrad::default();
     }
+    // S = 1/(1/C1 + 1/C2 + 1/C3); ∂S/∂Ck = S²/Ck².
+    let (i1, i2, i3) = (1.0 / c1, 1.0 / c2, 1.0 / c3);
+    let s = 1.0 / (i1 + i2 + i3);
     let s2 = s * s;
-    let ds_dc1 = s2 / (c1 * c1);
+    let ds_dc1 = s2 * i1 * i1;
     // k = (1/C3² − 1/C2²) / sin φ, finite as φ → 0 (sin φ = √(1 − μ²)).
     let k = if phi < PHI_SMALL {
         -4.0 / (alpha * alpha * alpha)
     } else {
-        (1.0 / (c3 * c3) - 1.0 / (c2 * c2)) / (1.0 - mu * mu).sqrt()
+        (i3 * i3 - i2 * i2) / (1.0 - mu * mu).sqrt()
     };
     // ∂S/∂(·) = ∂S/∂φ · ∂φ/∂(·) = −S² k ∂μ/∂(·).
+    let axis = f.axis;
     let inv_d = 1.0 / d;
     let rhat = [r[0] * inv_d, r[1] * inv_d, r[2] * inv_d];
+    let sk = s2 * k;
     let mut dp = [0.0; 3];
     for a in 0..3 {
         // ∂c1/∂p = 2 r⃗ ; ∂μ/∂p = −(x̂ − μ r̂)/d
         let dmu_dp = -(axis[a] - mu * rhat[a]) * inv_d;
-        dp[a] = ds_dc1 * 2.0 * r[a] - s2 * k * dmu_dp;
+        dp[a] = ds_dc1 * 2.0 * r[a] - sk * dmu_dp;
     }
-    let dmu_dtheta = dot(rhat, f.axis_dtheta);
-    let dmu_dpsi = dot(rhat, f.axis_dpsi);
     SensingGrad {
         s,
         dp,
-        dtheta: -s2 * k * dmu_dtheta,
-        dpsi: -s2 * k * dmu_dpsi,
+        dtheta: -sk * dot(rhat, f.axis_dtheta),
+        dpsi: -sk * dot(rhat, f.axis_dpsi),
     }
 }
 

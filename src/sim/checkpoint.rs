@@ -582,12 +582,14 @@ impl Checkpoint {
                     format!("truncated: {file_len} bytes, the header announces {w}"),
                 ))
             }
-            _ => return Err(bad(
-                "-",
-                format!(
+            _ => {
+                return Err(bad(
+                    "-",
+                    format!(
                     "corrupt: {file_len} bytes do not match the announced body of {body_len} bytes"
                 ),
-            )),
+                ))
+            }
         }
         let corrupt = |m: String| bad("-", format!("corrupt: {m}"));
         // Meta and state.

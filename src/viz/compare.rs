@@ -56,6 +56,15 @@ pub fn effort_percentages(run: &RunData) -> String {
         .join(" / ")
 }
 
+/// Wall seconds: two decimals below 10 s, else whole seconds.
+pub fn fmt_wall(s: f64) -> String {
+    if s < 10.0 {
+        format!("{s:.2}")
+    } else {
+        format!("{s:.0}")
+    }
+}
+
 /// The markdown comparison table.
 pub fn markdown_table(runs: &[RunData]) -> String {
     let mut s = String::new();
@@ -71,7 +80,7 @@ pub fn markdown_table(runs: &[RunData]) -> String {
             fmt_opt_seconds(m[2]),
             fmt_opt_seconds(m[3]),
             effort_percentages(r),
-            fmt_num(r.summary.wall_seconds)
+            fmt_wall(r.summary.wall_seconds)
         ));
     }
     s
@@ -207,6 +216,7 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
         }
         chart
             .configure_series_labels()
+            .legend_area_size(42)
             .position(SeriesLabelPosition::UpperRight)
             .label_font(font(16.0, &BLACK))
             .background_style(WHITE.mix(0.9))
@@ -276,6 +286,7 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
         }
         chart
             .configure_series_labels()
+            .legend_area_size(42)
             .position(SeriesLabelPosition::UpperLeft)
             .label_font(font(16.0, &BLACK))
             .background_style(WHITE.mix(0.9))

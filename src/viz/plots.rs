@@ -260,6 +260,7 @@ fn legend<'a, X: Ranged, Y: Ranged>(
 ) -> Result<(), Error> {
     chart
         .configure_series_labels()
+        .legend_area_size(42)
         .position(pos)
         .label_font(font(17.0, &BLACK))
         .background_style(WHITE.mix(0.9))
@@ -510,22 +511,55 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
             .y_label_formatter(&|v| fmt_num(*v))
             .draw()
             .map_err(draw_err)?;
-        for (p, &(i, j)) in pairs.iter().enumerate() {
-            let c = color(p);
+        if pairs.len() <= MAX_LABELLED_PAIRS {
+            for (p, &(i, j)) in pairs.iter().enumerate() {
+                let c = color(p);
+                chart
+                    .draw_series(LineSeries::new(
+                        times.iter().zip(&d[p]).map(|(t, v)| (*t, *v)),
+                        c.stroke_width(2),
+                    ))
+                    .map_err(draw_err)?
+                    .label(format!(
+                        "d{} (agents {} and {})",
+                        pair_sub(i, j),
+                        i + 1,
+                        j + 1
+                    ))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
+                    });
+            }
+        } else {
+            // Many pairs: all of them faint, the closest pair at each time bold.
+            for (p, dp) in d.iter().enumerate() {
+                let c = color(p).mix(0.35);
+                let s = chart
+                    .draw_series(LineSeries::new(
+                        times.iter().zip(dp).map(|(t, v)| (*t, *v)),
+                        c.stroke_width(1),
+                    ))
+                    .map_err(draw_err)?;
+                if p == 0 {
+                    s.label(format!("d_ij, all {} pairs", pairs.len()))
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
+                        });
+                }
+            }
+            let closest = RGBColor(20, 20, 120);
             chart
                 .draw_series(LineSeries::new(
-                    times.iter().zip(&d[p]).map(|(t, v)| (*t, *v)),
-                    c.stroke_width(2),
+                    times
+                        .iter()
+                        .enumerate()
+                        .map(|(k, t)| (*t, d.iter().map(|dp| dp[k]).fold(f64::INFINITY, f64::min))),
+                    closest.stroke_width(3),
                 ))
                 .map_err(draw_err)?
-                .label(format!(
-                    "d{} (agents {} and {})",
-                    pair_sub(i, j),
-                    i + 1,
-                    j + 1
-                ))
+                .label("min over pairs of d_ij")
                 .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
+                    PathElement::new(vec![(x, y), (x + 24, y)], closest.stroke_width(3))
                 });
         }
         // One dashed line per distinct r_i + r_j.
@@ -576,6 +610,23 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight)
     })
+}
+
+/// Above this many pairs `separation.png` draws them faint, unlabelled, with
+/// the per-time minimum in bold.
+pub const MAX_LABELLED_PAIRS: usize = 6;
+
+/// A polyline as separate two-point segments: plotters' thick polylines
+/// draw long miter spikes at sharp reversals, separate segments do not.
+pub fn segments(
+    points: impl Iterator<Item = (f64, f64)>,
+    style: ShapeStyle,
+) -> Vec<PathElement<(f64, f64)>> {
+    let pts: Vec<(f64, f64)> = points.collect();
+    pts.windows(2)
+        .filter(|w| w[0] != w[1])
+        .map(|w| PathElement::new(vec![w[0], w[1]], style))
+        .collect()
 }
 
 /// The colour of a mode in `modes.png`.
@@ -815,9 +866,9 @@ fn projection_panel(
     for (i, tr) in run.trajectory.tracks.iter().enumerate() {
         let c = color(i);
         chart
-            .draw_series(LineSeries::new(
+            .draw_series(segments(
                 tr.pos.iter().map(|p| (p[ua], p[va])),
-                c.stroke_width(2),
+                c.stroke_width(if tr.pos.len() > 5000 { 1 } else { 2 }),
             ))
             .map_err(draw_err)?;
         if let (Some(a), Some(b)) = (tr.pos.first(), tr.pos.last()) {
@@ -909,9 +960,15 @@ pub fn trajectories_figure(run: &RunData, grid: &GridInfo, path: &Path) -> Resul
     let t_end = run.t_end();
     render_png(path, WIDTH, HEIGHT, |root| {
         let w = root.dim_in_pixel().0 as i32;
+        let title = format!(
+            "Flight paths: {}, {} agents, {}",
+            run.name,
+            run.trajectory.tracks.len(),
+            fmt_seconds(t_end)
+        );
         text(
             root,
-            "Flight paths",
+            &title,
             (w / 2, 12),
             26.0,
             &BLACK,
@@ -919,11 +976,7 @@ pub fn trajectories_figure(run: &RunData, grid: &GridInfo, path: &Path) -> Resul
             VPos::Top,
             false,
         )?;
-        let mut items: Vec<(String, LegendMark)> = vec![(
-            format!("{} · {}:", run.name, fmt_seconds(t_end)),
-            LegendMark::Box,
-        )];
-        items[0].0 = format!("domain D ({} · {})", run.name, fmt_seconds(t_end));
+        let mut items: Vec<(String, LegendMark)> = vec![("domain D".into(), LegendMark::Box)];
         for i in 0..run.trajectory.tracks.len() {
             items.push((format!("agent {}", i + 1), LegendMark::Line(color(i))));
         }

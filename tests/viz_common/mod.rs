@@ -183,3 +183,13 @@ pub fn load_png(path: &Path) -> image::RgbaImage {
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .to_rgba8()
 }
+
+/// Copy `file` into `$COVSIM_VIZ_KEEP/name` when that variable is set, to
+/// look at test pictures by eye.
+pub fn keep(file: &Path, name: &str) {
+    if let Some(dir) = std::env::var_os("COVSIM_VIZ_KEEP") {
+        let dir = std::path::PathBuf::from(dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::copy(file, dir.join(name)).unwrap();
+    }
+}
