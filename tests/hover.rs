@@ -23,7 +23,7 @@ fn zero_command_for_t_seconds_gives_t_times_s() {
         },
         // Overlapping footprint, another attitude and range, apex on a voxel centre.
         Sensor {
-            p: [16.0, 11.0, 11.0],
+            p: [16.5, 11.5, 11.5],
             theta: -0.2,
             psi: 2.5,
             range: 6.5,
