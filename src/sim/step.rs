@@ -439,3 +439,81 @@ pub fn monitor_separation(scene: &Scene, st: &mut SimState) -> f64 {
     st.monitors.min_separation_margin = st.monitors.min_separation_margin.min(min_margin);
     min_margin
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::parse_scene;
+
+    const TWO: &str = r#"
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [40.0, 20.0, 20.0]
+[planner]
+subdomain = 5.0
+[agent_defaults]
+range = 6.0
+body_radius = 1.0
+[[agents]]
+position = [10.0, 10.0, 10.0]
+[[agents]]
+position = [20.0, 10.0, 10.0]
+[[agents]]
+position = [30.0, 10.0, 10.0]
+"#;
+
+    fn stalled_state(scene: &Scene) -> SimState {
+        let mut st = SimState::new(scene, 1.0);
+        for a in &mut st.agents[..2] {
+            a.mode = Mode::Global;
+            a.waypoint = Some(0);
+            a.p_star = [2.5, 2.5, 2.5];
+            a.stall_ref = (a.p, 0.0);
+        }
+        st
+    }
+
+    #[test]
+    fn deadlock_rule_draws_one_leader_among_the_stalled() {
+        let scene = parse_scene(TWO, std::path::Path::new("two.toml")).unwrap();
+        let mut st = stalled_state(&scene);
+        // Not yet stalled for stall_time: no leader.
+        st.t = 9.0;
+        deadlock_rule(&scene, &mut st);
+        assert!(st.agents.iter().all(|a| !a.leader));
+        // Stalled for 10 s: exactly one of the two global agents leads.
+        st.t = 10.0;
+        deadlock_rule(&scene, &mut st);
+        let leaders: Vec<usize> = (0..3).filter(|&i| st.agents[i].leader).collect();
+        assert_eq!(leaders.len(), 1);
+        assert!(leaders[0] < 2, "agent 3 is in local mode and cannot lead");
+        // Same seed, same draw.
+        let mut again = stalled_state(&scene);
+        again.t = 10.0;
+        deadlock_rule(&scene, &mut again);
+        assert!(again.agents[leaders[0]].leader);
+        // A lone stalled agent is no deadlock.
+        let mut one = stalled_state(&scene);
+        one.agents[1].mode = Mode::Local;
+        one.t = 20.0;
+        deadlock_rule(&scene, &mut one);
+        assert!(one.agents.iter().all(|a| !a.leader));
+        // The leader steps down on arrival.
+        let l = leaders[0];
+        st.agents[l].p = st.agents[l].p_star;
+        deadlock_rule(&scene, &mut st);
+        assert!(!st.agents[l].leader);
+    }
+
+    #[test]
+    fn augmentation_balls_only_for_neighbours_in_range() {
+        let scene = parse_scene(TWO, std::path::Path::new("two.toml")).unwrap();
+        let mut st = SimState::new(&scene, 1.0);
+        assert!(augmentation_balls(&scene, &st.agents, 0).is_empty()); // 10 m > R = 6
+        st.agents[1].p = [15.0, 10.0, 10.0];
+        let b = augmentation_balls(&scene, &st.agents, 0);
+        assert_eq!(b.len(), 1);
+        assert_eq!(b[0].centre, [15.0, 10.0, 10.0]);
+        assert!((b[0].radius - (6.0 + 1.0 + 1.0)).abs() < 1e-12);
+    }
+}
