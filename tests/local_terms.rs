@@ -2,6 +2,12 @@
 //! derivatives of the discretized objective `Σ h'(w) S h³` (finite differences
 //! of the kernel's own `∫ h' S` in the agent's position, pitch and yaw), and
 //! map augmentation zeroes every term once the neighbour's ball swallows the
+//! footprint (the limit of Theorem 1).
+
+mod common;
+
+use covsim::field::{AgentView, Ball, Grid};
+use covsim::model::sensing::Sensor;
 
 /// Covered (`Q = C*`) except a smooth dent `w = 0.3 (1 − (ρ/2)²)²` of radius
 /// 2 m around `c`: `h'(w)` then vanishes smoothly before the footprint's
