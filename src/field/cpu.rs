@@ -12,15 +12,16 @@ use rayon::prelude::*;
 
 mod resume;
 
-use super::footprint::{ball_slabs, for_each_in_ball, for_each_in_ball_rows, front_of};
+use super::footprint::{
+    ball_slabs, for_each_ball_row, for_each_in_ball, for_each_in_ball_rows, front_of,
+};
+use super::row_kernel::{best_row_kernel, RowFn, RowScratch};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
 use crate::error::Error;
 use crate::model::coverage::{h, h_prime, h_second, LocalIntegrals};
-use crate::model::sensing::{
-    apex_value, sensing_grad_parts, sensing_in, sensing_parts, Sensor, SensorFrame, D_MIN,
-};
+use crate::model::sensing::{sensing_in, Sensor, SensorFrame};
 
 /// One sensed voxel of a footprint: its index, its subdomain and `S` there.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -38,6 +39,7 @@ pub struct Sensed {
 struct Footprint {
     sensor: Option<Sensor>,
     voxels: Vec<Sensed>,
+    scratch: RowScratch,
 }
 
 /// Subdomain lookup by voxel coordinate: `sub = (z[k]·my + y[j])·mx + x[i]`.
@@ -70,8 +72,13 @@ impl SubLookup {
     }
 }
 
+/// Tasks to cut a small team's footprints into (see `local_terms`).
+const SLAB_TASKS: usize = 8;
+
 /// The CPU field backend.
 pub struct CpuField {
+    /// The row kernel for this CPU (vectorized where possible).
+    row_fn: RowFn,
     grid: Grid,
     target: f64,
     q: Vec<f32>,
@@ -107,6 +114,7 @@ impl CpuField {
         let m = subs.len();
         let lookup = SubLookup::new(&grid, &subs);
         let mut f = CpuField {
+            row_fn: best_row_kernel().0,
             grid,
             target,
             q,
@@ -171,7 +179,9 @@ impl CpuField {
 
 /// Kernel `local_terms` for one slab `ks` of one agent's footprint: the
 /// reductions of eq. 12, 15–21 with `w = C* − Q́_i`, and the sensed values
-/// for the deposit. The agent's terms are the sum over its slabs.
+/// for the deposit. The agent's terms are the sum over its slabs, each
+/// summed voxel by voxel in row order (deterministic).
+#[allow(clippy::too_many_arguments)]
 pub fn local_terms_one(
     grid: &Grid,
     q: &[f32],
@@ -179,63 +189,58 @@ pub fn local_terms_one(
     view: &AgentView,
     lookup: &SubLookup,
     ks: (usize, usize),
+    row_fn: RowFn,
+    scratch: &mut RowScratch,
     out: &mut Vec<Sensed>,
 ) -> LocalIntegrals {
     out.clear();
     let s = &view.sensor;
     let fr = SensorFrame::new(s);
-    let axis = fr.axis;
-    let cos_a = fr.cos_alpha;
     let mut acc = LocalIntegrals::default();
-    for_each_in_ball_rows(
+    for_each_ball_row(
         grid,
         s.p,
         s.range,
-        front_of(axis, s.half_angle),
+        front_of(fr.axis, s.half_angle),
         ks,
-        |idx, i, j, k, x| {
-            let r = [x[0] - s.p[0], x[1] - s.p[1], x[2] - s.p[2]];
-            let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-            let dot = r[0] * axis[0] + r[1] * axis[1] + r[2] * axis[2];
-            let d = d2.sqrt();
-            let apex = d2 < D_MIN * D_MIN;
-            // Cone rejection without acos: φ < α ⇔ r·x̂ > cos α · d.
-            if d2 >= fr.range2 || (!apex && dot <= cos_a * d) {
-                return;
-            }
-            let w = if in_any(&view.balls, x) {
-                -1.0
-            } else {
-                target - q[idx] as f64
-            };
-            let sv = if apex {
-                // On the apex: S is the on-axis limit, the derivatives vanish.
-                let s0 = apex_value(s.range, s.half_angle);
+        |row| {
+            let n = row.i1 + 1 - row.i0;
+            // S and its derivatives for the whole row at once (vectorized).
+            row_fn(
+                &fr,
+                grid.min[0],
+                grid.h,
+                row.i0,
+                n,
+                row.y - s.p[1],
+                row.z - s.p[2],
+                scratch,
+            );
+            let qrow = &q[row.base + row.i0..row.base + row.i1 + 1];
+            for (i, &qv) in qrow.iter().enumerate() {
+                let sv = scratch.s[i];
+                if sv <= 0.0 {
+                    continue;
+                }
+                let ii = row.i0 + i;
+                let in_ball = !view.balls.is_empty() && {
+                    let x = [grid.min[0] + (ii as f64 + 0.5) * grid.h, row.y, row.z];
+                    in_any(&view.balls, x)
+                };
+                let w = if in_ball { -1.0 } else { target - qv as f64 };
                 if w > 0.0 {
-                    acc.a0 += h_second(w) * s0 * s0;
-                    acc.h1_s += h_prime(w) * s0;
-                }
-                s0
-            } else if w > 0.0 {
-                let g = sensing_grad_parts(&fr, r, d2, d, (dot / d).min(1.0));
-                if g.s > 0.0 {
                     let h1 = h_prime(w);
-                    acc.grad_p[0] += h1 * g.dp[0];
-                    acc.grad_p[1] += h1 * g.dp[1];
-                    acc.grad_p[2] += h1 * g.dp[2];
-                    acc.d_theta += h1 * g.dtheta;
-                    acc.d_psi += h1 * g.dpsi;
-                    acc.a0 += h_second(w) * g.s * g.s;
-                    acc.h1_s += h1 * g.s;
+                    acc.grad_p[0] += h1 * scratch.dp[0][i];
+                    acc.grad_p[1] += h1 * scratch.dp[1][i];
+                    acc.grad_p[2] += h1 * scratch.dp[2][i];
+                    acc.d_theta += h1 * scratch.dtheta[i];
+                    acc.d_psi += h1 * scratch.dpsi[i];
+                    acc.a0 += h_second(w) * sv * sv;
+                    acc.h1_s += h1 * sv;
                 }
-                g.s
-            } else {
-                sensing_parts(&fr, d2, (dot / d).min(1.0))
-            };
-            if sv > 0.0 {
                 out.push(Sensed {
-                    idx: idx as u32,
-                    sub: lookup.of(i, j, k),
+                    idx: (row.base + ii) as u32,
+                    sub: lookup.of(ii, row.j, row.k),
                     s: sv as f32,
                 });
             }
@@ -287,6 +292,8 @@ pub fn error_full(grid: &Grid, q: &[f32], target: f64) -> f64 {
     let s: f64 = q
         .par_chunks(1 << 16)
         .map(|c| c.iter().map(|&v| h(target - v as f64)).sum::<f64>())
+        .collect::<Vec<f64>>()
+        .iter()
         .sum();
     s * grid.cell_volume()
 }
@@ -304,16 +311,13 @@ impl CoverageField for CpuField {
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
-        // Few agents: cut each footprint into z-slabs so both cores stay busy.
-        let threads = if self.parallel {
-            rayon::current_num_threads()
-        } else {
-            1
-        };
+        // Few agents: cut each footprint into z-slabs so several cores stay
+        // busy. The cut depends on the team size only, never on the thread
+        // count, so the sums (and the run) are the same on any machine.
         let slabs = if views.is_empty() {
             1
         } else {
-            (2 * threads).div_ceil(views.len()).clamp(1, 8)
+            SLAB_TASKS.div_ceil(views.len()).clamp(1, SLAB_TASKS)
         };
         self.slabs = slabs;
         self.cache
@@ -327,10 +331,26 @@ impl CoverageField for CpuField {
                 s.into_iter().map(move |ks| (a, ks))
             })
             .collect();
-        let (grid, q, target, lookup) = (&self.grid, &self.q[..], self.target, &self.lookup);
+        let (grid, q, target, lookup, row_fn) = (
+            &self.grid,
+            &self.q[..],
+            self.target,
+            &self.lookup,
+            self.row_fn,
+        );
         let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
             fp.sensor = Some(views[a].sensor);
-            local_terms_one(grid, q, target, &views[a], lookup, ks, &mut fp.voxels)
+            local_terms_one(
+                grid,
+                q,
+                target,
+                &views[a],
+                lookup,
+                ks,
+                row_fn,
+                &mut fp.scratch,
+                &mut fp.voxels,
+            )
         };
         let parts: Vec<LocalIntegrals> = if self.parallel && tasks.len() > 1 {
             self.cache

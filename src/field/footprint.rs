@@ -38,6 +38,45 @@ pub fn for_each_in_ball_rows(
     ks: (usize, usize),
     mut f: impl FnMut(usize, usize, usize, usize, [f64; 3]),
 ) {
+    let h = grid.h;
+    for_each_ball_row(grid, c, radius, front, ks, |row| {
+        for i in row.i0..=row.i1 {
+            let x = grid.min[0] + (i as f64 + 0.5) * h;
+            f(row.base + i, i, row.j, row.k, [x, row.y, row.z]);
+        }
+    })
+}
+
+/// One row of a footprint: voxels `i0..=i1` at `(j, k)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Row {
+    /// Row index along y.
+    pub j: usize,
+    /// Row index along z.
+    pub k: usize,
+    /// Centre y of the row, m.
+    pub y: f64,
+    /// Centre z of the row, m.
+    pub z: f64,
+    /// First voxel along x.
+    pub i0: usize,
+    /// Last voxel along x (inclusive).
+    pub i1: usize,
+    /// Linear index of voxel `(0, j, k)`.
+    pub base: usize,
+}
+
+/// Calls `f(row)` for every row of the slab `k ∈ [ks.0, ks.1)` of the ball
+/// around `c` (cut to the front half-space when `front` is given).
+#[inline]
+pub fn for_each_ball_row(
+    grid: &Grid,
+    c: [f64; 3],
+    radius: f64,
+    front: Option<[f64; 3]>,
+    ks: (usize, usize),
+    mut f: impl FnMut(Row),
+) {
     let r2 = radius * radius;
     let Some((k0, k1)) = grid.span(2, c[2] - radius, c[2] + radius) else {
         return;
@@ -83,11 +122,15 @@ pub fn for_each_in_ball_rows(
             let Some((i0, i1)) = grid.span(0, lo, hi) else {
                 continue;
             };
-            let base = grid.index(0, j, k);
-            for i in i0..=i1 {
-                let x = grid.min[0] + (i as f64 + 0.5) * h;
-                f(base + i, i, j, k, [x, y, z]);
-            }
+            f(Row {
+                j,
+                k,
+                y,
+                z,
+                i0,
+                i1,
+                base: grid.index(0, j, k),
+            });
         }
     }
 }

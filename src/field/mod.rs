@@ -8,6 +8,7 @@ pub mod cpu;
 pub mod footprint;
 pub mod gpu;
 pub mod grid;
+pub mod row_kernel;
 pub mod select;
 
 pub use grid::{Grid, Subdomains};

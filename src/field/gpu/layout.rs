@@ -74,6 +74,20 @@ pub struct SensorRec {
     pub axis_dpsi: [f32; 3],
     /// `cos α`.
     pub cos_half: f32,
+    /// `R²` rounded to f32.
+    pub range_sq_hi: f32,
+    /// `R² − range_sq_hi`.
+    pub range_sq_lo: f32,
+    /// Padding.
+    pub _pad0: f32,
+    /// Padding.
+    pub _pad1: f32,
+}
+
+/// `x` as an f32 pair `(hi, lo)` with `hi + lo = x` to about 1e-15 relative.
+pub fn split(x: f64) -> (f32, f32) {
+    let hi = x as f32;
+    (hi, (x - hi as f64) as f32)
 }
 
 /// Camera axis, `∂x̂_B/∂Θ`, `∂x̂_B/∂Ψ` in f64, as f32 (eq. 4).
@@ -92,6 +106,7 @@ impl SensorRec {
     /// The record of `s`.
     pub fn new(s: &Sensor) -> SensorRec {
         let [axis, axis_dtheta, axis_dpsi] = axes(s.theta, s.psi);
+        let (range_sq_hi, range_sq_lo) = split(s.range * s.range);
         SensorRec {
             axis,
             range: s.range as f32,
@@ -99,6 +114,10 @@ impl SensorRec {
             half_angle: s.half_angle as f32,
             axis_dpsi,
             cos_half: s.half_angle.cos() as f32,
+            range_sq_hi,
+            range_sq_lo,
+            _pad0: 0.0,
+            _pad1: 0.0,
         }
     }
 }
@@ -192,23 +211,24 @@ impl AgentRec {
 pub struct BallRec {
     /// Centre voxel anchor.
     pub anchor: [i32; 3],
-    /// Radius², m².
-    pub r2: f32,
+    /// Radius², m², rounded to f32.
+    pub r2_hi: f32,
     /// Centre offset from the anchor's centre, m.
     pub frac: [f32; 3],
-    /// Padding.
-    pub _pad0: f32,
+    /// `radius² − r2_hi`.
+    pub r2_lo: f32,
 }
 
 impl BallRec {
     /// The record of `b` on `grid`.
     pub fn new(grid: &Grid, b: &Ball) -> BallRec {
         let (anchor, frac) = anchor_of(grid, b.centre);
+        let (r2_hi, r2_lo) = split(b.radius * b.radius);
         BallRec {
             anchor,
-            r2: (b.radius * b.radius) as f32,
+            r2_hi,
             frac,
-            _pad0: 0.0,
+            r2_lo,
         }
     }
 }
@@ -302,21 +322,23 @@ mod tests {
     fn sizes_and_offsets_match_wgsl() {
         assert_eq!(size_of::<GridUniform>(), 48);
         assert_eq!(offset_of!(GridUniform, h), 32);
-        assert_eq!(size_of::<SensorRec>(), 48);
+        assert_eq!(size_of::<SensorRec>(), 64);
         assert_eq!(offset_of!(SensorRec, axis_dtheta), 16);
         assert_eq!(offset_of!(SensorRec, cos_half), 44);
-        assert_eq!(size_of::<AgentRec>(), 112);
-        assert_eq!(offset_of!(AgentRec, anchor), 48);
-        assert_eq!(offset_of!(AgentRec, frac), 64);
-        assert_eq!(offset_of!(AgentRec, b0), 80);
-        assert_eq!(offset_of!(AgentRec, bn), 96);
+        assert_eq!(offset_of!(SensorRec, range_sq_lo), 52);
+        assert_eq!(size_of::<AgentRec>(), 128);
+        assert_eq!(offset_of!(AgentRec, anchor), 64);
+        assert_eq!(offset_of!(AgentRec, frac), 80);
+        assert_eq!(offset_of!(AgentRec, b0), 96);
+        assert_eq!(offset_of!(AgentRec, bn), 112);
         assert_eq!(size_of::<BallRec>(), 32);
         assert_eq!(offset_of!(BallRec, frac), 16);
+        assert_eq!(offset_of!(BallRec, r2_lo), 28);
         assert_eq!(size_of::<SubStat>(), 16);
         assert_eq!(size_of::<ItemParams>(), 16);
         assert_eq!(size_of::<ListParams>(), 16);
-        assert_eq!(size_of::<OrientParams>(), 128);
-        assert_eq!(offset_of!(OrientParams, n_cand), 112);
+        assert_eq!(size_of::<OrientParams>(), 144);
+        assert_eq!(offset_of!(OrientParams, n_cand), 128);
         assert_eq!(size_of::<CandRec>(), 16);
     }
 

@@ -436,7 +436,7 @@ impl GpuField {
                 grid.n[2],
                 (total * 4) as f64 / (1u64 << 30) as f64,
                 plan.chunks,
-                plan.chunk_len * 4 >> 20,
+                (plan.chunk_len * 4) >> 20,
                 desc.label()
             )));
         }
@@ -865,14 +865,16 @@ impl GpuField {
                 for sy in lo[1]..=hi[1] {
                     for sx in lo[0]..=hi[0] {
                         // Distance from the centre to the box of the subdomain's voxel centres.
-                        let s = [sx, sy, sz];
-                        let mut d2 = 0.0;
-                        for a in 0..3 {
-                            let c0 = g.min[a] + s[a] as f64 * l + 0.5 * g.h;
-                            let c1 = c0 + l - g.h;
-                            let d = (c0 - b.centre[a]).max(b.centre[a] - c1).max(0.0);
-                            d2 += d * d;
-                        }
+                        let d2: f64 = [sx, sy, sz]
+                            .iter()
+                            .zip(g.min.iter().zip(&b.centre))
+                            .map(|(&s, (&lo, &c))| {
+                                let c0 = lo + s as f64 * l + 0.5 * g.h;
+                                let c1 = c0 + l - g.h;
+                                let d = (c0 - c).max(c - c1).max(0.0);
+                                d * d
+                            })
+                            .sum();
                         if d2 > b.radius * b.radius * (1.0 + 1e-9) + 1e-9 {
                             continue;
                         }
