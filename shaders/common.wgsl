@@ -44,10 +44,10 @@ struct AgentRec {
 // Keep in sync with BallRec in src/field/gpu/layout.rs.
 struct BallRec {
     anchor: vec3<i32>,
-    // Radius squared, m^2.
-    r2: f32,
+    // Radius squared = r2_hi + r2_lo, m^2.
+    r2_hi: f32,
     frac: vec3<f32>,
-    _pad0: f32,
+    r2_lo: f32,
 }
 
 // Per-subdomain sums: error, sum of Q over the voxels with Q < C*, their count.
@@ -94,8 +94,9 @@ fn voxel_index(g: vec3<u32>) -> u32 {
 }
 
 // Offset of the centre of voxel g from the point min + (anchor + 1/2) h + frac.
-fn offset_to(anchor: vec3<i32>, frac: vec3<f32>, g: vec3<u32>) -> vec3<f32> {
-    return vec3<f32>(vec3<i32>(g) - anchor) * grid.h - frac;
+fn offset_to(anchor: vec3<i32>, frac: vec3<f32>, g: vec3<u32>) -> Offset {
+    let l = vec3<f32>(vec3<i32>(g) - anchor) * grid.h;
+    return Offset(l - frac, dot(l, l), dot(frac, 2.0 * l - frac));
 }
 
 // The v-th voxel of the box [b0, b0 + bn), x fastest.
@@ -111,8 +112,7 @@ fn in_box(b0: vec3<u32>, bn: vec3<u32>, g: vec3<u32>) -> bool {
 
 // Whether the centre of voxel g lies in the closed ball b.
 fn in_ball(b: BallRec, g: vec3<u32>) -> bool {
-    let d = offset_to(b.anchor, b.frac, g);
-    return dot(d, d) <= b.r2;
+    return margin(b.r2_hi, b.r2_lo, offset_to(b.anchor, b.frac, g)) >= 0.0;
 }
 
 // Origin voxel of subdomain j (j = (sz msy + sy) msx + sx).

@@ -30,17 +30,16 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     let a = wid.y;
     let ag = agents[a];
     let sensor = ag.sensor;
-    let r_sq = sensor.range * sensor.range;
     let nb = ag.bn.x * ag.bn.y * ag.bn.z;
     let stride = params.wg_per_item * WG;
     var acc_a = vec4<f32>(0.0);
     var acc_b = vec4<f32>(0.0);
     for (var v = wid.x * WG + lid; v < nb; v += stride) {
         let g = box_voxel(ag.b0, ag.bn, v);
-        let r = offset_to(ag.anchor, ag.frac, g);
-        let d2 = dot(r, r);
+        let o = offset_to(ag.anchor, ag.frac, g);
         // The closed sensing ball, then the cone, before any field read.
-        if (d2 > r_sq || dot(r, sensor.axis) <= sensor.cos_half * sqrt(d2)) {
+        if (margin(sensor.range_sq_hi, sensor.range_sq_lo, o) < 0.0
+            || dot(o.r, sensor.axis) <= sensor.cos_half * sqrt(o.l2 - o.lf)) {
             continue;
         }
         var covered = false;
@@ -58,7 +57,7 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             continue;
         }
         let w = deficit(q);
-        let sg = sensing_grad(sensor, r);
+        let sg = sensing_grad(sensor, o);
         if (sg.s > 0.0) {
             let h1 = h_prime(w);
             acc_a += vec4<f32>(h1 * sg.dp, h1 * sg.dtheta);

@@ -5,9 +5,11 @@
 // in sync. Prepended to every kernel source (src/field/gpu/source.rs).
 //
 // Differences forced by f32 and WGSL, none of them changing the mathematics:
-// - Points are passed as the apex-relative offset r = p~ - p, formed by the
-//   caller from integer voxel offsets (common.wgsl), so that |r| <= R carries
-//   f32's full relative precision instead of that of 200 m world coordinates.
+// - Points are passed as the apex-relative Offset r = p~ - p = l - f (below),
+//   formed by the caller from integer voxel offsets (common.wgsl), so that
+//   |r| <= R carries f32's full relative precision instead of that of 200 m
+//   world coordinates, and c1 = R^2 - d^2 is evaluated without the cancellation
+//   of R^2 - dot(r, r) near the sphere, where dS/dC1 -> 1 makes grad S jump.
 // - The camera axis and its Theta/Psi derivatives are precomputed by the host
 //   in f64 (Sensor below): WGSL only guarantees 2^-11 absolute error for
 //   sin/cos. camera_axis/axis_dtheta/axis_dpsi are kept here as the reference.
@@ -38,6 +40,26 @@ struct Sensor {
     axis_dpsi: vec3<f32>,
     // cos(alpha).
     cos_half: f32,
+    // R^2 = range_sq_hi + range_sq_lo (f32 pair of the f64 value).
+    range_sq_hi: f32,
+    range_sq_lo: f32,
+    _pad0: f32,
+    _pad1: f32,
+}
+
+// A voxel centre relative to a point: r = l - f with l = n h the lattice part
+// (integer voxel offset n times h, exact for dyadic h) and f the point's offset
+// from its anchor voxel centre (|f| <= h/2); l2 = |l|^2 (exact) and
+// lf = f . (2 l - f), so that d^2 = |r|^2 = l2 - lf.
+struct Offset {
+    r: vec3<f32>,
+    l2: f32,
+    lf: f32,
+}
+
+// rho^2 - d^2 for rho^2 = hi + lo: (hi - l2) is exact near the sphere (Sterbenz).
+fn margin(rho2_hi: f32, rho2_lo: f32, o: Offset) -> f32 {
+    return (rho2_hi - o.l2) + (rho2_lo + o.lf);
 }
 
 // S and its derivatives with respect to the agent's state at one point.
@@ -100,10 +122,11 @@ fn sector_combine(c1: f32, c2: f32, c3: f32) -> f32 {
     return c1 * c2 * c3 / (c2 * c3 + c1 * c3 + c1 * c2);
 }
 
-// The sensing function S(q, p~) (eq. 3-5) at the apex-relative offset r = p~ - p.
-fn sensing(sensor: Sensor, r: vec3<f32>) -> f32 {
-    let d2 = dot(r, r);
-    let c1 = sensor.range * sensor.range - d2;
+// The sensing function S(q, p~) (eq. 3-5) at the apex-relative offset o (r = p~ - p).
+fn sensing(sensor: Sensor, o: Offset) -> f32 {
+    let r = o.r;
+    let d2 = o.l2 - o.lf;
+    let c1 = margin(sensor.range_sq_hi, sensor.range_sq_lo, o);
     if (c1 <= 0.0) {
         return 0.0;
     }
@@ -121,14 +144,16 @@ fn sensing(sensor: Sensor, r: vec3<f32>) -> f32 {
     return sector_combine(c1, sensor.half_angle - phi, sensor.half_angle + phi);
 }
 
-// S and its analytic derivatives in the agent's position, pitch and yaw at r = p~ - p.
+// S and its analytic derivatives in the agent's position, pitch and yaw at the
+// apex-relative offset o (r = p~ - p).
 // With r^ = r/d, mu = r^ . x_B = cos(phi) (SPEC 1.4): dS/dCk = S^2/Ck^2,
 // dc1/dp = 2 r, dmu/dp = -(x_B - mu r^)/d, dphi/d(.) = -dmu/d(.) / sin(phi),
 // dS/dphi = S^2 (1/C3^2 - 1/C2^2).
-fn sensing_grad(sensor: Sensor, r: vec3<f32>) -> SensingGrad {
+fn sensing_grad(sensor: Sensor, o: Offset) -> SensingGrad {
     var out = SensingGrad(0.0, vec3<f32>(0.0), 0.0, 0.0);
-    let d2 = dot(r, r);
-    let c1 = sensor.range * sensor.range - d2;
+    let r = o.r;
+    let d2 = o.l2 - o.lf;
+    let c1 = margin(sensor.range_sq_hi, sensor.range_sq_lo, o);
     if (c1 <= 0.0) {
         return out;
     }
@@ -167,7 +192,7 @@ fn sensing_grad(sensor: Sensor, r: vec3<f32>) -> SensingGrad {
     let dmu_dp = -(sensor.axis - mu * rhat) / d;
     out.s = s;
     out.dp = ds_dc1 * 2.0 * r - s2 * k * dmu_dp;
-    out.dtheta = -s2 * k * dot(rhat, sensor.axis_dtheta);
+    out.dtheta = s2 * k * dot(rhat, sensor.axis_dtheta);
     out.dpsi = -s2 * k * dot(rhat, sensor.axis_dpsi);
     return out;
 }

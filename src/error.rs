@@ -36,7 +36,7 @@ pub enum Error {
     #[error("gpu: {0}")]
     Gpu(String),
     /// A non-finite number appeared in the simulation.
-    #[error("non-finite {quantity} of agent {agent} at t = {time} s")]
+    #[error("non-finite {quantity}{} at t = {time} s", if *agent == 0 { String::new() } else { format!(" of agent {agent}") })]
     NonFinite {
         /// The quantity (state, command, field, …).
         quantity: String,

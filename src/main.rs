@@ -134,8 +134,9 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
     positive_arg("--checkpoint-every", Some(a.checkpoint_every))?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        // A second signal while the first is being handled ends at once (exit 1).
-        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&stop))
+        // A second signal while the first is being handled ends at once (exit
+        // 130, without outputs; the last checkpoint stays).
+        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&stop))
             .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&stop)))
             .map_err(|e| Error::Other(e.to_string()))?;
     }

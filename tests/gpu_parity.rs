@@ -5,15 +5,15 @@
 //! with the field split across several bindings.
 //!
 //! Tolerances (the GPU computes in f32 and sums workgroup partials in f64; the
-//! CPU computes in f64):
-//! - local terms: each of the 7 reductions within `RTOL_TERMS` (1e-4) of the
-//!   CPU value, relative to max(|value|, 1 % of the largest derivative
-//!   component, or of |h1_s| for a0/h1_s), since a1..a5 are sums with heavy
-//!   cancellation (SPEC §2);
-//! - field after deposits: per voxel |ΔQ| ≤ 1e-6 + 2e-6 |Q|;
-//! - E (incremental and full): relative 1e-5, including at E/E0 ≈ 1e-11;
-//! - subdomain sums: covered relative 1e-5, full flags identical;
-//! - orientation scores: |Δ| ≤ 1e-4 × the largest score of the batch.
+//! CPU computes in f64), each with the worst value seen on llvmpipe:
+//! - local terms, the 7 reductions: |Δ| ≤ 1e-6 |value| + 5e-5 Σ|term| (7e-6),
+//!   against the CPU kernel run on exactly the GPU's field (a1..a5 are sums
+//!   with cancellation, SPEC §2, so they are judged against Σ|term|);
+//! - field after several deposits: per voxel |ΔQ| ≤ 1e-6 + 2e-6 |Q| (1e-6 abs.);
+//! - E, incremental each step and full: relative 1e-6 (5e-8), including a field
+//!   at E/E0 ≈ 4e-11;
+//! - subdomain sums: covered relative 2e-6 (2e-7), full flags identical;
+//! - orientation scores, a 19 × 36 batch: |Δ| ≤ 2e-6 × the batch's best (1e-7).
 //!
 //! Without an adapter the tests print why they skip (see
 //! `covsim::field::gpu::test_adapter_or_skip`); with `COVSIM_REQUIRE_GPU=1` they fail.
@@ -29,10 +29,16 @@ use covsim::model::sensing::{sensing_grad, Sensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const RTOL_TERMS: f64 = 1e-4;
-const RTOL_L1: f64 = 2e-6;
-const REPORT: bool = true;
-const RTOL_E: f64 = 1e-5;
+/// Local terms: |Δ| ≤ RTOL_TERMS |value| + RTOL_L1 Σ|term| (worst seen on
+/// llvmpipe: 7e-6 of Σ|term|, at voxels next to the sensing sphere where ∇S jumps).
+const RTOL_TERMS: f64 = 1e-6;
+const RTOL_L1: f64 = 5e-5;
+/// E, incremental and full (worst seen: 5e-8).
+const RTOL_E: f64 = 1e-6;
+/// Subdomain coverage sums (worst seen: 2e-7).
+const RTOL_COVERED: f64 = 2e-6;
+/// Orientation scores, relative to the best score of the batch (worst seen: 1e-7).
+const RTOL_SCORES: f64 = 2e-6;
 
 fn grid(n: [usize; 3], h: f64, min: [f64; 3]) -> Grid {
     Grid { min, h, n }
@@ -168,13 +174,6 @@ fn compare_terms(what: &str, cpu: &StepTerms, gpu: &StepTerms, l1: &[[f64; 7]]) 
             let diff = (g[k] - c[k]).abs();
             let rel = diff / l1[a][k].max(1e-300);
             worst = worst.max(rel);
-            if REPORT {
-                eprintln!(
-                    "{what} a{a} {:8} cpu {:+.6e} gpu {:+.6e} diff {:+.2e} l1 {:.3e} rel_l1 {rel:.2e} rel {:.2e}",
-                    NAMES[k], c[k], g[k], g[k] - c[k], l1[a][k], diff / c[k].abs()
-                );
-                continue;
-            }
             assert!(
                 diff <= RTOL_TERMS * c[k].abs() + RTOL_L1 * l1[a][k],
                 "{what}: agent {a} {}: cpu {} gpu {} (Σ|term| {}, rel. to it {rel:.2e})",
@@ -346,7 +345,7 @@ fn compare_sums(what: &str, cpu: &mut CpuField, gpu: &mut GpuField, balls: &[Bal
             let rel = (c.covered - g.covered).abs() / c.covered.abs().max(1e-12);
             worst = worst.max(rel);
             assert!(
-                rel <= 1e-5,
+                rel <= RTOL_COVERED,
                 "{what}: subdomain {j} covered cpu {} gpu {} ({} balls)",
                 c.covered,
                 g.covered,
@@ -391,7 +390,7 @@ fn compare_orientation(
         let rel = (c - g).abs() / max;
         worst = worst.max(rel);
         assert!(
-            rel <= 1e-4,
+            rel <= RTOL_SCORES,
             "{what}: candidate {k}: cpu {c} gpu {g} (max {max})"
         );
     }
@@ -476,11 +475,16 @@ fn small_error_incremental_and_full() {
     let mut ag = agents(&mut rng, &g, 3, 8.0);
     for step in 0..6 {
         let v = views(&mut rng, &ag);
-        let l1: Vec<[f64; 7]> = v
-            .iter()
-            .map(|v| l1_terms(&g, cpu.values(), target, v))
-            .collect();
-        let tc = cpu.local_terms(&v).unwrap();
+        // Kernel parity of the terms on a nearly covered field, then E.
+        let (tc, _) = terms_both(
+            &format!("small E step {step}"),
+            target,
+            6,
+            &mut cpu,
+            &mut gpu,
+            &v,
+        );
+        // Asking again, with no deposit in between, gives the same terms.
         let tg = gpu.local_terms(&v).unwrap();
         let rel = (tg.error - tc.error).abs() / tc.error;
         eprintln!(
@@ -577,4 +581,17 @@ fn adapters_and_info() {
         info.adapter
     );
     assert!(list.iter().any(|a| a.label() == info.adapter));
+}
+
+/// A grid beyond u32 voxel indices is refused up front, before any allocation
+/// (no adapter needed).
+#[test]
+fn refuses_more_voxels_than_it_indexes() {
+    let g = grid([2000, 2000, 1100], 0.1, [0.0; 3]);
+    let sel = covsim::field::gpu::AdapterSelector::any();
+    let e = GpuField::new(g, 0.5, 100, None, &sel)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("4400000000 voxels"), "{e}");
 }

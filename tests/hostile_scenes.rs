@@ -875,7 +875,7 @@ proptest! {
                 prop_assert!(sc.time.dt > 0.0 && sc.time.dt.is_finite());
                 prop_assert!(sc.target > 0.0 && sc.target.is_finite());
                 let g = sc.domain.grid();
-                prop_assert!(g.len() > 0);
+                prop_assert!(!g.is_empty());
                 prop_assert!((g.len() as u64) * 4 <= covsim::scene::MAX_FIELD_BYTES);
                 prop_assert!(sc.subdomain_side() >= 1);
                 for a in &sc.agents {

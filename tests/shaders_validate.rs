@@ -138,6 +138,8 @@ fn records_match_their_rust_twins() {
                 ("half_angle", 28),
                 ("axis_dpsi", 32),
                 ("cos_half", 44),
+                ("range_sq_hi", 48),
+                ("range_sq_lo", 52),
             ],
         ),
         (
@@ -146,19 +148,19 @@ fn records_match_their_rust_twins() {
             size_of::<AgentRec>(),
             &[
                 ("sensor", 0),
-                ("anchor", 48),
-                ("ball_start", 60),
-                ("frac", 64),
-                ("ball_count", 76),
-                ("b0", 80),
-                ("bn", 96),
+                ("anchor", 64),
+                ("ball_start", 76),
+                ("frac", 80),
+                ("ball_count", 92),
+                ("b0", 96),
+                ("bn", 112),
             ],
         ),
         (
             &lt,
             "BallRec",
             size_of::<BallRec>(),
-            &[("anchor", 0), ("r2", 12), ("frac", 16)],
+            &[("anchor", 0), ("r2_hi", 12), ("frac", 16), ("r2_lo", 28)],
         ),
         (
             &lt,
@@ -189,10 +191,10 @@ fn records_match_their_rust_twins() {
             size_of::<OrientParams>(),
             &[
                 ("agent", 0),
-                ("n_cand", 112),
-                ("wg_per_cand", 116),
-                ("y_groups", 120),
-                ("n_balls", 124),
+                ("n_cand", 128),
+                ("wg_per_cand", 132),
+                ("y_groups", 136),
+                ("n_balls", 140),
             ],
         ),
         (&or, "CandRec", size_of::<CandRec>(), &[("axis", 0)]),
@@ -209,7 +211,7 @@ fn records_match_their_rust_twins() {
         }
     }
     // The Rust side's own offsets (the same table).
-    assert_eq!(std::mem::offset_of!(AgentRec, frac), 64);
-    assert_eq!(std::mem::offset_of!(OrientParams, n_balls), 124);
+    assert_eq!(std::mem::offset_of!(AgentRec, frac), 80);
+    assert_eq!(std::mem::offset_of!(OrientParams, n_balls), 140);
     assert_eq!(std::mem::offset_of!(GridUniform, c_up), 44);
 }

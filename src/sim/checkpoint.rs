@@ -778,7 +778,7 @@ impl Checkpoint {
             .iter()
             .all(|v| v.is_finite())
             && st.agents.iter().all(agent_finite);
-        if !finite || !(self.record_every > 0.0 && self.t_max > 0.0) {
+        if !(finite && self.record_every > 0.0 && self.t_max > 0.0) {
             return Err(bad("state", "holds non-finite or invalid numbers".into()));
         }
         if let Some(i) = st

@@ -67,7 +67,7 @@ pub struct RenderArgs {
     /// Coordinate of the plane along --axis, m (the nearest voxel layer is shown).
     #[arg(long, allow_negative_numbers = true)]
     pub at: f64,
-    /// Output PNG (default RUN_DIR/slice_<axis>_<at>.png); with --frames, the
+    /// Output PNG (default RUN_DIR/slice_AXIS_AT.png); with --frames, the
     /// frames folder (default RUN_DIR/frames).
     #[arg(long)]
     pub out: Option<PathBuf>,

@@ -43,7 +43,7 @@ pub fn draw_err<E: std::fmt::Display>(e: E) -> Error {
 
 /// About `max_count` "nice" tick values (1, 2, 5 × 10ᵏ steps) within `[lo, hi]`.
 pub fn nice_ticks(lo: f64, hi: f64, max_count: usize) -> Vec<f64> {
-    if !(hi > lo) || !lo.is_finite() || !hi.is_finite() {
+    if !lo.is_finite() || !hi.is_finite() || hi <= lo {
         return vec![lo];
     }
     let raw = (hi - lo) / max_count.max(1) as f64;

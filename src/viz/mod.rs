@@ -5,7 +5,7 @@
 //!   the file and key.
 //! - [`plots`]: `covsim plot RUN_DIR` → `RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png`.
 //! - [`compare`]: `covsim compare RUN_DIR...` → one overlay figure and a markdown table.
-//! - [`slice`] + [`colormap`]: `covsim render` → a slice of `Q` (a pure
+//! - [`slice`](mod@slice) + [`colormap`]: `covsim render` → a slice of `Q` (a pure
 //!   function of plain inputs, so a GPU twin can be compared with it).
 //! - [`vti`]: VTK ImageData export (`covsim run --export vti`) and its reader.
 //! - [`report`]: `covsim report` → `docs/reproduction.md` next to the paper's table.

@@ -391,9 +391,9 @@ pub fn error_figure(run: &RunData, path: &Path) -> Result<(), Error> {
 /// `E/E0` for a caption: `3.142e-4`, `0`, or `—`.
 pub fn fmt_error(e: Option<f64>) -> String {
     match e {
-        Some(x) if x == 0.0 => "0".into(),
-        Some(x) => format!("{x:.3e}"),
         None => "—".into(),
+        Some(x) if x != 0.0 => format!("{x:.3e}"),
+        Some(_) => "0".into(),
     }
 }
 
@@ -695,7 +695,7 @@ pub fn modes_figure(run: &RunData, path: &Path) -> Result<(), Error> {
             .y_label_formatter(&|_| String::new())
             .draw()
             .map_err(draw_err)?;
-        for i in 0..n {
+        for (i, s) in shares.iter().enumerate() {
             // Agent 1 on top.
             let row = (n - 1 - i) as f64;
             let (y0, y1) = (row + 0.12, row + 0.88);
@@ -736,7 +736,6 @@ pub fn modes_figure(run: &RunData, path: &Path) -> Result<(), Error> {
                 VPos::Center,
                 false,
             )?;
-            let s = shares[i];
             let lines = [
                 format!("local {:.0} %  global {:.0} %", 100.0 * s[0], 100.0 * s[1]),
                 format!("scan {:.0} %  hold {:.0} %", 100.0 * s[2], 100.0 * s[3]),

@@ -258,6 +258,9 @@ impl Track {
     }
 }
 
+/// `(times, pairs, d)` of [`Trajectory::pairwise_distances`].
+pub type PairDistances = (Vec<f64>, Vec<(usize, usize)>, Vec<Vec<f64>>);
+
 /// `trajectory.csv`: `tracks[i]` is agent `i + 1`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trajectory {
@@ -269,7 +272,7 @@ impl Trajectory {
     /// Pairwise distances over time: `(times, pairs, d)` with `d[p][k]` the
     /// distance of pair `pairs[p] = (i, j)` (0-based, `i < j`) at `times[k]`.
     /// Uses the times at which every agent has a record (matched within 1 µs).
-    pub fn pairwise_distances(&self) -> (Vec<f64>, Vec<(usize, usize)>, Vec<Vec<f64>>) {
+    pub fn pairwise_distances(&self) -> PairDistances {
         let n = self.tracks.len();
         let mut pairs = Vec::new();
         for i in 0..n {
@@ -814,7 +817,7 @@ pub fn read_npy_field(path: &Path) -> Result<(Vec<f32>, [usize; 3]), Error> {
     let npy = npyz::NpyFile::new(&bytes[..])
         .map_err(|e| Error::input(path, "-", format!("not a valid .npy file: {e}")))?;
     let shape: Vec<u64> = npy.shape().to_vec();
-    if shape.len() != 3 || shape.iter().any(|&n| n == 0) {
+    if shape.len() != 3 || shape.contains(&0) {
         return Err(Error::input(
             path,
             "shape",

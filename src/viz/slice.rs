@@ -275,7 +275,7 @@ impl SliceLayout {
     }
 
     /// Fractional pixel coordinates of a world point (for markers).
-    fn to_px(&self, u: f64, v: f64) -> (i32, i32) {
+    fn px_of(&self, u: f64, v: f64) -> (i32, i32) {
         (
             (self.plot[0] as f64 + (u - self.u_range.0) / self.su()).round() as i32,
             (self.plot[1] as f64 + (self.v_range.1 - v) / self.sv()).round() as i32,
@@ -433,7 +433,7 @@ pub fn render_slice(
         // Horizontal axis.
         let (u0, u1) = lay.u_range;
         for t in nice_ticks(u0, u1, ((pw / 90).max(2)) as usize) {
-            let (x, _) = lay.to_px(t, lay.v_range.0);
+            let (x, _) = lay.px_of(t, lay.v_range.0);
             let yb = (py0 + ph) as i32;
             root.draw(&PathElement::new(vec![(x, yb), (x, yb + 6)], BLACK))
                 .map_err(draw_err)?;
@@ -461,7 +461,7 @@ pub fn render_slice(
         // Vertical axis.
         let (v0, v1) = lay.v_range;
         for t in nice_ticks(v0, v1, ((ph / 70).max(2)) as usize) {
-            let (_, y) = lay.to_px(lay.u_range.0, t);
+            let (_, y) = lay.px_of(lay.u_range.0, t);
             let xl = px0 as i32 - 1;
             root.draw(&PathElement::new(vec![(xl - 6, y), (xl, y)], BLACK))
                 .map_err(draw_err)?;
@@ -620,7 +620,7 @@ pub fn render_slice(
         let mpp = lay.metres_per_pixel();
         for &(k, ag) in &near {
             let col = OVERLAY_PALETTE[k % OVERLAY_PALETTE.len()];
-            let (x, y) = lay.to_px(ag.p[ua], ag.p[va]);
+            let (x, y) = lay.px_of(ag.p[ua], ag.p[va]);
             let axis3 = crate::model::sensing::camera_axis(ag.theta, ag.psi);
             let (du, dv) = (axis3[ua], axis3[va]);
             let len = 0.6 * ag.range / mpp;
@@ -686,7 +686,7 @@ fn footprint_boundary(slice: &Slice, lay: &SliceLayout, ag: &SliceAgent) -> Vec<
     let r = rr.sqrt();
     let [px0, py0, pw, ph] = lay.plot;
     let mpp = lay.metres_per_pixel();
-    let (cx, cy) = lay.to_px(ag.p[ua], ag.p[va]);
+    let (cx, cy) = lay.px_of(ag.p[ua], ag.p[va]);
     let rp = (r / mpp).ceil() as i64 + 2;
     let xlo = (cx as i64 - rp).max(px0 as i64);
     let xhi = (cx as i64 + rp).min((px0 + pw) as i64 - 1);
