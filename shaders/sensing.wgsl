@@ -192,7 +192,7 @@ fn sensing_grad(sensor: Sensor, o: Offset) -> SensingGrad {
     let dmu_dp = -(sensor.axis - mu * rhat) / d;
     out.s = s;
     out.dp = ds_dc1 * 2.0 * r - s2 * k * dmu_dp;
-    out.dtheta = s2 * k * dot(rhat, sensor.axis_dtheta);
+    out.dtheta = -s2 * k * dot(rhat, sensor.axis_dtheta);
     out.dpsi = -s2 * k * dot(rhat, sensor.axis_dpsi);
     return out;
 }

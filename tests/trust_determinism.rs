@@ -82,7 +82,6 @@ fn a_checkpoint_round_trips_bit_for_bit() {
 }
 
 #[test]
-#[ignore = "fails while the CPU backend cuts footprints into a number of z-slabs that depends on rayon's thread count (src/field/cpu.rs, local_terms): the f64 sums then associate differently on machines with different core counts"]
 fn outputs_do_not_depend_on_the_thread_count() {
     let tmp = tempfile::tempdir().unwrap();
     let q = scene("quick.toml");

@@ -8,7 +8,7 @@
 
 use crate::error::Error;
 use crate::viz::draw::{color, draw_err, fmt_num, fmt_seconds, font};
-use crate::viz::plots::{pow10_label, render_png, run_name, titled, RunData};
+use crate::viz::plots::{pow10_label, render_png, run_name, segments, titled, RunData};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -110,7 +110,7 @@ fn effort_series<'a>(
 ) -> Result<(), Error> {
     match k % 4 {
         0 => chart
-            .draw_series(LineSeries::new(pts, c.stroke_width(3)))
+            .draw_series(segments(pts, c.stroke_width(3)))
             .map(|_| ()),
         1 => chart
             .draw_series(DashedLineSeries::new(pts, 12, 6, c.stroke_width(3)))
@@ -202,7 +202,7 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
                 .map(fmt_seconds)
                 .unwrap_or_else(|| "—".into());
             chart
-                .draw_series(LineSeries::new(
+                .draw_series(segments(
                     m.t.iter()
                         .zip(&m.error_norm)
                         .map(|(t, e)| (*t, e.max(y_lo))),

@@ -318,7 +318,7 @@ pub fn error_figure(run: &RunData, path: &Path) -> Result<(), Error> {
                 ))
                 .map_err(draw_err)?;
             let (px, py) = chart.backend_coord(&(0.0, *level));
-            let label = ["90 % reduction", "99 %", "99.9 %", "full (10⁻¹⁰)"][k];
+            let label = ["90 %", "99 %", "99.9 %", "full (10⁻¹⁰)"][k];
             text(
                 root,
                 label,
@@ -331,7 +331,7 @@ pub fn error_figure(run: &RunData, path: &Path) -> Result<(), Error> {
             )?;
         }
         chart
-            .draw_series(LineSeries::new(
+            .draw_series(segments(
                 m.t.iter()
                     .zip(&m.error_norm)
                     .map(|(t, e)| (*t, e.max(y_lo))),
@@ -440,7 +440,7 @@ pub fn effort_figure(run: &RunData, path: &Path) -> Result<(), Error> {
             let c = color(i);
             let scale = if peak > 0.0 { 100.0 / peak } else { 0.0 };
             chart
-                .draw_series(LineSeries::new(
+                .draw_series(segments(
                     m.t.iter().zip(e).map(|(t, v)| (*t, v * scale)),
                     c.stroke_width(3),
                 ))
@@ -515,7 +515,7 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
             for (p, &(i, j)) in pairs.iter().enumerate() {
                 let c = color(p);
                 chart
-                    .draw_series(LineSeries::new(
+                    .draw_series(segments(
                         times.iter().zip(&d[p]).map(|(t, v)| (*t, *v)),
                         c.stroke_width(2),
                     ))
@@ -549,7 +549,7 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
             }
             let closest = RGBColor(20, 20, 120);
             chart
-                .draw_series(LineSeries::new(
+                .draw_series(segments(
                     times
                         .iter()
                         .enumerate()
@@ -619,10 +619,10 @@ pub const MAX_LABELLED_PAIRS: usize = 6;
 /// A polyline as separate two-point segments: plotters' thick polylines
 /// draw long miter spikes at sharp reversals, separate segments do not.
 pub fn segments(
-    points: impl Iterator<Item = (f64, f64)>,
+    points: impl IntoIterator<Item = (f64, f64)>,
     style: ShapeStyle,
 ) -> Vec<PathElement<(f64, f64)>> {
-    let pts: Vec<(f64, f64)> = points.collect();
+    let pts: Vec<(f64, f64)> = points.into_iter().collect();
     pts.windows(2)
         .filter(|w| w[0] != w[1])
         .map(|w| PathElement::new(vec![w[0], w[1]], style))

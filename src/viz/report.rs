@@ -442,7 +442,14 @@ fn render_markdown(
                 .filter_map(|(t, r)| r.as_ref().and_then(f).map(|x| (x, t.label)))
                 .collect();
             v.sort_by(|a, b| a.0.total_cmp(&b.0));
-            v.iter().map(|(_, l)| *l).collect::<Vec<_>>().join(" < ")
+            let mut out = String::new();
+            for (k, (x, l)) in v.iter().enumerate() {
+                if k > 0 {
+                    out.push_str(if *x == v[k - 1].0 { " = " } else { " < " });
+                }
+                out.push_str(l);
+            }
+            out
         };
         let _ = writeln!(
             s,
