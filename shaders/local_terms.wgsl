@@ -37,9 +37,11 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     for (var v = wid.x * WG + lid; v < nb; v += stride) {
         let g = box_voxel(ag.b0, ag.bn, v);
         let o = offset_to(ag.anchor, ag.frac, g);
-        // The closed sensing ball, then the cone, before any field read.
+        // The closed sensing ball, then the cone (the apex voxel, on the axis by
+        // convention, passes), before any field read.
+        let d2 = o.l2 - o.lf;
         if (margin(sensor.range_sq_hi, sensor.range_sq_lo, o) < 0.0
-            || dot(o.r, sensor.axis) <= sensor.cos_half * sqrt(o.l2 - o.lf)) {
+            || (d2 >= D_MIN * D_MIN && dot(o.r, sensor.axis) <= sensor.cos_half * sqrt(d2))) {
             continue;
         }
         var covered = false;

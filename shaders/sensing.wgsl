@@ -21,7 +21,8 @@
 
 // Below this polar angle (rad), phi / sin(phi) is taken as 1 (SPEC 1.4).
 const PHI_SMALL: f32 = 1e-4;
-// Below this distance (m) from the apex a point is unseen (direction undefined).
+// Below this distance (m) from the apex the direction is undefined: the point
+// is taken to lie on the camera axis (apex_value).
 const D_MIN: f32 = 1e-9;
 const PI: f32 = 3.14159265358979;
 
@@ -122,6 +123,12 @@ fn sector_combine(c1: f32, c2: f32, c3: f32) -> f32 {
     return c1 * c2 * c3 / (c2 * c3 + c1 * c3 + c1 * c2);
 }
 
+// S at the apex itself: the limit along the camera axis, S(phi = 0, d = 0); the
+// derivatives vanish there (a parked agent still covers its own voxel).
+fn apex_value(range: f32, half_angle: f32) -> f32 {
+    return sector_combine(range * range, half_angle, half_angle);
+}
+
 // The sensing function S(q, p~) (eq. 3-5) at the apex-relative offset o (r = p~ - p).
 fn sensing(sensor: Sensor, o: Offset) -> f32 {
     let r = o.r;
@@ -130,9 +137,9 @@ fn sensing(sensor: Sensor, o: Offset) -> f32 {
     if (c1 <= 0.0) {
         return 0.0;
     }
-    // At the apex the point is taken to lie on the axis (phi = 0); see apex_value in sensing.rs.
+    // At the apex the point is taken to lie on the axis (phi = 0).
     if (d2 < D_MIN * D_MIN) {
-        return sector_combine(sensor.range * sensor.range, sensor.half_angle, sensor.half_angle);
+        return apex_value(sensor.range, sensor.half_angle);
     }
     let d = sqrt(d2);
     let along = dot(r, sensor.axis);
@@ -158,7 +165,7 @@ fn sensing_grad(sensor: Sensor, o: Offset) -> SensingGrad {
         return out;
     }
     if (d2 < D_MIN * D_MIN) {
-        out.s = sector_combine(sensor.range * sensor.range, sensor.half_angle, sensor.half_angle);
+        out.s = apex_value(sensor.range, sensor.half_angle);
         return out;
     }
     let d = sqrt(d2);

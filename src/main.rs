@@ -22,6 +22,13 @@ struct Cli {
     command: Command,
 }
 
+/// Extra export formats of the final field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum ExportArg {
+    /// VTK ImageData (`field.vti`, cell data `coverage`).
+    Vti,
+}
+
 /// Which field backend to run on.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum BackendArg {
@@ -95,6 +102,12 @@ struct RunArgs {
     /// Continue the run in RUN_DIR from RUN_DIR/checkpoint, appending to its outputs.
     #[arg(long, value_name = "RUN_DIR")]
     resume: Option<PathBuf>,
+    /// Keep a field snapshot every S simulated seconds in OUT/snapshots/ (for `render --frames`).
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    snapshot_every: Option<f64>,
+    /// Also export the final field: `vti` writes OUT/field.vti (VTK ImageData, for ParaView).
+    #[arg(long, value_enum)]
+    export: Option<ExportArg>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -132,6 +145,7 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
     positive_arg("--t-max", a.t_max)?;
     positive_arg("--record-every", a.record_every)?;
     positive_arg("--checkpoint-every", Some(a.checkpoint_every))?;
+    positive_arg("--snapshot-every", a.snapshot_every)?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         // A second signal while the first is being handled ends at once (exit
@@ -158,6 +172,8 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
             record_every: a.record_every.unwrap_or(ck.record_every),
             quiet: a.quiet,
             checkpoint_every: a.checkpoint_every,
+            snapshot_every: a.snapshot_every,
+            export_vti: a.export == Some(ExportArg::Vti),
         };
         let res = covsim::sim::run::resume(&sc, field.as_mut(), &opts, &stop, ck, &r.path)?;
         (dir, res)
@@ -175,6 +191,8 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
             record_every: a.record_every.unwrap_or(1.0),
             quiet: a.quiet,
             checkpoint_every: a.checkpoint_every,
+            snapshot_every: a.snapshot_every,
+            export_vti: a.export == Some(ExportArg::Vti),
         };
         (out, run(&sc, field.as_mut(), &opts, &stop)?)
     };

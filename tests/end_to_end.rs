@@ -109,3 +109,46 @@ fn quick_scene_reaches_full_coverage_safely() {
 fn crowded_scene_reaches_full_coverage_safely() {
     check_run("crowded.toml");
 }
+
+#[test]
+fn snapshots_and_vti_export_from_the_cli() {
+    let dir = tempfile::tempdir().unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_covsim"))
+        .args([
+            "run",
+            common::scene_path("quick.toml").to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--quiet",
+        ])
+        .args([
+            "--t-max",
+            "20",
+            "--snapshot-every",
+            "5",
+            "--export",
+            "vti",
+            "--out",
+        ])
+        .arg(dir.path())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    // t = 0, 5, 10, 15 and the last step (t = 20).
+    let mut snaps: Vec<String> = std::fs::read_dir(dir.path().join("snapshots"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    snaps.sort();
+    assert_eq!(snaps.len(), 5, "{snaps:?}");
+    // The last snapshot and the VTI hold exactly the final field.
+    let (_, q) = covsim::output::npy::read_f32(&dir.path().join("field.npy")).unwrap();
+    let (_, last) =
+        covsim::output::npy::read_f32(&dir.path().join("snapshots").join(&snaps[4])).unwrap();
+    assert_eq!(q, last);
+    let vti = covsim::viz::vti::read_vti(&dir.path().join("field.vti")).unwrap();
+    assert_eq!(vti.name, "coverage");
+    assert_eq!(vti.cells, [40, 40, 20]);
+    assert_eq!(vti.values, q);
+    assert!(q.iter().any(|&v| v > 0.0));
+}

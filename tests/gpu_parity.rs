@@ -70,6 +70,19 @@ fn agents(rng: &mut ChaCha8Rng, g: &Grid, count: usize, spread: f64) -> Vec<(Sen
             };
             (s, rng.random_range(1.0..3.5))
         })
+        .enumerate()
+        .map(|(i, (mut s, r))| {
+            if i == 0 {
+                // Parked exactly on a voxel centre: the apex voxel counts (S on the axis).
+                s.p = std::array::from_fn(|a| {
+                    let u = ((s.p[a] - g.min[a]) / g.h - 0.5)
+                        .round()
+                        .clamp(0.0, g.n[a] as f64 - 1.0);
+                    g.min[a] + (u + 0.5) * g.h
+                });
+            }
+            (s, r)
+        })
         .collect()
 }
 

@@ -43,6 +43,11 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Checkpoint interval, s of simulated time.
     pub checkpoint_every: f64,
+    /// Keep a copy of the field every this many simulated seconds in
+    /// `OUT/snapshots/` (for `covsim render --frames`).
+    pub snapshot_every: Option<f64>,
+    /// Also write `field.vti` (VTK ImageData) next to `field.npy`.
+    pub export_vti: bool,
 }
 
 impl RunOptions {
@@ -55,6 +60,8 @@ impl RunOptions {
             record_every: 1.0,
             quiet: false,
             checkpoint_every: DEFAULT_CHECKPOINT_EVERY,
+            snapshot_every: None,
+            export_vti: false,
         }
     }
 }
@@ -329,6 +336,9 @@ fn drive(
     let max_steps = steps_for(t_max, dt);
     let stride = ((opts.record_every / dt).round() as u64).max(1);
     let ck_stride = ((opts.checkpoint_every / dt).round() as u64).max(1);
+    let snap_stride = opts
+        .snapshot_every
+        .map(|s| ((s / dt).round() as u64).max(1));
     let ck_path = out.join(checkpoint::FILE_NAME);
     let info = field.info();
     let g = ctx.grid.clone();
@@ -394,6 +404,11 @@ fn drive(
             check_recordable(&st, margin)?;
             rec.record(&st, margin)?;
         }
+        if let Some(k) = snap_stride {
+            if st.steps % k == 0 || reason.is_some() {
+                crate::viz::write_snapshot(out, st.t, &field.read_field()?, shape)?;
+            }
+        }
         if let Some(r) = reason {
             end = Some((pre, pre_bytes));
             return Ok(r);
@@ -440,6 +455,15 @@ fn drive(
         // The field only if finite: nothing non-finite is written as data.
         Ok(q) if q.iter().all(|v| v.is_finite()) => {
             keep(write_f32(&out.join("field.npy"), &shape, &q));
+            if opts.export_vti {
+                keep(crate::viz::write_vti(
+                    &out.join("field.vti"),
+                    &q,
+                    g.min,
+                    g.h,
+                    shape,
+                ));
+            }
         }
         Ok(_) => {}
         Err(e) => keep(Err(e)),
