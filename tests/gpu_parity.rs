@@ -530,6 +530,12 @@ fn small_error_incremental_and_full() {
     let v = views(&mut rng, &ag);
     let (tc, tg) = (cpu.local_terms(&v).unwrap(), gpu.local_terms(&v).unwrap());
     assert!((tg.error - tc.error).abs() <= RTOL_E * tc.error);
+    // E is a function of Q alone: a field restarted from the saved Q agrees bit for bit.
+    let q = gpu.read_field().unwrap();
+    let mut again = open_gpu(&g, target, 6, &q, &GpuOptions::default()).unwrap();
+    let ta = again.local_terms(&v).unwrap();
+    assert_eq!(ta.error.to_bits(), tg.error.to_bits());
+    assert_eq!(ta.agents, tg.agents);
 }
 
 /// Subdomain sums with full subdomains (by the field and by balls) and partial ones.

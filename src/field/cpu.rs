@@ -15,7 +15,7 @@ mod resume;
 use super::footprint::{
     ball_slabs, for_each_ball_row, for_each_in_ball, for_each_in_ball_rows, front_of,
 };
-use super::row_kernel::{best_row_kernel, RowFn, RowScratch};
+use super::row_kernel::{best_points_kernel, best_row_kernel, RowFn, RowScratch};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
@@ -250,7 +250,8 @@ pub fn local_terms_one(
 }
 
 /// Kernel `orientation_scores`: eq. 32's objective for each candidate `(Θ, Ψ)`
-/// of a sensor at `sensor.p`, over the voxels of its ball with `h' > 0`.
+/// of a sensor at `sensor.p`, over the voxels of its ball with `h' > 0`
+/// (late in a run, the few still uncovered), vectorized over those voxels.
 pub fn orientation_scores(
     grid: &Grid,
     q: &[f32],
@@ -261,29 +262,37 @@ pub fn orientation_scores(
     parallel: bool,
 ) -> Vec<f64> {
     // Gather the voxels that can score at all: inside the ball, h' > 0.
-    let mut pts: Vec<([f64; 3], f64)> = Vec::new();
+    let (mut rx, mut ry, mut rz, mut w1) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for_each_in_ball(grid, sensor.p, sensor.range, |idx, x| {
         if in_any(balls, x) {
             return;
         }
         let w = target - q[idx] as f64;
         if w > 0.0 {
-            pts.push((x, h_prime(w)));
+            rx.push(x[0] - sensor.p[0]);
+            ry.push(x[1] - sensor.p[1]);
+            rz.push(x[2] - sensor.p[2]);
+            w1.push(h_prime(w));
         }
     });
-    let score = |&(theta, psi): &(f64, f64)| -> f64 {
+    let kernel = best_points_kernel();
+    let score = |buf: &mut Vec<f64>, &(theta, psi): &(f64, f64)| -> f64 {
         let cand = SensorFrame::new(&Sensor {
             theta,
             psi,
             ..*sensor
         });
-        let sum: f64 = pts.iter().map(|(x, h1)| h1 * sensing_in(&cand, *x)).sum();
+        buf.resize(w1.len(), 0.0);
+        kernel(&cand, &rx, &ry, &rz, buf);
+        // Summed in voxel order: deterministic.
+        let sum: f64 = w1.iter().zip(buf.iter()).map(|(a, b)| a * b).sum();
         sum * grid.cell_volume()
     };
-    if parallel && pts.len() * candidates.len() > 20_000 {
-        candidates.par_iter().map(score).collect()
+    if parallel && w1.len() * candidates.len() > 20_000 {
+        candidates.par_iter().map_init(Vec::new, score).collect()
     } else {
-        candidates.iter().map(score).collect()
+        let mut buf = Vec::new();
+        candidates.iter().map(|c| score(&mut buf, c)).collect()
     }
 }
 

@@ -12,9 +12,11 @@
 //! of the next command buffer, so a step costs one submission and one small
 //! read-back (the per-agent partials and the sums of the subdomains the deposit
 //! touched). `E` is kept per subdomain on the host: each step re-sums every
-//! subdomain the deposit touched from the field (no incremental drift), so
-//! `E/E0` stays meaningful to 1e-10 and below. Buffers are persistent and
-//! only grow; pipelines are built once.
+//! subdomain the deposit touched from the field (no incremental drift), and
+//! the subdomains are added in a fixed pairwise tree, so `E/E0` stays
+//! meaningful to 1e-10 and below and is a function of `Q` alone (a run resumed
+//! from a saved field continues with the same `E`, bit for bit, on the same
+//! device). Buffers are persistent and only grow; pipelines are built once.
 //!
 //! Grids larger than the adapter's `max_storage_buffer_binding_size` are split
 //! into chunk buffers of whole z-slabs bound side by side (see [`source`]); a
@@ -213,26 +215,44 @@ struct Pending {
     dims: (u32, u32),
 }
 
-/// Neumaier-compensated running sum.
-#[derive(Clone, Copy, Debug, Default)]
-struct CompSum {
-    s: f64,
-    c: f64,
+/// Pairwise sums of the per-subdomain errors, as a complete binary tree: an
+/// update costs O(log M) and the total depends only on the current leaves (not
+/// on the history of updates), so a run resumed from `Q` gives the same `E`
+/// bit for bit, and the sum of non-negative terms keeps its relative precision.
+#[derive(Clone, Debug, Default)]
+struct SumTree {
+    leaves: usize,
+    t: Vec<f64>,
 }
 
-impl CompSum {
-    fn add(&mut self, x: f64) {
-        let t = self.s + x;
-        if self.s.abs() >= x.abs() {
-            self.c += (self.s - t) + x;
-        } else {
-            self.c += (x - t) + self.s;
+impl SumTree {
+    fn new(n: usize) -> SumTree {
+        let leaves = n.next_power_of_two().max(1);
+        SumTree {
+            leaves,
+            t: vec![0.0; 2 * leaves],
         }
-        self.s = t;
     }
 
-    fn value(&self) -> f64 {
-        self.s + self.c
+    fn set(&mut self, i: usize, v: f64) {
+        let mut k = self.leaves + i;
+        self.t[k] = v;
+        while k > 1 {
+            k /= 2;
+            self.t[k] = self.t[2 * k] + self.t[2 * k + 1];
+        }
+    }
+
+    /// Set every leaf at once (O(M)).
+    fn rebuild(&mut self, v: &[f64]) {
+        self.t[self.leaves..self.leaves + v.len()].copy_from_slice(v);
+        for k in (1..self.leaves).rev() {
+            self.t[k] = self.t[2 * k] + self.t[2 * k + 1];
+        }
+    }
+
+    fn total(&self) -> f64 {
+        self.t[1]
     }
 }
 
@@ -259,7 +279,7 @@ pub struct GpuField {
     sub_e: Vec<f64>,
     sub_uq: Vec<f64>,
     sub_un: Vec<u32>,
-    e_sum: CompSum,
+    e_sum: SumTree,
     pending: Option<Pending>,
     mark: Vec<u32>,
     epoch: u32,
@@ -608,7 +628,7 @@ impl GpuField {
             sub_e: vec![0.0; m],
             sub_uq: vec![0.0; m],
             sub_un: vec![0; m],
-            e_sum: CompSum::default(),
+            e_sum: SumTree::new(m),
             pending: None,
             mark: vec![0; m],
             epoch: 0,
@@ -784,7 +804,7 @@ impl GpuField {
         for (&j, s) in list.iter().zip(stats) {
             let j = j as usize;
             let e = s.e as f64;
-            self.e_sum.add(e - self.sub_e[j]);
+            self.e_sum.set(j, e);
             self.sub_e[j] = e;
             self.sub_uq[j] = s.under_q as f64;
             self.sub_un[j] = s.under;
@@ -994,7 +1014,7 @@ impl CoverageField for GpuField {
             .collect();
         Ok(StepTerms {
             agents,
-            error: self.e_sum.value() * v,
+            error: self.e_sum.total() * v,
         })
     }
 
@@ -1088,15 +1108,13 @@ impl CoverageField for GpuField {
         let buf = self.err.bufs[1].buf.clone();
         let bytes = self.finish(enc, None, Some((buf, sbytes)))?;
         let stats: Vec<SubStat> = bytemuck::pod_collect_to_vec(&bytes);
-        let mut sum = CompSum::default();
         for (j, s) in stats.iter().enumerate() {
             self.sub_e[j] = s.e as f64;
             self.sub_uq[j] = s.under_q as f64;
             self.sub_un[j] = s.under;
-            sum.add(s.e as f64);
         }
-        self.e_sum = sum;
-        Ok(sum.value() * self.grid.cell_volume())
+        self.e_sum.rebuild(&self.sub_e);
+        Ok(self.e_sum.total() * self.grid.cell_volume())
     }
 
     fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error> {
@@ -1306,13 +1324,19 @@ mod tests {
     }
 
     #[test]
-    fn compensated_sum_keeps_small_totals() {
-        let mut s = CompSum::default();
-        s.add(1e6);
-        for _ in 0..1000 {
-            s.add(1e-7);
+    fn sum_tree_total_is_history_free() {
+        let v: Vec<f64> = (0..37).map(|i| 1e6 / (1.0 + i as f64).powi(7)).collect();
+        let mut a = SumTree::new(v.len());
+        a.rebuild(&v);
+        let mut b = SumTree::new(v.len());
+        for (i, &x) in v.iter().enumerate().rev() {
+            b.set(i, x + 1.0);
+            b.set(i, x);
         }
-        s.add(-1e6);
-        assert!((s.value() - 1e-4).abs() < 1e-15, "{}", s.value());
+        assert_eq!(a.total().to_bits(), b.total().to_bits());
+        let exact: f64 = v.iter().sum();
+        assert!((a.total() - exact).abs() <= 1e-15 * exact);
+        a.set(3, 0.0);
+        assert!((a.total() - (exact - v[3])).abs() <= 1e-15 * exact);
     }
 }
