@@ -207,10 +207,114 @@ pub fn plain_row_kernel() -> RowFn {
     row_plain
 }
 
+/// `S` alone at points given as offsets from the apex (`rx, ry, rz`), for
+/// the orientation search; branch-free like the row kernel.
+#[inline(always)]
+fn points_impl(f: &SensorFrame, rx: &[f64], ry: &[f64], rz: &[f64], out: &mut [f64]) {
+    let n = out.len();
+    let (rx, ry, rz) = (&rx[..n], &ry[..n], &rz[..n]);
+    let [a0, a1, a2] = f.axis;
+    let (r2max, alpha, cos_a) = (f.range2, f.alpha, f.cos_alpha);
+    let apex_s = 1.0 / (1.0 / r2max + 2.0 / alpha);
+    for i in 0..n {
+        let (x, y, z) = (rx[i], ry[i], rz[i]);
+        let d2 = x * x + y * y + z * z;
+        let dot = x * a0 + y * a1 + z * a2;
+        let d = d2.sqrt();
+        let apex = d2 < D_MIN * D_MIN;
+        let ds = if apex { 1.0 } else { d };
+        let mu = (dot / ds).clamp(-1.0, 1.0);
+        let phi = acos_poly(mu);
+        let c1 = r2max - d2;
+        let c2 = alpha - phi;
+        let c3 = alpha + phi;
+        let inside = c1 > 0.0 && !apex && dot > cos_a * d && c2 > 0.0;
+        let (c1s, c2s, c3s) = if inside {
+            (c1, c2, c3)
+        } else {
+            (1.0, 1.0, 1.0)
+        };
+        let s = 1.0 / (1.0 / c1s + 1.0 / c2s + 1.0 / c3s);
+        out[i] = if inside {
+            s
+        } else if apex && c1 > 0.0 {
+            apex_s
+        } else {
+            0.0
+        };
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn points_avx2(f: &SensorFrame, rx: &[f64], ry: &[f64], rz: &[f64], out: &mut [f64]) {
+    points_impl(f, rx, ry, rz, out)
+}
+
+fn points_plain(f: &SensorFrame, rx: &[f64], ry: &[f64], rz: &[f64], out: &mut [f64]) {
+    points_impl(f, rx, ry, rz, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+fn points_avx2_safe(f: &SensorFrame, rx: &[f64], ry: &[f64], rz: &[f64], out: &mut [f64]) {
+    // SAFETY: only handed out by `best_points_kernel` after detecting AVX2.
+    unsafe { points_avx2(f, rx, ry, rz, out) }
+}
+
+/// A points kernel: `(frame, rx, ry, rz, out)`; `out.len()` points.
+pub type PointsFn = fn(&SensorFrame, &[f64], &[f64], &[f64], &mut [f64]);
+
+/// The fastest points kernel this CPU runs.
+pub fn best_points_kernel() -> PointsFn {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return points_avx2_safe;
+        }
+    }
+    points_plain
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::model::sensing::{sensing_grad, Sensor};
+
+    #[test]
+    fn points_kernel_matches_the_reference_sensing() {
+        use crate::model::sensing::sensing;
+        let s = Sensor {
+            p: [1.0, 2.0, 3.0],
+            theta: -0.6,
+            psi: 2.9,
+            range: 9.0,
+            half_angle: 1.57,
+        };
+        let fr = SensorFrame::new(&s);
+        let pts: Vec<[f64; 3]> = (0..500)
+            .map(|k| {
+                let u = k as f64 * 0.37;
+                [8.0 * u.sin(), 7.0 * (1.3 * u).cos(), 6.0 * (0.7 * u).sin()]
+            })
+            .chain(std::iter::once([0.0; 3]))
+            .collect();
+        let rx: Vec<f64> = pts.iter().map(|p| p[0]).collect();
+        let ry: Vec<f64> = pts.iter().map(|p| p[1]).collect();
+        let rz: Vec<f64> = pts.iter().map(|p| p[2]).collect();
+        let mut out = vec![0.0; pts.len()];
+        best_points_kernel()(&fr, &rx, &ry, &rz, &mut out);
+        let mut nonzero = 0;
+        for (k, p) in pts.iter().enumerate() {
+            let want = sensing(&s, [s.p[0] + p[0], s.p[1] + p[1], s.p[2] + p[2]]);
+            assert!(
+                (out[k] - want).abs() <= 1e-12 * (1.0 + want),
+                "point {k}: {} vs {want}",
+                out[k]
+            );
+            nonzero += (want > 0.0) as usize;
+        }
+        assert!(nonzero > 100);
+    }
 
     #[test]
     fn acos_poly_matches_libm() {
