@@ -50,6 +50,8 @@ enum Command {
         /// Scene file (TOML).
         scene: PathBuf,
     },
+    /// List the GPU adapters wgpu sees (honouring WGPU_BACKEND) and which one each backend choice takes.
+    Adapters,
     /// Benchmark the scene matrix on every available backend.
     Bench {
         /// Backends to compare, comma-separated.
@@ -302,6 +304,32 @@ fn cmd_check(scene: PathBuf) -> Result<ExitCode, Error> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn cmd_adapters() -> Result<ExitCode, Error> {
+    use covsim::field::gpu::{list_adapters, probe, AdapterSelector};
+    let all = list_adapters();
+    if all.is_empty() {
+        println!("no adapters: wgpu sees no GPU and no software rasterizer (install mesa-vulkan-drivers for lavapipe)");
+    }
+    for a in &all {
+        println!("{}", a.label());
+    }
+    let pick = |sel: &AdapterSelector| {
+        probe(sel).map_or_else(
+            |e| format!("none ({})", e.to_string().lines().next().unwrap_or("")),
+            |a| a.label(),
+        )
+    };
+    println!("--backend gpu  → {}", pick(&AdapterSelector::any()));
+    println!(
+        "--backend auto → {}",
+        match probe(&AdapterSelector::hardware_only()) {
+            Ok(a) => a.label(),
+            Err(_) => "the CPU backend (no hardware GPU)".into(),
+        }
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
 fn cmd_bench(
     backends: Vec<String>,
     json: Option<PathBuf>,
@@ -372,6 +400,7 @@ fn main() -> ExitCode {
     let res = match cli.command {
         Command::Run(a) => cmd_run(a),
         Command::Check { scene } => cmd_check(scene),
+        Command::Adapters => cmd_adapters(),
         Command::Bench {
             backends,
             json,

@@ -81,7 +81,10 @@ pub fn for_each_ball_row(
     let Some((k0, k1)) = grid.span(2, c[2] - radius, c[2] + radius) else {
         return;
     };
-    let (k0, k1) = (k0.max(ks.0), k1.min(ks.1.saturating_sub(1)));
+    if ks.0 >= ks.1 {
+        return; // an empty slab
+    }
+    let (k0, k1) = (k0.max(ks.0), k1.min(ks.1 - 1));
     if k0 > k1 {
         return;
     }

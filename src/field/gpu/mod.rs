@@ -1324,6 +1324,12 @@ mod tests {
     }
 
     #[test]
+    fn field_is_send() {
+        fn send<T: Send>() {}
+        send::<GpuField>();
+    }
+
+    #[test]
     fn sum_tree_total_is_history_free() {
         let v: Vec<f64> = (0..37).map(|i| 1e6 / (1.0 + i as f64).powi(7)).collect();
         let mut a = SumTree::new(v.len());
