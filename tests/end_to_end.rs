@@ -1,6 +1,7 @@
 //! End to end through the binary: `quick.toml` and a crowded scene reach full
 //! coverage, `E/E0` never increases, no pair ever touches, every mode of the
 //! automaton is visited, and the output files have the columns of SPEC §4.
+#![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 mod common;
 

@@ -25,6 +25,7 @@ fn simulate(scene: &Scene, field: &mut dyn CoverageField, steps: usize) -> SimSt
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn quick_scene_matches_the_cpu_over_a_short_horizon() {
     if covsim::field::gpu::test_adapter_or_skip().is_none() {
         return;

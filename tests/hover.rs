@@ -1,5 +1,6 @@
 //! The hover identity: with zero gains an agent stays put, and after `T`
 //! seconds the field is `Q = T·S(q0, ·)` at every voxel, on every backend.
+#![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 mod common;
 

@@ -3,6 +3,7 @@
 //! of the kernel's own `∫ h' S` in the agent's position, pitch and yaw), and
 //! map augmentation zeroes every term once the neighbour's ball swallows the
 //! footprint (the limit of Theorem 1).
+#![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 mod common;
 

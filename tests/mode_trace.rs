@@ -3,6 +3,7 @@
 //! (`|ê| < ε1`), choose that subdomain (eq. 31), fly to its centroid (eq. 36),
 //! turn to `Ω*` (eq. 37), resume local coverage there (`¬small ∧ at(Ω*)`),
 //! and end with the whole box covered.
+#![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 use std::path::Path;
 

@@ -1,5 +1,6 @@
 //! Global-mode navigation (eq. 33–36): two agents swapping places reach
 //! their waypoints and never come closer than `r_i + r_j`.
+#![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 use covsim::model::navigation::{navigation_velocity, Obstacle};
 

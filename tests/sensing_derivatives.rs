@@ -1,6 +1,7 @@
 //! The analytic derivatives of `S` (SPEC §1.4) against central finite
 //! differences at thousands of random states and points, near the axis
 //! (`φ → 0`) and near the rim included.
+#![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 use covsim::model::sensing::{sensing, sensing_grad, Sensor};
 use rand::{Rng, SeedableRng};
@@ -98,7 +99,7 @@ fn gradient_matches_finite_differences_in_the_interior() {
         // Stay away from the kinks (rim, cone boundary) by more than the step.
         let d = rng.random_range(0.2..0.95) * s.range;
         let phi = rng.random_range(0.02..0.95) * s.half_angle;
-        let x = point_at(&s, d, phi, rng.random_range(0.0..6.28));
+        let x = point_at(&s, d, phi, rng.random_range(0.0..std::f64::consts::TAU));
         worst = worst.max(check(&s, x, 1e-6, 1e-4));
     }
     eprintln!("worst relative error {worst:e}");
@@ -112,7 +113,7 @@ fn gradient_near_the_axis_uses_the_finite_limit() {
         let d = rng.random_range(0.3..0.9) * s.range;
         // φ from 1e-9 up to 1e-3: both sides of the small-angle switch.
         let phi = 10f64.powf(rng.random_range(-9.0..-3.0));
-        let x = point_at(&s, d, phi, rng.random_range(0.0..6.28));
+        let x = point_at(&s, d, phi, rng.random_range(0.0..std::f64::consts::TAU));
         let g = sensing_grad(&s, x);
         assert!(g.dp.iter().all(|v| v.is_finite()) && g.dtheta.is_finite() && g.dpsi.is_finite());
         // The step must stay well inside the cone: h ≪ d α.
@@ -128,14 +129,14 @@ fn gradient_near_the_rim() {
         // Within 1 mm to 10 cm of the range sphere, inside.
         let d = s.range - 10f64.powf(rng.random_range(-3.0..-1.0));
         let phi = rng.random_range(0.05..0.9) * s.half_angle;
-        let x = point_at(&s, d, phi, rng.random_range(0.0..6.28));
+        let x = point_at(&s, d, phi, rng.random_range(0.0..std::f64::consts::TAU));
         check(&s, x, 1e-8, 1e-3);
         // And at the cone boundary, inside by a little.
         let x2 = point_at(
             &s,
             0.5 * s.range,
             s.half_angle - 1e-3,
-            rng.random_range(0.0..6.28),
+            rng.random_range(0.0..std::f64::consts::TAU),
         );
         check(&s, x2, 1e-9, 1e-3);
     }

@@ -105,6 +105,9 @@ fn wgsl_layout(m: &naga::Module, name: &str) -> (u32, Vec<(String, u32)>) {
     panic!("no struct {name}");
 }
 
+/// A WGSL struct to check: module, name, Rust size, (field, Rust offset).
+type Case<'a> = (&'a naga::Module, &'a str, usize, &'a [(&'a str, usize)]);
+
 #[test]
 fn records_match_their_rust_twins() {
     let lt = validate(&kernel_source(Kernel::LocalTerms, 1, 1), "local_terms");
@@ -112,7 +115,7 @@ fn records_match_their_rust_twins() {
         &kernel_source(Kernel::OrientationScores, 1, 1),
         "orientation_scores",
     );
-    let cases: [(&naga::Module, &str, usize, &[(&str, usize)]); 9] = [
+    let cases: [Case; 9] = [
         (
             &lt,
             "Grid",

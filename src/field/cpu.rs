@@ -15,7 +15,7 @@ mod resume;
 use super::footprint::{
     ball_slabs, for_each_ball_row, for_each_in_ball, for_each_in_ball_rows, front_of,
 };
-use super::row_kernel::{best_points_kernel, best_row_kernel, RowFn, RowScratch};
+use super::row_kernel::{best_points_kernel, best_row_kernel, RowFn, RowScratch, RowSpec};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
@@ -206,16 +206,15 @@ pub fn local_terms_one(
         |row| {
             let n = row.i1 + 1 - row.i0;
             // S and its derivatives for the whole row at once (vectorized).
-            row_fn(
-                &fr,
-                grid.min[0],
-                grid.h,
-                row.i0,
+            let spec = RowSpec {
+                x_min: grid.min[0],
+                h: grid.h,
+                i0: row.i0,
                 n,
-                row.y - s.p[1],
-                row.z - s.p[2],
-                scratch,
-            );
+                dy: row.y - s.p[1],
+                dz: row.z - s.p[2],
+            };
+            row_fn(&fr, &spec, scratch);
             let qrow = &q[row.base + row.i0..row.base + row.i1 + 1];
             for (i, &qv) in qrow.iter().enumerate() {
                 let sv = scratch.s[i];

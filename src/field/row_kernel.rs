@@ -34,6 +34,7 @@ impl RowScratch {
 
 /// `asin(s)` for `|s| ≤ 0.5` with `z = s²` (odd minimax polynomial).
 #[inline(always)]
+#[allow(clippy::excessive_precision)] // the coefficients as published
 fn asin_kernel(s: f64, z: f64) -> f64 {
     let mut u = 0.316_158_765_065_393_462_8e-1;
     u = u * z - 0.158_191_824_332_999_664_3e-1;
@@ -70,23 +71,21 @@ pub fn acos_poly(x: f64) -> f64 {
 
 /// The row `x_i = x_min + (i0 + i + ½) h`, `i < n`, at offsets `dy`, `dz` from the apex.
 #[inline(always)]
-fn row_impl(
-    f: &SensorFrame,
-    x_min: f64,
-    h: f64,
-    i0: usize,
-    n: usize,
-    dy: f64,
-    dz: f64,
-    out: &mut RowScratch,
-) {
+fn row_impl(f: &SensorFrame, row: &RowSpec, out: &mut RowScratch) {
+    let RowSpec {
+        x_min,
+        h,
+        i0,
+        n,
+        dy,
+        dz,
+    } = *row;
     out.resize(n);
     let [a0, a1, a2] = f.axis;
     let (r2max, alpha, cos_a) = (f.range2, f.alpha, f.cos_alpha);
     let apex_s = 1.0 / (1.0 / r2max + 2.0 / alpha);
     let k0 = -4.0 / (alpha * alpha * alpha);
-    let (s_out, rest) = (&mut out.s[..n], ());
-    let _ = rest;
+    let s_out = &mut out.s[..n];
     let [dpx, dpy, dpz] = &mut out.dp;
     let (dpx, dpy, dpz) = (&mut dpx[..n], &mut dpy[..n], &mut dpz[..n]);
     let dth = &mut out.dtheta[..n];
@@ -147,48 +146,39 @@ fn row_impl(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn row_avx2(
-    f: &SensorFrame,
-    x_min: f64,
-    h: f64,
-    i0: usize,
-    n: usize,
-    dy: f64,
-    dz: f64,
-    out: &mut RowScratch,
-) {
-    row_impl(f, x_min, h, i0, n, dy, dz, out)
+unsafe fn row_avx2(f: &SensorFrame, row: &RowSpec, out: &mut RowScratch) {
+    row_impl(f, row, out)
 }
 
-fn row_plain(
-    f: &SensorFrame,
-    x_min: f64,
-    h: f64,
-    i0: usize,
-    n: usize,
-    dy: f64,
-    dz: f64,
-    out: &mut RowScratch,
-) {
-    row_impl(f, x_min, h, i0, n, dy, dz, out)
+fn row_plain(f: &SensorFrame, row: &RowSpec, out: &mut RowScratch) {
+    row_impl(f, row, out)
 }
 
-/// A row kernel: `(frame, x_min, h, i0, n, dy, dz, out)`.
-pub type RowFn = fn(&SensorFrame, f64, f64, usize, usize, f64, f64, &mut RowScratch);
+/// One row of voxels for the row kernel: `x_i = x_min + (i0 + i + ½) h` for
+/// `i < n`, at offsets `dy`, `dz` (m) from the apex.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RowSpec {
+    /// The grid's lower x, m.
+    pub x_min: f64,
+    /// Voxel edge, m.
+    pub h: f64,
+    /// First voxel index along x.
+    pub i0: usize,
+    /// Voxels in the row.
+    pub n: usize,
+    /// `y − p_y` of the row, m.
+    pub dy: f64,
+    /// `z − p_z` of the row, m.
+    pub dz: f64,
+}
+
+/// A row kernel: `(frame, row, out)`.
+pub type RowFn = fn(&SensorFrame, &RowSpec, &mut RowScratch);
 
 #[cfg(target_arch = "x86_64")]
-fn row_avx2_safe(
-    f: &SensorFrame,
-    x_min: f64,
-    h: f64,
-    i0: usize,
-    n: usize,
-    dy: f64,
-    dz: f64,
-    out: &mut RowScratch,
-) {
+fn row_avx2_safe(f: &SensorFrame, row: &RowSpec, out: &mut RowScratch) {
     // SAFETY: only handed out by `best_row_kernel` after detecting AVX2.
-    unsafe { row_avx2(f, x_min, h, i0, n, dy, dz, out) }
+    unsafe { row_avx2(f, row, out) }
 }
 
 /// The fastest row kernel this CPU runs (AVX2 if present), and its name.
@@ -342,8 +332,16 @@ mod tests {
         let h = 0.5;
         let mut seen = 0;
         for (dy, dz) in [(0.25, -0.45), (-3.2, 1.1), (0.0, 0.0), (5.0, -4.0)] {
-            kern(&fr, -10.0, h, 0, 40, dy, dz, &mut out);
-            plain_row_kernel()(&fr, -10.0, h, 0, 40, dy, dz, &mut plain);
+            let row = RowSpec {
+                x_min: -10.0,
+                h,
+                i0: 0,
+                n: 40,
+                dy,
+                dz,
+            };
+            kern(&fr, &row, &mut out);
+            plain_row_kernel()(&fr, &row, &mut plain);
             for i in 0..40 {
                 let x = [-10.0 + (i as f64 + 0.5) * h, s.p[1] + dy, s.p[2] + dz];
                 let g = sensing_grad(&s, x);

@@ -87,6 +87,7 @@ pub fn lyapunov(nu: f64) -> f64 {
 
 /// World-frame navigation velocity `−U ∇V/‖∇V‖` with `U = min(U_max, ‖p − p*‖/dt)`.
 /// A deadlock leader follows `V0` alone (`leader = true`).
+#[allow(clippy::too_many_arguments)] // the law's inputs, each with its unit
 pub fn navigation_velocity(
     p: [f64; 3],
     target: [f64; 3],
@@ -107,57 +108,6 @@ pub fn navigation_velocity(
         return [0.0; 3];
     }
     [-u * g[0] / n, -u * g[1] / n, -u * g[2] / n]
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn bump_is_c1_at_its_knots() {
-        let (rz, ri) = (8.5, 10.0);
-        let (s0, d0) = bump(rz + 1e-9, rz, ri);
-        assert!((s0 - 1.0).abs() < 1e-7 && d0.abs() < 1e-6);
-        let (s1, d1) = bump(ri - 1e-9, rz, ri);
-        assert!(s1.abs() < 1e-7 && d1.abs() < 1e-6);
-        // derivative matches finite differences in the middle
-        let d = 9.2;
-        let fd = (bump(d + 1e-6, rz, ri).0 - bump(d - 1e-6, rz, ri).0) / 2e-6;
-        assert!((fd - bump(d, rz, ri).1).abs() < 1e-6);
-    }
-
-    #[test]
-    fn nu_gradient_matches_finite_differences() {
-        let obs = [
-            Obstacle {
-                p: [3.0, 8.0, 1.0],
-                r: 3.5,
-                rz: 8.5,
-            },
-            Obstacle {
-                p: [-6.0, 1.0, 2.0],
-                r: 3.5,
-                rz: 8.5,
-            },
-        ];
-        let p = [0.5, 1.2, -0.3];
-        let t = [20.0, 5.0, 3.0];
-        let (_, g) = nu_and_grad(p, t, 3.5, 10.0, &obs);
-        for a in 0..3 {
-            let mut pp = p;
-            let mut pm = p;
-            pp[a] += 1e-6;
-            pm[a] -= 1e-6;
-            let fd = (nu_and_grad(pp, t, 3.5, 10.0, &obs).0
-                - nu_and_grad(pm, t, 3.5, 10.0, &obs).0)
-                / 2e-6;
-            assert!(
-                (fd - g[a]).abs() < 1e-4 * (1.0 + g[a].abs()),
-                "axis {a}: fd {fd} vs {}",
-                g[a]
-            );
-        }
-    }
 }
 
 /// Clearance the contact filter keeps beyond `r_i + r_j`, m.
@@ -215,4 +165,55 @@ pub fn contact_filter(
         return ([0.0; 3], true);
     }
     (out, changed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bump_is_c1_at_its_knots() {
+        let (rz, ri) = (8.5, 10.0);
+        let (s0, d0) = bump(rz + 1e-9, rz, ri);
+        assert!((s0 - 1.0).abs() < 1e-7 && d0.abs() < 1e-6);
+        let (s1, d1) = bump(ri - 1e-9, rz, ri);
+        assert!(s1.abs() < 1e-7 && d1.abs() < 1e-6);
+        // derivative matches finite differences in the middle
+        let d = 9.2;
+        let fd = (bump(d + 1e-6, rz, ri).0 - bump(d - 1e-6, rz, ri).0) / 2e-6;
+        assert!((fd - bump(d, rz, ri).1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn nu_gradient_matches_finite_differences() {
+        let obs = [
+            Obstacle {
+                p: [3.0, 8.0, 1.0],
+                r: 3.5,
+                rz: 8.5,
+            },
+            Obstacle {
+                p: [-6.0, 1.0, 2.0],
+                r: 3.5,
+                rz: 8.5,
+            },
+        ];
+        let p = [0.5, 1.2, -0.3];
+        let t = [20.0, 5.0, 3.0];
+        let (_, g) = nu_and_grad(p, t, 3.5, 10.0, &obs);
+        for a in 0..3 {
+            let mut pp = p;
+            let mut pm = p;
+            pp[a] += 1e-6;
+            pm[a] -= 1e-6;
+            let fd = (nu_and_grad(pp, t, 3.5, 10.0, &obs).0
+                - nu_and_grad(pm, t, 3.5, 10.0, &obs).0)
+                / 2e-6;
+            assert!(
+                (fd - g[a]).abs() < 1e-4 * (1.0 + g[a].abs()),
+                "axis {a}: fd {fd} vs {}",
+                g[a]
+            );
+        }
+    }
 }

@@ -171,6 +171,7 @@ fn check_finite(vals: &[f64], quantity: &str, agent: usize, t: f64) -> Result<()
 }
 
 /// Phase 1 at time `t`: terms from `Q(t)`, guards and entry actions, commands.
+#[allow(clippy::needless_range_loop)] // agent i's state, parameters and balls side by side
 /// Sets `st.error = E(t)` and every agent's `e_hat`, `terms`, `mode`, `cmd`.
 pub fn decide(
     ctx: &StepContext,
