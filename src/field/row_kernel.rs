@@ -69,6 +69,55 @@ pub fn acos_poly(x: f64) -> f64 {
     }
 }
 
+/// The shared, branch-free core of eq. 3–5 at one point: from `d²` and
+/// `r⃗·x̂_B`, the polar angle, the clipped terms and `S` (eq. 5), with safe
+/// stand-ins (all `Ck = 1`) wherever the point lies outside the sector.
+#[derive(Clone, Copy)]
+struct Sector {
+    inv_d: f64,
+    mu: f64,
+    phi: f64,
+    c1: f64,
+    inside: bool,
+    apex: bool,
+    i1: f64,
+    i2: f64,
+    i3: f64,
+    s: f64,
+}
+
+#[inline(always)]
+fn sector(f: &SensorFrame, d2: f64, dot: f64) -> Sector {
+    let d = d2.sqrt();
+    let apex = d2 < D_MIN * D_MIN;
+    let inv_d = 1.0 / if apex { 1.0 } else { d };
+    let mu = (dot * inv_d).clamp(-1.0, 1.0);
+    let phi = acos_poly(mu);
+    let c1 = f.range2 - d2;
+    let c2 = f.alpha - phi;
+    let c3 = f.alpha + phi;
+    let inside = c1 > 0.0 && !apex && dot > f.cos_alpha * d && c2 > 0.0;
+    let (c1s, c2s, c3s) = if inside {
+        (c1, c2, c3)
+    } else {
+        (1.0, 1.0, 1.0)
+    };
+    let (i1, i2, i3) = (1.0 / c1s, 1.0 / c2s, 1.0 / c3s);
+    let s = 1.0 / (i1 + i2 + i3);
+    Sector {
+        inv_d,
+        mu,
+        phi,
+        c1,
+        inside,
+        apex,
+        i1,
+        i2,
+        i3,
+        s,
+    }
+}
+
 /// The row `x_i = x_min + (i0 + i + ½) h`, `i < n`, at offsets `dy`, `dz` from the apex.
 #[inline(always)]
 fn row_impl(f: &SensorFrame, row: &RowSpec, out: &mut RowScratch) {
@@ -82,7 +131,7 @@ fn row_impl(f: &SensorFrame, row: &RowSpec, out: &mut RowScratch) {
     } = *row;
     out.resize(n);
     let [a0, a1, a2] = f.axis;
-    let (r2max, alpha, cos_a) = (f.range2, f.alpha, f.cos_alpha);
+    let (r2max, alpha) = (f.range2, f.alpha);
     let apex_s = 1.0 / (1.0 / r2max + 2.0 / alpha);
     let k0 = -4.0 / (alpha * alpha * alpha);
     let s_out = &mut out.s[..n];
@@ -96,23 +145,18 @@ fn row_impl(f: &SensorFrame, row: &RowSpec, out: &mut RowScratch) {
         let rx = (x_min + ((i0 + i) as f64 + 0.5) * h) - f.p[0];
         let d2 = rx * rx + yz2;
         let dot = rx * a0 + dot_yz;
-        let d = d2.sqrt();
-        let apex = d2 < D_MIN * D_MIN;
-        let ds = if apex { 1.0 } else { d };
-        let inv_d = 1.0 / ds;
-        let mu = (dot * inv_d).clamp(-1.0, 1.0);
-        let phi = acos_poly(mu);
-        let c1 = r2max - d2;
-        let c2 = alpha - phi;
-        let c3 = alpha + phi;
-        let inside = c1 > 0.0 && !apex && dot > cos_a * d && c2 > 0.0;
-        let (c1s, c2s, c3s) = if inside {
-            (c1, c2, c3)
-        } else {
-            (1.0, 1.0, 1.0)
-        };
-        let (i1, i2, i3) = (1.0 / c1s, 1.0 / c2s, 1.0 / c3s);
-        let s = 1.0 / (i1 + i2 + i3);
+        let Sector {
+            inv_d,
+            mu,
+            phi,
+            c1,
+            inside,
+            apex,
+            i1,
+            i2,
+            i3,
+            s,
+        } = sector(f, d2, dot);
         let s2 = s * s;
         let ds_dc1 = s2 * i1 * i1;
         let sin_phi = (1.0 - mu * mu).max(1e-300).sqrt();
@@ -204,27 +248,19 @@ fn points_impl(f: &SensorFrame, rx: &[f64], ry: &[f64], rz: &[f64], out: &mut [f
     let n = out.len();
     let (rx, ry, rz) = (&rx[..n], &ry[..n], &rz[..n]);
     let [a0, a1, a2] = f.axis;
-    let (r2max, alpha, cos_a) = (f.range2, f.alpha, f.cos_alpha);
+    let (r2max, alpha) = (f.range2, f.alpha);
     let apex_s = 1.0 / (1.0 / r2max + 2.0 / alpha);
     for i in 0..n {
         let (x, y, z) = (rx[i], ry[i], rz[i]);
         let d2 = x * x + y * y + z * z;
         let dot = x * a0 + y * a1 + z * a2;
-        let d = d2.sqrt();
-        let apex = d2 < D_MIN * D_MIN;
-        let ds = if apex { 1.0 } else { d };
-        let mu = (dot / ds).clamp(-1.0, 1.0);
-        let phi = acos_poly(mu);
-        let c1 = r2max - d2;
-        let c2 = alpha - phi;
-        let c3 = alpha + phi;
-        let inside = c1 > 0.0 && !apex && dot > cos_a * d && c2 > 0.0;
-        let (c1s, c2s, c3s) = if inside {
-            (c1, c2, c3)
-        } else {
-            (1.0, 1.0, 1.0)
-        };
-        let s = 1.0 / (1.0 / c1s + 1.0 / c2s + 1.0 / c3s);
+        let Sector {
+            c1,
+            inside,
+            apex,
+            s,
+            ..
+        } = sector(f, d2, dot);
         out[i] = if inside {
             s
         } else if apex && c1 > 0.0 {

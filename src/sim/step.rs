@@ -129,18 +129,14 @@ fn enter_global(
     );
     if let Some(j) = ag.waypoint {
         ag.p_star = ctx.centroids[j];
-        let sensor = Sensor {
-            p: ag.p_star,
-            ..ag.sensor(a)
-        };
-        let scores = field.orientation_scores(&sensor, balls, &ctx.candidates)?;
-        ag.att_star = best_orientation(&ctx.candidates, &scores);
+        orient_at_waypoint(ctx, st, i, balls, field)?;
     }
     Ok(())
 }
 
-/// `Ω**` at the current waypoint (eq. 32), on entry to scan.
-fn enter_scan(
+/// The target attitude at the current waypoint (eq. 32): `Ω*` on entry to
+/// global mode, `Ω**` on entry to scan and after each hold.
+fn orient_at_waypoint(
     ctx: &StepContext,
     st: &mut SimState,
     i: usize,
@@ -245,7 +241,7 @@ pub fn decide(
             st.agents[i].mode_switches += 1;
             match m {
                 Mode::Global => enter_global(ctx, st, i, &balls[i], field)?,
-                Mode::Scan => enter_scan(ctx, st, i, &balls[i], field)?,
+                Mode::Scan => orient_at_waypoint(ctx, st, i, &balls[i], field)?,
                 Mode::Hold => st.agents[i].hold_clock = 0.0,
                 Mode::Local => st.agents[i].leader = false,
             }
