@@ -75,6 +75,10 @@ impl SubLookup {
 /// Tasks to cut a small team's footprints into (see `local_terms`).
 const SLAB_TASKS: usize = 8;
 
+/// Footprint voxels per step (balls, summed over agents) above which
+/// `local_terms` runs on several threads.
+const PARALLEL_VOXELS: f64 = 60_000.0;
+
 /// The CPU field backend.
 pub struct CpuField {
     /// The row kernel for this CPU (vectorized where possible).
@@ -360,15 +364,24 @@ impl CoverageField for CpuField {
                 &mut fp.voxels,
             )
         };
-        let parts: Vec<LocalIntegrals> = if self.parallel && tasks.len() > 1 {
-            self.cache
-                .par_iter_mut()
-                .zip(tasks.par_iter())
-                .map(run)
-                .collect()
-        } else {
-            self.cache.iter_mut().zip(tasks.iter()).map(run).collect()
-        };
+        // Threads only pay when there is enough work: waking rayon's workers
+        // costs more than a small team's footprints (measured: 3 paper agents
+        // run faster on one thread). The tasks and their summation order are
+        // the same either way, so this choice never changes a result.
+        let voxels: f64 = views
+            .iter()
+            .map(|v| (v.sensor.range / grid.h).powi(3) * std::f64::consts::PI * 4.0 / 3.0)
+            .sum();
+        let parts: Vec<LocalIntegrals> =
+            if self.parallel && tasks.len() > 1 && voxels > PARALLEL_VOXELS {
+                self.cache
+                    .par_iter_mut()
+                    .zip(tasks.par_iter())
+                    .map(run)
+                    .collect()
+            } else {
+                self.cache.iter_mut().zip(tasks.iter()).map(run).collect()
+            };
         // Sum the slabs of each agent in order: deterministic.
         let agents = parts
             .chunks(slabs)
