@@ -149,7 +149,11 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
     positive_arg("--checkpoint-every", Some(a.checkpoint_every))?;
     positive_arg("--snapshot-every", a.snapshot_every)?;
     let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+    for sig in [
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGHUP,
+    ] {
         // A second signal while the first is being handled ends at once (exit
         // 130, without outputs; the last checkpoint stays).
         signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&stop))

@@ -4,7 +4,7 @@
 //!
 //! Checkpoints ([`super::checkpoint`]) are written every
 //! `checkpoint_every` simulated seconds and at the end, each holding the state
-//! before a step's decision phase. A run stopped by the `stop` flag (SIGINT,
+//! before a step's decision phase. A run stopped by the `stop` flag (SIGINT, SIGHUP,
 //! SIGTERM) finishes its step, decides and records the next instant, writes a
 //! checkpoint and every output, and reports `stop_reason = "interrupted"`.
 //! [`resume`] continues from a checkpoint; on the CPU backend the outputs are
