@@ -141,6 +141,11 @@ impl Enc {
             self.f64(x);
         }
     }
+    /// A length, then the values.
+    fn f64_vec(&mut self, v: &[f64]) {
+        self.u64(v.len() as u64);
+        self.f64s(v);
+    }
     fn opt_f64(&mut self, v: Option<f64>) {
         self.bool(v.is_some());
         self.f64(v.unwrap_or(0.0));
@@ -210,6 +215,11 @@ impl<'a> Dec<'a> {
             return Err(format!("a length of {n} exceeds the body"));
         }
         Ok(n as usize)
+    }
+    /// A length, then that many values (as [`Enc::f64_vec`] writes them).
+    fn f64_vec(&mut self) -> R<Vec<f64>> {
+        let n = self.len(8)?;
+        (0..n).map(|_| self.f64()).collect()
     }
     fn str(&mut self) -> R<String> {
         let n = self.len(1)?;
@@ -441,6 +451,18 @@ impl<Rd: Read> HashReader<Rd> {
     }
 }
 
+/// What [`Checkpoint::meta_and_state`] encodes, decoded.
+struct Head {
+    fingerprint: u64,
+    scene_source: String,
+    backend: String,
+    t_max: f64,
+    record_every: f64,
+    wall_seconds: f64,
+    csv_bytes: [u64; 2],
+    state: SimState,
+}
+
 impl Checkpoint {
     fn meta_and_state(&self) -> Vec<u8> {
         let mut e = Enc::default();
@@ -462,10 +484,8 @@ impl Checkpoint {
             None => e.bool(false),
             Some(s) => {
                 e.bool(true);
-                e.u64(s.error.len() as u64);
-                e.f64s(&s.error);
-                e.u64(s.covered.len() as u64);
-                e.f64s(&s.covered);
+                e.f64_vec(&s.error);
+                e.f64_vec(&s.covered);
             }
         }
         e.0
@@ -602,38 +622,22 @@ impl Checkpoint {
         r.get(&mut head).map_err(|_| short("state"))?;
         let mut d = Dec { b: &head };
         let decoded = (|| -> R<_> {
-            let fingerprint = d.u64()?;
-            let scene_source = d.str()?;
-            let backend = d.str()?;
-            let t_max = d.f64()?;
-            let record_every = d.f64()?;
-            let wall_seconds = d.f64()?;
-            let csv_bytes = [d.u64()?, d.u64()?];
-            let state = decode_state(&mut d)?;
+            let head = Head {
+                fingerprint: d.u64()?,
+                scene_source: d.str()?,
+                backend: d.str()?,
+                t_max: d.f64()?,
+                record_every: d.f64()?,
+                wall_seconds: d.f64()?,
+                csv_bytes: [d.u64()?, d.u64()?],
+                state: decode_state(&mut d)?,
+            };
             if !d.b.is_empty() {
                 return Err(format!("{} stray bytes after the state", d.b.len()));
             }
-            Ok((
-                fingerprint,
-                scene_source,
-                backend,
-                t_max,
-                record_every,
-                wall_seconds,
-                csv_bytes,
-                state,
-            ))
-        })();
-        let (
-            fingerprint,
-            scene_source,
-            backend,
-            t_max,
-            record_every,
-            wall_seconds,
-            csv_bytes,
-            state,
-        ) = decoded.map_err(corrupt)?;
+            Ok(head)
+        })()
+        .map_err(corrupt)?;
         // Field.
         let mut shape = [0usize; 3];
         for s in &mut shape {
@@ -670,10 +674,8 @@ impl Checkpoint {
             if !d.bool()? {
                 return Ok(None);
             }
-            let m = d.len(8)?;
-            let error = (0..m).map(|_| d.f64()).collect::<R<Vec<_>>>()?;
-            let m2 = d.len(8)?;
-            let covered = (0..m2).map(|_| d.f64()).collect::<R<Vec<_>>>()?;
+            let error = d.f64_vec()?;
+            let covered = d.f64_vec()?;
             if !d.b.is_empty() {
                 return Err(format!("{} stray bytes after the sums", d.b.len()));
             }
@@ -692,14 +694,14 @@ impl Checkpoint {
         }
         Ok(Checkpoint {
             version,
-            fingerprint,
-            scene_source,
-            backend,
-            t_max,
-            record_every,
-            wall_seconds,
-            csv_bytes,
-            state,
+            fingerprint: decoded.fingerprint,
+            scene_source: decoded.scene_source,
+            backend: decoded.backend,
+            t_max: decoded.t_max,
+            record_every: decoded.record_every,
+            wall_seconds: decoded.wall_seconds,
+            csv_bytes: decoded.csv_bytes,
+            state: decoded.state,
             shape,
             field,
             sums,

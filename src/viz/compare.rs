@@ -7,7 +7,10 @@
 //! each agent's effort as a percentage of that run's largest, and the wall time.
 
 use crate::error::Error;
-use crate::viz::draw::{color, draw_err, fmt_num, fmt_seconds, font};
+use crate::viz::draw::{
+    color, draw_err, fmt_num, fmt_seconds, legend_entry, line_mark, series_legend, time_chart,
+    time_mesh,
+};
 use crate::viz::plots::{pow10_label, render_png, run_name, segments, titled, RunData};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -164,22 +167,9 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
         )?;
         let (l, r) = area.split_horizontally(WIDTH / 2);
         // Left: error curves.
-        let mut chart = ChartBuilder::on(&l)
-            .margin(20)
-            .x_label_area_size(55)
-            .y_label_area_size(85)
-            .caption("E(t)/E(0)", font(20.0, &BLACK))
-            .build_cartesian_2d(0.0..t_end, (y_lo..1.6).log_scale())
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .label_style(font(16.0, &BLACK))
-            .axis_desc_style(font(19.0, &BLACK))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .light_line_style(RGBColor(240, 240, 240))
-            .x_desc("time t (s)")
+        let mut chart = time_chart(&l, t_end, (y_lo..1.6).log_scale(), None, Some("E(t)/E(0)"))?;
+        time_mesh(&mut chart, 19.0)
             .y_desc("E / E₀ (log scale)")
-            .x_label_formatter(&|v| fmt_num(*v))
             .y_label_formatter(&|v| pow10_label(*v))
             .draw()
             .map_err(draw_err)?;
@@ -210,40 +200,20 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
                 ))
                 .map_err(draw_err)?
                 .label(format!("{} (t₉₀ = {t90})", run.name))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 30, y)], c.stroke_width(3))
-                });
+                .legend(line_mark(30, c.stroke_width(3)));
         }
-        chart
-            .configure_series_labels()
-            .legend_area_size(42)
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(font(16.0, &BLACK))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()
-            .map_err(draw_err)?;
+        series_legend(&mut chart, SeriesLabelPosition::UpperRight, 16.0, None)?;
 
         // Right: effort curves.
-        let mut chart = ChartBuilder::on(&r)
-            .margin(20)
-            .x_label_area_size(55)
-            .y_label_area_size(85)
-            .caption(
-                "cumulative effort ∫(|u|+|v|+|w|+|r|+|s|) dt",
-                font(20.0, &BLACK),
-            )
-            .build_cartesian_2d(0.0..t_end, 0.0..e_max)
-            .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .label_style(font(16.0, &BLACK))
-            .axis_desc_style(font(19.0, &BLACK))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .light_line_style(RGBColor(240, 240, 240))
-            .x_desc("time t (s)")
+        let mut chart = time_chart(
+            &r,
+            t_end,
+            0.0..e_max,
+            None,
+            Some("cumulative effort ∫(|u|+|v|+|w|+|r|+|s|) dt"),
+        )?;
+        time_mesh(&mut chart, 19.0)
             .y_desc("effort (m + rad)")
-            .x_label_formatter(&|v| fmt_num(*v))
             .y_label_formatter(&|v| fmt_num(*v))
             .draw()
             .map_err(draw_err)?;
@@ -254,17 +224,11 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
                 let pts: Vec<(f64, f64)> = m.t.iter().zip(e).map(|(t, v)| (*t, *v)).collect();
                 effort_series(&mut chart, pts, c, k)?;
             }
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                .map_err(draw_err)?
-                .label(format!(
-                    "{} ({} % of peak)",
-                    run.name,
-                    effort_percentages(run)
-                ))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 30, y)], c.stroke_width(3))
-                });
+            legend_entry(
+                &mut chart,
+                format!("{} ({} % of peak)", run.name, effort_percentages(run)),
+                line_mark(30, c.stroke_width(3)),
+            )?;
         }
         for k in 0..n_agents.min(4) {
             let g = RGBColor(40, 40, 40);
@@ -273,27 +237,14 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
             } else {
                 format!("agent {} ({})", k + 1, agent_style_legend(k))
             };
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                .map_err(draw_err)?
-                .label(label)
-                .legend(move |(x, y)| {
-                    let (seg, w) = legend_segments(k);
-                    let st = g.stroke_width(w);
-                    let line = |i: usize| PathElement::new(vec![(seg[i].0, 0), (seg[i].1, 0)], st);
-                    EmptyElement::at((x, y)) + line(0) + line(1) + line(2) + line(3)
-                });
+            legend_entry(&mut chart, label, move |(x, y)| {
+                let (seg, w) = legend_segments(k);
+                let st = g.stroke_width(w);
+                let line = |i: usize| PathElement::new(vec![(seg[i].0, 0), (seg[i].1, 0)], st);
+                EmptyElement::at((x, y)) + line(0) + line(1) + line(2) + line(3)
+            })?;
         }
-        chart
-            .configure_series_labels()
-            .legend_area_size(42)
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(font(16.0, &BLACK))
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(150, 150, 150))
-            .draw()
-            .map_err(draw_err)?;
-        Ok(())
+        series_legend(&mut chart, SeriesLabelPosition::UpperLeft, 16.0, None)
     })
 }
 

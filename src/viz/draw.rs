@@ -1,8 +1,14 @@
 //! Small drawing helpers shared by the plots and the slice renders: palettes,
-//! nice tick values, number formatting, text on a pixel buffer, PNG output.
+//! nice tick values, number formatting, text on a pixel buffer, PNG output,
+//! and the house style of the time-series charts (layout, mesh, legend).
 
 use crate::error::Error;
 use crate::viz::font::FONT_FAMILY;
+use plotters::chart::MeshStyle;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::element::IntoDynElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
@@ -131,6 +137,102 @@ pub fn text<DB: DrawingBackend>(
     }
     area.draw(&Text::new(s.to_string(), (x, y), style))
         .map_err(draw_err)
+}
+
+/// A chart on a bitmap with time (`f64`, s) on the x axis.
+pub type TimeChart<'a, Y> = ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, Y>>;
+
+/// A chart over `0..t_end` × `y` on `area` in the house layout: 20 px margins
+/// (`margin_right` on the right when given), a 55 px x-label area, an 85 px
+/// y-label area, and `caption` (20 px) above it when given.
+pub fn time_chart<'a, Y: AsRangedCoord>(
+    area: &DrawingArea<BitMapBackend<'a>, Shift>,
+    t_end: f64,
+    y: Y,
+    margin_right: Option<u32>,
+    caption: Option<&str>,
+) -> Result<TimeChart<'a, Y::CoordDescType>, Error> {
+    let mut builder = ChartBuilder::on(area);
+    builder.margin(20);
+    if let Some(r) = margin_right {
+        builder.margin_right(r);
+    }
+    builder.x_label_area_size(55).y_label_area_size(85);
+    if let Some(c) = caption {
+        builder.caption(c, font(20.0, &BLACK));
+    }
+    builder.build_cartesian_2d(0.0..t_end, y).map_err(draw_err)
+}
+
+fn fmt_num_label(v: &f64) -> String {
+    fmt_num(*v)
+}
+
+/// `chart.configure_mesh()` with the house style (16 px labels, `desc_size`
+/// px axis descriptions, light grey grid) and the time axis described and
+/// labelled; the caller adds the y axis and draws.
+pub fn time_mesh<'a, 'b, Y>(
+    chart: &'b mut TimeChart<'a, Y>,
+    desc_size: f64,
+) -> MeshStyle<'a, 'b, RangedCoordf64, Y, BitMapBackend<'a>>
+where
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    let mut mesh = chart.configure_mesh();
+    mesh.label_style(font(16.0, &BLACK))
+        .axis_desc_style(font(desc_size, &BLACK))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(240, 240, 240))
+        .x_desc("time t (s)")
+        .x_label_formatter(&fmt_num_label);
+    mesh
+}
+
+/// Draw the series legend of `chart` at `pos` in the house style: a boxed,
+/// slightly see-through panel with `label_size` px labels and a 42 px mark
+/// area (`margin` px from the plot edge when given, plotters' default else).
+pub fn series_legend<'a, X: Ranged, Y: Ranged>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    pos: SeriesLabelPosition,
+    label_size: f64,
+    margin: Option<u32>,
+) -> Result<(), Error> {
+    let mut labels = chart.configure_series_labels();
+    labels
+        .legend_area_size(42)
+        .position(pos)
+        .label_font(font(label_size, &BLACK))
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(150, 150, 150));
+    if let Some(m) = margin {
+        labels.margin(m);
+    }
+    labels.draw().map_err(draw_err)
+}
+
+/// A legend mark: a `len` px horizontal line in `style`.
+pub fn line_mark(len: i32, style: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + len, y)], style)
+}
+
+/// A legend entry `label` with the mark `mark` that belongs to no drawn series.
+pub fn legend_entry<'a, X, Y, E, F>(
+    chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
+    label: impl Into<String>,
+    mark: F,
+) -> Result<(), Error>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+    E: IntoDynElement<'a, BitMapBackend<'a>, (i32, i32)>,
+    F: Fn((i32, i32)) -> E + 'a,
+{
+    chart
+        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+        .map_err(draw_err)?
+        .label(label)
+        .legend(mark);
+    Ok(())
 }
 
 /// Save an RGB buffer as PNG.

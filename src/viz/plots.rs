@@ -16,7 +16,10 @@
 //! Every figure is [`WIDTH`] × [`HEIGHT`] px, white, with the embedded font.
 
 use crate::error::Error;
-use crate::viz::draw::{color, draw_err, fmt_num, fmt_seconds, font, save_rgb, text};
+use crate::viz::draw::{
+    color, draw_err, fmt_num, fmt_seconds, font, legend_entry, line_mark, save_rgb, series_legend,
+    text, time_chart, time_mesh,
+};
 use crate::viz::font::ensure_font;
 use crate::viz::rundir::{
     read_metrics, read_summary, read_trajectory, AgentParams, GridInfo, Metrics, Mode, Summary,
@@ -242,32 +245,12 @@ fn log_floor(values: impl Iterator<Item = f64>) -> f64 {
     (min_pos.min(1e-3) / 3.0).max(1e-12)
 }
 
-/// `chart.configure_mesh()` with the house style (fonts, grid colours).
-macro_rules! styled_mesh {
-    ($chart:expr) => {
-        $chart
-            .configure_mesh()
-            .label_style(font(16.0, &BLACK))
-            .axis_desc_style(font(20.0, &BLACK))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .light_line_style(RGBColor(240, 240, 240))
-    };
-}
-
+/// The series legend of a single-run figure at `pos`.
 fn legend<'a, X: Ranged, Y: Ranged>(
     chart: &mut ChartContext<'a, BitMapBackend<'a>, Cartesian2d<X, Y>>,
     pos: SeriesLabelPosition,
 ) -> Result<(), Error> {
-    chart
-        .configure_series_labels()
-        .legend_area_size(42)
-        .position(pos)
-        .label_font(font(17.0, &BLACK))
-        .background_style(WHITE.mix(0.9))
-        .border_style(RGBColor(150, 150, 150))
-        .margin(12)
-        .draw()
-        .map_err(draw_err)
+    series_legend(chart, pos, 17.0, Some(12))
 }
 
 /// `error.png`.
@@ -290,17 +273,9 @@ pub fn error_figure(run: &RunData, path: &Path) -> Result<(), Error> {
     );
     render_png(path, WIDTH, HEIGHT, |root| {
         let area = titled(root, "Normalized coverage error E(t)/E(0)", Some(&sub))?;
-        let mut chart = ChartBuilder::on(&area)
-            .margin(20)
-            .margin_right(40)
-            .x_label_area_size(55)
-            .y_label_area_size(85)
-            .build_cartesian_2d(0.0..t_end, (y_lo..y_hi).log_scale())
-            .map_err(draw_err)?;
-        styled_mesh!(chart)
-            .x_desc("time t (s)")
+        let mut chart = time_chart(&area, t_end, (y_lo..y_hi).log_scale(), Some(40), None)?;
+        time_mesh(&mut chart, 20.0)
             .y_desc("E / E₀ (log scale)")
-            .x_label_formatter(&|v| fmt_num(*v))
             .y_label_formatter(&|v| pow10_label(*v))
             .draw()
             .map_err(draw_err)?;
@@ -339,9 +314,7 @@ pub fn error_figure(run: &RunData, path: &Path) -> Result<(), Error> {
             ))
             .map_err(draw_err)?
             .label("E / E₀")
-            .legend(|(x, y)| {
-                PathElement::new(vec![(x, y), (x + 24, y)], PALETTE_MAIN.stroke_width(3))
-            });
+            .legend(line_mark(24, PALETTE_MAIN.stroke_width(3)));
         for (k, t) in run.summary.milestones().iter().enumerate() {
             let Some(t) = *t else { continue };
             let c = MILESTONE_COLORS[k];
@@ -354,9 +327,7 @@ pub fn error_figure(run: &RunData, path: &Path) -> Result<(), Error> {
                 ))
                 .map_err(draw_err)?
                 .label(format!("{} = {}", MILESTONE_NAMES[k], fmt_seconds(t)))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
-                });
+                .legend(line_mark(24, c.stroke_width(2)));
             if MILESTONE_LEVELS[k] >= y_lo {
                 chart
                     .draw_series(std::iter::once(Circle::new(
@@ -376,13 +347,11 @@ pub fn error_figure(run: &RunData, path: &Path) -> Result<(), Error> {
             .map(|(k, _)| MILESTONE_NAMES[k])
             .collect();
         if !unreached.is_empty() {
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-                .map_err(draw_err)?
-                .label(format!("not reached: {}", unreached.join(", ")))
-                .legend(|(x, y)| {
-                    Cross::new((x + 12, y), 5, RGBColor(150, 150, 150).stroke_width(2))
-                });
+            legend_entry(
+                &mut chart,
+                format!("not reached: {}", unreached.join(", ")),
+                |(x, y)| Cross::new((x + 12, y), 5, RGBColor(150, 150, 150).stroke_width(2)),
+            )?;
         }
         legend(&mut chart, SeriesLabelPosition::UpperRight)
     })
@@ -422,17 +391,9 @@ pub fn effort_figure(run: &RunData, path: &Path) -> Result<(), Error> {
             "Actuation effort per agent, normalized to the peak",
             Some(&sub),
         )?;
-        let mut chart = ChartBuilder::on(&area)
-            .margin(20)
-            .margin_right(40)
-            .x_label_area_size(55)
-            .y_label_area_size(85)
-            .build_cartesian_2d(0.0..t_end, 0.0..105.0)
-            .map_err(draw_err)?;
-        styled_mesh!(chart)
-            .x_desc("time t (s)")
+        let mut chart = time_chart(&area, t_end, 0.0..105.0, Some(40), None)?;
+        time_mesh(&mut chart, 20.0)
             .y_desc("cumulative effort (% of peak)")
-            .x_label_formatter(&|v| fmt_num(*v))
             .y_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(draw_err)?;
@@ -451,9 +412,7 @@ pub fn effort_figure(run: &RunData, path: &Path) -> Result<(), Error> {
                     100.0 * fr.get(i).copied().unwrap_or(0.0),
                     fmt_num(finals.get(i).copied().unwrap_or(0.0))
                 ))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
-                });
+                .legend(line_mark(24, c.stroke_width(3)));
         }
         legend(&mut chart, SeriesLabelPosition::UpperLeft)
     })
@@ -497,17 +456,9 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
     let y_hi = (d_max.max(lim_max) * 1.08).max(1.0);
     render_png(path, WIDTH, HEIGHT, |root| {
         let area = titled(root, "Pairwise distances between agents", Some(&sub))?;
-        let mut chart = ChartBuilder::on(&area)
-            .margin(20)
-            .margin_right(40)
-            .x_label_area_size(55)
-            .y_label_area_size(85)
-            .build_cartesian_2d(0.0..t_end, 0.0..y_hi)
-            .map_err(draw_err)?;
-        styled_mesh!(chart)
-            .x_desc("time t (s)")
+        let mut chart = time_chart(&area, t_end, 0.0..y_hi, Some(40), None)?;
+        time_mesh(&mut chart, 20.0)
             .y_desc("distance d_ij (m)")
-            .x_label_formatter(&|v| fmt_num(*v))
             .y_label_formatter(&|v| fmt_num(*v))
             .draw()
             .map_err(draw_err)?;
@@ -526,9 +477,7 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
                         i + 1,
                         j + 1
                     ))
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
-                    });
+                    .legend(line_mark(24, c.stroke_width(3)));
             }
         } else {
             // Many pairs: all of them faint, the closest pair at each time bold.
@@ -542,9 +491,7 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
                     .map_err(draw_err)?;
                 if p == 0 {
                     s.label(format!("d_ij, all {} pairs", pairs.len()))
-                        .legend(move |(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(2))
-                        });
+                        .legend(line_mark(24, c.stroke_width(2)));
                 }
             }
             let closest = RGBColor(20, 20, 120);
@@ -558,9 +505,7 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
                 ))
                 .map_err(draw_err)?
                 .label("min over pairs of d_ij")
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], closest.stroke_width(3))
-                });
+                .legend(line_mark(24, closest.stroke_width(3)));
         }
         // One dashed line per distinct r_i + r_j.
         let mut limits: Vec<(f64, Vec<(usize, usize)>)> = Vec::new();
@@ -595,9 +540,7 @@ pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> 
                 ))
                 .map_err(draw_err)?
                 .label(label)
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], BLACK.stroke_width(2))
-                });
+                .legend(line_mark(24, BLACK.stroke_width(2)));
         }
         if let Some((mg, t, p)) = worst {
             let (i, j) = pairs[p];
@@ -686,12 +629,10 @@ pub fn modes_figure(run: &RunData, path: &Path) -> Result<(), Error> {
             .y_label_area_size(100)
             .build_cartesian_2d(0.0..t_end, 0.0..n as f64)
             .map_err(draw_err)?;
-        styled_mesh!(chart)
+        time_mesh(&mut chart, 20.0)
             .light_line_style(TRANSPARENT)
             .disable_y_mesh()
             .y_labels(0)
-            .x_desc("time t (s)")
-            .x_label_formatter(&|v| fmt_num(*v))
             .y_label_formatter(&|_| String::new())
             .draw()
             .map_err(draw_err)?;
