@@ -588,7 +588,7 @@ fn unreadable_scene_files_are_refused() {
 /// Write a `.npy` with a raw header dict and raw data.
 fn write_npy(p: &Path, dict: &str, data: &[u8]) {
     let mut h = dict.to_string();
-    while (10 + h.len() + 1) % 64 != 0 {
+    while !(10 + h.len() + 1).is_multiple_of(64) {
         h.push(' ');
     }
     h.push('\n');

@@ -2,44 +2,41 @@
 //! with the same name and inputs (`local_terms`, `deposit`, `error_full`,
 //! `subdomain_sums`, `orientation_scores`). Sums accumulate in `f64`.
 //!
-//! Fast paths: footprints are traversed row by row inside the sensing ball,
-//! a dot product rejects voxels outside the cone before any `acos`, the
-//! gradient is evaluated only where `h' > 0`, the sensed values of the last
-//! `local_terms` call are reused by `deposit`, and the error and the
-//! subdomain sums are kept incrementally per subdomain.
+//! Fast paths: footprints are gathered row by row inside the sensing ball
+//! (cut to the half-space in front of the camera when `α ≤ 90°`) into flat
+//! arrays, and `S`, its derivatives and the weighted sums run over them in
+//! one vectorized pass (`batch_kernel`); the sensed values of the last
+//! `local_terms` call are reused by `deposit`; the error and the subdomain
+//! sums are kept incrementally per subdomain; the orientation search runs
+//! over the still-uncovered voxels only.
 
 use rayon::prelude::*;
 
 mod resume;
 
-use super::footprint::{
-    ball_slabs, for_each_ball_row, for_each_in_ball, for_each_in_ball_rows, front_of,
-};
-use super::row_kernel::{best_points_kernel, best_row_kernel, RowFn, RowScratch, RowSpec};
+use super::batch_kernel::{direction_scores, footprint_terms, Directions, Isa, Points, LANES};
+use super::footprint::{ball_slabs, for_each_ball_row, for_each_in_ball, front_of, Row};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
 use crate::error::Error;
-use crate::model::coverage::{h, h_prime, h_second, LocalIntegrals};
+use crate::model::coverage::{h, h_prime, LocalIntegrals};
 use crate::model::sensing::{sensing_in, Sensor, SensorFrame};
 
-/// One sensed voxel of a footprint: its index, its subdomain and `S` there.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Sensed {
-    /// Linear voxel index.
-    pub idx: u32,
-    /// Subdomain of the voxel.
-    pub sub: u32,
-    /// `S(q, p̃)`.
-    pub s: f32,
-}
-
-/// Sensed values of one slab of one agent's footprint, for the deposit.
+/// One slab of one agent's footprint: its rows, its voxels as points for
+/// the batch kernel (in row order), and `S` there, for the deposit.
 #[derive(Clone, Debug, Default)]
-struct Footprint {
+pub struct Footprint {
+    /// The pose `s` was computed for; `None` once deposited.
     sensor: Option<Sensor>,
-    voxels: Vec<Sensed>,
-    scratch: RowScratch,
+    /// The rows of the slab; their voxels are the points, in order.
+    rows: Vec<Row>,
+    /// Offsets from the apex and weights, padded to whole chunks.
+    pts: Points,
+    /// `S` at each point.
+    s: Vec<f32>,
+    /// The augmentation balls that reach the current row.
+    near: Vec<Ball>,
 }
 
 /// Subdomain lookup by voxel coordinate: `sub = (z[k]·my + y[j])·mx + x[i]`.
@@ -68,7 +65,13 @@ impl SubLookup {
     /// Subdomain of voxel `(i, j, k)`.
     #[inline]
     pub fn of(&self, i: usize, j: usize, k: usize) -> u32 {
-        (self.z[k] * self.my + self.y[j]) * self.mx + self.x[i]
+        self.row(j, k) + self.x[i]
+    }
+
+    /// Subdomain of voxel `(0, j, k)`, less `x[0]`: add `x[i]` for voxel `i`.
+    #[inline]
+    fn row(&self, j: usize, k: usize) -> u32 {
+        (self.z[k] * self.my + self.y[j]) * self.mx
     }
 }
 
@@ -81,8 +84,8 @@ const PARALLEL_VOXELS: f64 = 60_000.0;
 
 /// The CPU field backend.
 pub struct CpuField {
-    /// The row kernel for this CPU (vectorized where possible).
-    row_fn: RowFn,
+    /// The instruction set of the batch kernels.
+    isa: Isa,
     grid: Grid,
     target: f64,
     q: Vec<f32>,
@@ -118,7 +121,7 @@ impl CpuField {
         let m = subs.len();
         let lookup = SubLookup::new(&grid, &subs);
         let mut f = CpuField {
-            row_fn: best_row_kernel().0,
+            isa: Isa::detect(),
             grid,
             target,
             q,
@@ -138,6 +141,13 @@ impl CpuField {
     /// Run single-threaded (for benchmarks and determinism checks).
     pub fn set_parallel(&mut self, on: bool) {
         self.parallel = on;
+    }
+
+    /// Run the batch kernels with `isa` (one of [`Isa::available`]; for
+    /// tests comparing instruction sets).
+    pub fn set_isa(&mut self, isa: Isa) {
+        assert!(Isa::available().contains(&isa), "{isa:?} is not available");
+        self.isa = isa;
     }
 
     /// The field values (no copy).
@@ -183,78 +193,96 @@ impl CpuField {
 
 /// Kernel `local_terms` for one slab `ks` of one agent's footprint: the
 /// reductions of eq. 12, 15–21 with `w = C* − Q́_i`, and the sensed values
-/// for the deposit. The agent's terms are the sum over its slabs, each
-/// summed voxel by voxel in row order (deterministic).
+/// for the deposit, left in `fp`. The agent's terms are the sum over its
+/// slabs; each slab is summed in a fixed order (deterministic).
 #[allow(clippy::too_many_arguments)]
 pub fn local_terms_one(
     grid: &Grid,
     q: &[f32],
     target: f64,
     view: &AgentView,
-    lookup: &SubLookup,
     ks: (usize, usize),
-    row_fn: RowFn,
-    scratch: &mut RowScratch,
-    out: &mut Vec<Sensed>,
+    isa: Isa,
+    fp: &mut Footprint,
 ) -> LocalIntegrals {
-    out.clear();
     let s = &view.sensor;
     let fr = SensorFrame::new(s);
-    let mut acc = LocalIntegrals::default();
+    fp.sensor = Some(*s);
+    // Pass 1: the rows of the slab; pass 2 fills the flat arrays row by row
+    // into buffers sized once (short rows make per-row overhead count).
+    fp.rows.clear();
     for_each_ball_row(
         grid,
         s.p,
         s.range,
         front_of(fr.axis, s.half_angle),
         ks,
-        |row| {
-            let n = row.i1 + 1 - row.i0;
-            // S and its derivatives for the whole row at once (vectorized).
-            let spec = RowSpec {
-                x_min: grid.min[0],
-                h: grid.h,
-                i0: row.i0,
-                n,
-                dy: row.y - s.p[1],
-                dz: row.z - s.p[2],
-            };
-            row_fn(&fr, &spec, scratch);
-            let qrow = &q[row.base + row.i0..row.base + row.i1 + 1];
-            for (i, &qv) in qrow.iter().enumerate() {
-                let sv = scratch.s[i];
-                if sv <= 0.0 {
-                    continue;
-                }
-                let ii = row.i0 + i;
-                let in_ball = !view.balls.is_empty() && {
-                    let x = [grid.min[0] + (ii as f64 + 0.5) * grid.h, row.y, row.z];
-                    in_any(&view.balls, x)
-                };
-                let w = if in_ball { -1.0 } else { target - qv as f64 };
-                if w > 0.0 {
-                    let h1 = h_prime(w);
-                    acc.grad_p[0] += h1 * scratch.dp[0][i];
-                    acc.grad_p[1] += h1 * scratch.dp[1][i];
-                    acc.grad_p[2] += h1 * scratch.dp[2][i];
-                    acc.d_theta += h1 * scratch.dtheta[i];
-                    acc.d_psi += h1 * scratch.dpsi[i];
-                    acc.a0 += h_second(w) * sv * sv;
-                    acc.h1_s += h1 * sv;
-                }
-                out.push(Sensed {
-                    idx: (row.base + ii) as u32,
-                    sub: lookup.of(ii, row.j, row.k),
-                    s: sv as f32,
-                });
-            }
-        },
+        |row| fp.rows.push(row),
     );
-    acc.scaled(grid.cell_volume())
+    let total: usize = fp.rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
+    let h = grid.h;
+    let padded = total.next_multiple_of(LANES);
+    let far = 2.0 * s.range + h; // beyond the range: S = 0 for padding
+    let Footprint {
+        pts,
+        s: s_out,
+        near,
+        rows,
+        ..
+    } = fp;
+    // Sized without clearing (no memset each step); every point below
+    // `total` is written by the rows, the padding after it here.
+    for (v, fill) in [
+        (&mut pts.x, far),
+        (&mut pts.y, 0.0),
+        (&mut pts.z, 0.0),
+        (&mut pts.w, -1.0),
+    ] {
+        v.resize(padded, fill);
+        v[total..].fill(fill);
+    }
+    s_out.resize(padded, 0.0);
+    let mut o = 0;
+    for row in rows.iter() {
+        let (i0, i1) = (row.i0, row.i1);
+        let n = i1 + 1 - i0;
+        let r = o..o + n;
+        o += n;
+        debug_assert!(r.end <= total);
+        for (k, v) in pts.x[r.clone()].iter_mut().enumerate() {
+            *v = grid.min[0] + ((i0 + k) as f64 + 0.5) * h - s.p[0];
+        }
+        pts.y[r.clone()].fill(row.y - s.p[1]);
+        pts.z[r.clone()].fill(row.z - s.p[2]);
+        let qrow = &q[row.base + i0..=row.base + i1];
+        let w = &mut pts.w[r.clone()];
+        for (v, &qv) in w.iter_mut().zip(qrow) {
+            *v = target - qv as f64;
+        }
+        // The balls that can hold a voxel of this row (exact: a ball holds
+        // a voxel only if it holds the row's foot (c_x, y, z)).
+        near.clear();
+        near.extend(view.balls.iter().filter(|b| {
+            let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
+            by * by + bz * bz <= b.radius * b.radius
+        }));
+        if !near.is_empty() {
+            // Augmented voxels: Q́ = Q + C*, so they never weigh.
+            for (k, v) in w.iter_mut().enumerate() {
+                let xc = grid.min[0] + ((i0 + k) as f64 + 0.5) * h;
+                if near.iter().any(|b| b.contains([xc, row.y, row.z])) {
+                    *v = -1.0;
+                }
+            }
+        }
+    }
+    footprint_terms(isa, &fr, pts, s_out).scaled(grid.cell_volume())
 }
 
 /// Kernel `orientation_scores`: eq. 32's objective for each candidate `(Θ, Ψ)`
 /// of a sensor at `sensor.p`, over the voxels of its ball with `h' > 0`
 /// (late in a run, the few still uncovered), vectorized over those voxels.
+#[allow(clippy::too_many_arguments)] // the GPU kernel's inputs, plus the CPU's choices
 pub fn orientation_scores(
     grid: &Grid,
     q: &[f32],
@@ -262,40 +290,32 @@ pub fn orientation_scores(
     sensor: &Sensor,
     balls: &[Ball],
     candidates: &[(f64, f64)],
+    isa: Isa,
     parallel: bool,
 ) -> Vec<f64> {
     // Gather the voxels that can score at all: inside the ball, h' > 0.
-    let (mut rx, mut ry, mut rz, mut w1) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let range2 = sensor.range * sensor.range;
+    let mut dirs = Directions::default();
     for_each_in_ball(grid, sensor.p, sensor.range, |idx, x| {
-        if in_any(balls, x) {
-            return;
-        }
         let w = target - q[idx] as f64;
-        if w > 0.0 {
-            rx.push(x[0] - sensor.p[0]);
-            ry.push(x[1] - sensor.p[1]);
-            rz.push(x[2] - sensor.p[2]);
-            w1.push(h_prime(w));
+        if w > 0.0 && !in_any(balls, x) {
+            let r = [x[0] - sensor.p[0], x[1] - sensor.p[1], x[2] - sensor.p[2]];
+            dirs.push(r, range2, h_prime(w));
         }
     });
-    let kernel = best_points_kernel();
-    let score = |buf: &mut Vec<f64>, &(theta, psi): &(f64, f64)| -> f64 {
+    dirs.pad();
+    let score = |&(theta, psi): &(f64, f64)| -> f64 {
         let cand = SensorFrame::new(&Sensor {
             theta,
             psi,
             ..*sensor
         });
-        buf.resize(w1.len(), 0.0);
-        kernel(&cand, &rx, &ry, &rz, buf);
-        // Summed in voxel order: deterministic.
-        let sum: f64 = w1.iter().zip(buf.iter()).map(|(a, b)| a * b).sum();
-        sum * grid.cell_volume()
+        direction_scores(isa, &cand, &dirs) * grid.cell_volume()
     };
-    if parallel && w1.len() * candidates.len() > 20_000 {
-        candidates.par_iter().map_init(Vec::new, score).collect()
+    if parallel && dirs.ux.len() * candidates.len() > 20_000 {
+        candidates.par_iter().map(score).collect()
     } else {
-        let mut buf = Vec::new();
-        candidates.iter().map(|c| score(&mut buf, c)).collect()
+        candidates.iter().map(score).collect()
     }
 }
 
@@ -343,26 +363,9 @@ impl CoverageField for CpuField {
                 s.into_iter().map(move |ks| (a, ks))
             })
             .collect();
-        let (grid, q, target, lookup, row_fn) = (
-            &self.grid,
-            &self.q[..],
-            self.target,
-            &self.lookup,
-            self.row_fn,
-        );
+        let (grid, q, target, isa) = (&self.grid, &self.q[..], self.target, self.isa);
         let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
-            fp.sensor = Some(views[a].sensor);
-            local_terms_one(
-                grid,
-                q,
-                target,
-                &views[a],
-                lookup,
-                ks,
-                row_fn,
-                &mut fp.scratch,
-                &mut fp.voxels,
-            )
+            local_terms_one(grid, q, target, &views[a], ks, isa, fp)
         };
         // Threads only pay when there is enough work: waking rayon's workers
         // costs more than a small team's footprints (measured: 3 paper agents
@@ -411,24 +414,22 @@ impl CoverageField for CpuField {
             self.cache.resize_with(sensors.len(), Footprint::default);
             for (a, s) in sensors.iter().enumerate() {
                 let fp = &mut self.cache[a];
-                fp.voxels.clear();
+                fp.rows.clear();
+                fp.s.clear();
                 fp.sensor = Some(*s);
                 let fr = SensorFrame::new(s);
-                let lookup = &self.lookup;
-                for_each_in_ball_rows(
-                    &self.grid,
+                let g = &self.grid;
+                for_each_ball_row(
+                    g,
                     s.p,
                     s.range,
                     front_of(fr.axis, s.half_angle),
                     (0, usize::MAX),
-                    |idx, i, j, k, x| {
-                        let v = sensing_in(&fr, x);
-                        if v > 0.0 {
-                            fp.voxels.push(Sensed {
-                                idx: idx as u32,
-                                sub: lookup.of(i, j, k),
-                                s: v as f32,
-                            });
+                    |row| {
+                        fp.rows.push(row);
+                        for i in row.i0..=row.i1 {
+                            let x = [g.min[0] + (i as f64 + 0.5) * g.h, row.y, row.z];
+                            fp.s.push(sensing_in(&fr, x) as f32);
                         }
                     },
                 );
@@ -437,24 +438,34 @@ impl CoverageField for CpuField {
         let c = self.target;
         let dtf = dt as f32;
         for fp in &self.cache {
-            for e in &fp.voxels {
-                let idx = e.idx as usize;
-                let old = self.q[idx];
-                let new = old + dtf * e.s;
-                self.q[idx] = new;
-                let (o, n) = (old as f64, new as f64);
-                if o < c {
-                    let sub = e.sub as usize;
-                    self.sub_error[sub] += h(c - n) - h(c - o);
-                    self.sub_covered[sub] += c.min(n) - o;
-                    if n >= c {
-                        self.sub_under[sub] -= 1;
-                        if self.sub_under[sub] == 0 {
-                            // Every voxel covered: the sums are exact.
-                            self.sub_error[sub] = 0.0;
+            let mut o = 0;
+            for row in &fp.rows {
+                let n = row.i1 + 1 - row.i0;
+                let sub_row = self.lookup.row(row.j, row.k);
+                for (k, &sv) in fp.s[o..o + n].iter().enumerate() {
+                    if sv <= 0.0 {
+                        continue;
+                    }
+                    let i = row.i0 + k;
+                    let idx = row.base + i;
+                    let old = self.q[idx];
+                    let new = old + dtf * sv;
+                    self.q[idx] = new;
+                    let (o, n) = (old as f64, new as f64);
+                    if o < c {
+                        let sub = (sub_row + self.lookup.x[i]) as usize;
+                        self.sub_error[sub] += h(c - n) - h(c - o);
+                        self.sub_covered[sub] += c.min(n) - o;
+                        if n >= c {
+                            self.sub_under[sub] -= 1;
+                            if self.sub_under[sub] == 0 {
+                                // Every voxel covered: the sums are exact.
+                                self.sub_error[sub] = 0.0;
+                            }
                         }
                     }
                 }
+                o += n;
             }
         }
         // The cached values stay valid only for unchanged poses: forget them.
@@ -510,6 +521,7 @@ impl CoverageField for CpuField {
             sensor,
             balls,
             candidates,
+            self.isa,
             self.parallel,
         ))
     }
@@ -541,4 +553,69 @@ pub fn cpu_name() -> String {
         })
         .unwrap_or_else(|| std::env::consts::ARCH.to_string());
     format!("{model} ({} threads)", rayon::current_num_threads())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::planner::orientation_candidates;
+
+    /// Every instruction set gives the same bits: terms, field and scores.
+    #[test]
+    fn results_do_not_depend_on_the_instruction_set() {
+        let grid = Grid {
+            min: [0.0; 3],
+            h: 1.0,
+            n: [40, 40, 30],
+        };
+        let init: Vec<f32> = (0..grid.len()).map(|i| 0.07 * (i % 9) as f32).collect();
+        let sensors: Vec<Sensor> = (0..3)
+            .map(|a| Sensor {
+                p: [12.3 + 7.0 * a as f64, 20.1, 14.7],
+                theta: 0.3 - 0.2 * a as f64,
+                psi: 1.1 * a as f64,
+                range: 10.0,
+                half_angle: [1.6, 1.0, 2.2][a],
+            })
+            .collect();
+        let views: Vec<AgentView> = sensors
+            .iter()
+            .map(|s| AgentView {
+                sensor: *s,
+                balls: vec![Ball {
+                    centre: [s.p[0] + 6.0, s.p[1], s.p[2]],
+                    radius: 5.0,
+                }],
+            })
+            .collect();
+        let cands = orientation_candidates(7, 12, 1.5);
+        let mut results = Vec::new();
+        for isa in Isa::available() {
+            let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone()));
+            f.set_isa(isa);
+            let mut terms = Vec::new();
+            for _ in 0..3 {
+                terms.push(f.local_terms(&views).unwrap());
+                f.deposit(&sensors, 0.1).unwrap();
+            }
+            let scores = f
+                .orientation_scores(&sensors[0], &views[0].balls, &cands)
+                .unwrap();
+            assert!(
+                terms[0].agents.iter().all(|t| t.h1_s > 0.0),
+                "{isa:?}: {terms:?}"
+            );
+            results.push((isa, format!("{terms:?}"), f.values().to_vec(), scores));
+        }
+        let (_, t0, q0, s0) = &results[0];
+        for (isa, t, q, s) in &results[1..] {
+            assert_eq!(t, t0, "{isa:?}: terms differ");
+            assert!(q == q0, "{isa:?}: fields differ");
+            assert_eq!(
+                s.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                s0.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                "{isa:?}: scores differ"
+            );
+        }
+    }
 }

@@ -62,16 +62,32 @@ impl Grid {
     /// `[lo, hi]` (m); `None` when empty.
     #[inline]
     pub fn span(&self, axis: usize, lo: f64, hi: f64) -> Option<(usize, usize)> {
-        let a = ((lo - self.min[axis]) / self.h - 0.5).ceil().max(0.0);
-        let b = ((hi - self.min[axis]) / self.h - 0.5)
-            .floor()
-            .min(self.n[axis] as f64 - 1.0);
+        let a = ceil_inline((lo - self.min[axis]) / self.h - 0.5).max(0.0);
+        let b = floor_inline((hi - self.min[axis]) / self.h - 0.5).min(self.n[axis] as f64 - 1.0);
         if b < a || !a.is_finite() || !b.is_finite() {
             None
         } else {
             Some((a as usize, b as usize))
         }
     }
+}
+
+/// `x.floor()` without a libm call (plain x86-64 has no rounding
+/// instruction, and footprint traversal calls this for every row); exact.
+#[inline(always)]
+fn floor_inline(x: f64) -> f64 {
+    if x.abs() < 4.0e15 {
+        let t = x as i64 as f64; // truncation
+        t - ((t > x) as u8 as f64) // branch-free: the sign is unpredictable
+    } else {
+        x // already whole, ±∞ or NaN
+    }
+}
+
+/// `x.ceil()` without a libm call; exact.
+#[inline(always)]
+fn ceil_inline(x: f64) -> f64 {
+    -floor_inline(-x)
 }
 
 /// The partition of `D` into cubes of side `ℓ` with centroids `W_j` (SPEC §1.5).
@@ -127,6 +143,24 @@ impl Subdomains {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inline_rounding_matches_libm() {
+        for k in -2000..2000 {
+            for x in [
+                k as f64 * 0.37,
+                k as f64,
+                k as f64 + 0.5,
+                k as f64 * 1e12,
+                -0.0,
+            ] {
+                assert_eq!(floor_inline(x), x.floor(), "floor {x}");
+                assert_eq!(ceil_inline(x) + 0.0, x.ceil() + 0.0, "ceil {x}");
+            }
+        }
+        assert!(floor_inline(f64::NAN).is_nan());
+        assert_eq!(ceil_inline(f64::INFINITY), f64::INFINITY);
+    }
 
     #[test]
     fn span_picks_centres_inside() {

@@ -4,11 +4,11 @@
 //! backend ([`cpu::CpuField`]) and the GPU backend implement it, and the tests
 //! are written once against the trait.
 
+pub mod batch_kernel;
 pub mod cpu;
 pub mod footprint;
 pub mod gpu;
 pub mod grid;
-pub mod row_kernel;
 pub mod select;
 
 pub use grid::{Grid, Subdomains};

@@ -1,0 +1,695 @@
+//! The CPU's hot loops, over points given as a structure of arrays, eight at
+//! a time and branch-free so that the compiler vectorizes them (AVX-512 or
+//! AVX2 chosen at run time, plain SSE2 otherwise). Every lane runs the same
+//! IEEE operations and the eight partial sums are added in a fixed order, so
+//! all three builds give the same bits.
+//!
+//! - [`footprint_terms`]: `S` and its derivatives at each footprint voxel,
+//!   fused with the weighted sums of eq. 12, 15–21 (`h'(w)∇S`, `h''(w)S²`,
+//!   `h'(w)S`), and `S` kept for the deposit.
+//! - [`direction_scores`]: eq. 32's objective `Σ h'(w) S` for one candidate
+//!   attitude over precomputed unit directions (`S` in `f32`: eq. 32 only
+//!   ranks candidates; the sums stay `f64`).
+//!
+//! Both evaluate the formulas of `model::sensing` (eq. 3–5 and the
+//! derivatives of SPEC §1.4), rearranged to need few divisions: with
+//! `P = C2·C3` and `D = P + C1(C2 + C3)`,
+//!
+//! ```text
+//! S = C1·P/D,   S²/C1² = (P/D)²,   S²(1/C3² − 1/C2²) = (C1/D)² (C2 − C3)(C2 + C3),
+//! ```
+//!
+//! and one reciprocal `1/(D sin φ)` gives both `1/D` and `1/sin φ`. `acos` is
+//! a polynomial accurate to 5e-16 rad, since libm's cannot be vectorized.
+
+use crate::model::coverage::LocalIntegrals;
+use crate::model::sensing::{SensorFrame, D_MIN, PHI_SMALL};
+
+/// Points per chunk (and partial sums per reduction).
+pub const LANES: usize = 8;
+
+/// The instruction set the kernels run with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    /// Portable code (SSE2 on x86-64).
+    Plain,
+    /// AVX2 (4 lanes of f64).
+    Avx2,
+    /// AVX-512F (8 lanes of f64).
+    Avx512,
+}
+
+impl Isa {
+    /// The best instruction set this CPU has.
+    pub fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Isa::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Plain
+    }
+
+    /// Every instruction set this CPU can run (for tests comparing them).
+    pub fn available() -> Vec<Isa> {
+        let best = Isa::detect();
+        [Isa::Plain, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|&i| match best {
+                Isa::Plain => i == Isa::Plain,
+                Isa::Avx2 => i != Isa::Avx512,
+                Isa::Avx512 => true,
+            })
+            .collect()
+    }
+
+    /// Lower-case name (`avx512`, `avx2`, `plain`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Plain => "plain",
+            Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
+        }
+    }
+}
+
+/// Footprint voxels as offsets from the apex, with their weights `w = C* − Q́`.
+#[derive(Clone, Debug, Default)]
+pub struct Points {
+    /// `x − p_x`, m.
+    pub x: Vec<f64>,
+    /// `y − p_y`, m.
+    pub y: Vec<f64>,
+    /// `z − p_z`, m.
+    pub z: Vec<f64>,
+    /// `C* − Q́_i`; zero or negative where the voxel must not weigh.
+    pub w: Vec<f64>,
+}
+
+impl Points {
+    /// Forget every point.
+    pub fn clear(&mut self) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.w.clear();
+    }
+
+    /// Append one point.
+    #[inline]
+    pub fn push(&mut self, x: f64, y: f64, z: f64, w: f64) {
+        self.x.push(x);
+        self.y.push(y);
+        self.z.push(z);
+        self.w.push(w);
+    }
+
+    /// Points held (padding included).
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Whether there is no point.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Pad to a whole number of chunks with points at distance `far` from the
+    /// apex (beyond the range, so `S = 0` there) and no weight.
+    pub fn pad(&mut self, far: f64) {
+        while !self.len().is_multiple_of(LANES) {
+            self.push(far, 0.0, 0.0, -1.0);
+        }
+    }
+}
+
+/// `asin(s)` for `|s| ≤ 0.5` with `z = s²` (odd minimax polynomial).
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // the coefficients as published
+fn asin_kernel(s: f64, z: f64) -> f64 {
+    let mut u = 0.316_158_765_065_393_462_8e-1;
+    u = u * z - 0.158_191_824_332_999_664_3e-1;
+    u = u * z + 0.192_904_547_726_791_067_4e-1;
+    u = u * z + 0.660_607_747_627_717_061_0e-2;
+    u = u * z + 0.121_536_052_557_737_733_1e-1;
+    u = u * z + 0.138_871_518_450_160_921_8e-1;
+    u = u * z + 0.173_595_699_122_361_460_4e-1;
+    u = u * z + 0.223_717_618_193_204_834_1e-1;
+    u = u * z + 0.303_819_592_803_813_223_7e-1;
+    u = u * z + 0.446_428_568_137_710_243_8e-1;
+    u = u * z + 0.750_000_000_037_858_161_1e-1;
+    u = u * z + 0.166_666_666_666_649_754_3;
+    s + s * z * u
+}
+
+/// `acos(x)` for `x ∈ [−1, 1]`, branch-free, within 5e-16 rad of libm.
+#[inline(always)]
+pub fn acos_poly(x: f64) -> f64 {
+    let t = x.abs();
+    let big = t > 0.5;
+    let z = if big { (1.0 - t) * 0.5 } else { t * t };
+    let s = if big { z.sqrt() } else { t };
+    let a = asin_kernel(s, z);
+    let pi = std::f64::consts::PI;
+    let big_val = if x > 0.0 { 2.0 * a } else { pi - 2.0 * a };
+    let small_val = std::f64::consts::FRAC_PI_2 - if x >= 0.0 { a } else { -a };
+    if big {
+        big_val
+    } else {
+        small_val
+    }
+}
+
+/// `S` and its five derivatives at one point.
+#[derive(Clone, Copy)]
+struct Lane {
+    s: f64,
+    gx: f64,
+    gy: f64,
+    gz: f64,
+    gth: f64,
+    gps: f64,
+}
+
+/// `S` (eq. 3–5) and `∂S/∂p`, `∂S/∂Θ`, `∂S/∂Ψ` (SPEC §1.4) at the offset
+/// `(x, y, z)` from the apex; zeros outside the sector, the on-axis limit
+/// `apex_s` at the apex.
+#[inline(always)]
+fn sense_grad(f: &SensorFrame, apex_s: f64, k0: f64, x: f64, y: f64, z: f64) -> Lane {
+    let [a0, a1, a2] = f.axis;
+    let d2 = x * x + y * y + z * z;
+    let dot = x * a0 + y * a1 + z * a2;
+    let apex = d2 < D_MIN * D_MIN;
+    let inv_d = 1.0 / (if apex { 1.0 } else { d2 }).sqrt();
+    let mu = (dot * inv_d).clamp(-1.0, 1.0);
+    let phi = acos_poly(mu);
+    let c1 = f.range2 - d2;
+    let c2 = f.alpha - phi;
+    let c3 = f.alpha + phi;
+    // Reject by the dot product: φ < α ⇔ μ > cos α.
+    let inside = c1 > 0.0 && !apex && mu > f.cos_alpha && c2 > 0.0;
+    let (c1, c2, c3) = if inside {
+        (c1, c2, c3)
+    } else {
+        (1.0, 1.0, 1.0)
+    };
+    let p = c2 * c3;
+    let sum23 = c2 + c3;
+    let dd = p + c1 * sum23;
+    let sin_phi = (1.0 - mu * mu).max(1e-300).sqrt();
+    let q = 1.0 / (dd * sin_phi);
+    let inv_dd = q * sin_phi;
+    let inv_sin = q * dd;
+    let s = c1 * p * inv_dd;
+    let t1 = p * inv_dd; // S/C1
+    let ds_dc1 = t1 * t1;
+    let u = c1 * inv_dd; // S/P
+                         // S²k with k = (1/C3² − 1/C2²)/sin φ, and its limit S²(−4/α³) as φ → 0.
+    let sk = if phi < PHI_SMALL {
+        s * s * k0
+    } else {
+        u * u * (c2 - c3) * sum23 * inv_sin
+    };
+    let (rhx, rhy, rhz) = (x * inv_d, y * inv_d, z * inv_d);
+    let gx = ds_dc1 * 2.0 * x + sk * (a0 - mu * rhx) * inv_d;
+    let gy = ds_dc1 * 2.0 * y + sk * (a1 - mu * rhy) * inv_d;
+    let gz = ds_dc1 * 2.0 * z + sk * (a2 - mu * rhz) * inv_d;
+    let gth = -sk * (rhx * f.axis_dtheta[0] + rhy * f.axis_dtheta[1] + rhz * f.axis_dtheta[2]);
+    let gps = -sk * (rhx * f.axis_dpsi[0] + rhy * f.axis_dpsi[1] + rhz * f.axis_dpsi[2]);
+    let at_apex = apex && f.range2 - d2 > 0.0;
+    let keep = |v: f64| if inside { v } else { 0.0 };
+    Lane {
+        s: if inside {
+            s
+        } else if at_apex {
+            apex_s
+        } else {
+            0.0
+        },
+        gx: keep(gx),
+        gy: keep(gy),
+        gz: keep(gz),
+        gth: keep(gth),
+        gps: keep(gps),
+    }
+}
+
+/// `S` on the camera axis at the apex, `1/(1/R² + 2/α)`.
+#[inline(always)]
+fn apex_value(f: &SensorFrame) -> f64 {
+    1.0 / (1.0 / f.range2 + 2.0 / f.alpha)
+}
+
+/// A chunk as an array, so that the lane loops need no bounds checks.
+#[inline(always)]
+fn lanes(c: &[f64]) -> &[f64; LANES] {
+    c.try_into().expect("a whole chunk")
+}
+
+/// Adds the eight partial sums of `acc` in a fixed order.
+#[inline(always)]
+fn lanes_sum(acc: &[f64; LANES]) -> f64 {
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// Points per block: the per-point products of a block stay in L1.
+const BLOCK: usize = 256;
+
+/// Adds `v` (a whole number of chunks) into the partial sums `acc`, lane by lane.
+#[inline(always)]
+fn accumulate(acc: &mut [f64; LANES], v: &[f64]) {
+    for c in v.chunks_exact(LANES) {
+        let c = lanes(c);
+        for l in 0..LANES {
+            acc[l] += c[l];
+        }
+    }
+}
+
+// Each block runs in two passes: an element-wise pass over its points,
+// which the compiler vectorizes (no reduction, so any vector width gives
+// the same bits), then lane-wise sums in a fixed order.
+#[inline(always)]
+fn terms_impl(f: &SensorFrame, pts: &Points, s_out: &mut [f32]) -> LocalIntegrals {
+    let n = pts.len();
+    assert!(n.is_multiple_of(LANES) && s_out.len() == n);
+    let apex_s = apex_value(f);
+    let k0 = -4.0 / (f.alpha * f.alpha * f.alpha);
+    let mut acc = [[0.0f64; LANES]; 7];
+    let mut prod = [[0.0f64; BLOCK]; 7];
+    let mut start = 0;
+    while start < n {
+        let m = BLOCK.min(n - start);
+        let (xs, ys, zs, ws) = (
+            &pts.x[start..start + m],
+            &pts.y[start..start + m],
+            &pts.z[start..start + m],
+            &pts.w[start..start + m],
+        );
+        let so = &mut s_out[start..start + m];
+        let [p0, p1, p2, p3, p4, p5, p6] = &mut prod;
+        let (p0, p1, p2, p3) = (&mut p0[..m], &mut p1[..m], &mut p2[..m], &mut p3[..m]);
+        let (p4, p5, p6) = (&mut p4[..m], &mut p5[..m], &mut p6[..m]);
+        for i in 0..m {
+            let v = sense_grad(f, apex_s, k0, xs[i], ys[i], zs[i]);
+            let w = ws[i];
+            let pos = w > 0.0;
+            let h1 = if pos { 3.0 * w * w } else { 0.0 }; // h'(w)
+            let h2 = if pos { 6.0 * w } else { 0.0 }; // h''(w)
+            p0[i] = h1 * v.gx;
+            p1[i] = h1 * v.gy;
+            p2[i] = h1 * v.gz;
+            p3[i] = h1 * v.gth;
+            p4[i] = h1 * v.gps;
+            p5[i] = h2 * v.s * v.s;
+            p6[i] = h1 * v.s;
+            so[i] = v.s as f32;
+        }
+        for (a, p) in acc.iter_mut().zip(&prod) {
+            accumulate(a, &p[..m]);
+        }
+        start += m;
+    }
+    LocalIntegrals {
+        grad_p: [lanes_sum(&acc[0]), lanes_sum(&acc[1]), lanes_sum(&acc[2])],
+        d_theta: lanes_sum(&acc[3]),
+        d_psi: lanes_sum(&acc[4]),
+        a0: lanes_sum(&acc[5]),
+        h1_s: lanes_sum(&acc[6]),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn terms_avx2(f: &SensorFrame, pts: &Points, s_out: &mut [f32]) -> LocalIntegrals {
+    terms_impl(f, pts, s_out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn terms_avx512(f: &SensorFrame, pts: &Points, s_out: &mut [f32]) -> LocalIntegrals {
+    terms_impl(f, pts, s_out)
+}
+
+/// The footprint's sums `Σ h'(w)∇_p S`, `Σ h'(w)∂S/∂Θ`, `Σ h'(w)∂S/∂Ψ`,
+/// `Σ h''(w)S²`, `Σ h'(w)S` over `pts` (not yet times `h³`), with `S` at each
+/// point written to `s_out` (`pts.len()` long; the point count must be a
+/// multiple of [`LANES`], see [`Points::pad`]).
+pub fn footprint_terms(
+    isa: Isa,
+    f: &SensorFrame,
+    pts: &Points,
+    s_out: &mut [f32],
+) -> LocalIntegrals {
+    match isa {
+        // SAFETY: `Isa::Avx2`/`Avx512` come from `Isa::detect` or
+        // `Isa::available`, which check that the CPU has the feature.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { terms_avx2(f, pts, s_out) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { terms_avx512(f, pts, s_out) },
+        _ => terms_impl(f, pts, s_out),
+    }
+}
+
+/// `asin(s)` for `|s| ≤ 0.5` with `z = s²`, in `f32` (Cephes' `asinf`).
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // the coefficients as published
+fn asin_kernel_f32(s: f32, z: f32) -> f32 {
+    let mut u = 4.216_319_904_8e-2_f32;
+    u = u * z + 2.418_131_104_9e-2;
+    u = u * z + 4.547_002_599_8e-2;
+    u = u * z + 7.495_300_268_6e-2;
+    u = u * z + 1.666_675_242_2e-1;
+    s + s * z * u
+}
+
+/// `acos(x)` for `x ∈ [−1, 1]` in `f32`, branch-free, within 2e-7 rad of libm.
+#[inline(always)]
+pub fn acos_poly_f32(x: f32) -> f32 {
+    let t = x.abs();
+    let big = t > 0.5;
+    let z = if big { (1.0 - t) * 0.5 } else { t * t };
+    let s = if big { z.sqrt() } else { t };
+    let a = asin_kernel_f32(s, z);
+    let pi = std::f32::consts::PI;
+    let big_val = if x > 0.0 { 2.0 * a } else { pi - 2.0 * a };
+    let small_val = std::f32::consts::FRAC_PI_2 - if x >= 0.0 { a } else { -a };
+    if big {
+        big_val
+    } else {
+        small_val
+    }
+}
+
+/// The voxels an orientation search weighs, seen from its apex: unit
+/// directions and `C1 = R² − d²` in `f32`, the weight `h'(w)` in `f64`,
+/// padded to whole chunks with weightless points. A voxel at the apex scores
+/// the same for every candidate and is kept apart in `apex_weight`.
+///
+/// Eq. 32 only ranks candidates, so `S` is evaluated in `f32` here (as on
+/// the GPU), twice as many lanes per instruction; the weighted sums stay `f64`.
+#[derive(Clone, Debug, Default)]
+pub struct Directions {
+    /// Unit direction, x.
+    pub ux: Vec<f32>,
+    /// Unit direction, y.
+    pub uy: Vec<f32>,
+    /// Unit direction, z.
+    pub uz: Vec<f32>,
+    /// `C1 = R² − d² > 0`, m².
+    pub c1: Vec<f32>,
+    /// `h'(C* − Q́)`.
+    pub weight: Vec<f64>,
+    /// `Σ h'(w)` over voxels at the apex (`d < D_MIN`).
+    pub apex_weight: f64,
+}
+
+impl Directions {
+    /// Add the voxel at offset `r` from the apex with weight `weight`, if it
+    /// lies strictly inside the range `R` (`range2 = R²`).
+    #[inline]
+    pub fn push(&mut self, r: [f64; 3], range2: f64, weight: f64) {
+        let d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        let c1 = range2 - d2;
+        if c1 <= 0.0 {
+            return;
+        }
+        if d2 < D_MIN * D_MIN {
+            self.apex_weight += weight;
+            return;
+        }
+        let inv_d = 1.0 / d2.sqrt();
+        self.ux.push((r[0] * inv_d) as f32);
+        self.uy.push((r[1] * inv_d) as f32);
+        self.uz.push((r[2] * inv_d) as f32);
+        self.c1.push(c1 as f32);
+        self.weight.push(weight);
+    }
+
+    /// Pad to a whole number of chunks with weightless points.
+    pub fn pad(&mut self) {
+        while !self.ux.len().is_multiple_of(LANES) {
+            self.ux.push(0.0);
+            self.uy.push(0.0);
+            self.uz.push(0.0);
+            self.c1.push(1.0);
+            self.weight.push(0.0);
+        }
+    }
+}
+
+#[inline(always)]
+fn scores_impl(f: &SensorFrame, d: &Directions) -> f64 {
+    let n = d.ux.len();
+    assert!(n.is_multiple_of(LANES));
+    let [a0, a1, a2] = f.axis.map(|a| a as f32);
+    let (alpha, cos_alpha) = (f.alpha as f32, f.cos_alpha as f32);
+    let mut acc = [0.0f64; LANES];
+    let mut sv = [0.0f32; BLOCK];
+    let mut prod = [0.0f64; BLOCK];
+    let mut start = 0;
+    while start < n {
+        let m = BLOCK.min(n - start);
+        let r = start..start + m;
+        let (ux, uy, uz) = (&d.ux[r.clone()], &d.uy[r.clone()], &d.uz[r.clone()]);
+        let (c1, wt) = (&d.c1[r.clone()], &d.weight[r]);
+        let sv = &mut sv[..m];
+        for i in 0..m {
+            let mu = (ux[i] * a0 + uy[i] * a1 + uz[i] * a2).clamp(-1.0, 1.0);
+            let phi = acos_poly_f32(mu);
+            let c2 = alpha - phi;
+            let c3 = alpha + phi;
+            let inside = mu > cos_alpha && c2 > 0.0;
+            let (c2, c3) = if inside { (c2, c3) } else { (1.0, 1.0) };
+            let pp = c2 * c3;
+            let s = c1[i] * pp / (pp + c1[i] * (c2 + c3));
+            sv[i] = if inside { s } else { 0.0 };
+        }
+        let p = &mut prod[..m];
+        for i in 0..m {
+            p[i] = wt[i] * sv[i] as f64;
+        }
+        accumulate(&mut acc, p);
+        start += m;
+    }
+    lanes_sum(&acc) + d.apex_weight * apex_value(f)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn scores_avx2(f: &SensorFrame, d: &Directions) -> f64 {
+    scores_impl(f, d)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn scores_avx512(f: &SensorFrame, d: &Directions) -> f64 {
+    scores_impl(f, d)
+}
+
+/// `Σ h'(w) S` over `d` for the sensor frame `f` (eq. 32's objective, not
+/// yet times `h³`), with `S` in `f32`.
+pub fn direction_scores(isa: Isa, f: &SensorFrame, d: &Directions) -> f64 {
+    match isa {
+        // SAFETY: as in `footprint_terms`.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { scores_avx2(f, d) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { scores_avx512(f, d) },
+        _ => scores_impl(f, d),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::coverage::{h_prime, h_second};
+    use crate::model::sensing::{sensing, sensing_grad, Sensor};
+
+    fn sample_points(s: &Sensor, n: usize) -> Vec<[f64; 3]> {
+        (0..n)
+            .map(|k| {
+                let u = k as f64 * 0.37;
+                let r = 0.95 * s.range;
+                [
+                    r * u.sin() * 0.8,
+                    r * (1.3 * u).cos() * 0.7,
+                    r * (0.7 * u).sin() * 0.6,
+                ]
+            })
+            .chain([[0.0; 3], [1e-12, 0.0, 0.0]])
+            // Points on the axis (φ below PHI_SMALL) and just off it.
+            .chain((1..6).map(|k| {
+                let a = s.axis();
+                let t = k as f64 * 1.3;
+                [a[0] * t, a[1] * t + 1e-6 * k as f64, a[2] * t]
+            }))
+            .collect()
+    }
+
+    #[test]
+    fn acos_poly_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for k in 0..=200_000 {
+            let x = -1.0 + 2.0 * k as f64 / 200_000.0;
+            worst = worst.max((acos_poly(x) - x.acos()).abs());
+        }
+        assert!(worst < 1e-15, "acos_poly off by {worst:e}");
+    }
+
+    #[test]
+    fn acos_poly_f32_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for k in 0..=200_000 {
+            let x = -1.0 + 2.0 * k as f64 / 200_000.0;
+            worst = worst.max((acos_poly_f32(x as f32) as f64 - (x as f32 as f64).acos()).abs());
+        }
+        assert!(worst < 4e-7, "acos_poly_f32 off by {worst:e}");
+    }
+
+    #[test]
+    fn footprint_terms_match_the_reference_sensing() {
+        for (theta, psi, alpha) in [(0.4, -2.2, 1.3), (-0.6, 2.9, 1.57), (0.0, 0.0, 2.4)] {
+            let s = Sensor {
+                p: [3.3, -1.2, 0.7],
+                theta,
+                psi,
+                range: 7.0,
+                half_angle: alpha,
+            };
+            let fr = SensorFrame::new(&s);
+            let pts_v = sample_points(&s, 600);
+            let mut pts = Points::default();
+            for (k, r) in pts_v.iter().enumerate() {
+                // Weights of both signs, so the h' > 0 mask is exercised.
+                pts.push(r[0], r[1], r[2], 0.5 - 0.1 * (k % 7) as f64);
+            }
+            pts.pad(2.0 * s.range + 1.0);
+            let mut want = LocalIntegrals::default();
+            let mut sensed = 0;
+            for (k, r) in pts_v.iter().enumerate() {
+                let x = [s.p[0] + r[0], s.p[1] + r[1], s.p[2] + r[2]];
+                let g = sensing_grad(&s, x);
+                let w: f64 = pts.w[k];
+                let h1 = h_prime(w);
+                for a in 0..3 {
+                    want.grad_p[a] += h1 * g.dp[a];
+                }
+                want.d_theta += h1 * g.dtheta;
+                want.d_psi += h1 * g.dpsi;
+                want.a0 += h_second(w) * g.s * g.s;
+                want.h1_s += h1 * g.s;
+                sensed += (g.s > 0.0) as usize;
+            }
+            assert!(sensed > 100, "too few sensed points ({sensed})");
+            let mut reference: Option<(LocalIntegrals, Vec<f32>)> = None;
+            for isa in Isa::available() {
+                let mut s_out = vec![0.0f32; pts.len()];
+                let got = footprint_terms(isa, &fr, &pts, &mut s_out);
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-11 * (1.0 + b.abs());
+                for a in 0..3 {
+                    assert!(close(got.grad_p[a], want.grad_p[a]), "{isa:?} grad_p[{a}]");
+                }
+                assert!(close(got.d_theta, want.d_theta), "{isa:?} d_theta");
+                assert!(close(got.d_psi, want.d_psi), "{isa:?} d_psi");
+                assert!(close(got.a0, want.a0), "{isa:?} a0");
+                assert!(close(got.h1_s, want.h1_s), "{isa:?} h1_s");
+                for (k, r) in pts_v.iter().enumerate() {
+                    let x = [s.p[0] + r[0], s.p[1] + r[1], s.p[2] + r[2]];
+                    let want = sensing(&s, x) as f32;
+                    assert!(
+                        (s_out[k] - want).abs() <= 2e-7 * want,
+                        "{isa:?} S at {r:?}: {} vs {want}",
+                        s_out[k]
+                    );
+                }
+                // Every instruction set gives the same bits.
+                match &reference {
+                    None => reference = Some((got, s_out)),
+                    Some((g0, s0)) => {
+                        assert_eq!(format!("{g0:?}"), format!("{got:?}"));
+                        assert_eq!(s0, &s_out);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn per_point_derivatives_match_the_reference() {
+        // One weighted point at a time isolates each point's gradient.
+        let s = Sensor {
+            p: [1.0, 2.0, 3.0],
+            theta: 0.3,
+            psi: 1.1,
+            range: 9.0,
+            half_angle: 1.2,
+        };
+        let fr = SensorFrame::new(&s);
+        let mut seen = 0;
+        for r in sample_points(&s, 300) {
+            let mut pts = Points::default();
+            pts.push(r[0], r[1], r[2], 1.0 / 3f64.sqrt()); // h'(w) = 1
+            pts.pad(100.0);
+            let mut s_out = vec![0.0; LANES];
+            let got = footprint_terms(Isa::detect(), &fr, &pts, &mut s_out);
+            let g = sensing_grad(&s, [s.p[0] + r[0], s.p[1] + r[1], s.p[2] + r[2]]);
+            let tol = |a: f64| 1e-10 * (1.0 + a.abs());
+            for a in 0..3 {
+                assert!(
+                    (got.grad_p[a] - g.dp[a]).abs() <= tol(g.dp[a]),
+                    "dp at {r:?}"
+                );
+            }
+            assert!(
+                (got.d_theta - g.dtheta).abs() <= tol(g.dtheta),
+                "dΘ at {r:?}"
+            );
+            assert!((got.d_psi - g.dpsi).abs() <= tol(g.dpsi), "dΨ at {r:?}");
+            assert!((got.h1_s - g.s).abs() <= 1e-13 * (1.0 + g.s), "S at {r:?}");
+            seen += (g.dp[0] != 0.0) as usize;
+        }
+        assert!(seen > 50, "too few sensed points ({seen})");
+    }
+
+    #[test]
+    fn direction_scores_match_the_reference_sensing() {
+        for (theta, psi, alpha) in [(0.0, 0.0, 1.6), (0.7, -2.0, 1.2), (-1.5, 3.0, 2.5)] {
+            let s = Sensor {
+                p: [1.0, 2.0, 3.0],
+                theta,
+                psi,
+                range: 9.0,
+                half_angle: alpha,
+            };
+            let fr = SensorFrame::new(&s);
+            let pts = sample_points(&s, 500);
+            let mut d = Directions::default();
+            let mut want = 0.0;
+            for (k, r) in pts.iter().enumerate() {
+                let wt = 0.1 + (k % 5) as f64;
+                d.push(*r, fr.range2, wt);
+                want += wt * sensing(&s, [s.p[0] + r[0], s.p[1] + r[1], s.p[2] + r[2]]);
+            }
+            d.pad();
+            assert!(d.apex_weight > 0.0, "the apex voxel is not kept apart");
+            let scores: Vec<f64> = Isa::available()
+                .into_iter()
+                .map(|isa| direction_scores(isa, &fr, &d))
+                .collect();
+            assert!(want > 1.0);
+            // S in f32: a few units of 1e-7 of the sum.
+            assert!(
+                (scores[0] - want).abs() <= 1e-6 * want,
+                "{} vs {want}",
+                scores[0]
+            );
+            assert!(scores.iter().all(|&v| v.to_bits() == scores[0].to_bits()));
+        }
+    }
+}
