@@ -437,34 +437,52 @@ impl CoverageField for CpuField {
         }
         let c = self.target;
         let dtf = dt as f32;
+        // Row by row; each subdomain's changes are summed in registers and
+        // added when the row leaves it (a row crosses a few subdomains).
+        let (sub_error, sub_covered, sub_under) = (
+            &mut self.sub_error,
+            &mut self.sub_covered,
+            &mut self.sub_under,
+        );
+        let mut flush = |sub: u32, de: f64, dc: f64, du: u32| {
+            if sub == u32::MAX {
+                return;
+            }
+            let sub = sub as usize;
+            sub_error[sub] += de;
+            sub_covered[sub] += dc;
+            sub_under[sub] -= du;
+            if du > 0 && sub_under[sub] == 0 {
+                // Every voxel covered: the sums are exact.
+                sub_error[sub] = 0.0;
+            }
+        };
         for fp in &self.cache {
             let mut o = 0;
             for row in &fp.rows {
                 let n = row.i1 + 1 - row.i0;
                 let sub_row = self.lookup.row(row.j, row.k);
-                for (k, &sv) in fp.s[o..o + n].iter().enumerate() {
-                    if sv <= 0.0 {
-                        continue;
-                    }
-                    let i = row.i0 + k;
-                    let idx = row.base + i;
-                    let old = self.q[idx];
+                let qrow = &mut self.q[row.base + row.i0..=row.base + row.i1];
+                let srow = &fp.s[o..o + n];
+                let xs = &self.lookup.x[row.i0..=row.i1];
+                let (mut cur, mut de, mut dc, mut du) = (u32::MAX, 0.0, 0.0, 0u32);
+                for ((q, &sv), &x) in qrow.iter_mut().zip(srow).zip(xs) {
+                    // S ≥ 0; where S = 0 every change below is exactly 0.
+                    let old = *q;
                     let new = old + dtf * sv;
-                    self.q[idx] = new;
-                    let (o, n) = (old as f64, new as f64);
-                    if o < c {
-                        let sub = (sub_row + self.lookup.x[i]) as usize;
-                        self.sub_error[sub] += h(c - n) - h(c - o);
-                        self.sub_covered[sub] += c.min(n) - o;
-                        if n >= c {
-                            self.sub_under[sub] -= 1;
-                            if self.sub_under[sub] == 0 {
-                                // Every voxel covered: the sums are exact.
-                                self.sub_error[sub] = 0.0;
-                            }
-                        }
+                    *q = new;
+                    let sub = sub_row + x;
+                    if sub != cur {
+                        flush(cur, de, dc, du);
+                        (cur, de, dc, du) = (sub, 0.0, 0.0, 0);
                     }
+                    let (o, n) = (old as f64, new as f64);
+                    let under = o < c;
+                    de += if under { h(c - n) - h(c - o) } else { 0.0 };
+                    dc += if under { c.min(n) - o } else { 0.0 };
+                    du += (under && n >= c) as u32;
                 }
+                flush(cur, de, dc, du);
                 o += n;
             }
         }

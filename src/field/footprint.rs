@@ -94,6 +94,7 @@ pub fn for_each_ball_row(
     let h = grid.h;
     // Slack so that rounding never drops a voxel the exact tests would keep.
     let slack = 1e-9 * (1.0 + radius);
+    let inv_a0 = front.map(|a| 1.0 / a[0]);
     for k in k0..=k1 {
         let z = grid.min[2] + (k as f64 + 0.5) * h;
         let dz = z - c[2];
@@ -117,9 +118,9 @@ pub fn for_each_ball_row(
                         continue;
                     }
                 } else if a[0] > 0.0 {
-                    lo = lo.max(c[0] + rhs / a[0] - slack);
+                    lo = lo.max(c[0] + rhs * inv_a0.unwrap_or(0.0) - slack);
                 } else {
-                    hi = hi.min(c[0] + rhs / a[0] + slack);
+                    hi = hi.min(c[0] + rhs * inv_a0.unwrap_or(0.0) + slack);
                 }
             }
             let Some((i0, i1)) = grid.span(0, lo, hi) else {
