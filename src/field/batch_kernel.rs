@@ -7,6 +7,8 @@
 //! - [`footprint_terms`]: `S` and its derivatives at each footprint voxel,
 //!   fused with the weighted sums of eq. 12, 15–21 (`h'(w)∇S`, `h''(w)S²`,
 //!   `h'(w)S`), and `S` kept for the deposit.
+//! - [`footprint_s`]: `S` alone, in `f32`, at the footprint voxels already
+//!   covered, where nothing but the deposit needs it.
 //! - [`direction_scores`]: eq. 32's objective `Σ h'(w) S` for one candidate
 //!   attitude over precomputed unit directions (`S` in `f32`: eq. 32 only
 //!   ranks candidates; the sums stay `f64`).
@@ -78,50 +80,73 @@ impl Isa {
 }
 
 /// Footprint voxels as offsets from the apex, with their weights `w = C* − Q́`.
+/// Storage is kept between uses (`clear` only resets the count).
 #[derive(Clone, Debug, Default)]
 pub struct Points {
-    /// `x − p_x`, m.
-    pub x: Vec<f64>,
-    /// `y − p_y`, m.
-    pub y: Vec<f64>,
-    /// `z − p_z`, m.
-    pub z: Vec<f64>,
-    /// `C* − Q́_i`; zero or negative where the voxel must not weigh.
-    pub w: Vec<f64>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    w: Vec<f64>,
+    n: usize,
 }
 
 impl Points {
-    /// Forget every point.
+    /// Forget every point (keeping the storage).
     pub fn clear(&mut self) {
-        self.x.clear();
-        self.y.clear();
-        self.z.clear();
-        self.w.clear();
+        self.n = 0;
     }
 
-    /// Append one point.
+    fn reserve(&mut self, m: usize) {
+        let need = self.n + m;
+        if self.x.len() < need {
+            for v in [&mut self.x, &mut self.y, &mut self.z, &mut self.w] {
+                v.resize(need, 0.0);
+            }
+        }
+    }
+
+    /// Append one point: offset `(x, y, z)` (m), weight `w = C* − Q́` (zero
+    /// or negative where the voxel must not weigh).
     #[inline]
     pub fn push(&mut self, x: f64, y: f64, z: f64, w: f64) {
-        self.x.push(x);
-        self.y.push(y);
-        self.z.push(z);
-        self.w.push(w);
+        self.reserve(1);
+        let n = self.n;
+        (self.x[n], self.y[n], self.z[n], self.w[n]) = (x, y, z, w);
+        self.n += 1;
+    }
+
+    /// The next `m` slots `[x, y, z, w]`, to fill in place; then [`advance`](Self::advance).
+    pub fn slots(&mut self, m: usize) -> [&mut [f64]; 4] {
+        self.reserve(m);
+        let r = self.n..self.n + m;
+        [
+            &mut self.x[r.clone()],
+            &mut self.y[r.clone()],
+            &mut self.z[r.clone()],
+            &mut self.w[r],
+        ]
+    }
+
+    /// Keep the first `k` slots last handed out by [`slots`](Self::slots).
+    pub fn advance(&mut self, k: usize) {
+        assert!(self.n + k <= self.x.len(), "advance past the slots");
+        self.n += k;
     }
 
     /// Points held (padding included).
     pub fn len(&self) -> usize {
-        self.x.len()
+        self.n
     }
 
     /// Whether there is no point.
     pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
+        self.n == 0
     }
 
     /// Pad to a whole number of chunks with points at distance `far` from the
     /// apex (beyond the range, so `S = 0` there) and no weight.
     pub fn pad(&mut self, far: f64) {
-        while !self.len().is_multiple_of(LANES) {
+        while !self.n.is_multiple_of(LANES) {
             self.push(far, 0.0, 0.0, -1.0);
         }
     }
@@ -353,6 +378,137 @@ pub fn footprint_terms(
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => unsafe { terms_avx512(f, pts, s_out) },
         _ => terms_impl(f, pts, s_out),
+    }
+}
+
+/// Footprint voxels already covered (`Q ≥ C*`) as `f32` offsets from the
+/// apex. Only `S` is needed there, for the deposit: such a voxel weighs
+/// nothing in eq. 12–21 (`h' = h'' = 0`), in `E` or in eq. 31–32, so its
+/// `S` only moves `Q` above `C*`, and `f32` (the field's own precision) is
+/// enough. Storage is kept between uses.
+#[derive(Clone, Debug, Default)]
+pub struct CoveredPoints {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    n: usize,
+}
+
+impl CoveredPoints {
+    /// Forget every point (keeping the storage).
+    pub fn clear(&mut self) {
+        self.n = 0;
+    }
+
+    fn reserve(&mut self, m: usize) {
+        let need = self.n + m;
+        if self.x.len() < need {
+            for v in [&mut self.x, &mut self.y, &mut self.z] {
+                v.resize(need, 0.0);
+            }
+        }
+    }
+
+    /// Append one point.
+    #[inline]
+    pub fn push(&mut self, x: f32, y: f32, z: f32) {
+        self.reserve(1);
+        let n = self.n;
+        (self.x[n], self.y[n], self.z[n]) = (x, y, z);
+        self.n += 1;
+    }
+
+    /// The next `m` slots `[x, y, z]`, to fill in place; then [`advance`](Self::advance).
+    pub fn slots(&mut self, m: usize) -> [&mut [f32]; 3] {
+        self.reserve(m);
+        let r = self.n..self.n + m;
+        [
+            &mut self.x[r.clone()],
+            &mut self.y[r.clone()],
+            &mut self.z[r],
+        ]
+    }
+
+    /// Keep the first `k` slots last handed out by [`slots`](Self::slots).
+    pub fn advance(&mut self, k: usize) {
+        assert!(self.n + k <= self.x.len(), "advance past the slots");
+        self.n += k;
+    }
+
+    /// Points held (padding included).
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether there is no point.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Pad to a whole number of chunks with points at distance `far`.
+    pub fn pad(&mut self, far: f32) {
+        while !self.n.is_multiple_of(LANES) {
+            self.push(far, 0.0, 0.0);
+        }
+    }
+}
+
+#[inline(always)]
+fn s_impl(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
+    let n = pts.len();
+    assert!(n.is_multiple_of(LANES) && s_out.len() == n);
+    let [a0, a1, a2] = f.axis.map(|a| a as f32);
+    let (alpha, cos_alpha, range2) = (f.alpha as f32, f.cos_alpha as f32, f.range2 as f32);
+    let apex_s = apex_value(f) as f32;
+    let d_min2 = (D_MIN * D_MIN) as f32;
+    let (xs, ys, zs) = (&pts.x[..n], &pts.y[..n], &pts.z[..n]);
+    let s_out = &mut s_out[..n];
+    for i in 0..n {
+        let (x, y, z) = (xs[i], ys[i], zs[i]);
+        let d2 = x * x + y * y + z * z;
+        let apex = d2 < d_min2;
+        let inv_d = 1.0 / (if apex { 1.0 } else { d2 }).sqrt();
+        let mu = ((x * a0 + y * a1 + z * a2) * inv_d).clamp(-1.0, 1.0);
+        let phi = acos_poly_f32(mu);
+        let c1 = range2 - d2;
+        let c2 = alpha - phi;
+        let c3 = alpha + phi;
+        let inside = c1 > 0.0 && !apex && mu > cos_alpha && c2 > 0.0;
+        let (c1s, c2, c3) = if inside { (c1, c2, c3) } else { (1.0, 1.0, 1.0) };
+        let p = c2 * c3;
+        let s = c1s * p / (p + c1s * (c2 + c3));
+        s_out[i] = if inside {
+            s
+        } else if apex && c1 > 0.0 {
+            apex_s
+        } else {
+            0.0
+        };
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn s_avx2(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
+    s_impl(f, pts, s_out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn s_avx512(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
+    s_impl(f, pts, s_out)
+}
+
+/// `S` (eq. 3–5) in `f32` at each covered point, written to `s_out`
+/// (`pts.len()` long, a multiple of [`LANES`]).
+pub fn footprint_s(isa: Isa, f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
+    match isa {
+        // SAFETY: as in `footprint_terms`.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { s_avx2(f, pts, s_out) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { s_avx512(f, pts, s_out) },
+        _ => s_impl(f, pts, s_out),
     }
 }
 
@@ -617,6 +773,48 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn covered_points_match_the_reference_sensing() {
+        for (theta, psi, alpha) in [(0.4, -2.2, 1.3), (-0.6, 2.9, 1.57), (0.0, 0.0, 2.4)] {
+            let s = Sensor {
+                p: [3.3, -1.2, 0.7],
+                theta,
+                psi,
+                range: 7.0,
+                half_angle: alpha,
+            };
+            let fr = SensorFrame::new(&s);
+            let pts_v = sample_points(&s, 600);
+            let mut pts = CoveredPoints::default();
+            for r in &pts_v {
+                pts.push(r[0] as f32, r[1] as f32, r[2] as f32);
+            }
+            pts.pad(2.0 * s.range as f32 + 1.0);
+            let mut outs = Vec::new();
+            for isa in Isa::available() {
+                let mut s_out = vec![0.0f32; pts.len()];
+                footprint_s(isa, &fr, &pts, &mut s_out);
+                outs.push(s_out);
+            }
+            let peak = apex_value(&fr);
+            let mut sensed = 0;
+            for (k, r) in pts_v.iter().enumerate() {
+                // The f32 point, not the f64 one: S is discontinuous at the
+                // cone's edge, so compare where the kernel looked.
+                let rf = r.map(|v| v as f32 as f64);
+                let want = sensing(&s, [s.p[0] + rf[0], s.p[1] + rf[1], s.p[2] + rf[2]]);
+                let got = outs[0][k] as f64;
+                assert!(
+                    (got - want).abs() <= 2e-6 * peak,
+                    "S at {r:?}: {got} vs {want}"
+                );
+                sensed += (want > 0.0) as usize;
+            }
+            assert!(sensed > 100, "too few sensed points ({sensed})");
+            assert!(outs.iter().all(|o| o == &outs[0]), "instruction sets differ");
         }
     }
 

@@ -14,7 +14,9 @@ use rayon::prelude::*;
 
 mod resume;
 
-use super::batch_kernel::{direction_scores, footprint_terms, Directions, Isa, Points, LANES};
+use super::batch_kernel::{
+    direction_scores, footprint_s, footprint_terms, CoveredPoints, Directions, Isa, Points,
+};
 use super::footprint::{ball_slabs, for_each_ball_row, for_each_in_ball, front_of, Row};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
@@ -24,16 +26,24 @@ use crate::model::coverage::{h, h_prime, LocalIntegrals};
 use crate::model::sensing::{sensing_in, Sensor, SensorFrame};
 
 /// One slab of one agent's footprint: its rows, its voxels as points for
-/// the batch kernel (in row order), and `S` there, for the deposit.
+/// the batch kernels, and `S` there in row order, for the deposit.
 #[derive(Clone, Debug, Default)]
 pub struct Footprint {
     /// The pose `s` was computed for; `None` once deposited.
     sensor: Option<Sensor>,
-    /// The rows of the slab; their voxels are the points, in order.
+    /// The rows of the slab.
     rows: Vec<Row>,
-    /// Offsets from the apex and weights, padded to whole chunks.
+    /// Uncovered voxels (`Q < C*`): offsets from the apex and weights.
     pts: Points,
-    /// `S` at each point.
+    /// Covered voxels (`Q ≥ C*`): offsets from the apex.
+    cov: CoveredPoints,
+    /// Position in row order of each point of `pts`, and of `cov`.
+    pos_u: Vec<u32>,
+    pos_c: Vec<u32>,
+    /// `S` at the points of `pts`, and of `cov`.
+    s_u: Vec<f32>,
+    s_c: Vec<f32>,
+    /// `S` at each voxel of the rows, in row order.
     s: Vec<f32>,
     /// The augmentation balls that reach the current row.
     near: Vec<Ball>,
@@ -221,62 +231,140 @@ pub fn local_terms_one(
     );
     let total: usize = fp.rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
     let h = grid.h;
-    let padded = total.next_multiple_of(LANES);
     let far = 2.0 * s.range + h; // beyond the range: S = 0 for padding
     let Footprint {
         pts,
+        cov,
+        pos_u,
+        pos_c,
+        s_u,
+        s_c,
         s: s_out,
         near,
         rows,
         ..
     } = fp;
-    // Sized without clearing (no memset each step); every point below
-    // `total` is written by the rows, the padding after it here.
-    for (v, fill) in [
-        (&mut pts.x, far),
-        (&mut pts.y, 0.0),
-        (&mut pts.z, 0.0),
-        (&mut pts.w, -1.0),
-    ] {
-        v.resize(padded, fill);
-        v[total..].fill(fill);
-    }
-    s_out.resize(padded, 0.0);
-    let mut o = 0;
-    for row in rows.iter() {
-        let (i0, i1) = (row.i0, row.i1);
-        let n = i1 + 1 - i0;
-        let r = o..o + n;
-        o += n;
-        debug_assert!(r.end <= total);
-        for (k, v) in pts.x[r.clone()].iter_mut().enumerate() {
-            *v = grid.min[0] + ((i0 + k) as f64 + 0.5) * h - s.p[0];
+    // Split the voxels: uncovered ones weigh in the terms (f64, with the
+    // gradient); covered ones (Q ≥ C*) only take the deposit (S in f32).
+    pts.clear();
+    cov.clear();
+    let (mut nu, mut nc) = (0usize, 0usize); // positions written to pos_u, pos_c
+    let mut o = 0u32;
+    for (r, row) in rows.iter().enumerate() {
+        if let Some(next) = rows.get(r + 1) {
+            // Start loading the next row's first cache line now: rows jump
+            // through memory, so each one's start would stall otherwise.
+            std::hint::black_box(q[next.base + next.i0]);
         }
-        pts.y[r.clone()].fill(row.y - s.p[1]);
-        pts.z[r.clone()].fill(row.z - s.p[2]);
-        let qrow = &q[row.base + i0..=row.base + i1];
-        let w = &mut pts.w[r.clone()];
-        for (v, &qv) in w.iter_mut().zip(qrow) {
-            *v = target - qv as f64;
+        let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
+        let qrow = &q[row.base + row.i0..=row.base + row.i1];
+        let m = qrow.len();
+        for v in [&mut *pos_u, &mut *pos_c] {
+            if v.len() < nu.max(nc) + m {
+                v.resize(nu.max(nc) + m, 0);
+            }
         }
-        // The balls that can hold a voxel of this row (exact: a ball holds
-        // a voxel only if it holds the row's foot (c_x, y, z)).
-        near.clear();
-        near.extend(view.balls.iter().filter(|b| {
-            let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
-            by * by + bz * bz <= b.radius * b.radius
-        }));
-        if !near.is_empty() {
-            // Augmented voxels: Q́ = Q + C*, so they never weigh.
-            for (k, v) in w.iter_mut().enumerate() {
-                let xc = grid.min[0] + ((i0 + k) as f64 + 0.5) * h;
-                if near.iter().any(|b| b.contains([xc, row.y, row.z])) {
-                    *v = -1.0;
+        // Branch-free split: write each voxel to both sets, keep it in one.
+        let (mut a, mut b) = (0usize, 0usize);
+        {
+            let [ux, uy, uz, uw] = pts.slots(m);
+            let [cx, cy, cz] = cov.slots(m);
+            let (pu, pc) = (&mut pos_u[nu..nu + m], &mut pos_c[nc..nc + m]);
+            let (dy32, dz32) = (dy as f32, dz as f32);
+            let i0 = row.i0 as u32; // u32 → f64 is one instruction, usize → f64 is not
+            let (ux, uy, uz, uw) = (&mut ux[..m], &mut uy[..m], &mut uz[..m], &mut uw[..m]);
+            let (cx, cy, cz) = (&mut cx[..m], &mut cy[..m], &mut cz[..m]);
+            let x_of = |k: usize| grid.min[0] + ((i0 + k as u32) as f64 + 0.5) * h - s.p[0];
+            // Most rows are all covered or all uncovered: fill those in bulk
+            // (vectorized); split the mixed ones voxel by voxel.
+            let n_cov = qrow.iter().filter(|&&v| target - v as f64 <= 0.0).count();
+            if n_cov == 0 {
+                for (k, v) in ux.iter_mut().enumerate() {
+                    *v = x_of(k);
+                }
+                uy.fill(dy);
+                uz.fill(dz);
+                for (v, &qv) in uw.iter_mut().zip(qrow) {
+                    *v = target - qv as f64;
+                }
+                for (k, v) in pu.iter_mut().enumerate() {
+                    *v = o + k as u32;
+                }
+                a = m;
+            } else if n_cov == m {
+                for (k, v) in cx.iter_mut().enumerate() {
+                    *v = x_of(k) as f32;
+                }
+                cy.fill(dy32);
+                cz.fill(dz32);
+                for (k, v) in pc.iter_mut().enumerate() {
+                    *v = o + k as u32;
+                }
+                b = m;
+            }
+            for (k, &qv) in qrow.iter().enumerate() {
+                if n_cov == 0 || n_cov == m {
+                    break;
+                }
+                let x = x_of(k);
+                let w = target - qv as f64;
+                let covered = w <= 0.0;
+                let pos = o + k as u32;
+                debug_assert!(a <= k && b <= k && k < m);
+                // SAFETY: a, b ≤ k < m, and every slice here is m long.
+                unsafe {
+                    *ux.get_unchecked_mut(a) = x;
+                    *uy.get_unchecked_mut(a) = dy;
+                    *uz.get_unchecked_mut(a) = dz;
+                    *uw.get_unchecked_mut(a) = w;
+                    *pu.get_unchecked_mut(a) = pos;
+                    *cx.get_unchecked_mut(b) = x as f32;
+                    *cy.get_unchecked_mut(b) = dy32;
+                    *cz.get_unchecked_mut(b) = dz32;
+                    *pc.get_unchecked_mut(b) = pos;
+                }
+                a += !covered as usize;
+                b += covered as usize;
+            }
+            // The balls that can hold a voxel of this row (exact: a ball
+            // holds a voxel only if it holds the row's foot (c_x, y, z)).
+            near.clear();
+            near.extend(view.balls.iter().filter(|b| {
+                let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
+                by * by + bz * bz <= b.radius * b.radius
+            }));
+            if !near.is_empty() {
+                // Augmented voxels: Q́ = Q + C*, so they never weigh.
+                for (w, &p) in uw[..a].iter_mut().zip(&pu[..a]) {
+                    let k = (p - o) as usize;
+                    let xc = grid.min[0] + ((row.i0 + k) as f64 + 0.5) * h;
+                    if near.iter().any(|b| b.contains([xc, row.y, row.z])) {
+                        *w = -1.0;
+                    }
                 }
             }
         }
+        pts.advance(a);
+        cov.advance(b);
+        nu += a;
+        nc += b;
+        o += m as u32;
     }
-    footprint_terms(isa, &fr, pts, s_out).scaled(grid.cell_volume())
+    pts.pad(far);
+    cov.pad(far as f32);
+    s_u.resize(pts.len(), 0.0);
+    s_c.resize(cov.len(), 0.0);
+    let terms = footprint_terms(isa, &fr, pts, s_u);
+    footprint_s(isa, &fr, cov, s_c);
+    // S back in row order, for the deposit.
+    s_out.resize(total, 0.0);
+    for (&p, &v) in pos_u[..nu].iter().zip(s_u.iter()) {
+        s_out[p as usize] = v;
+    }
+    for (&p, &v) in pos_c[..nc].iter().zip(s_c.iter()) {
+        s_out[p as usize] = v;
+    }
+    terms.scaled(grid.cell_volume())
 }
 
 /// Kernel `orientation_scores`: eq. 32's objective for each candidate `(Θ, Ψ)`
