@@ -60,7 +60,7 @@ enum Command {
         /// Also write the results as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// Only these scenes of the matrix (file names), comma-separated.
+        /// Only these scenes of the matrix (file names, `.toml` optional), comma-separated.
         #[arg(long, value_delimiter = ',')]
         scenes: Vec<String>,
         /// Folder holding the matrix's scenes.
@@ -353,6 +353,17 @@ fn cmd_bench(
             }),
         })
         .collect::<Result<Vec<_>, _>>()?;
+    // `paper-control` names `paper-control.toml`.
+    let scenes: Vec<String> = scenes
+        .into_iter()
+        .map(|s| {
+            if s.ends_with(".toml") {
+                s
+            } else {
+                format!("{s}.toml")
+            }
+        })
+        .collect();
     for s in &scenes {
         if !covsim::bench::MATRIX.contains(&s.as_str()) {
             return Err(Error::Argument {

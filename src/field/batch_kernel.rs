@@ -391,6 +391,8 @@ pub struct CoveredPoints {
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
+    /// `C1 = R² − d²`, computed in `f64` (in `f32` it would cancel).
+    c1: Vec<f32>,
     n: usize,
 }
 
@@ -403,29 +405,32 @@ impl CoveredPoints {
     fn reserve(&mut self, m: usize) {
         let need = self.n + m;
         if self.x.len() < need {
-            for v in [&mut self.x, &mut self.y, &mut self.z] {
+            for v in [&mut self.x, &mut self.y, &mut self.z, &mut self.c1] {
                 v.resize(need, 0.0);
             }
         }
     }
 
-    /// Append one point.
+    /// Append the point at offset `r` (m) from an apex of range² `range2`.
     #[inline]
-    pub fn push(&mut self, x: f32, y: f32, z: f32) {
+    pub fn push(&mut self, r: [f64; 3], range2: f64) {
         self.reserve(1);
         let n = self.n;
-        (self.x[n], self.y[n], self.z[n]) = (x, y, z);
+        let c1 = range2 - (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+        (self.x[n], self.y[n], self.z[n]) = (r[0] as f32, r[1] as f32, r[2] as f32);
+        self.c1[n] = c1 as f32;
         self.n += 1;
     }
 
-    /// The next `m` slots `[x, y, z]`, to fill in place; then [`advance`](Self::advance).
-    pub fn slots(&mut self, m: usize) -> [&mut [f32]; 3] {
+    /// The next `m` slots `[x, y, z, C1]`, to fill in place; then [`advance`](Self::advance).
+    pub fn slots(&mut self, m: usize) -> [&mut [f32]; 4] {
         self.reserve(m);
         let r = self.n..self.n + m;
         [
             &mut self.x[r.clone()],
             &mut self.y[r.clone()],
-            &mut self.z[r],
+            &mut self.z[r.clone()],
+            &mut self.c1[r],
         ]
     }
 
@@ -445,10 +450,11 @@ impl CoveredPoints {
         self.n == 0
     }
 
-    /// Pad to a whole number of chunks with points at distance `far`.
-    pub fn pad(&mut self, far: f32) {
+    /// Pad to a whole number of chunks with points at distance `far`
+    /// (beyond the range `R`, `range2 = R²`).
+    pub fn pad(&mut self, far: f64, range2: f64) {
         while !self.n.is_multiple_of(LANES) {
-            self.push(far, 0.0, 0.0);
+            self.push([far, 0.0, 0.0], range2);
         }
     }
 }
@@ -458,23 +464,26 @@ fn s_impl(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
     let n = pts.len();
     assert!(n.is_multiple_of(LANES) && s_out.len() == n);
     let [a0, a1, a2] = f.axis.map(|a| a as f32);
-    let (alpha, cos_alpha, range2) = (f.alpha as f32, f.cos_alpha as f32, f.range2 as f32);
+    let (alpha, cos_alpha) = (f.alpha as f32, f.cos_alpha as f32);
     let apex_s = apex_value(f) as f32;
     let d_min2 = (D_MIN * D_MIN) as f32;
-    let (xs, ys, zs) = (&pts.x[..n], &pts.y[..n], &pts.z[..n]);
+    let (xs, ys, zs, c1s) = (&pts.x[..n], &pts.y[..n], &pts.z[..n], &pts.c1[..n]);
     let s_out = &mut s_out[..n];
     for i in 0..n {
-        let (x, y, z) = (xs[i], ys[i], zs[i]);
+        let (x, y, z, c1) = (xs[i], ys[i], zs[i], c1s[i]);
         let d2 = x * x + y * y + z * z;
         let apex = d2 < d_min2;
         let inv_d = 1.0 / (if apex { 1.0 } else { d2 }).sqrt();
         let mu = ((x * a0 + y * a1 + z * a2) * inv_d).clamp(-1.0, 1.0);
         let phi = acos_poly_f32(mu);
-        let c1 = range2 - d2;
         let c2 = alpha - phi;
         let c3 = alpha + phi;
         let inside = c1 > 0.0 && !apex && mu > cos_alpha && c2 > 0.0;
-        let (c1s, c2, c3) = if inside { (c1, c2, c3) } else { (1.0, 1.0, 1.0) };
+        let (c1s, c2, c3) = if inside {
+            (c1, c2, c3)
+        } else {
+            (1.0, 1.0, 1.0)
+        };
         let p = c2 * c3;
         let s = c1s * p / (p + c1s * (c2 + c3));
         s_out[i] = if inside {
@@ -790,9 +799,9 @@ mod tests {
             let pts_v = sample_points(&s, 600);
             let mut pts = CoveredPoints::default();
             for r in &pts_v {
-                pts.push(r[0] as f32, r[1] as f32, r[2] as f32);
+                pts.push(*r, fr.range2);
             }
-            pts.pad(2.0 * s.range as f32 + 1.0);
+            pts.pad(2.0 * s.range + 1.0, fr.range2);
             let mut outs = Vec::new();
             for isa in Isa::available() {
                 let mut s_out = vec![0.0f32; pts.len()];
@@ -802,19 +811,19 @@ mod tests {
             let peak = apex_value(&fr);
             let mut sensed = 0;
             for (k, r) in pts_v.iter().enumerate() {
-                // The f32 point, not the f64 one: S is discontinuous at the
-                // cone's edge, so compare where the kernel looked.
-                let rf = r.map(|v| v as f32 as f64);
-                let want = sensing(&s, [s.p[0] + rf[0], s.p[1] + rf[1], s.p[2] + rf[2]]);
+                let want = sensing(&s, [s.p[0] + r[0], s.p[1] + r[1], s.p[2] + r[2]]);
                 let got = outs[0][k] as f64;
                 assert!(
-                    (got - want).abs() <= 2e-6 * peak,
+                    (got - want).abs() <= 1e-6 * peak,
                     "S at {r:?}: {got} vs {want}"
                 );
                 sensed += (want > 0.0) as usize;
             }
             assert!(sensed > 100, "too few sensed points ({sensed})");
-            assert!(outs.iter().all(|o| o == &outs[0]), "instruction sets differ");
+            assert!(
+                outs.iter().all(|o| o == &outs[0]),
+                "instruction sets differ"
+            );
         }
     }
 

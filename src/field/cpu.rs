@@ -37,14 +37,16 @@ pub struct Footprint {
     pts: Points,
     /// Covered voxels (`Q ≥ C*`): offsets from the apex.
     cov: CoveredPoints,
-    /// Position in row order of each point of `pts`, and of `cov`.
-    pos_u: Vec<u32>,
-    pos_c: Vec<u32>,
+    /// Voxel index and subdomain of each point of `pts` (the first `n_u`).
+    idx_u: Vec<u32>,
+    sub_u: Vec<u32>,
+    n_u: usize,
+    /// Voxel index of each point of `cov` (the first `n_c`).
+    idx_c: Vec<u32>,
+    n_c: usize,
     /// `S` at the points of `pts`, and of `cov`.
     s_u: Vec<f32>,
     s_c: Vec<f32>,
-    /// `S` at each voxel of the rows, in row order.
-    s: Vec<f32>,
     /// The augmentation balls that reach the current row.
     near: Vec<Ball>,
 }
@@ -211,6 +213,7 @@ pub fn local_terms_one(
     q: &[f32],
     target: f64,
     view: &AgentView,
+    lookup: &SubLookup,
     ks: (usize, usize),
     isa: Isa,
     fp: &mut Footprint,
@@ -229,17 +232,14 @@ pub fn local_terms_one(
         ks,
         |row| fp.rows.push(row),
     );
-    let total: usize = fp.rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
     let h = grid.h;
     let far = 2.0 * s.range + h; // beyond the range: S = 0 for padding
     let Footprint {
         pts,
         cov,
-        pos_u,
-        pos_c,
-        s_u,
-        s_c,
-        s: s_out,
+        idx_u,
+        sub_u,
+        idx_c,
         near,
         rows,
         ..
@@ -248,8 +248,7 @@ pub fn local_terms_one(
     // gradient); covered ones (Q ≥ C*) only take the deposit (S in f32).
     pts.clear();
     cov.clear();
-    let (mut nu, mut nc) = (0usize, 0usize); // positions written to pos_u, pos_c
-    let mut o = 0u32;
+    let (mut nu, mut nc) = (0usize, 0usize); // entries of idx_u (and sub_u), idx_c
     for (r, row) in rows.iter().enumerate() {
         if let Some(next) = rows.get(r + 1) {
             // Start loading the next row's first cache line now: rows jump
@@ -259,21 +258,27 @@ pub fn local_terms_one(
         let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
         let qrow = &q[row.base + row.i0..=row.base + row.i1];
         let m = qrow.len();
-        for v in [&mut *pos_u, &mut *pos_c] {
+        for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c] {
             if v.len() < nu.max(nc) + m {
                 v.resize(nu.max(nc) + m, 0);
             }
         }
+        let base = (row.base + row.i0) as u32;
+        let sub_row = lookup.row(row.j, row.k);
+        let xsub = &lookup.x[row.i0..=row.i1];
         // Branch-free split: write each voxel to both sets, keep it in one.
         let (mut a, mut b) = (0usize, 0usize);
         {
             let [ux, uy, uz, uw] = pts.slots(m);
-            let [cx, cy, cz] = cov.slots(m);
-            let (pu, pc) = (&mut pos_u[nu..nu + m], &mut pos_c[nc..nc + m]);
+            let [cx, cy, cz, cc] = cov.slots(m);
+            let (iu, su) = (&mut idx_u[nu..nu + m], &mut sub_u[nu..nu + m]);
+            let ic = &mut idx_c[nc..nc + m];
             let (dy32, dz32) = (dy as f32, dz as f32);
             let i0 = row.i0 as u32; // u32 → f64 is one instruction, usize → f64 is not
             let (ux, uy, uz, uw) = (&mut ux[..m], &mut uy[..m], &mut uz[..m], &mut uw[..m]);
-            let (cx, cy, cz) = (&mut cx[..m], &mut cy[..m], &mut cz[..m]);
+            let (cx, cy, cz, cc) = (&mut cx[..m], &mut cy[..m], &mut cz[..m], &mut cc[..m]);
+            // C1 = R² − d² in f64 for covered points (f32 would cancel).
+            let (range2, yz2) = (fr.range2, dy * dy + dz * dz);
             let x_of = |k: usize| grid.min[0] + ((i0 + k as u32) as f64 + 0.5) * h - s.p[0];
             // Most rows are all covered or all uncovered: fill those in bulk
             // (vectorized); split the mixed ones voxel by voxel.
@@ -287,18 +292,23 @@ pub fn local_terms_one(
                 for (v, &qv) in uw.iter_mut().zip(qrow) {
                     *v = target - qv as f64;
                 }
-                for (k, v) in pu.iter_mut().enumerate() {
-                    *v = o + k as u32;
+                for (k, v) in iu.iter_mut().enumerate() {
+                    *v = base + k as u32;
+                }
+                for (v, &x) in su.iter_mut().zip(xsub) {
+                    *v = sub_row + x;
                 }
                 a = m;
             } else if n_cov == m {
-                for (k, v) in cx.iter_mut().enumerate() {
-                    *v = x_of(k) as f32;
+                for (k, (v, c)) in cx.iter_mut().zip(cc.iter_mut()).enumerate() {
+                    let x = x_of(k);
+                    *v = x as f32;
+                    *c = (range2 - (x * x + yz2)) as f32;
                 }
                 cy.fill(dy32);
                 cz.fill(dz32);
-                for (k, v) in pc.iter_mut().enumerate() {
-                    *v = o + k as u32;
+                for (k, v) in ic.iter_mut().enumerate() {
+                    *v = base + k as u32;
                 }
                 b = m;
             }
@@ -309,7 +319,8 @@ pub fn local_terms_one(
                 let x = x_of(k);
                 let w = target - qv as f64;
                 let covered = w <= 0.0;
-                let pos = o + k as u32;
+                let idx = base + k as u32;
+                let sub = sub_row + xsub[k];
                 debug_assert!(a <= k && b <= k && k < m);
                 // SAFETY: a, b ≤ k < m, and every slice here is m long.
                 unsafe {
@@ -317,11 +328,13 @@ pub fn local_terms_one(
                     *uy.get_unchecked_mut(a) = dy;
                     *uz.get_unchecked_mut(a) = dz;
                     *uw.get_unchecked_mut(a) = w;
-                    *pu.get_unchecked_mut(a) = pos;
+                    *iu.get_unchecked_mut(a) = idx;
+                    *su.get_unchecked_mut(a) = sub;
                     *cx.get_unchecked_mut(b) = x as f32;
                     *cy.get_unchecked_mut(b) = dy32;
                     *cz.get_unchecked_mut(b) = dz32;
-                    *pc.get_unchecked_mut(b) = pos;
+                    *cc.get_unchecked_mut(b) = (range2 - (x * x + yz2)) as f32;
+                    *ic.get_unchecked_mut(b) = idx;
                 }
                 a += !covered as usize;
                 b += covered as usize;
@@ -335,8 +348,8 @@ pub fn local_terms_one(
             }));
             if !near.is_empty() {
                 // Augmented voxels: Q́ = Q + C*, so they never weigh.
-                for (w, &p) in uw[..a].iter_mut().zip(&pu[..a]) {
-                    let k = (p - o) as usize;
+                for (w, &idx) in uw[..a].iter_mut().zip(&iu[..a]) {
+                    let k = (idx - base) as usize;
                     let xc = grid.min[0] + ((row.i0 + k) as f64 + 0.5) * h;
                     if near.iter().any(|b| b.contains([xc, row.y, row.z])) {
                         *w = -1.0;
@@ -348,22 +361,18 @@ pub fn local_terms_one(
         cov.advance(b);
         nu += a;
         nc += b;
-        o += m as u32;
     }
+    fp.n_u = nu;
+    fp.n_c = nc;
+    let Footprint {
+        pts, cov, s_u, s_c, ..
+    } = fp;
     pts.pad(far);
-    cov.pad(far as f32);
+    cov.pad(far, fr.range2);
     s_u.resize(pts.len(), 0.0);
     s_c.resize(cov.len(), 0.0);
     let terms = footprint_terms(isa, &fr, pts, s_u);
     footprint_s(isa, &fr, cov, s_c);
-    // S back in row order, for the deposit.
-    s_out.resize(total, 0.0);
-    for (&p, &v) in pos_u[..nu].iter().zip(s_u.iter()) {
-        s_out[p as usize] = v;
-    }
-    for (&p, &v) in pos_c[..nc].iter().zip(s_c.iter()) {
-        s_out[p as usize] = v;
-    }
     terms.scaled(grid.cell_volume())
 }
 
@@ -452,8 +461,9 @@ impl CoverageField for CpuField {
             })
             .collect();
         let (grid, q, target, isa) = (&self.grid, &self.q[..], self.target, self.isa);
+        let lookup = &self.lookup;
         let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
-            local_terms_one(grid, q, target, &views[a], ks, isa, fp)
+            local_terms_one(grid, q, target, &views[a], lookup, ks, isa, fp)
         };
         // Threads only pay when there is enough work: waking rayon's workers
         // costs more than a small team's footprints (measured: 3 paper agents
@@ -502,11 +512,12 @@ impl CoverageField for CpuField {
             self.cache.resize_with(sensors.len(), Footprint::default);
             for (a, s) in sensors.iter().enumerate() {
                 let fp = &mut self.cache[a];
-                fp.rows.clear();
-                fp.s.clear();
-                fp.sensor = Some(*s);
+                let (g, lookup) = (&self.grid, &self.lookup);
                 let fr = SensorFrame::new(s);
-                let g = &self.grid;
+                let Footprint {
+                    idx_u, sub_u, s_u, ..
+                } = fp;
+                (idx_u.clear(), sub_u.clear(), s_u.clear());
                 for_each_ball_row(
                     g,
                     s.p,
@@ -514,19 +525,23 @@ impl CoverageField for CpuField {
                     front_of(fr.axis, s.half_angle),
                     (0, usize::MAX),
                     |row| {
-                        fp.rows.push(row);
                         for i in row.i0..=row.i1 {
                             let x = [g.min[0] + (i as f64 + 0.5) * g.h, row.y, row.z];
-                            fp.s.push(sensing_in(&fr, x) as f32);
+                            idx_u.push((row.base + i) as u32);
+                            sub_u.push(lookup.of(i, row.j, row.k));
+                            s_u.push(sensing_in(&fr, x) as f32);
                         }
                     },
                 );
+                // Every voxel on the bookkept list: it checks Q < C* itself.
+                (fp.n_u, fp.n_c) = (fp.idx_u.len(), 0);
+                fp.sensor = Some(*s);
             }
         }
         let c = self.target;
         let dtf = dt as f32;
-        // Row by row; each subdomain's changes are summed in registers and
-        // added when the row leaves it (a row crosses a few subdomains).
+        // Uncovered voxels: Q and the subdomain sums; each subdomain's
+        // changes are summed in registers while consecutive voxels share it.
         let (sub_error, sub_covered, sub_under) = (
             &mut self.sub_error,
             &mut self.sub_covered,
@@ -546,32 +561,29 @@ impl CoverageField for CpuField {
             }
         };
         for fp in &self.cache {
-            let mut o = 0;
-            for row in &fp.rows {
-                let n = row.i1 + 1 - row.i0;
-                let sub_row = self.lookup.row(row.j, row.k);
-                let qrow = &mut self.q[row.base + row.i0..=row.base + row.i1];
-                let srow = &fp.s[o..o + n];
-                let xs = &self.lookup.x[row.i0..=row.i1];
-                let (mut cur, mut de, mut dc, mut du) = (u32::MAX, 0.0, 0.0, 0u32);
-                for ((q, &sv), &x) in qrow.iter_mut().zip(srow).zip(xs) {
-                    // S ≥ 0; where S = 0 every change below is exactly 0.
-                    let old = *q;
-                    let new = old + dtf * sv;
-                    *q = new;
-                    let sub = sub_row + x;
-                    if sub != cur {
-                        flush(cur, de, dc, du);
-                        (cur, de, dc, du) = (sub, 0.0, 0.0, 0);
-                    }
-                    let (o, n) = (old as f64, new as f64);
-                    let under = o < c;
-                    de += if under { h(c - n) - h(c - o) } else { 0.0 };
-                    dc += if under { c.min(n) - o } else { 0.0 };
-                    du += (under && n >= c) as u32;
+            let (mut cur, mut de, mut dc, mut du) = (u32::MAX, 0.0, 0.0, 0u32);
+            let n = fp.n_u;
+            for ((&idx, &sub), &sv) in fp.idx_u[..n].iter().zip(&fp.sub_u[..n]).zip(&fp.s_u) {
+                // S ≥ 0; where S = 0 every change below is exactly 0. A
+                // voxel another agent covered this step has Q ≥ C* now.
+                let q = &mut self.q[idx as usize];
+                let old = *q;
+                let new = old + dtf * sv;
+                *q = new;
+                if sub != cur {
+                    flush(cur, de, dc, du);
+                    (cur, de, dc, du) = (sub, 0.0, 0.0, 0);
                 }
-                flush(cur, de, dc, du);
-                o += n;
+                let (o, n) = (old as f64, new as f64);
+                let under = o < c;
+                de += if under { h(c - n) - h(c - o) } else { 0.0 };
+                dc += if under { c.min(n) - o } else { 0.0 };
+                du += (under && n >= c) as u32;
+            }
+            flush(cur, de, dc, du);
+            // Covered voxels (Q ≥ C* already): only Q moves.
+            for (&idx, &sv) in fp.idx_c[..fp.n_c].iter().zip(&fp.s_c) {
+                self.q[idx as usize] += dtf * sv;
             }
         }
         // The cached values stay valid only for unchanged poses: forget them.

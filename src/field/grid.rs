@@ -182,7 +182,11 @@ mod tests {
             let (a, b) = grid.span(0, 0.2, 1.0).unwrap();
             for i in 0..4 {
                 let c = (i as f64 + 0.5) * h;
-                assert_eq!((0.2..=1.0).contains(&c), (a..=b).contains(&i), "h {h} voxel {i}");
+                assert_eq!(
+                    (0.2..=1.0).contains(&c),
+                    (a..=b).contains(&i),
+                    "h {h} voxel {i}"
+                );
             }
         }
     }
