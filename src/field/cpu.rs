@@ -517,7 +517,9 @@ impl CoverageField for CpuField {
                 let Footprint {
                     idx_u, sub_u, s_u, ..
                 } = fp;
-                (idx_u.clear(), sub_u.clear(), s_u.clear());
+                idx_u.clear();
+                sub_u.clear();
+                s_u.clear();
                 for_each_ball_row(
                     g,
                     s.p,
