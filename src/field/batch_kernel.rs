@@ -96,6 +96,7 @@ impl Points {
         self.n = 0;
     }
 
+    #[inline]
     fn reserve(&mut self, m: usize) {
         let need = self.n + m;
         if self.x.len() < need {
@@ -116,6 +117,7 @@ impl Points {
     }
 
     /// The next `m` slots `[x, y, z, w]`, to fill in place; then [`advance`](Self::advance).
+    #[inline]
     pub fn slots(&mut self, m: usize) -> [&mut [f64]; 4] {
         self.reserve(m);
         let r = self.n..self.n + m;
@@ -402,6 +404,7 @@ impl CoveredPoints {
         self.n = 0;
     }
 
+    #[inline]
     fn reserve(&mut self, m: usize) {
         let need = self.n + m;
         if self.x.len() < need {
@@ -423,6 +426,7 @@ impl CoveredPoints {
     }
 
     /// The next `m` slots `[x, y, z, C1]`, to fill in place; then [`advance`](Self::advance).
+    #[inline]
     pub fn slots(&mut self, m: usize) -> [&mut [f32]; 4] {
         self.reserve(m);
         let r = self.n..self.n + m;
