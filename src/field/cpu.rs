@@ -25,18 +25,31 @@ use crate::error::Error;
 use crate::model::coverage::{h, h_prime, LocalIntegrals};
 use crate::model::sensing::{sensing_in, Sensor, SensorFrame};
 
-/// One slab of one agent's footprint: its rows, its voxels as points for
-/// the batch kernels, and `S` there in row order, for the deposit.
+/// Working arrays of one `local_terms_one` call, reused from call to call
+/// on each thread: they stay in the core's cache however many agents there
+/// are (a team's footprints as points would not).
 #[derive(Clone, Debug, Default)]
-pub struct Footprint {
-    /// The pose `s` was computed for; `None` once deposited.
-    sensor: Option<Sensor>,
+pub struct Scratch {
     /// The rows of the slab.
     rows: Vec<Row>,
     /// Uncovered voxels (`Q < C*`): offsets from the apex and weights.
     pts: Points,
     /// Covered voxels (`Q ≥ C*`): offsets from the apex.
     cov: CoveredPoints,
+    /// The augmentation balls that reach the current row.
+    near: Vec<Ball>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
+/// What the deposit needs of one slab of one agent's footprint: the voxels,
+/// split into uncovered and covered ones, and `S` there.
+#[derive(Clone, Debug, Default)]
+pub struct Footprint {
+    /// The pose `s` was computed for; `None` once deposited.
+    sensor: Option<Sensor>,
     /// Voxel index and subdomain of each point of `pts` (the first `n_u`).
     idx_u: Vec<u32>,
     sub_u: Vec<u32>,
@@ -44,11 +57,9 @@ pub struct Footprint {
     /// Voxel index of each point of `cov` (the first `n_c`).
     idx_c: Vec<u32>,
     n_c: usize,
-    /// `S` at the points of `pts`, and of `cov`.
+    /// `S` at the uncovered points, and at the covered ones.
     s_u: Vec<f32>,
     s_c: Vec<f32>,
-    /// The augmentation balls that reach the current row.
-    near: Vec<Ball>,
 }
 
 /// Subdomain lookup by voxel coordinate: `sub = (z[k]·my + y[j])·mx + x[i]`.
@@ -114,6 +125,25 @@ pub struct CpuField {
     /// Slabs per agent in the last `local_terms`.
     slabs: usize,
     parallel: bool,
+}
+
+/// How many rows ahead the footprint gather prefetches the field.
+const PREFETCH_ROWS: usize = 4;
+
+/// How many voxels ahead the deposit prefetches the field.
+const PREFETCH_VOXELS: usize = 32;
+
+/// Hint that `x`'s cache line will be read soon (no effect on results).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: a prefetch never faults and reads nothing; `x` is a valid reference anyway.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(x as *const T as *const i8) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
 /// Whether `x` lies in any of `balls`.
@@ -216,32 +246,35 @@ pub fn local_terms_one(
     lookup: &SubLookup,
     ks: (usize, usize),
     isa: Isa,
+    scratch: &mut Scratch,
     fp: &mut Footprint,
 ) -> LocalIntegrals {
     let s = &view.sensor;
     let fr = SensorFrame::new(s);
     fp.sensor = Some(*s);
+    let Scratch {
+        rows,
+        pts,
+        cov,
+        near,
+    } = scratch;
     // Pass 1: the rows of the slab; pass 2 fills the flat arrays row by row
     // into buffers sized once (short rows make per-row overhead count).
-    fp.rows.clear();
+    rows.clear();
     for_each_ball_row(
         grid,
         s.p,
         s.range,
         front_of(fr.axis, s.half_angle),
         ks,
-        |row| fp.rows.push(row),
+        |row| rows.push(row),
     );
     let h = grid.h;
     let far = 2.0 * s.range + h; // beyond the range: S = 0 for padding
     let Footprint {
-        pts,
-        cov,
         idx_u,
         sub_u,
         idx_c,
-        near,
-        rows,
         ..
     } = fp;
     // Split the voxels: uncovered ones weigh in the terms (f64, with the
@@ -250,10 +283,10 @@ pub fn local_terms_one(
     cov.clear();
     let (mut nu, mut nc) = (0usize, 0usize); // entries of idx_u (and sub_u), idx_c
     for (r, row) in rows.iter().enumerate() {
-        if let Some(next) = rows.get(r + 1) {
-            // Start loading the next row's first cache line now: rows jump
-            // through memory, so each one's start would stall otherwise.
-            std::hint::black_box(q[next.base + next.i0]);
+        if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
+            // Rows jump through memory: ask for a later row's first line
+            // now, so that its start does not stall (large fields miss the cache).
+            prefetch(&q[ahead.base + ahead.i0]);
         }
         let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
         let qrow = &q[row.base + row.i0..=row.base + row.i1];
@@ -364,9 +397,7 @@ pub fn local_terms_one(
     }
     fp.n_u = nu;
     fp.n_c = nc;
-    let Footprint {
-        pts, cov, s_u, s_c, ..
-    } = fp;
+    let Footprint { s_u, s_c, .. } = fp;
     pts.pad(far);
     cov.pad(far, fr.range2);
     s_u.resize(pts.len(), 0.0);
@@ -463,7 +494,10 @@ impl CoverageField for CpuField {
         let (grid, q, target, isa) = (&self.grid, &self.q[..], self.target, self.isa);
         let lookup = &self.lookup;
         let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
-            local_terms_one(grid, q, target, &views[a], lookup, ks, isa, fp)
+            SCRATCH.with(|sc| {
+                let sc = &mut sc.borrow_mut();
+                local_terms_one(grid, q, target, &views[a], lookup, ks, isa, sc, fp)
+            })
         };
         // Threads only pay when there is enough work: waking rayon's workers
         // costs more than a small team's footprints (measured: 3 paper agents
@@ -565,7 +599,15 @@ impl CoverageField for CpuField {
         for fp in &self.cache {
             let (mut cur, mut de, mut dc, mut du) = (u32::MAX, 0.0, 0.0, 0u32);
             let n = fp.n_u;
-            for ((&idx, &sub), &sv) in fp.idx_u[..n].iter().zip(&fp.sub_u[..n]).zip(&fp.s_u) {
+            for (k, ((&idx, &sub), &sv)) in fp.idx_u[..n]
+                .iter()
+                .zip(&fp.sub_u[..n])
+                .zip(&fp.s_u)
+                .enumerate()
+            {
+                if let Some(&ahead) = fp.idx_u[..n].get(k + PREFETCH_VOXELS) {
+                    prefetch(&self.q[ahead as usize]);
+                }
                 // S ≥ 0; where S = 0 every change below is exactly 0. A
                 // voxel another agent covered this step has Q ≥ C* now.
                 let q = &mut self.q[idx as usize];
@@ -584,7 +626,11 @@ impl CoverageField for CpuField {
             }
             flush(cur, de, dc, du);
             // Covered voxels (Q ≥ C* already): only Q moves.
-            for (&idx, &sv) in fp.idx_c[..fp.n_c].iter().zip(&fp.s_c) {
+            let ic = &fp.idx_c[..fp.n_c];
+            for (k, (&idx, &sv)) in ic.iter().zip(&fp.s_c).enumerate() {
+                if let Some(&ahead) = ic.get(k + PREFETCH_VOXELS) {
+                    prefetch(&self.q[ahead as usize]);
+                }
                 self.q[idx as usize] += dtf * sv;
             }
         }
