@@ -125,6 +125,9 @@ pub struct CpuField {
     /// Slabs per agent in the last `local_terms`.
     slabs: usize,
     parallel: bool,
+    /// Whether the last `local_terms` ran on rayon (a big team); the
+    /// deposit then runs by z-layers in parallel too (same bits).
+    big_team: bool,
 }
 
 /// How many rows ahead the footprint gather prefetches the field.
@@ -175,6 +178,7 @@ impl CpuField {
             cache: Vec::new(),
             slabs: 1,
             parallel: true,
+            big_team: false,
         };
         f.resync();
         f
@@ -407,6 +411,70 @@ pub fn local_terms_one(
     terms.scaled(grid.cell_volume())
 }
 
+/// The deposit `Q += dt·S` of the entries `ru` (uncovered at sensing) and
+/// `rc` (covered) of `fp`, on a part of the field: `q` holds the voxels from
+/// `offs.0` on, the per-subdomain `sums` (error, covered, under) the
+/// subdomains from `offs.1` on. Uncovered voxels also update the sums, each
+/// subdomain's changes summed in registers while consecutive voxels share it.
+#[allow(clippy::too_many_arguments)]
+fn deposit_entries(
+    fp: &Footprint,
+    ru: std::ops::Range<usize>,
+    rc: std::ops::Range<usize>,
+    q: &mut [f32],
+    sums: (&mut [f64], &mut [f64], &mut [u32]),
+    offs: (u32, u32),
+    c: f64,
+    dtf: f32,
+) {
+    let (sub_error, sub_covered, sub_under) = sums;
+    let (q0, s0) = offs;
+    let mut flush = |sub: u32, de: f64, dc: f64, du: u32| {
+        if sub == u32::MAX {
+            return;
+        }
+        let sub = (sub - s0) as usize;
+        sub_error[sub] += de;
+        sub_covered[sub] += dc;
+        sub_under[sub] -= du;
+        if du > 0 && sub_under[sub] == 0 {
+            // Every voxel covered: the sums are exact.
+            sub_error[sub] = 0.0;
+        }
+    };
+    let (iu, subs, su) = (&fp.idx_u[ru.clone()], &fp.sub_u[ru.clone()], &fp.s_u[ru]);
+    let (mut cur, mut de, mut dc, mut du) = (u32::MAX, 0.0, 0.0, 0u32);
+    for (k, ((&idx, &sub), &sv)) in iu.iter().zip(subs).zip(su).enumerate() {
+        if let Some(&ahead) = iu.get(k + PREFETCH_VOXELS) {
+            prefetch(&q[(ahead - q0) as usize]);
+        }
+        // S ≥ 0; where S = 0 every change below is exactly 0. A voxel
+        // another agent covered this step has Q ≥ C* now.
+        let v = &mut q[(idx - q0) as usize];
+        let old = *v;
+        let new = old + dtf * sv;
+        *v = new;
+        if sub != cur {
+            flush(cur, de, dc, du);
+            (cur, de, dc, du) = (sub, 0.0, 0.0, 0);
+        }
+        let (o, n) = (old as f64, new as f64);
+        let under = o < c;
+        de += if under { h(c - n) - h(c - o) } else { 0.0 };
+        dc += if under { c.min(n) - o } else { 0.0 };
+        du += (under && n >= c) as u32;
+    }
+    flush(cur, de, dc, du);
+    // Covered voxels (Q ≥ C* already): only Q moves.
+    let (ic, sc) = (&fp.idx_c[rc.clone()], &fp.s_c[rc]);
+    for (k, (&idx, &sv)) in ic.iter().zip(sc).enumerate() {
+        if let Some(&ahead) = ic.get(k + PREFETCH_VOXELS) {
+            prefetch(&q[(ahead - q0) as usize]);
+        }
+        q[(idx - q0) as usize] += dtf * sv;
+    }
+}
+
 /// Kernel `orientation_scores`: eq. 32's objective for each candidate `(Θ, Ψ)`
 /// of a sensor at `sensor.p`, over the voxels of its ball with `h' > 0`
 /// (late in a run, the few still uncovered), vectorized over those voxels.
@@ -507,6 +575,7 @@ impl CoverageField for CpuField {
             .iter()
             .map(|v| (v.sensor.range / grid.h).powi(3) * std::f64::consts::PI * 4.0 / 3.0)
             .sum();
+        self.big_team = voxels > PARALLEL_VOXELS;
         let parts: Vec<LocalIntegrals> =
             if self.parallel && tasks.len() > 1 && voxels > PARALLEL_VOXELS {
                 self.cache
@@ -574,64 +643,46 @@ impl CoverageField for CpuField {
                 fp.sensor = Some(*s);
             }
         }
-        let c = self.target;
-        let dtf = dt as f32;
-        // Uncovered voxels: Q and the subdomain sums; each subdomain's
-        // changes are summed in registers while consecutive voxels share it.
-        let (sub_error, sub_covered, sub_under) = (
-            &mut self.sub_error,
-            &mut self.sub_covered,
-            &mut self.sub_under,
-        );
-        let mut flush = |sub: u32, de: f64, dc: f64, du: u32| {
-            if sub == u32::MAX {
-                return;
-            }
-            let sub = sub as usize;
-            sub_error[sub] += de;
-            sub_covered[sub] += dc;
-            sub_under[sub] -= du;
-            if du > 0 && sub_under[sub] == 0 {
-                // Every voxel covered: the sums are exact.
-                sub_error[sub] = 0.0;
-            }
-        };
-        for fp in &self.cache {
-            let (mut cur, mut de, mut dc, mut du) = (u32::MAX, 0.0, 0.0, 0u32);
-            let n = fp.n_u;
-            for (k, ((&idx, &sub), &sv)) in fp.idx_u[..n]
-                .iter()
-                .zip(&fp.sub_u[..n])
-                .zip(&fp.s_u)
+        let (c, dtf) = (self.target, dt as f32);
+        if self.parallel && self.cache.len() > 1 && self.big_team {
+            // Big teams: z-layers of subdomains in parallel. A layer owns
+            // its voxels and its subdomains, and within it the footprints
+            // go in order, so every voxel and every subdomain sees exactly
+            // the sequence of changes of the sequential loop: same bits.
+            let g = &self.grid;
+            let side = self.subs.side;
+            let layer_voxels = g.n[0] * g.n[1] * side;
+            let layer_subs = self.subs.m[0] * self.subs.m[1];
+            let cache = &self.cache;
+            self.q
+                .par_chunks_mut(layer_voxels)
+                .zip(self.sub_error.par_chunks_mut(layer_subs))
+                .zip(self.sub_covered.par_chunks_mut(layer_subs))
+                .zip(self.sub_under.par_chunks_mut(layer_subs))
                 .enumerate()
-            {
-                if let Some(&ahead) = fp.idx_u[..n].get(k + PREFETCH_VOXELS) {
-                    prefetch(&self.q[ahead as usize]);
-                }
-                // S ≥ 0; where S = 0 every change below is exactly 0. A
-                // voxel another agent covered this step has Q ≥ C* now.
-                let q = &mut self.q[idx as usize];
-                let old = *q;
-                let new = old + dtf * sv;
-                *q = new;
-                if sub != cur {
-                    flush(cur, de, dc, du);
-                    (cur, de, dc, du) = (sub, 0.0, 0.0, 0);
-                }
-                let (o, n) = (old as f64, new as f64);
-                let under = o < c;
-                de += if under { h(c - n) - h(c - o) } else { 0.0 };
-                dc += if under { c.min(n) - o } else { 0.0 };
-                du += (under && n >= c) as u32;
-            }
-            flush(cur, de, dc, du);
-            // Covered voxels (Q ≥ C* already): only Q moves.
-            let ic = &fp.idx_c[..fp.n_c];
-            for (k, (&idx, &sv)) in ic.iter().zip(&fp.s_c).enumerate() {
-                if let Some(&ahead) = ic.get(k + PREFETCH_VOXELS) {
-                    prefetch(&self.q[ahead as usize]);
-                }
-                self.q[idx as usize] += dtf * sv;
+                .for_each(|(l, (((q, se), sc), su))| {
+                    let end = ((l + 1) * layer_voxels).min(u32::MAX as usize);
+                    let (lo, hi) = ((l * layer_voxels) as u32, end as u32);
+                    for fp in cache {
+                        // Entries are in row order, so sorted by z.
+                        let range = |v: &[u32]| {
+                            v.partition_point(|&i| i < lo)..v.partition_point(|&i| i < hi)
+                        };
+                        let ru = range(&fp.idx_u[..fp.n_u]);
+                        let rc = range(&fp.idx_c[..fp.n_c]);
+                        let sums = (&mut *se, &mut *sc, &mut *su);
+                        let offs = (lo, (l * layer_subs) as u32);
+                        deposit_entries(fp, ru, rc, q, sums, offs, c, dtf);
+                    }
+                });
+        } else {
+            for fp in &self.cache {
+                let sums = (
+                    &mut self.sub_error[..],
+                    &mut self.sub_covered[..],
+                    &mut self.sub_under[..],
+                );
+                deposit_entries(fp, 0..fp.n_u, 0..fp.n_c, &mut self.q, sums, (0, 0), c, dtf);
             }
         }
         // The cached values stay valid only for unchanged poses: forget them.
@@ -725,6 +776,66 @@ pub fn cpu_name() -> String {
 mod tests {
     use super::*;
     use crate::model::planner::orientation_candidates;
+
+    /// A big team deposits by z-layers in parallel: the same bits as one
+    /// thread, sums included.
+    #[test]
+    fn parallel_deposit_matches_the_sequential_one() {
+        let grid = Grid {
+            min: [0.0; 3],
+            h: 1.0,
+            n: [60, 60, 40],
+        };
+        // 20 agents, footprints overlapping and crossing subdomain layers.
+        let sensors: Vec<Sensor> = (0..20)
+            .map(|a| Sensor {
+                p: [
+                    10.3 + 9.7 * (a % 5) as f64,
+                    12.1 + 11.3 * (a / 5) as f64,
+                    14.7 + 3.1 * (a % 3) as f64,
+                ],
+                theta: 0.4 - 0.1 * (a % 7) as f64,
+                psi: 0.9 * a as f64,
+                range: 10.0,
+                half_angle: 1.3,
+            })
+            .collect();
+        let views: Vec<AgentView> = sensors
+            .iter()
+            .map(|s| AgentView {
+                sensor: *s,
+                balls: vec![],
+            })
+            .collect();
+        let init: Vec<f32> = (0..grid.len()).map(|i| 0.05 * (i % 11) as f32).collect();
+        let run = |parallel: bool| {
+            let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone()));
+            f.set_parallel(parallel);
+            let mut errors = Vec::new();
+            for _ in 0..4 {
+                errors.push(f.local_terms(&views).unwrap().error);
+                f.deposit(&sensors, 0.5).unwrap();
+            }
+            assert!(f.big_team, "the team is too small to test");
+            let sums = f.subdomain_sums(&[]).unwrap();
+            (
+                errors,
+                f.values().to_vec(),
+                format!("{sums:?}"),
+                f.sub_under.clone(),
+            )
+        };
+        let (e1, q1, s1, u1) = run(false);
+        let (e2, q2, s2, u2) = run(true);
+        assert!(e1[3] < e1[0], "the deposits did not lower E");
+        assert_eq!(
+            e1.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            e2.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        assert!(q1 == q2, "fields differ");
+        assert_eq!(s1, s2, "subdomain sums differ");
+        assert_eq!(u1, u2);
+    }
 
     /// Every instruction set gives the same bits: terms, field and scores.
     #[test]
