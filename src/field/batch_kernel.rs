@@ -79,18 +79,15 @@ impl Isa {
     }
 }
 
-/// Footprint voxels as offsets from the apex, with their weights `w = C* − Q́`.
-/// Storage is kept between uses (`clear` only resets the count).
+/// Four columns of points, a structure of arrays whose storage is kept
+/// between uses (`clear` only resets the count).
 #[derive(Clone, Debug, Default)]
-pub struct Points {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    z: Vec<f64>,
-    w: Vec<f64>,
+pub struct Columns<T> {
+    cols: [Vec<T>; 4],
     n: usize,
 }
 
-impl Points {
+impl<T: Copy + Default> Columns<T> {
     /// Forget every point (keeping the storage).
     pub fn clear(&mut self) {
         self.n = 0;
@@ -99,39 +96,35 @@ impl Points {
     #[inline]
     fn reserve(&mut self, m: usize) {
         let need = self.n + m;
-        if self.x.len() < need {
-            for v in [&mut self.x, &mut self.y, &mut self.z, &mut self.w] {
-                v.resize(need, 0.0);
+        if self.cols[0].len() < need {
+            for v in &mut self.cols {
+                v.resize(need, T::default());
             }
         }
     }
 
-    /// Append one point: offset `(x, y, z)` (m), weight `w = C* − Q́` (zero
-    /// or negative where the voxel must not weigh).
+    /// Append one point, a value per column.
     #[inline]
-    pub fn push(&mut self, x: f64, y: f64, z: f64, w: f64) {
+    pub fn push_point(&mut self, p: [T; 4]) {
         self.reserve(1);
         let n = self.n;
-        (self.x[n], self.y[n], self.z[n], self.w[n]) = (x, y, z, w);
+        for (c, v) in self.cols.iter_mut().zip(p) {
+            c[n] = v;
+        }
         self.n += 1;
     }
 
-    /// The next `m` slots `[x, y, z, w]`, to fill in place; then [`advance`](Self::advance).
+    /// The next `m` slots of each column, to fill in place; then [`advance`](Self::advance).
     #[inline]
-    pub fn slots(&mut self, m: usize) -> [&mut [f64]; 4] {
+    pub fn slots(&mut self, m: usize) -> [&mut [T]; 4] {
         self.reserve(m);
         let r = self.n..self.n + m;
-        [
-            &mut self.x[r.clone()],
-            &mut self.y[r.clone()],
-            &mut self.z[r.clone()],
-            &mut self.w[r],
-        ]
+        self.cols.each_mut().map(|c| &mut c[r.clone()])
     }
 
     /// Keep the first `k` slots last handed out by [`slots`](Self::slots).
     pub fn advance(&mut self, k: usize) {
-        assert!(self.n + k <= self.x.len(), "advance past the slots");
+        assert!(self.n + k <= self.cols[0].len(), "advance past the slots");
         self.n += k;
     }
 
@@ -145,12 +138,36 @@ impl Points {
         self.n == 0
     }
 
+    /// Column `c` of the points held.
+    #[inline]
+    fn col(&self, c: usize) -> &[T] {
+        &self.cols[c][..self.n]
+    }
+
+    /// Pad to a whole number of chunks with copies of `p`.
+    fn pad_with(&mut self, p: [T; 4]) {
+        while !self.n.is_multiple_of(LANES) {
+            self.push_point(p);
+        }
+    }
+}
+
+/// Footprint voxels as offsets from the apex, with their weights: columns
+/// `x, y, z` (m) and `w = C* − Q́` (zero or negative where the voxel must
+/// not weigh).
+pub type Points = Columns<f64>;
+
+impl Points {
+    /// Append one point: offset `(x, y, z)` (m), weight `w`.
+    #[inline]
+    pub fn push(&mut self, x: f64, y: f64, z: f64, w: f64) {
+        self.push_point([x, y, z, w]);
+    }
+
     /// Pad to a whole number of chunks with points at distance `far` from the
     /// apex (beyond the range, so `S = 0` there) and no weight.
     pub fn pad(&mut self, far: f64) {
-        while !self.n.is_multiple_of(LANES) {
-            self.push(far, 0.0, 0.0, -1.0);
-        }
+        self.pad_with([far, 0.0, 0.0, -1.0]);
     }
 }
 
@@ -312,10 +329,10 @@ fn terms_impl(f: &SensorFrame, pts: &Points, s_out: &mut [f32]) -> LocalIntegral
     while start < n {
         let m = BLOCK.min(n - start);
         let (xs, ys, zs, ws) = (
-            &pts.x[start..start + m],
-            &pts.y[start..start + m],
-            &pts.z[start..start + m],
-            &pts.w[start..start + m],
+            &pts.col(0)[start..start + m],
+            &pts.col(1)[start..start + m],
+            &pts.col(2)[start..start + m],
+            &pts.col(3)[start..start + m],
         );
         let so = &mut s_out[start..start + m];
         let [p0, p1, p2, p3, p4, p5, p6] = &mut prod;
@@ -383,83 +400,26 @@ pub fn footprint_terms(
     }
 }
 
-/// Footprint voxels already covered (`Q ≥ C*`) as `f32` offsets from the
-/// apex. Only `S` is needed there, for the deposit: such a voxel weighs
-/// nothing in eq. 12–21 (`h' = h'' = 0`), in `E` or in eq. 31–32, so its
-/// `S` only moves `Q` above `C*`, and `f32` (the field's own precision) is
-/// enough. Storage is kept between uses.
-#[derive(Clone, Debug, Default)]
-pub struct CoveredPoints {
-    x: Vec<f32>,
-    y: Vec<f32>,
-    z: Vec<f32>,
-    /// `C1 = R² − d²`, computed in `f64` (in `f32` it would cancel).
-    c1: Vec<f32>,
-    n: usize,
-}
+/// Footprint voxels already covered (`Q ≥ C*`): columns `x, y, z` (m, as
+/// `f32` offsets from the apex) and `C1 = R² − d²` (computed in `f64`; in
+/// `f32` it would cancel). Only `S` is needed there, for the deposit: such a
+/// voxel weighs nothing in eq. 12–21 (`h' = h'' = 0`), in `E` or in eq.
+/// 31–32, so its `S` only moves `Q` above `C*`, and `f32` (the field's own
+/// precision) is enough.
+pub type CoveredPoints = Columns<f32>;
 
 impl CoveredPoints {
-    /// Forget every point (keeping the storage).
-    pub fn clear(&mut self) {
-        self.n = 0;
-    }
-
-    #[inline]
-    fn reserve(&mut self, m: usize) {
-        let need = self.n + m;
-        if self.x.len() < need {
-            for v in [&mut self.x, &mut self.y, &mut self.z, &mut self.c1] {
-                v.resize(need, 0.0);
-            }
-        }
-    }
-
     /// Append the point at offset `r` (m) from an apex of range² `range2`.
     #[inline]
     pub fn push(&mut self, r: [f64; 3], range2: f64) {
-        self.reserve(1);
-        let n = self.n;
         let c1 = range2 - (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
-        (self.x[n], self.y[n], self.z[n]) = (r[0] as f32, r[1] as f32, r[2] as f32);
-        self.c1[n] = c1 as f32;
-        self.n += 1;
-    }
-
-    /// The next `m` slots `[x, y, z, C1]`, to fill in place; then [`advance`](Self::advance).
-    #[inline]
-    pub fn slots(&mut self, m: usize) -> [&mut [f32]; 4] {
-        self.reserve(m);
-        let r = self.n..self.n + m;
-        [
-            &mut self.x[r.clone()],
-            &mut self.y[r.clone()],
-            &mut self.z[r.clone()],
-            &mut self.c1[r],
-        ]
-    }
-
-    /// Keep the first `k` slots last handed out by [`slots`](Self::slots).
-    pub fn advance(&mut self, k: usize) {
-        assert!(self.n + k <= self.x.len(), "advance past the slots");
-        self.n += k;
-    }
-
-    /// Points held (padding included).
-    pub fn len(&self) -> usize {
-        self.n
-    }
-
-    /// Whether there is no point.
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
+        self.push_point([r[0] as f32, r[1] as f32, r[2] as f32, c1 as f32]);
     }
 
     /// Pad to a whole number of chunks with points at distance `far`
     /// (beyond the range `R`, `range2 = R²`).
     pub fn pad(&mut self, far: f64, range2: f64) {
-        while !self.n.is_multiple_of(LANES) {
-            self.push([far, 0.0, 0.0], range2);
-        }
+        self.pad_with([far as f32, 0.0, 0.0, (range2 - far * far) as f32]);
     }
 }
 
@@ -471,7 +431,7 @@ fn s_impl(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
     let (alpha, cos_alpha) = (f.alpha as f32, f.cos_alpha as f32);
     let apex_s = apex_value(f) as f32;
     let d_min2 = (D_MIN * D_MIN) as f32;
-    let (xs, ys, zs, c1s) = (&pts.x[..n], &pts.y[..n], &pts.z[..n], &pts.c1[..n]);
+    let (xs, ys, zs, c1s) = (pts.col(0), pts.col(1), pts.col(2), pts.col(3));
     let s_out = &mut s_out[..n];
     for i in 0..n {
         let (x, y, z, c1) = (xs[i], ys[i], zs[i], c1s[i]);
@@ -744,7 +704,7 @@ mod tests {
             for (k, r) in pts_v.iter().enumerate() {
                 let x = [s.p[0] + r[0], s.p[1] + r[1], s.p[2] + r[2]];
                 let g = sensing_grad(&s, x);
-                let w: f64 = pts.w[k];
+                let w: f64 = pts.col(3)[k];
                 let h1 = h_prime(w);
                 for a in 0..3 {
                     want.grad_p[a] += h1 * g.dp[a];

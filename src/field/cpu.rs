@@ -349,10 +349,8 @@ pub fn local_terms_one(
                 }
                 b = m;
             }
-            for (k, &qv) in qrow.iter().enumerate() {
-                if n_cov == 0 || n_cov == m {
-                    break;
-                }
+            let mixed = n_cov != 0 && n_cov != m;
+            for (k, &qv) in qrow.iter().enumerate().take(if mixed { m } else { 0 }) {
                 let x = x_of(k);
                 let w = target - qv as f64;
                 let covered = w <= 0.0;

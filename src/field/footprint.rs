@@ -94,7 +94,8 @@ pub fn for_each_ball_row(
     let h = grid.h;
     // Slack so that rounding never drops a voxel the exact tests would keep.
     let slack = 1e-9 * (1.0 + radius);
-    let inv_a0 = front.map(|a| 1.0 / a[0]);
+    // The camera axis and 1/a_x (a multiplication per row, not a division).
+    let front = front.map(|a| (a, 1.0 / a[0]));
     for k in k0..=k1 {
         let z = grid.min[2] + (k as f64 + 0.5) * h;
         let dz = z - c[2];
@@ -110,7 +111,7 @@ pub fn for_each_ball_row(
             }
             let half = rem.sqrt();
             let (mut lo, mut hi) = (c[0] - half, c[0] + half);
-            if let Some(a) = front {
+            if let Some((a, inv_a0)) = front {
                 // a_x (x − c_x) ≥ −(a_y dy + a_z dz)
                 let rhs = -(a[1] * dy + a[2] * dz);
                 if a[0].abs() < 1e-12 {
@@ -118,9 +119,9 @@ pub fn for_each_ball_row(
                         continue;
                     }
                 } else if a[0] > 0.0 {
-                    lo = lo.max(c[0] + rhs * inv_a0.unwrap_or(0.0) - slack);
+                    lo = lo.max(c[0] + rhs * inv_a0 - slack);
                 } else {
-                    hi = hi.min(c[0] + rhs * inv_a0.unwrap_or(0.0) + slack);
+                    hi = hi.min(c[0] + rhs * inv_a0 + slack);
                 }
             }
             let Some((i0, i1)) = grid.span(0, lo, hi) else {

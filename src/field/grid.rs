@@ -62,32 +62,13 @@ impl Grid {
     /// `[lo, hi]` (m); `None` when empty.
     #[inline]
     pub fn span(&self, axis: usize, lo: f64, hi: f64) -> Option<(usize, usize)> {
-        // Dividing by a power of two is multiplying by its inverse, exactly
-        // (a division costs as much as ten multiplications, once per row).
-        let inv_h = 1.0 / self.h;
-        let scale = |v: f64| {
-            if self.h_is_pow2() {
-                v * inv_h
-            } else {
-                v / self.h
-            }
-        };
-        let a = ceil_inline(scale(lo - self.min[axis]) - 0.5).max(0.0);
-        let b = floor_inline(scale(hi - self.min[axis]) - 0.5).min(self.n[axis] as f64 - 1.0);
+        let a = ceil_inline((lo - self.min[axis]) / self.h - 0.5).max(0.0);
+        let b = floor_inline((hi - self.min[axis]) / self.h - 0.5).min(self.n[axis] as f64 - 1.0);
         if b < a || !a.is_finite() || !b.is_finite() {
             None
         } else {
             Some((a as usize, b as usize))
         }
-    }
-}
-
-impl Grid {
-    /// Whether the voxel edge is a power of two (1 m, 0.5 m, 0.25 m, …).
-    #[inline]
-    fn h_is_pow2(&self) -> bool {
-        let bits = self.h.to_bits();
-        self.h > 0.0 && self.h.is_normal() && bits & ((1u64 << 52) - 1) == 0
     }
 }
 
@@ -162,34 +143,6 @@ impl Subdomains {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn power_of_two_edges_are_recognised() {
-        let g = |h: f64| Grid {
-            min: [0.0; 3],
-            h,
-            n: [4, 4, 4],
-        };
-        for h in [1.0, 0.5, 0.25, 0.125, 2.0, 4.0] {
-            assert!(g(h).h_is_pow2(), "{h}");
-        }
-        for h in [0.3, 0.75, 1.5, 3.0, 0.1] {
-            assert!(!g(h).h_is_pow2(), "{h}");
-        }
-        // Either way span() gives the voxels whose centres lie in [lo, hi].
-        for h in [0.5, 0.3] {
-            let grid = g(h);
-            let (a, b) = grid.span(0, 0.2, 1.0).unwrap();
-            for i in 0..4 {
-                let c = (i as f64 + 0.5) * h;
-                assert_eq!(
-                    (0.2..=1.0).contains(&c),
-                    (a..=b).contains(&i),
-                    "h {h} voxel {i}"
-                );
-            }
-        }
-    }
 
     #[test]
     fn inline_rounding_matches_libm() {
