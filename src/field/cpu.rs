@@ -23,6 +23,7 @@ use super::{
 };
 use crate::error::Error;
 use crate::model::coverage::{h, h_prime, LocalIntegrals};
+use crate::model::quadrature::Quadrature;
 use crate::model::sensing::{sensing_in, Sensor, SensorFrame};
 
 /// Working arrays of one `local_terms_one` call, reused from call to call
@@ -128,6 +129,8 @@ pub struct CpuField {
     /// Whether the last `local_terms` ran on rayon (a big team); the
     /// deposit then runs by z-layers in parallel too (same bits).
     big_team: bool,
+    /// The quadrature of the gradient terms.
+    quadrature: Quadrature,
 }
 
 /// How many rows ahead the footprint gather prefetches the field.
@@ -179,6 +182,7 @@ impl CpuField {
             slabs: 1,
             parallel: true,
             big_team: false,
+            quadrature: Quadrature::default(),
         };
         f.resync();
         f
@@ -536,7 +540,35 @@ impl CoverageField for CpuField {
         &self.grid
     }
 
+    fn quadrature(&self) -> Quadrature {
+        self.quadrature
+    }
+
+    fn set_quadrature(&mut self, q: Quadrature) {
+        self.quadrature = q;
+    }
+
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
+        if self.quadrature == Quadrature::ByParts {
+            // TEMPORARY slow path (plain reference loop) until the fast path lands.
+            for fp in &mut self.cache {
+                fp.sensor = None;
+            }
+            let agents = views
+                .iter()
+                .map(|v| {
+                    super::reference::local_terms_reference(
+                        &self.grid,
+                        &self.q,
+                        self.target,
+                        v,
+                        Quadrature::ByParts,
+                    )
+                })
+                .collect();
+            let error = self.sub_error.iter().sum::<f64>() * self.grid.cell_volume();
+            return Ok(StepTerms { agents, error });
+        }
         // Few agents: cut each footprint into z-slabs so several cores stay
         // busy. The cut depends on the team size only, never on the thread
         // count, so the sums (and the run) are the same on any machine.

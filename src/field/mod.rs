@@ -9,6 +9,7 @@ pub mod cpu;
 pub mod footprint;
 pub mod gpu;
 pub mod grid;
+pub mod reference;
 pub mod select;
 
 pub use grid::{Grid, Subdomains};
@@ -16,6 +17,7 @@ pub use select::{open_backend, BackendKind};
 
 use crate::error::Error;
 use crate::model::coverage::LocalIntegrals;
+use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 
 /// A closed ball of map augmentation (eq. 24–26): inside it agent `i` treats
@@ -99,6 +101,14 @@ pub trait CoverageField {
 
     /// The grid this field lives on.
     fn grid(&self) -> &Grid;
+
+    /// The quadrature of the gradient terms (`model::quadrature`); a new
+    /// field starts with [`Quadrature::default`].
+    fn quadrature(&self) -> Quadrature;
+
+    /// Integrate the gradient terms of every later [`CoverageField::local_terms`]
+    /// with `q`.
+    fn set_quadrature(&mut self, q: Quadrature);
 
     /// Local terms (eq. 12, 15–21, with augmentation eq. 24–26) of every agent
     /// on the current field, and the current error `E`.

@@ -6,4 +6,5 @@ pub mod coverage;
 pub mod kinematics;
 pub mod navigation;
 pub mod planner;
+pub mod quadrature;
 pub mod sensing;

@@ -109,6 +109,9 @@ pub struct SensorFrame {
     pub axis_dtheta: [f64; 3],
     /// `∂x̂_B/∂Ψ`.
     pub axis_dpsi: [f64; 3],
+    /// The pitch axis `ω_Θ = (−sΨ, cΨ, 0)` (`∂x̂_B/∂Θ = ω_Θ × x̂_B`), for the
+    /// by-parts quadrature (`model::quadrature`).
+    pub pitch: [f64; 3],
     /// `R²`, m².
     pub range2: f64,
     /// `α`, rad.
@@ -126,6 +129,7 @@ impl SensorFrame {
             axis: camera_axis(sensor.theta, sensor.psi),
             axis_dtheta: axis_dtheta(sensor.theta, sensor.psi),
             axis_dpsi: axis_dpsi(sensor.theta, sensor.psi),
+            pitch: crate::model::quadrature::pitch_axis(sensor.psi),
             range2: sensor.range * sensor.range,
             alpha: sensor.half_angle,
             cos_alpha: sensor.half_angle.cos(),

@@ -39,6 +39,7 @@ use self::source::{kernel_source, Kernel};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
+use crate::model::quadrature::Quadrature;
 use crate::error::Error;
 use crate::model::coverage::LocalIntegrals;
 use crate::model::sensing::Sensor;
@@ -283,6 +284,8 @@ pub struct GpuField {
     pending: Option<Pending>,
     mark: Vec<u32>,
     epoch: u32,
+    /// The quadrature of the gradient terms.
+    quadrature: Quadrature,
 }
 
 fn gpu_err(what: &str, e: impl std::fmt::Display) -> Error {
@@ -632,6 +635,7 @@ impl GpuField {
             pending: None,
             mark: vec![0; m],
             epoch: 0,
+            quadrature: Quadrature::default(),
         };
         f.recompute_error()?;
         Ok(f)
@@ -943,6 +947,14 @@ impl CoverageField for GpuField {
 
     fn grid(&self) -> &Grid {
         &self.grid
+    }
+
+    fn quadrature(&self) -> Quadrature {
+        self.quadrature
+    }
+
+    fn set_quadrature(&mut self, q: Quadrature) {
+        self.quadrature = q;
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
