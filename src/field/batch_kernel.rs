@@ -140,12 +140,12 @@ impl<T: Copy + Default> Columns<T> {
 
     /// Column `c` of the points held.
     #[inline]
-    fn col(&self, c: usize) -> &[T] {
+    pub(crate) fn col(&self, c: usize) -> &[T] {
         &self.cols[c][..self.n]
     }
 
     /// Pad to a whole number of chunks with copies of `p`.
-    fn pad_with(&mut self, p: [T; 4]) {
+    pub(crate) fn pad_with(&mut self, p: [T; 4]) {
         while !self.n.is_multiple_of(LANES) {
             self.push_point(p);
         }
@@ -284,28 +284,28 @@ fn sense_grad(f: &SensorFrame, apex_s: f64, k0: f64, x: f64, y: f64, z: f64) -> 
 
 /// `S` on the camera axis at the apex, `1/(1/R² + 2/α)`.
 #[inline(always)]
-fn apex_value(f: &SensorFrame) -> f64 {
+pub(crate) fn apex_value(f: &SensorFrame) -> f64 {
     1.0 / (1.0 / f.range2 + 2.0 / f.alpha)
 }
 
 /// A chunk as an array, so that the lane loops need no bounds checks.
 #[inline(always)]
-fn lanes(c: &[f64]) -> &[f64; LANES] {
+pub(crate) fn lanes(c: &[f64]) -> &[f64; LANES] {
     c.try_into().expect("a whole chunk")
 }
 
 /// Adds the eight partial sums of `acc` in a fixed order.
 #[inline(always)]
-fn lanes_sum(acc: &[f64; LANES]) -> f64 {
+pub(crate) fn lanes_sum(acc: &[f64; LANES]) -> f64 {
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
 }
 
 /// Points per block: the per-point products of a block stay in L1.
-const BLOCK: usize = 256;
+pub(crate) const BLOCK: usize = 256;
 
 /// Adds `v` (a whole number of chunks) into the partial sums `acc`, lane by lane.
 #[inline(always)]
-fn accumulate(acc: &mut [f64; LANES], v: &[f64]) {
+pub(crate) fn accumulate(acc: &mut [f64; LANES], v: &[f64]) {
     for c in v.chunks_exact(LANES) {
         let c = lanes(c);
         for l in 0..LANES {

@@ -12,11 +12,13 @@
 
 use rayon::prelude::*;
 
+mod byparts;
 mod resume;
 
 use super::batch_kernel::{
     direction_scores, footprint_s, footprint_terms, CoveredPoints, Directions, Isa, Points,
 };
+use super::byparts_kernel::Grads;
 use super::footprint::{ball_slabs, for_each_ball_row, for_each_in_ball, front_of, Row};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
@@ -39,6 +41,11 @@ pub struct Scratch {
     cov: CoveredPoints,
     /// The augmentation balls that reach the current row.
     near: Vec<Ball>,
+    /// By parts: `∇h'` at the points of `pts`.
+    grads: Grads,
+    /// By parts: `h'` along the current row (one voxel wider on each end)
+    /// and its four neighbour rows (y−, y+, z−, z+).
+    hp: [Vec<f64>; 5],
 }
 
 thread_local! {
@@ -265,6 +272,7 @@ pub fn local_terms_one(
         pts,
         cov,
         near,
+        ..
     } = scratch;
     // Pass 1: the rows of the slab; pass 2 fills the flat arrays row by row
     // into buffers sized once (short rows make per-row overhead count).
@@ -549,26 +557,6 @@ impl CoverageField for CpuField {
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
-        if self.quadrature == Quadrature::ByParts {
-            // TEMPORARY slow path (plain reference loop) until the fast path lands.
-            for fp in &mut self.cache {
-                fp.sensor = None;
-            }
-            let agents = views
-                .iter()
-                .map(|v| {
-                    super::reference::local_terms_reference(
-                        &self.grid,
-                        &self.q,
-                        self.target,
-                        v,
-                        Quadrature::ByParts,
-                    )
-                })
-                .collect();
-            let error = self.sub_error.iter().sum::<f64>() * self.grid.cell_volume();
-            return Ok(StepTerms { agents, error });
-        }
         // Few agents: cut each footprint into z-slabs so several cores stay
         // busy. The cut depends on the team size only, never on the thread
         // count, so the sums (and the run) are the same on any machine.
@@ -590,11 +578,19 @@ impl CoverageField for CpuField {
             })
             .collect();
         let (grid, q, target, isa) = (&self.grid, &self.q[..], self.target, self.isa);
-        let lookup = &self.lookup;
+        let (lookup, quadrature) = (&self.lookup, self.quadrature);
         let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
             SCRATCH.with(|sc| {
                 let sc = &mut sc.borrow_mut();
-                local_terms_one(grid, q, target, &views[a], lookup, ks, isa, sc, fp)
+                let view = &views[a];
+                match quadrature {
+                    Quadrature::Midpoint => {
+                        local_terms_one(grid, q, target, view, lookup, ks, isa, sc, fp)
+                    }
+                    Quadrature::ByParts => byparts::local_terms_one_by_parts(
+                        grid, q, target, view, lookup, ks, isa, sc, fp,
+                    ),
+                }
             })
         };
         // Threads only pay when there is enough work: waking rayon's workers

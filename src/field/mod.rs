@@ -5,6 +5,7 @@
 //! are written once against the trait.
 
 pub mod batch_kernel;
+pub mod byparts_kernel;
 pub mod cpu;
 pub mod footprint;
 pub mod gpu;
