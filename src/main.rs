@@ -57,6 +57,9 @@ enum Command {
         /// Backends to compare, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "cpu,gpu")]
         backends: Vec<String>,
+        /// Gradient quadratures to time, comma-separated (byparts, midpoint).
+        #[arg(long, value_delimiter = ',', default_value = "byparts,midpoint")]
+        quadratures: Vec<String>,
         /// Also write the results as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -282,6 +285,10 @@ fn cmd_check(scene: PathBuf) -> Result<ExitCode, Error> {
         (sc.time.t_max / sc.time.dt).ceil(),
         sc.time.stop_error
     );
+    println!(
+        "  coverage C* {}, gradient quadrature {}",
+        sc.target, sc.quadrature
+    );
     let mut rate = 0.0;
     for (i, a) in sc.agents.iter().enumerate() {
         let fi = footprint_integral(a.range, a.half_angle, g.h);
@@ -336,6 +343,7 @@ fn cmd_adapters() -> Result<ExitCode, Error> {
 
 fn cmd_bench(
     backends: Vec<String>,
+    quadratures: Vec<String>,
     json: Option<PathBuf>,
     scenes: Vec<String>,
     scenes_dir: PathBuf,
@@ -351,6 +359,15 @@ fn cmd_bench(
                 arg: "--backends".into(),
                 msg: format!("unknown backend `{other}` (cpu, gpu)"),
             }),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let quadratures = quadratures
+        .iter()
+        .map(|q| {
+            covsim::model::quadrature::Quadrature::parse(q).ok_or_else(|| Error::Argument {
+                arg: "--quadratures".into(),
+                msg: format!("unknown quadrature `{q}` (byparts, midpoint)"),
+            })
         })
         .collect::<Result<Vec<_>, _>>()?;
     // `paper-control` names `paper-control.toml`.
@@ -374,6 +391,7 @@ fn cmd_bench(
     }
     let rows = covsim::bench::run_bench(&covsim::bench::BenchOptions {
         backends: kinds,
+        quadratures,
         scenes_dir,
         only: scenes,
         seconds,
@@ -418,11 +436,12 @@ fn main() -> ExitCode {
         Command::Adapters => cmd_adapters(),
         Command::Bench {
             backends,
+            quadratures,
             json,
             scenes,
             scenes_dir,
             seconds,
-        } => cmd_bench(backends, json, scenes, scenes_dir, seconds),
+        } => cmd_bench(backends, quadratures, json, scenes, scenes_dir, seconds),
         Command::Plot(a) => covsim::viz::cli::plot(&a).map(|_| ExitCode::SUCCESS),
         Command::Compare(a) => covsim::viz::cli::compare(&a).map(|_| ExitCode::SUCCESS),
         Command::Render(a) => covsim::viz::cli::render(&a).map(|_| ExitCode::SUCCESS),

@@ -11,6 +11,7 @@ use serde::Serialize;
 use crate::error::Error;
 use crate::field::{open_backend, BackendKind, CoverageField};
 use crate::model::planner::{best_orientation, choose_waypoint};
+use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 use crate::scene::Scene;
 use crate::sim::state::SimState;
@@ -31,6 +32,8 @@ pub struct BenchRow {
     pub scene: String,
     /// `cpu` or `gpu`.
     pub backend: String,
+    /// Quadrature of the gradient terms (`byparts`, `midpoint`).
+    pub quadrature: String,
     /// Adapter or CPU name.
     pub adapter: String,
     /// Agents.
@@ -54,6 +57,8 @@ pub struct BenchRow {
 pub struct BenchOptions {
     /// Backends to try (`cpu`, `gpu`).
     pub backends: Vec<BackendKind>,
+    /// Quadratures to time each scene and backend with.
+    pub quadratures: Vec<Quadrature>,
     /// Folder of the matrix's scenes.
     pub scenes_dir: PathBuf,
     /// Only these scenes (file names), if not empty.
@@ -138,7 +143,11 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
         }
         let scene = Scene::load(&opts.scenes_dir.join(name))?;
         let grid = scene.domain.grid();
-        for &kind in &opts.backends {
+        for (&kind, &quad) in opts
+            .backends
+            .iter()
+            .flat_map(|k| opts.quadratures.iter().map(move |q| (k, q)))
+        {
             let mut field = match open_backend(
                 kind,
                 grid.clone(),
@@ -152,12 +161,17 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                     continue;
                 }
             };
+            field.set_quadrature(quad);
             let info = field.info();
-            eprintln!("bench: {name} on {} ({}) …", info.backend, info.adapter);
+            eprintln!(
+                "bench: {name} on {} ({}), {quad} …",
+                info.backend, info.adapter
+            );
             let (sps, wp, os, steps) = bench_one(&scene, field.as_mut(), opts.seconds)?;
             rows.push(BenchRow {
                 scene: name.into(),
                 backend: info.backend,
+                quadrature: quad.name().into(),
                 adapter: info.adapter,
                 agents: scene.agents.len(),
                 voxels: grid.len(),
@@ -175,27 +189,38 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
 /// The markdown table of `rows`, with GPU/CPU ratios per scene.
 pub fn markdown(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "| scene | agents | voxels | backend | steps/s | sim s / wall s | waypoint ms | orientation ms | GPU/CPU steps |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| scene | agents | voxels | backend | quadrature | steps/s | sim s / wall s | waypoint ms | orientation ms | GPU/CPU steps | time per step vs midpoint |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
-        let cpu = rows
-            .iter()
-            .find(|c| c.scene == r.scene && c.backend == "cpu");
+        let cpu = rows.iter().find(|c| {
+            c.scene == r.scene && c.backend == "cpu" && c.quadrature == r.quadrature
+        });
         let ratio = match (r.backend.as_str(), cpu) {
             ("gpu", Some(c)) => format!("{:.2}×", r.steps_per_second / c.steps_per_second),
             _ => "—".into(),
         };
+        let mid = rows.iter().find(|c| {
+            c.scene == r.scene && c.backend == r.backend && c.quadrature == "midpoint"
+        });
+        let vs_mid = match mid {
+            Some(m) if r.quadrature != "midpoint" => {
+                format!("{:.2}×", m.steps_per_second / r.steps_per_second)
+            }
+            _ => "—".into(),
+        };
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.0} | {:.1} | {:.2} | {:.2} | {} |\n",
+            "| {} | {} | {} | {} | {} | {:.0} | {:.1} | {:.2} | {:.2} | {} | {} |\n",
             r.scene,
             r.agents,
             r.voxels,
             r.backend,
+            r.quadrature,
             r.steps_per_second,
             r.sim_seconds_per_second,
             r.waypoint_ms,
             r.orientation_ms,
-            ratio
+            ratio,
+            vs_mid
         ));
     }
     let mut adapters: Vec<String> = rows

@@ -43,9 +43,8 @@ pub struct Scratch {
     near: Vec<Ball>,
     /// By parts: `∇h'` at the points of `pts`.
     grads: Grads,
-    /// By parts: `h'` along the current row (one voxel wider on each end)
-    /// and its four neighbour rows (y−, y+, z−, z+).
-    hp: [Vec<f64>; 5],
+    /// By parts: `h'` on the x-lines of the slab and around it.
+    hp: byparts::HpLines,
 }
 
 thread_local! {

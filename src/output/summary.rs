@@ -102,6 +102,8 @@ pub struct Summary {
     pub stop_reason: String,
     /// `C*`.
     pub target: f64,
+    /// Quadrature of the gradient terms (`"byparts"`, `"midpoint"`).
+    pub quadrature: String,
     /// The grid of `field.npy`.
     pub grid: GridSummary,
     /// Agent parameters.
@@ -151,6 +153,7 @@ impl Summary {
                 .map(|(t, a)| serde_json::json!({"t": t, "amount": a})),
             stop_reason: stop_reason.into(),
             target: scene.target,
+            quadrature: scene.quadrature.name().into(),
             grid: GridSummary {
                 min: g.min,
                 voxel: g.h,

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::Error;
 use crate::field::Grid;
+use crate::model::quadrature::Quadrature;
 
 pub use validate::{parse_scene, MAX_FIELD_BYTES};
 
@@ -117,6 +118,8 @@ pub struct Scene {
     pub target: f64,
     /// Initial field path (resolved against the scene's folder).
     pub initial: Option<PathBuf>,
+    /// Quadrature of the gradient terms `a1..a5` (`[coverage] quadrature`).
+    pub quadrature: Quadrature,
     /// Time stepping.
     pub time: Time,
     /// Planner parameters.

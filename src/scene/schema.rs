@@ -44,6 +44,8 @@ pub struct CoverageKeys {
     pub target: Option<f64>,
     /// Starting field (`.npy`, relative to the scene file).
     pub initial: Option<String>,
+    /// Quadrature of the gradient terms: `"byparts"` (default) or `"midpoint"`.
+    pub quadrature: Option<String>,
 }
 
 /// `[time]`.

@@ -1,6 +1,7 @@
 //! Scene validation: every invalid value gets a one-line [`Error::Input`]
 //! naming the file, the key and what is wrong.
 
+use crate::model::quadrature::Quadrature;
 use std::path::Path;
 
 use super::schema::{AgentKeys, SceneFile};
@@ -178,6 +179,18 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
     // [coverage]
     let cov = raw.coverage.unwrap_or_default();
     let target = c.positive("coverage.target", cov.target.unwrap_or(0.5))?;
+    let quadrature = match cov.quadrature.as_deref() {
+        None => Quadrature::default(),
+        Some(name) => Quadrature::parse(name).ok_or_else(|| {
+            c.err(
+                "coverage.quadrature",
+                format!(
+                    "unknown quadrature {name:?}; expected one of {}",
+                    Quadrature::ALL.map(|q| format!("{:?}", q.name())).join(", ")
+                ),
+            )
+        })?,
+    };
     let initial = cov.initial.map(|p| {
         let base = file.parent().unwrap_or_else(|| Path::new("."));
         base.join(p)
@@ -323,6 +336,7 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         domain,
         target,
         initial,
+        quadrature,
         time,
         planner,
         agents,

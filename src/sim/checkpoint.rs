@@ -7,7 +7,9 @@
 //! incremental sums where it keeps any, the byte lengths of `metrics.csv` and
 //! `trajectory.csv` up to the last row the run had recorded *before* that step,
 //! and what identifies the run (covsim version, a fingerprint of the scene's
-//! resolved parameters, the horizon and the record interval).
+//! resolved parameters, the gradient quadrature, the horizon and the record
+//! interval). Format 2 added the quadrature; format 1 files (version 0.1,
+//! midpoint only) are refused by the format check.
 //!
 //! Layout (all integers and floats little-endian, floats as their IEEE bits):
 //!
@@ -38,6 +40,7 @@ use crate::error::Error;
 use crate::field::{IncrementalSums, Subdomains};
 use crate::model::automaton::Mode;
 use crate::model::kinematics::Command;
+use crate::model::quadrature::Quadrature;
 use crate::scene::Scene;
 
 /// File name of the checkpoint in a run directory.
@@ -45,7 +48,7 @@ pub const FILE_NAME: &str = "checkpoint";
 /// Magic bytes at the start of every checkpoint.
 pub const MAGIC: &[u8; 8] = b"COVSIMCK";
 /// Version of the layout; bumped on any change of it.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 const TRAILER: &[u8; 4] = b"END.";
 
 /// The covsim version this build writes and accepts.
@@ -60,6 +63,8 @@ pub struct Checkpoint {
     pub version: String,
     /// [`scene_fingerprint`] of the scene it was written for.
     pub fingerprint: u64,
+    /// The quadrature of the gradient terms the run used (format 2 on).
+    pub quadrature: Quadrature,
     /// The scene file of the original run, as `summary.json` names it.
     pub scene_source: String,
     /// Backend that wrote it (`"cpu"`, `"gpu"`).
@@ -109,6 +114,8 @@ pub fn scene_fingerprint(scene: &Scene) -> u64 {
     s.source = Default::default();
     s.initial = None;
     s.time.t_max = 0.0;
+    // Carried and checked on its own, for a message that names it.
+    s.quadrature = Quadrature::default();
     let mut h = Fnv::new();
     h.update(format!("{s:?}").as_bytes());
     h.0
@@ -454,6 +461,7 @@ impl<Rd: Read> HashReader<Rd> {
 /// What [`Checkpoint::meta_and_state`] encodes, decoded.
 struct Head {
     fingerprint: u64,
+    quadrature: Quadrature,
     scene_source: String,
     backend: String,
     t_max: f64,
@@ -467,6 +475,7 @@ impl Checkpoint {
     fn meta_and_state(&self) -> Vec<u8> {
         let mut e = Enc::default();
         e.u64(self.fingerprint);
+        e.u64(self.quadrature.code() as u64);
         e.str(&self.scene_source);
         e.str(&self.backend);
         e.f64(self.t_max);
@@ -624,6 +633,13 @@ impl Checkpoint {
         let decoded = (|| -> R<_> {
             let head = Head {
                 fingerprint: d.u64()?,
+                quadrature: {
+                    let c = d.u64()?;
+                    u32::try_from(c)
+                        .ok()
+                        .and_then(Quadrature::from_code)
+                        .ok_or_else(|| format!("unknown quadrature code {c}"))?
+                },
                 scene_source: d.str()?,
                 backend: d.str()?,
                 t_max: d.f64()?,
@@ -695,6 +711,7 @@ impl Checkpoint {
         Ok(Checkpoint {
             version,
             fingerprint: decoded.fingerprint,
+            quadrature: decoded.quadrature,
             scene_source: decoded.scene_source,
             backend: decoded.backend,
             t_max: decoded.t_max,
@@ -721,6 +738,16 @@ impl Checkpoint {
                     "written for another scene (fingerprint {:016x}), not {} ({fp:016x})",
                     self.fingerprint,
                     scene.source.display()
+                ),
+            ));
+        }
+        if self.quadrature != scene.quadrature {
+            return Err(bad(
+                "coverage.quadrature",
+                format!(
+                    "the checkpoint was written under quadrature {:?}, the scene asks for {:?}: a run cannot change quadrature midway",
+                    self.quadrature.name(),
+                    scene.quadrature.name()
                 ),
             ));
         }

@@ -162,6 +162,7 @@ pub fn run(
         _ => {}
     }
     copy_scene(scene, out)?;
+    field.set_quadrature(scene.quadrature);
     let mut st = SimState::new(scene, 0.0);
     let e0 = initial_error(scene, &st, field)?;
     st.e0 = e0;
@@ -235,6 +236,7 @@ pub fn resume(
     ck: Checkpoint,
     ck_path: &Path,
 ) -> Result<RunOutcome, Error> {
+    field.set_quadrature(scene.quadrature);
     if let Some(s) = &ck.sums {
         field
             .import_sums(s)
@@ -347,6 +349,7 @@ fn drive(
         Ok::<_, Error>(Checkpoint {
             version: checkpoint::covsim_version().into(),
             fingerprint: checkpoint::scene_fingerprint(scene),
+            quadrature: scene.quadrature,
             scene_source: scene_source.clone(),
             backend: info.backend.clone(),
             t_max,

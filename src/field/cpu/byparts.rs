@@ -8,7 +8,7 @@
 use super::{Footprint, Scratch, SubLookup};
 use crate::field::batch_kernel::Isa;
 use crate::field::byparts_kernel::footprint_terms_by_parts;
-use crate::field::footprint::{for_each_ball_row, front_of};
+use crate::field::footprint::{for_each_ball_row, front_of, Row};
 use crate::field::{AgentView, Ball, Grid};
 use crate::model::coverage::{h_prime, LocalIntegrals};
 use crate::model::quadrature::{by_parts_terms, central_gradient};
@@ -24,41 +24,128 @@ fn hp_at(q: &[f32], target: f64, balls: &[Ball], idx: usize, x: [f64; 3]) -> f64
     }
 }
 
-/// Writes `h'` of the voxels `i0 − pad ..= i1 + pad` of row `(j, k)` into
-/// `out` (zero for voxels outside the grid); `j`, `k` may lie outside it.
-#[allow(clippy::too_many_arguments)]
-fn hp_row(
-    grid: &Grid,
-    q: &[f32],
-    target: f64,
-    balls: &[Ball],
-    (j, k): (i64, i64),
-    (i0, i1): (usize, usize),
-    pad: usize,
-    out: &mut Vec<f64>,
-) {
-    out.clear();
-    let len = i1 - i0 + 1 + 2 * pad;
-    let (nx, ny, nz) = (grid.n[0] as i64, grid.n[1] as i64, grid.n[2] as i64);
-    if j < 0 || j >= ny || k < 0 || k >= nz {
-        out.resize(len, 0.0);
-        return;
-    }
-    let (j, k) = (j as usize, k as usize);
-    let h = grid.h;
-    let (y, z) = (
-        grid.min[1] + (j as f64 + 0.5) * h,
-        grid.min[2] + (k as f64 + 0.5) * h,
-    );
-    let base = grid.index(0, j, k);
-    for t in 0..len {
-        let i = i0 as i64 + t as i64 - pad as i64;
-        if i < 0 || i >= nx {
-            out.push(0.0);
-        } else {
-            let x = grid.min[0] + (i as f64 + 0.5) * h;
-            out.push(hp_at(q, target, balls, base + i as usize, [x, y, z]));
+/// `h'(C* − Q́_i)` on the x-lines around one slab of a footprint, each line
+/// computed once however many rows read it (a row reads its own line and
+/// its four neighbours'): zero outside the grid and inside the balls.
+#[derive(Clone, Debug, Default)]
+pub struct HpLines {
+    /// First voxel index `i` of every line, and the line length.
+    ib: i64,
+    ni: usize,
+    /// The `(j, k)` box of lines: origin and size.
+    jb: i64,
+    kb: i64,
+    nj: usize,
+    nk: usize,
+    /// Per `(j, k)` cell of the box: the line's offset in `data` (or `NONE`).
+    slot: Vec<u32>,
+    /// Per cell: the voxels `i` the rows read (the rest of the line stays 0).
+    need: Vec<(i64, i64)>,
+    data: Vec<f64>,
+    /// Balls near the current line.
+    near: Vec<Ball>,
+}
+
+const NONE: u32 = u32::MAX;
+
+/// `h'(w)` for a finite `w`, the same bits as `model::coverage::h_prime`
+/// (whose `max` also handles NaN, which keeps it from vectorizing).
+#[inline(always)]
+fn h_prime_finite(w: f64) -> f64 {
+    let m = if w > 0.0 { w } else { 0.0 };
+    3.0 * m * m
+}
+
+impl HpLines {
+    /// Lines for `rows` and their neighbour rows.
+    #[inline(always)] // compiled with the gather's instruction set
+    fn build(&mut self, grid: &Grid, q: &[f32], target: f64, balls: &[Ball], rows: &[Row]) {
+        self.data.clear();
+        let Some(first) = rows.first() else {
+            return;
+        };
+        let (mut i_lo, mut i_hi) = (first.i0, first.i1);
+        let (mut j_lo, mut j_hi, mut k_lo, mut k_hi) = (first.j, first.j, first.k, first.k);
+        for r in rows {
+            i_lo = i_lo.min(r.i0);
+            i_hi = i_hi.max(r.i1);
+            j_lo = j_lo.min(r.j);
+            j_hi = j_hi.max(r.j);
+            k_lo = k_lo.min(r.k);
+            k_hi = k_hi.max(r.k);
         }
+        self.ib = i_lo as i64 - 1;
+        self.ni = i_hi - i_lo + 3;
+        self.jb = j_lo as i64 - 1;
+        self.kb = k_lo as i64 - 1;
+        self.nj = j_hi - j_lo + 3;
+        self.nk = k_hi - k_lo + 3;
+        self.slot.clear();
+        self.slot.resize(self.nj * self.nk, NONE);
+        self.need.clear();
+        self.need.resize(self.nj * self.nk, (i64::MAX, i64::MIN));
+        let (nj, ni) = (self.nj, self.ni);
+        for r in rows {
+            let (cj, ck) = ((r.j as i64 - self.jb) as usize, (r.k as i64 - self.kb) as usize);
+            for (dj, dk, pad) in [(1, 1, 1), (0, 1, 0), (2, 1, 0), (1, 0, 0), (1, 2, 0)] {
+                let c = (ck + dk - 1) * nj + cj + dj - 1;
+                self.slot[c] = 0; // marked; assigned below
+                let n = &mut self.need[c];
+                n.0 = n.0.min(r.i0 as i64 - pad);
+                n.1 = n.1.max(r.i1 as i64 + pad);
+            }
+        }
+        let (nx, ny, nz) = (grid.n[0] as i64, grid.n[1] as i64, grid.n[2] as i64);
+        let h = grid.h;
+        let mut lines = 0usize;
+        for sl in self.slot.iter_mut().filter(|sl| **sl != NONE) {
+            *sl = (lines * ni) as u32;
+            lines += 1;
+        }
+        self.data.resize(lines * ni, 0.0);
+        for c in 0..self.slot.len() {
+            if self.slot[c] == NONE {
+                continue;
+            }
+            let off = self.slot[c] as usize;
+            let (j, k) = (self.jb + (c % nj) as i64, self.kb + (c / nj) as i64);
+            if j < 0 || j >= ny || k < 0 || k >= nz {
+                continue;
+            }
+            let (a, b) = (self.need[c].0.max(0), self.need[c].1.min(nx - 1));
+            let base = grid.index(0, j as usize, k as usize);
+            let qs = &q[base + a as usize..=base + b as usize];
+            let d0 = off + (a - self.ib) as usize;
+            let dst = &mut self.data[d0..d0 + qs.len()];
+            for (d, &v) in dst.iter_mut().zip(qs) {
+                *d = h_prime_finite(target - v as f64);
+            }
+            let (y, z) = (
+                grid.min[1] + (j as f64 + 0.5) * h,
+                grid.min[2] + (k as f64 + 0.5) * h,
+            );
+            self.near.clear();
+            self.near.extend(balls.iter().filter(|bl| {
+                let (by, bz) = (y - bl.centre[1], z - bl.centre[2]);
+                by * by + bz * bz <= bl.radius * bl.radius
+            }));
+            if !self.near.is_empty() {
+                for (t, d) in dst.iter_mut().enumerate() {
+                    let x = grid.min[0] + ((a + t as i64) as f64 + 0.5) * h;
+                    if self.near.iter().any(|bl| bl.contains([x, y, z])) {
+                        *d = 0.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// `h'` of voxels `i0 − pad ..` of line `(j, k)` (a line `build` made).
+    #[inline]
+    fn line(&self, j: i64, k: i64, i0: usize, pad: usize) -> &[f64] {
+        let c = (k - self.kb) as usize * self.nj + (j - self.jb) as usize;
+        let off = self.slot[c] as usize + (i0 as i64 - pad as i64 - self.ib) as usize;
+        &self.data[off..]
     }
 }
 
@@ -78,9 +165,56 @@ pub fn local_terms_one_by_parts(
     scratch: &mut Scratch,
     fp: &mut Footprint,
 ) -> LocalIntegrals {
+    let fr = SensorFrame::new(&view.sensor);
+    fp.sensor = Some(view.sensor);
+    let args = (grid, q, target, view, lookup, ks);
+    match isa {
+        // SAFETY: `Isa::Avx2`/`Avx512` come from `Isa::detect` or
+        // `Isa::available`, which check that the CPU has the feature.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
+        _ => gather(args, &fr, scratch, fp),
+    }
+    let Scratch {
+        pts, cov, grads, ..
+    } = scratch;
+    let Footprint { s_u, s_c, .. } = fp;
+    let mut terms = footprint_terms_by_parts(isa, &fr, pts, grads, s_u);
+    crate::field::batch_kernel::footprint_s(isa, &fr, cov, s_c);
+    terms.add(&face_terms(grid, q, target, view, &fr, ks));
+    terms.scaled(grid.cell_volume())
+}
+
+/// What the gather reads: grid, field, target, agent, subdomain lookup, slab.
+type GatherArgs<'a> = (
+    &'a Grid,
+    &'a [f32],
+    f64,
+    &'a AgentView,
+    &'a SubLookup,
+    (usize, usize),
+);
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gather_avx2(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
+    gather(args, fr, scratch, fp)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
+    gather(args, fr, scratch, fp)
+}
+
+/// The footprint gather of one slab: points, gradients, split and deposit
+/// lists (padded to whole chunks), into `scratch` and `fp`.
+#[inline(always)]
+fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
+    let (grid, q, target, view, lookup, ks) = args;
     let s = &view.sensor;
-    let fr = SensorFrame::new(s);
-    fp.sensor = Some(*s);
     let Scratch {
         rows,
         pts,
@@ -106,68 +240,138 @@ pub fn local_terms_one_by_parts(
         idx_c,
         ..
     } = fp;
-    idx_u.clear();
-    sub_u.clear();
-    idx_c.clear();
     pts.clear();
     grads.clear();
     cov.clear();
-    let [hc, hym, hyp, hzm, hzp] = hp;
+    let (mut nu, mut nc) = (0usize, 0usize); // entries of idx_u (and sub_u), idx_c
+    hp.build(grid, q, target, &view.balls, rows);
+    let inv = 0.5 / h; // central_gradient's factor
     for row in rows.iter() {
-        // Balls that can hold a voxel of this row or of its four neighbour rows.
         near.clear();
         near.extend(view.balls.iter().filter(|b| {
             let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
-            let r = b.radius + 1.5 * h;
-            by * by + bz * bz <= r * r
+            by * by + bz * bz <= b.radius * b.radius
         }));
         let (j, k) = (row.j as i64, row.k as i64);
-        let span = (row.i0, row.i1);
-        hp_row(grid, q, target, near, (j, k), span, 1, hc);
-        hp_row(grid, q, target, near, (j - 1, k), span, 0, hym);
-        hp_row(grid, q, target, near, (j + 1, k), span, 0, hyp);
-        hp_row(grid, q, target, near, (j, k - 1), span, 0, hzm);
-        hp_row(grid, q, target, near, (j, k + 1), span, 0, hzp);
         let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
-        let sub_row = lookup.row(row.j, row.k);
-        for (t, i) in (row.i0..=row.i1).enumerate() {
-            let idx = row.base + i;
-            let xc = grid.min[0] + (i as f64 + 0.5) * h;
-            let x = xc - s.p[0];
-            let inball = !near.is_empty() && near.iter().any(|b| b.contains([xc, row.y, row.z]));
-            let w = if inball {
-                -1.0
-            } else {
-                target - q[idx] as f64
-            };
-            let g = central_gradient(
-                [hc[t], hym[t], hzm[t]],
-                [hc[t + 2], hyp[t], hzp[t]],
-                h,
-            );
-            if w > 0.0 || g != [0.0; 3] {
-                pts.push(x, dy, dz, w);
-                grads.push_point([g[0], g[1], g[2], 0.0]);
-                idx_u.push(idx as u32);
-                sub_u.push(sub_row + lookup.x[i]);
-            } else {
-                cov.push([x, dy, dz], fr.range2);
-                idx_c.push(idx as u32);
+        let qrow = &q[row.base + row.i0..=row.base + row.i1];
+        let m = qrow.len();
+        let hc = &hp.line(j, k, row.i0, 1)[..m + 2];
+        let (hym, hyp) = (&hp.line(j - 1, k, row.i0, 0)[..m], &hp.line(j + 1, k, row.i0, 0)[..m]);
+        let (hzm, hzp) = (&hp.line(j, k - 1, row.i0, 0)[..m], &hp.line(j, k + 1, row.i0, 0)[..m]);
+        for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c] {
+            if v.len() < nu.max(nc) + m {
+                v.resize(nu.max(nc) + m, 0);
             }
         }
+        let base = (row.base + row.i0) as u32;
+        let sub_row = lookup.row(row.j, row.k);
+        let xsub = &lookup.x[row.i0..=row.i1];
+        let (mut a, mut b) = (0usize, 0usize);
+        {
+            let [ux, uy, uz, uw] = pts.slots(m);
+            let [gx, gy, gz, _] = grads.slots(m);
+            let [cx, cy, cz, cc] = cov.slots(m);
+            let (ux, uy, uz, uw) = (&mut ux[..m], &mut uy[..m], &mut uz[..m], &mut uw[..m]);
+            let (gx, gy, gz) = (&mut gx[..m], &mut gy[..m], &mut gz[..m]);
+            let (cx, cy, cz, cc) = (&mut cx[..m], &mut cy[..m], &mut cz[..m], &mut cc[..m]);
+            let (iu, su) = (&mut idx_u[nu..nu + m], &mut sub_u[nu..nu + m]);
+            let ic = &mut idx_c[nc..nc + m];
+            // ∇h' (model::quadrature::central_gradient, same operations);
+            // a voxel weighs if uncovered or next to an uncovered one.
+            let keep = |w: f64, g: (f64, f64, f64)| {
+                (w > 0.0) | (g.0 != 0.0) | (g.1 != 0.0) | (g.2 != 0.0)
+            };
+            let mut n_keep = 0usize;
+            for t in 0..m {
+                let g = (
+                    (hc[t + 2] - hc[t]) * inv,
+                    (hyp[t] - hym[t]) * inv,
+                    (hzp[t] - hzm[t]) * inv,
+                );
+                (gx[t], gy[t], gz[t]) = g;
+                n_keep += keep(target - qrow[t] as f64, g) as usize;
+            }
+            let i0 = row.i0 as u32;
+            let x_of = |t: usize| grid.min[0] + ((i0 + t as u32) as f64 + 0.5) * h - s.p[0];
+            let (range2, yz2) = (fr.range2, dy * dy + dz * dz);
+            if n_keep == m {
+                // Every voxel weighs (early in a run): fill in bulk.
+                for (t, v) in ux.iter_mut().enumerate() {
+                    *v = x_of(t);
+                }
+                uy.fill(dy);
+                uz.fill(dz);
+                for (v, &qv) in uw.iter_mut().zip(qrow) {
+                    *v = target - qv as f64;
+                }
+                for (t, v) in iu.iter_mut().enumerate() {
+                    *v = base + t as u32;
+                }
+                for (v, &x) in su.iter_mut().zip(xsub) {
+                    *v = sub_row + x;
+                }
+                a = m;
+            } else if n_keep == 0 {
+                for (t, (v, c)) in cx.iter_mut().zip(cc.iter_mut()).enumerate() {
+                    let x = x_of(t);
+                    *v = x as f32;
+                    *c = (range2 - (x * x + yz2)) as f32;
+                }
+                cy.fill(dy as f32);
+                cz.fill(dz as f32);
+                for (t, v) in ic.iter_mut().enumerate() {
+                    *v = base + t as u32;
+                }
+                b = m;
+            } else {
+                for t in 0..m {
+                    let x = x_of(t);
+                    let w = target - qrow[t] as f64;
+                    let kt = keep(w, (gx[t], gy[t], gz[t]));
+                    // Compacts in place: a ≤ t, so slot t is read before written.
+                    ux[a] = x;
+                    uy[a] = dy;
+                    uz[a] = dz;
+                    uw[a] = w;
+                    (gx[a], gy[a], gz[a]) = (gx[t], gy[t], gz[t]);
+                    iu[a] = base + t as u32;
+                    su[a] = sub_row + xsub[t];
+                    cx[b] = x as f32;
+                    cy[b] = dy as f32;
+                    cz[b] = dz as f32;
+                    cc[b] = (range2 - (x * x + yz2)) as f32;
+                    ic[b] = base + t as u32;
+                    a += kt as usize;
+                    b += !kt as usize;
+                }
+            }
+            if !near.is_empty() {
+                // Augmented voxels: Q́ = Q + C*, so they never weigh (their
+                // ∇h' already saw the balls).
+                for (w, &idx) in uw[..a].iter_mut().zip(&iu[..a]) {
+                    let t = (idx - base) as usize;
+                    let xc = grid.min[0] + ((row.i0 + t) as f64 + 0.5) * h;
+                    if near.iter().any(|bl| bl.contains([xc, row.y, row.z])) {
+                        *w = -1.0;
+                    }
+                }
+            }
+        }
+        pts.advance(a);
+        grads.advance(a);
+        cov.advance(b);
+        nu += a;
+        nc += b;
     }
-    fp.n_u = idx_u.len();
-    fp.n_c = idx_c.len();
+    fp.n_u = nu;
+    fp.n_c = nc;
     let Footprint { s_u, s_c, .. } = fp;
     pts.pad(far);
     grads.pad_with([0.0; 4]);
     cov.pad(far, fr.range2);
     s_u.resize(pts.len(), 0.0);
     s_c.resize(cov.len(), 0.0);
-    let mut terms = footprint_terms_by_parts(isa, &fr, pts, grads, s_u);
-    crate::field::batch_kernel::footprint_s(isa, &fr, cov, s_c);
-    terms.add(&face_terms(grid, q, target, view, &fr, ks));
-    terms.scaled(grid.cell_volume())
 }
 
 /// The ghost-layer voxels just outside `D` (not yet times `h³`): at a ghost
