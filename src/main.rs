@@ -73,6 +73,35 @@ enum Command {
         #[arg(long, default_value_t = 3.0)]
         seconds: f64,
     },
+    /// Grid-convergence study of a scene: runs it at several voxel sizes, time
+    /// steps and quadratures and writes a report with t_90, t_99, chatter and
+    /// first-step bias (docs/convergence.md).
+    Study {
+        /// Scene file (TOML).
+        #[arg(default_value = "scenes/paper-control.toml")]
+        scene: PathBuf,
+        /// Voxel edges, m, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "1,0.5,0.25")]
+        voxels: Vec<f64>,
+        /// Time steps, s, comma-separated; the first runs at every voxel size.
+        #[arg(long, value_delimiter = ',', default_value = "0.1,0.05")]
+        dts: Vec<f64>,
+        /// The extra time steps run only at voxels of at least this edge, m.
+        #[arg(long, default_value_t = 0.5)]
+        dt_voxel_min: f64,
+        /// Quadratures, comma-separated (byparts, midpoint).
+        #[arg(long, value_delimiter = ',', default_value = "byparts,midpoint")]
+        quadratures: Vec<String>,
+        /// Window of the chatter count, s.
+        #[arg(long, default_value_t = 300.0)]
+        window: f64,
+        /// Folder for the member runs.
+        #[arg(long, default_value = "runs/convergence")]
+        runs: PathBuf,
+        /// The report to write (figures go to its folder's img/).
+        #[arg(long, default_value = "docs/convergence.md")]
+        out: PathBuf,
+    },
     /// Plot a run: RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png.
     Plot(covsim::viz::cli::PlotArgs),
     /// Overlay the error and effort curves of several runs; print a table.
@@ -442,6 +471,48 @@ fn main() -> ExitCode {
             scenes_dir,
             seconds,
         } => cmd_bench(backends, quadratures, json, scenes, scenes_dir, seconds),
+        Command::Study {
+            scene,
+            voxels,
+            dts,
+            dt_voxel_min,
+            quadratures,
+            window,
+            runs,
+            out,
+        } => (|| {
+            let quadratures = quadratures
+                .iter()
+                .map(|q| {
+                    covsim::model::quadrature::Quadrature::parse(q).ok_or_else(|| Error::Argument {
+                        arg: "--quadratures".into(),
+                        msg: format!("unknown quadrature `{q}` (byparts, midpoint)"),
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            for (name, v) in [("--voxels", &voxels), ("--dts", &dts)] {
+                if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+                    return Err(Error::Argument {
+                        arg: name.into(),
+                        msg: "give positive numbers".into(),
+                    });
+                }
+            }
+            positive_arg("--window", Some(window))?;
+            let o = covsim::viz::study::StudyOptions {
+                scene,
+                runs_dir: runs,
+                out,
+                voxels,
+                dts,
+                dt_voxel_min,
+                quadratures,
+                window,
+            };
+            let rows = covsim::viz::study::write_study(&o)?;
+            eprintln!("study: {} configurations, report {}", rows.len(), o.out.display());
+            Ok(ExitCode::SUCCESS)
+        })(),
         Command::Plot(a) => covsim::viz::cli::plot(&a).map(|_| ExitCode::SUCCESS),
         Command::Compare(a) => covsim::viz::cli::compare(&a).map(|_| ExitCode::SUCCESS),
         Command::Render(a) => covsim::viz::cli::render(&a).map(|_| ExitCode::SUCCESS),

@@ -24,6 +24,7 @@ pub mod plots;
 pub mod report;
 pub mod rundir;
 pub mod slice;
+pub mod study;
 pub mod vti;
 
 pub use vti::write_vti;
