@@ -26,7 +26,9 @@ struct Grid {
 
 // One agent: its sensor, its apex as an integer voxel anchor plus a small
 // fractional offset (p = min + (anchor + 1/2) h + frac), its augmentation
-// balls and the voxel box [b0, b0 + bn) of its sensing ball.
+// balls and the voxel box [b0, b0 + bn) of its sensing ball (for the by-parts
+// local_terms, the box with the ghost layer, voxel v of it being voxel v - 1 of
+// the grid: ghost_box in src/field/gpu/layout.rs).
 // Keep in sync with AgentRec in src/field/gpu/layout.rs.
 struct AgentRec {
     sensor: Sensor,
@@ -113,6 +115,20 @@ fn in_box(b0: vec3<u32>, bn: vec3<u32>, g: vec3<u32>) -> bool {
 // Whether the centre of voxel g lies in the closed ball b.
 fn in_ball(b: BallRec, g: vec3<u32>) -> bool {
     return margin(b.r2_hi, b.r2_lo, offset_to(b.anchor, b.frac, g)) >= 0.0;
+}
+
+// Signed voxel coordinates (the by-parts quadrature visits the ghost layer
+// just outside the grid, coordinates -1 and n along an axis).
+
+// Whether the signed voxel g lies in the grid.
+fn in_grid_i(g: vec3<i32>) -> bool {
+    return all(g >= vec3<i32>(0)) && all(vec3<u32>(g) < grid.n);
+}
+
+// offset_to for a signed voxel g (possibly outside the grid).
+fn offset_to_i(anchor: vec3<i32>, frac: vec3<f32>, g: vec3<i32>) -> Offset {
+    let l = vec3<f32>(g - anchor) * grid.h;
+    return Offset(l - frac, dot(l, l), dot(frac, 2.0 * l - frac));
 }
 
 // Origin voxel of subdomain j (j = (sz msy + sy) msx + sx).

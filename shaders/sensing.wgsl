@@ -44,8 +44,9 @@ struct Sensor {
     // R^2 = range_sq_hi + range_sq_lo (f32 pair of the f64 value).
     range_sq_hi: f32,
     range_sq_lo: f32,
-    _pad0: f32,
-    _pad1: f32,
+    // The pitch axis w_Theta = (-sPsi, cPsi, 0) without its zero z, host-computed
+    // in f64 (pitch_axis in src/model/quadrature.rs; the by-parts quadrature).
+    pitch: vec2<f32>,
 }
 
 // A voxel centre relative to a point: r = l - f with l = n h the lattice part

@@ -510,7 +510,11 @@ fn main() -> ExitCode {
                 window,
             };
             let rows = covsim::viz::study::write_study(&o)?;
-            eprintln!("study: {} configurations, report {}", rows.len(), o.out.display());
+            eprintln!(
+                "study: {} configurations, report {}",
+                rows.len(),
+                o.out.display()
+            );
             Ok(ExitCode::SUCCESS)
         })(),
         Command::Plot(a) => covsim::viz::cli::plot(&a).map(|_| ExitCode::SUCCESS),

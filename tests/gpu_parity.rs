@@ -6,9 +6,13 @@
 //!
 //! Tolerances (the GPU computes in f32 and sums workgroup partials in f64; the
 //! CPU computes in f64), each with the worst value seen on llvmpipe:
-//! - local terms, the 7 reductions: |Δ| ≤ 1e-6 |value| + 5e-5 Σ|term| (7e-6),
-//!   against the CPU kernel run on exactly the GPU's field (a1..a5 are sums
-//!   with cancellation, SPEC §2, so they are judged against Σ|term|);
+//! - local terms, the 7 reductions, under each quadrature (`Quadrature::ALL`,
+//!   the same tolerance): |Δ| ≤ 1e-6 |value| + 5e-5 Σ|term| (7e-6; by parts
+//!   4e-6), against the CPU kernel run on exactly the GPU's field (a1..a5 are
+//!   sums with cancellation, SPEC §2, so they are judged against Σ|term|, the
+//!   sum of the absolute values of the quadrature's own integrands: `h'∇_pS`
+//!   etc. for midpoint, `S∇h'` etc. over D and its ghost layer for by parts);
+//!   with footprints across faces of D and augmentation balls cutting them;
 //! - field after several deposits: per voxel |ΔQ| ≤ 1e-6 + 2e-6 |Q| (1e-6 abs.);
 //! - E, incremental each step and full: relative 1e-6 (5e-8), including a field
 //!   at E/E0 ≈ 4e-11;
@@ -23,9 +27,11 @@ use std::f64::consts::PI;
 use covsim::field::cpu::CpuField;
 use covsim::field::footprint::for_each_in_ball;
 use covsim::field::gpu::{test_adapter_or_skip, GpuField, GpuOptions};
+use covsim::field::reference::{centre_of, deficit, grad_h_prime, in_grid};
 use covsim::field::{AgentView, Ball, CoverageField, Grid, StepTerms};
 use covsim::model::coverage::{h_prime, h_second, LocalIntegrals};
-use covsim::model::sensing::{sensing_grad, Sensor};
+use covsim::model::quadrature::{by_parts_terms, pitch_axis, Quadrature};
+use covsim::model::sensing::{sensing, sensing_grad, Sensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -141,9 +147,17 @@ fn comps(li: &LocalIntegrals) -> [f64; 7] {
     ]
 }
 
-/// `Σ |term|` of each of the 7 reductions of `local_terms_one` over the
-/// footprint (times h³): the scale of the f32 rounding of the GPU's terms.
-fn l1_terms(g: &Grid, q: &[f32], target: f64, v: &AgentView) -> [f64; 7] {
+/// `Σ |term|` of each of the 7 reductions of `quad` over the footprint
+/// (times h³): the scale of the f32 rounding of the GPU's terms.
+fn l1_terms(g: &Grid, q: &[f32], target: f64, v: &AgentView, quad: Quadrature) -> [f64; 7] {
+    match quad {
+        Quadrature::Midpoint => l1_midpoint(g, q, target, v),
+        Quadrature::ByParts => l1_by_parts(g, q, target, v, false),
+    }
+}
+
+/// [`l1_terms`] of the midpoint form (`local_terms_one`): `Σ|h'∇_pS|`, ….
+fn l1_midpoint(g: &Grid, q: &[f32], target: f64, v: &AgentView) -> [f64; 7] {
     let s = &v.sensor;
     let mut m = [0.0f64; 7];
     for_each_in_ball(g, s.p, s.range, |idx, x| {
@@ -172,21 +186,111 @@ fn l1_terms(g: &Grid, q: &[f32], target: f64, v: &AgentView) -> [f64; 7] {
     m.map(|x| x * g.cell_volume())
 }
 
+/// [`l1_terms`] of the by-parts form (`local_terms_reference`): `Σ|S g|`,
+/// `Σ|S ω_Θ·(r⃗ × g)|`, `Σ|S ẑ·(r⃗ × g)|` over the voxels of D and its ghost
+/// layer, `Σ|h''S²|`, `Σ|h'S|` over D; with `ghost_only` the first five over
+/// the ghost layer alone (and the last two zero).
+fn l1_by_parts(g: &Grid, q: &[f32], target: f64, v: &AgentView, ghost_only: bool) -> [f64; 7] {
+    let s = &v.sensor;
+    let pitch = pitch_axis(s.psi);
+    let span = |a: usize| {
+        let lo = ((s.p[a] - s.range - g.min[a]) / g.h).floor() as i64 - 1;
+        let hi = ((s.p[a] + s.range - g.min[a]) / g.h).ceil() as i64 + 1;
+        let n = g.n[a] as i64;
+        lo.clamp(-1, n)..=hi.clamp(-1, n)
+    };
+    let mut m = [0.0f64; 7];
+    for k in span(2) {
+        for j in span(1) {
+            for i in span(0) {
+                let u = [i, j, k];
+                let x = centre_of(g, u);
+                let sv = sensing(s, x);
+                let inside = in_grid(g, u);
+                if sv <= 0.0 || (ghost_only && inside) {
+                    continue;
+                }
+                if inside {
+                    let w = deficit(g, q, target, &v.balls, u);
+                    if w > 0.0 {
+                        m[5] += (h_second(w) * sv * sv).abs();
+                        m[6] += (h_prime(w) * sv).abs();
+                    }
+                }
+                let gr = grad_h_prime(g, q, target, &v.balls, u);
+                let r = [x[0] - s.p[0], x[1] - s.p[1], x[2] - s.p[2]];
+                let (gp, th, ps) = by_parts_terms(sv, gr, r, pitch);
+                for a in 0..3 {
+                    m[a] += gp[a].abs();
+                }
+                m[3] += th.abs();
+                m[4] += ps.abs();
+            }
+        }
+    }
+    m.map(|x| x * g.cell_volume())
+}
+
 const NAMES: [&str; 7] = [
     "grad_x", "grad_y", "grad_z", "d_theta", "d_psi", "a0", "h1_s",
 ];
 
-/// Compares the local terms and E; returns the worst error of the terms
+/// Worst errors seen: of each local term relative to its `Σ|term|`, per
+/// quadrature (in `Quadrature::ALL` order), and the relative error of E.
+#[derive(Clone, Copy, Debug, Default)]
+struct Worst {
+    terms: [[f64; 7]; 2],
+    e: f64,
+}
+
+impl Worst {
+    fn merge(&mut self, o: &Worst) {
+        for (a, b) in self.terms.iter_mut().zip(&o.terms) {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x = x.max(*y);
+            }
+        }
+        self.e = self.e.max(o.e);
+    }
+
+    /// The worst over the terms of every quadrature.
+    fn terms_max(&self) -> f64 {
+        self.terms.iter().flatten().cloned().fold(0.0, f64::max)
+    }
+
+    /// Per quadrature and component, for the log.
+    fn report(&self) -> String {
+        Quadrature::ALL
+            .iter()
+            .zip(&self.terms)
+            .map(|(q, t)| {
+                let c: Vec<String> = NAMES
+                    .iter()
+                    .zip(t)
+                    .map(|(n, x)| format!("{n} {x:.1e}"))
+                    .collect();
+                format!("{q}: {}", c.join(", "))
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    }
+}
+
+fn quad_index(q: Quadrature) -> usize {
+    Quadrature::ALL.iter().position(|&x| x == q).unwrap()
+}
+
+/// Compares the local terms and E; returns the worst error of each term
 /// relative to `Σ|term|` and the relative error of E; panics beyond the tolerances.
-fn compare_terms(what: &str, cpu: &StepTerms, gpu: &StepTerms, l1: &[[f64; 7]]) -> (f64, f64) {
+fn compare_terms(what: &str, cpu: &StepTerms, gpu: &StepTerms, l1: &[[f64; 7]]) -> ([f64; 7], f64) {
     assert_eq!(cpu.agents.len(), gpu.agents.len());
-    let mut worst = 0.0f64;
+    let mut worst = [0.0f64; 7];
     for (a, (c, g)) in cpu.agents.iter().zip(&gpu.agents).enumerate() {
         let (c, g) = (comps(c), comps(g));
         for k in 0..7 {
             let diff = (g[k] - c[k]).abs();
             let rel = diff / l1[a][k].max(1e-300);
-            worst = worst.max(rel);
+            worst[k] = worst[k].max(rel);
             assert!(
                 diff <= RTOL_TERMS * c[k].abs() + RTOL_L1 * l1[a][k],
                 "{what}: agent {a} {}: cpu {} gpu {} (Σ|term| {}, rel. to it {rel:.2e})",
@@ -207,9 +311,11 @@ fn compare_terms(what: &str, cpu: &StepTerms, gpu: &StepTerms, l1: &[[f64; 7]]) 
     (worst, e_rel)
 }
 
-/// The local terms of `v` on the GPU, compared with the CPU kernel on exactly
-/// the GPU's field (kernel parity, tight), and E with that of the CPU twin
-/// `cpu`, which ran the same deposits on its own f64-rounded field.
+/// The local terms of `v` on the GPU under each quadrature, compared with the
+/// CPU kernel under the same quadrature on exactly the GPU's field (kernel
+/// parity, tight), and E with that of the CPU twin `cpu`, which ran the same
+/// deposits on its own f64-rounded field. Returns the CPU twin's terms under
+/// the last quadrature of `Quadrature::ALL`, in which both fields are left.
 fn terms_both(
     what: &str,
     target: f64,
@@ -217,26 +323,40 @@ fn terms_both(
     cpu: &mut CpuField,
     gpu: &mut GpuField,
     v: &[AgentView],
-) -> (StepTerms, (f64, f64)) {
+) -> (StepTerms, Worst) {
     let g = cpu.grid().clone();
-    let tg = gpu.local_terms(v).unwrap();
-    let tc = cpu.local_terms(v).unwrap();
-    let q = gpu.read_field().unwrap();
-    let mut reference = CpuField::new(g.clone(), target, side, Some(q));
-    let l1: Vec<[f64; 7]> = v
-        .iter()
-        .map(|v| l1_terms(&g, reference.values(), target, v))
-        .collect();
-    let tr = reference.local_terms(v).unwrap();
-    let w = compare_terms(what, &tr, &tg, &l1);
-    let e_rel = (tg.error - tc.error).abs() / tc.error;
-    assert!(
-        e_rel <= RTOL_E,
-        "{what}: E of the CPU twin {} gpu {} (rel {e_rel:.2e})",
-        tc.error,
-        tg.error
-    );
-    (tc, (w.0, w.1.max(e_rel)))
+    let mut reference = None;
+    let mut worst = Worst::default();
+    let mut last = None;
+    for quad in Quadrature::ALL {
+        gpu.set_quadrature(quad);
+        cpu.set_quadrature(quad);
+        let tg = gpu.local_terms(v).unwrap();
+        let tc = cpu.local_terms(v).unwrap();
+        // The GPU's field once its pending deposit has run.
+        let reference = reference.get_or_insert_with(|| {
+            let q = gpu.read_field().unwrap();
+            CpuField::new(g.clone(), target, side, Some(q))
+        });
+        reference.set_quadrature(quad);
+        let l1: Vec<[f64; 7]> = v
+            .iter()
+            .map(|v| l1_terms(&g, reference.values(), target, v, quad))
+            .collect();
+        let tr = reference.local_terms(v).unwrap();
+        let (wt, we) = compare_terms(&format!("{what} ({quad})"), &tr, &tg, &l1);
+        let e_rel = (tg.error - tc.error).abs() / tc.error;
+        assert!(
+            e_rel <= RTOL_E,
+            "{what}: E of the CPU twin {} gpu {} (rel {e_rel:.2e})",
+            tc.error,
+            tg.error
+        );
+        worst.terms[quad_index(quad)] = wt;
+        worst.e = worst.e.max(we).max(e_rel);
+        last = Some(tc);
+    }
+    (last.unwrap(), worst)
 }
 
 fn compare_fields(what: &str, cpu: &[f32], gpu: &[f32]) -> f64 {
@@ -279,10 +399,10 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
 
     let mut ag = agents(&mut rng, g, 5, 6.0 * g.h.max(0.7));
     let dt = 0.4;
-    let (mut wt, mut we) = (0.0f64, 0.0f64);
+    let mut worst = Worst::default();
     for step in 0..5 {
         let v = views(&mut rng, &ag);
-        let (tc, (a, b)) = terms_both(
+        let (tc, w) = terms_both(
             &format!("{what} step {step}"),
             target,
             side,
@@ -291,8 +411,7 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
             &v,
         );
         assert!(tc.agents.iter().any(|a| a.h1_s > 0.0 && a.grad_p[0] != 0.0));
-        wt = wt.max(a);
-        we = we.max(b);
+        worst.merge(&w);
         let sensors: Vec<Sensor> = ag.iter().map(|(s, _)| *s).collect();
         cpu.deposit(&sensors, dt).unwrap();
         gpu.deposit(&sensors, dt).unwrap();
@@ -306,7 +425,7 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
         moved(&mut rng, &mut ag, 1.5 * g.h);
     }
     let v = views(&mut rng, &ag);
-    let (_, (a, b)) = terms_both(
+    let (_, w) = terms_both(
         &format!("{what} final"),
         target,
         side,
@@ -314,8 +433,8 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
         &mut gpu,
         &v,
     );
-    wt = wt.max(a);
-    we = we.max(b);
+    worst.merge(&w);
+    let (wt, we) = (worst.terms_max(), worst.e);
 
     let fc = cpu.read_field().unwrap();
     let fg = gpu.read_field().unwrap();
@@ -340,6 +459,7 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
          covered {ws:.2e}, orientation {wo:.2e}; chunks {:?}",
         gpu.chunk_plan()
     );
+    eprintln!("{what}: worst rel. local terms {}", worst.report());
 }
 
 fn compare_sums(what: &str, cpu: &mut CpuField, gpu: &mut GpuField, balls: &[Ball]) -> f64 {
@@ -464,6 +584,197 @@ fn refuses_a_slab_larger_than_a_binding() {
     assert!(e.contains("5760 bytes"), "{e}");
 }
 
+/// The local terms of `views` on a GPU field and a CPU field holding the same
+/// `q`, under each quadrature; panics beyond the tolerances, returns the worst errors.
+fn local_parity(
+    what: &str,
+    g: &Grid,
+    target: f64,
+    q: &[f32],
+    views: &[AgentView],
+) -> Option<(Worst, [StepTerms; 2])> {
+    let mut gpu = open_gpu(g, target, 2, q, &GpuOptions::default())?;
+    let mut cpu = CpuField::new(g.clone(), target, 2, Some(q.to_vec()));
+    let mut worst = Worst::default();
+    let mut out = Vec::new();
+    for quad in Quadrature::ALL {
+        gpu.set_quadrature(quad);
+        cpu.set_quadrature(quad);
+        let tg = gpu.local_terms(views).unwrap();
+        let tc = cpu.local_terms(views).unwrap();
+        let l1: Vec<[f64; 7]> = views
+            .iter()
+            .map(|v| l1_terms(g, q, target, v, quad))
+            .collect();
+        let (wt, we) = compare_terms(&format!("{what} ({quad})"), &tc, &tg, &l1);
+        worst.terms[quad_index(quad)] = wt;
+        worst.e = worst.e.max(we);
+        out.push(tg);
+    }
+    eprintln!("{what}: worst rel. local terms {}", worst.report());
+    let out: [StepTerms; 2] = out.try_into().ok().unwrap();
+    Some((worst, out))
+}
+
+fn sensor(p: [f64; 3], theta: f64, psi: f64, range: f64, alpha_deg: f64) -> Sensor {
+    Sensor {
+        p,
+        theta,
+        psi,
+        range,
+        half_angle: alpha_deg.to_radians(),
+    }
+}
+
+/// By parts, footprints across faces, edges and a corner of D: the ghost layer
+/// (the jump of the zero-extended `h'` at ∂D) carries a good share of the
+/// gradient terms, and the GPU's ghost voxels agree with the reference's. One
+/// apex sits just outside D with a single ghost voxel in range, where the
+/// midpoint terms vanish and only the by-parts face term is left.
+#[test]
+fn parity_footprint_across_faces_of_d() {
+    for (h, seed) in [(1.0, 31u64), (0.5, 32)] {
+        let min = [10.0, -5.0, 3.0];
+        let n = if h < 1.0 { [40, 36, 32] } else { [30, 26, 22] };
+        let g = grid(n, h, min);
+        let target = 0.5;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut q = random_field(&mut rng, &g, 0.0, 0.8 * target as f32 * 2.0);
+        // Under C* next to the lone ghost voxel of the last agent.
+        q[g.index(0, 10, 7)] = 0.1;
+        let ext: [f64; 3] = std::array::from_fn(|a| n[a] as f64 * h);
+        let mid: [f64; 3] = std::array::from_fn(|a| min[a] + 0.5 * ext[a]);
+        let r = 8.0 * h.max(0.7);
+        let views: Vec<AgentView> = vec![
+            // Three voxels inside the face x = min, looking out through it.
+            sensor(
+                [min[0] + 3.1 * h, mid[1] + 0.3, mid[2] - 0.2],
+                0.1,
+                PI,
+                r,
+                60.0,
+            ),
+            // Outside D below the face y = min, looking in, tilted: a cap in D.
+            sensor([mid[0], min[1] - 4.4 * h, mid[2]], 0.3, 0.5 * PI, r, 75.0),
+            // Near the far corner, looking out along the diagonal and up.
+            sensor(
+                [
+                    min[0] + ext[0] - 2.3 * h,
+                    min[1] + ext[1] - 1.7 * h,
+                    min[2] + ext[2] - 2.6 * h,
+                ],
+                -0.5,
+                0.25 * PI,
+                r,
+                90.0,
+            ),
+            // On the face z = min, looking along it and a little down, a ball cutting it.
+            sensor([mid[0] - 1.0, mid[1], min[2] + 0.2 * h], 0.3, 0.3, r, 60.0),
+            // Just outside x = min on a row of voxel centres: one ghost voxel in range.
+            sensor(
+                [min[0] - 0.6 * h, min[1] + 10.5 * h, min[2] + 7.5 * h],
+                0.0,
+                0.0,
+                0.8 * h,
+                60.0,
+            ),
+        ]
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| AgentView {
+            sensor: s,
+            balls: if i == 3 {
+                vec![Ball {
+                    centre: [s.p[0] + 0.4 * r, s.p[1] - 0.2 * r, s.p[2]],
+                    radius: 0.4 * r,
+                }]
+            } else {
+                Vec::new()
+            },
+        })
+        .collect();
+        // The case is what it claims: the ghost layer carries a share of Σ|S g|.
+        for (i, v) in views.iter().enumerate() {
+            let all = l1_by_parts(&g, &q, target, v, false);
+            let ghost = l1_by_parts(&g, &q, target, v, true);
+            let share = ghost[..3].iter().sum::<f64>() / all[..3].iter().sum::<f64>();
+            eprintln!("h={h} agent {i}: ghost share of Σ|S g| {share:.3}");
+            assert!(share > 0.02, "h={h} agent {i}: ghost share {share}");
+        }
+        let what = format!("faces h={h}");
+        let Some((_, [by_parts, midpoint])) = local_parity(&what, &g, target, &q, &views) else {
+            return;
+        };
+        assert_eq!(Quadrature::ALL[0], Quadrature::ByParts);
+        // The apex outside D with one ghost voxel in range: no midpoint term, and
+        // by parts grad_p = S (h'(voxel 0) − 0) / 2h along +x only (times h³).
+        let (m, b) = (&midpoint.agents[4], &by_parts.agents[4]);
+        assert_eq!(comps(m), [0.0; 7], "{what}");
+        let (x, y, z) = (b.grad_p[0], b.grad_p[1], b.grad_p[2]);
+        assert!(x > 0.0 && y == 0.0 && z == 0.0, "{what}: {:?}", b.grad_p);
+        assert_eq!((b.a0, b.h1_s), (0.0, 0.0), "{what}");
+    }
+}
+
+/// Augmentation balls whose surfaces cut the footprint (one around the axis
+/// half-way out, one holding the apex, one off to a side), under each
+/// quadrature: by parts, the cut is a jump of `h'` that the central
+/// differences see from both sides.
+#[test]
+fn parity_augmentation_ball_cuts_the_footprint() {
+    let g = grid([40, 36, 30], 1.0, [-20.0, 4.0, 100.0]);
+    let target = 0.3;
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let q = random_field(&mut rng, &g, 0.0, 0.8 * target as f32 * 2.0);
+    let c = [0.0, 22.0, 115.0];
+    let r = 9.0;
+    let axis = |t: f64, p: f64| covsim::model::sensing::camera_axis(t, p);
+    // (Θ, Ψ, α, ball centre along the axis and across it in units of R, radius
+    // in R): half-way along the axis, at the apex, off the axis.
+    let cases = [
+        (0.2, 0.4, 75.0, 0.5, [0.0; 3], 0.35),
+        (-0.7, 2.0, 60.0, 0.0, [0.0; 3], 0.5),
+        (1.0, -2.5, 90.0, 0.4, [0.3, -0.4, 0.2], 0.45),
+    ];
+    let views: Vec<AgentView> = cases
+        .iter()
+        .enumerate()
+        .map(|(i, &(theta, psi, alpha, along, across, rad))| {
+            let p = [
+                c[0] + 3.0 * i as f64 - 3.0,
+                c[1] + 1.7 * i as f64,
+                c[2] - 0.4,
+            ];
+            let a = axis(theta, psi);
+            let centre = std::array::from_fn(|k| p[k] + r * (along * a[k] + across[k]));
+            AgentView {
+                sensor: sensor(p, theta, psi, r, alpha),
+                balls: vec![Ball {
+                    centre,
+                    radius: rad * r,
+                }],
+            }
+        })
+        .collect();
+    // Each ball holds part of the footprint's voxels, not all, not none.
+    for (i, v) in views.iter().enumerate() {
+        let (mut inside, mut total) = (0usize, 0usize);
+        for_each_in_ball(&g, v.sensor.p, v.sensor.range, |_, x| {
+            if sensing(&v.sensor, x) > 0.0 {
+                total += 1;
+                inside += v.balls[0].contains(x) as usize;
+            }
+        });
+        let f = inside as f64 / total as f64;
+        eprintln!("agent {i}: {inside} of {total} footprint voxels in the ball");
+        assert!(
+            f > 0.05 && f < 0.8,
+            "agent {i}: ball holds {f:.2} of the footprint"
+        );
+    }
+    local_parity("ball cuts", &g, target, &q, &views);
+}
+
 /// E stays meaningful near full coverage: a field within 2e-4 of C* (40 % of
 /// the voxels already covered), E/E0 ≈ 1e-11, compared through several deposits.
 #[test]
@@ -533,9 +844,14 @@ fn small_error_incremental_and_full() {
     // E is a function of Q alone: a field restarted from the saved Q agrees bit for bit.
     let q = gpu.read_field().unwrap();
     let mut again = open_gpu(&g, target, 6, &q, &GpuOptions::default()).unwrap();
-    let ta = again.local_terms(&v).unwrap();
-    assert_eq!(ta.error.to_bits(), tg.error.to_bits());
-    assert_eq!(ta.agents, tg.agents);
+    for quad in Quadrature::ALL {
+        gpu.set_quadrature(quad);
+        again.set_quadrature(quad);
+        let tg = gpu.local_terms(&v).unwrap();
+        let ta = again.local_terms(&v).unwrap();
+        assert_eq!(ta.error.to_bits(), tg.error.to_bits());
+        assert_eq!(ta.agents, tg.agents, "{quad}");
+    }
 }
 
 /// Subdomain sums with full subdomains (by the field and by balls) and partial ones.

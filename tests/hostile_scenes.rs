@@ -115,6 +115,16 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
             v(&["coverage.target"]),
         ),
         (
+            "unknown quadrature",
+            with("target = 0.5", "target = 0.5\nquadrature = \"simpson\""),
+            v(&["coverage.quadrature", "simpson", "byparts", "midpoint"]),
+        ),
+        (
+            "quadrature not a string",
+            with("target = 0.5", "target = 0.5\nquadrature = 1"),
+            v(&["coverage.quadrature"]),
+        ),
+        (
             "syntax",
             with("min = [0.0, 0.0, 0.0]", "min = [0.0, 0.0"),
             v(&["line"]),

@@ -1,13 +1,15 @@
-//! The local-terms kernel on every backend: its gradients are the exact
-//! derivatives of the discretized objective `Σ h'(w) S h³` (finite differences
-//! of the kernel's own `∫ h' S` in the agent's position, pitch and yaw), and
-//! map augmentation zeroes every term once the neighbour's ball swallows the
-//! footprint (the limit of Theorem 1).
+//! The local-terms kernel on every backend: under the midpoint quadrature its
+//! gradients are the exact derivatives of the discretized objective
+//! `Σ h'(w) S h³` (finite differences of the kernel's own `∫ h' S` in the
+//! agent's position, pitch and yaw), and map augmentation zeroes every term
+//! once the neighbour's ball swallows the footprint (the limit of Theorem 1);
+//! under by parts it leaves only the lattice's band at the ball's surface.
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 mod common;
 
 use covsim::field::{AgentView, Ball, Grid};
+use covsim::model::quadrature::Quadrature;
 use covsim::model::sensing::Sensor;
 
 /// Covered (`Q = C*`) except a smooth dent `w = 0.3 (1 − (ρ/2)²)²` of radius
@@ -48,6 +50,7 @@ fn gradients_are_derivatives_of_the_discrete_objective() {
     let ax = base.axis();
     let c = [0, 1, 2].map(|a| base.p[a] + 3.2 * ax[a] + if a == 2 { 1.0 } else { 0.0 });
     for (name, mut f) in common::all_backends(&grid, 0.5, 4, Some(dent(&grid, c))) {
+        f.set_quadrature(Quadrature::Midpoint);
         let mut h1s = |s: Sensor| -> (f64, covsim::model::coverage::LocalIntegrals) {
             let t = f
                 .local_terms(&[AgentView {
@@ -127,44 +130,48 @@ fn augmentation_ball_over_the_footprint_zeroes_the_terms() {
         range: 6.0,
         half_angle: 1.5,
     };
-    for (name, mut f) in common::all_backends(&grid, 0.5, 5, None) {
-        let free = f
-            .local_terms(&[AgentView {
-                sensor: s,
-                balls: vec![],
-            }])
-            .unwrap()
-            .agents[0];
-        assert!(free.h1_s > 0.1, "{name}: {free:?}");
-        // A neighbour 7 m away (r_i + r_j = 7): its ball of radius R + 7 = 13 covers the footprint.
-        let ball = Ball {
-            centre: [s.p[0] + 7.0, s.p[1], s.p[2]],
-            radius: 13.0,
-        };
-        let hemmed = f
-            .local_terms(&[AgentView {
-                sensor: s,
-                balls: vec![ball],
-            }])
-            .unwrap()
-            .agents[0];
-        assert_eq!(hemmed.h1_s, 0.0, "{name}: {hemmed:?}");
-        assert_eq!(hemmed.grad_p, [0.0; 3]);
-        // A ball over the front of the footprint removes part of it, not all.
-        let half = Ball {
-            centre: [s.p[0] + 6.0, s.p[1], s.p[2]],
-            radius: 6.0,
-        };
-        let part = f
-            .local_terms(&[AgentView {
-                sensor: s,
-                balls: vec![half],
-            }])
-            .unwrap()
-            .agents[0];
-        assert!(
-            part.h1_s > 0.0 && part.h1_s < free.h1_s,
-            "{name}: {part:?} vs {free:?}"
-        );
+    for (backend, mut f) in common::all_backends(&grid, 0.5, 5, None) {
+        for quad in Quadrature::ALL {
+            f.set_quadrature(quad);
+            let name = format!("{backend} {quad}");
+            let terms = |f: &mut Box<dyn covsim::field::CoverageField>, balls: Vec<Ball>| {
+                f.local_terms(&[AgentView { sensor: s, balls }])
+                    .unwrap()
+                    .agents[0]
+            };
+            let free = terms(&mut f, vec![]);
+            assert!(free.h1_s > 0.1, "{name}: {free:?}");
+            // A neighbour 7 m away (r_i + r_j = 7): its ball of radius R + 7 = 13 covers the footprint.
+            let ball = Ball {
+                centre: [s.p[0] + 7.0, s.p[1], s.p[2]],
+                radius: 13.0,
+            };
+            let hemmed = terms(&mut f, vec![ball]);
+            assert_eq!(hemmed.h1_s, 0.0, "{name}: {hemmed:?}");
+            match quad {
+                Quadrature::Midpoint => assert_eq!(hemmed.grad_p, [0.0; 3], "{name}"),
+                // By parts sees h' jump at the ball's surface within one voxel
+                // of the footprint's rim (the lattice's central difference of
+                // the objective, tests/quadrature.rs): the gradient points away
+                // from the neighbour, towards uncovered space.
+                Quadrature::ByParts => {
+                    let g = hemmed.grad_p;
+                    assert!(
+                        g[0] < 0.0 && g[0].abs() >= g[1].abs() && g[0].abs() >= g[2].abs(),
+                        "{name}: {g:?}"
+                    );
+                }
+            }
+            // A ball over the front of the footprint removes part of it, not all.
+            let half = Ball {
+                centre: [s.p[0] + 6.0, s.p[1], s.p[2]],
+                radius: 6.0,
+            };
+            let part = terms(&mut f, vec![half]);
+            assert!(
+                part.h1_s > 0.0 && part.h1_s < free.h1_s,
+                "{name}: {part:?} vs {free:?}"
+            );
+        }
     }
 }

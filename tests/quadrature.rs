@@ -106,14 +106,26 @@ fn by_parts_converges_to_the_continuum_inside_and_across_a_face() {
             let g = box_grid(h);
             let q = sample(&g, &prior);
             let mut f = CpuField::new(g.clone(), 0.5, 1, Some(q.clone()));
-            let e = rel_error(command(&terms(&mut f, Quadrature::ByParts, &view(s)), &s), reference);
-            let em = rel_error(command(&terms(&mut f, Quadrature::Midpoint, &view(s)), &s), reference);
+            let e = rel_error(
+                command(&terms(&mut f, Quadrature::ByParts, &view(s)), &s),
+                reference,
+            );
+            let em = rel_error(
+                command(&terms(&mut f, Quadrature::Midpoint, &view(s)), &s),
+                reference,
+            );
             eprintln!("{name}: h = {h} m: by parts {e:.2e}, midpoint {em:.2e}");
             errors.push(e);
             if h == 1.0 {
-                assert!(e <= 0.05, "{name}: by parts at h = 1 m is {e:.3} off the continuum");
+                assert!(
+                    e <= 0.05,
+                    "{name}: by parts at h = 1 m is {e:.3} off the continuum"
+                );
                 // Why by parts is the default: the midpoint sum is not within 5 %.
-                assert!(em > 0.05, "{name}: midpoint error {em} (expected the artefact)");
+                assert!(
+                    em > 0.05,
+                    "{name}: midpoint error {em} (expected the artefact)"
+                );
             }
         }
         // Observed (issue 10's study): 4.4e-3, 1.3e-3, 2e-4 inside and
@@ -121,7 +133,10 @@ fn by_parts_converges_to_the_continuum_inside_and_across_a_face() {
         let order = |a: f64, b: f64| (a / b).log2();
         let (o1, o2) = (order(errors[0], errors[1]), order(errors[1], errors[2]));
         eprintln!("{name}: observed orders {o1:.2}, {o2:.2}");
-        assert!(o1 >= 1.5 && o2 >= 1.5, "{name}: orders {o1:.2}, {o2:.2} ({errors:?})");
+        assert!(
+            o1 >= 1.5 && o2 >= 1.5,
+            "{name}: orders {o1:.2}, {o2:.2} ({errors:?})"
+        );
     }
 }
 
@@ -240,7 +255,11 @@ fn rotations_and_translations_are_transports_of_s() {
         let scale = 1.0 + sg.dp.iter().map(|v| v.abs()).sum::<f64>() * 10.0;
         let th = dot(cross(pitch_axis(s.psi)), sg.dp);
         let ps = dot(cross([0.0, 0.0, 1.0]), sg.dp);
-        assert!((th - sg.dtheta).abs() <= 1e-9 * scale, "{th} vs {}", sg.dtheta);
+        assert!(
+            (th - sg.dtheta).abs() <= 1e-9 * scale,
+            "{th} vs {}",
+            sg.dtheta
+        );
         assert!((ps - sg.dpsi).abs() <= 1e-9 * scale, "{ps} vs {}", sg.dpsi);
         let e = 1e-6;
         for a in 0..3 {
@@ -345,4 +364,95 @@ fn the_fast_cpu_path_matches_the_reference_loop() {
         assert!(bits.windows(2).all(|w| w[0] == w[1]), "{quad}: ISAs differ");
         assert!(want[0][1] != 0.0 && want[2][4] != 0.0, "nothing to test");
     }
+}
+
+#[test]
+fn no_chatter_in_local_mode() {
+    // The quick scene's first 150 s, every step recorded: by parts flies
+    // smoothly; the midpoint sum flips the sign of the velocity at voxel
+    // faces (the artefact of issue 10: ~50 % of steps on the paper's trial).
+    use covsim::scene::Scene;
+    use covsim::sim::run::{run, RunOptions};
+    use covsim::viz::study::{chatter_fraction, read_commands};
+    let tmp = tempfile::tempdir().unwrap();
+    let mut fractions = Vec::new();
+    for quad in [Quadrature::ByParts, Quadrature::Midpoint] {
+        let mut sc = Scene::load(&common::scene_path("quick.toml")).unwrap();
+        sc.quadrature = quad;
+        let out = tmp.path().join(quad.name());
+        let mut opts = RunOptions::new(&out);
+        (opts.record_every, opts.quiet, opts.t_max) = (sc.time.dt, true, Some(150.0));
+        let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None);
+        run(
+            &sc,
+            &mut f,
+            &opts,
+            &std::sync::atomic::AtomicBool::new(false),
+        )
+        .unwrap();
+        let rows = read_commands(&out.join("trajectory.csv")).unwrap();
+        let local_steps: usize = rows
+            .iter()
+            .map(|r| r.iter().filter(|c| c.local).count())
+            .sum();
+        assert!(
+            local_steps > 1000,
+            "{quad}: only {local_steps} local-mode rows"
+        );
+        fractions.push(chatter_fraction(&rows, 150.0, 0.2).unwrap());
+    }
+    eprintln!(
+        "chatter: by parts {:.3}, midpoint {:.3}",
+        fractions[0], fractions[1]
+    );
+    assert!(fractions[0] <= 0.05, "by parts chatters: {}", fractions[0]);
+    assert!(
+        fractions[1] > 0.1,
+        "midpoint: {} (expected the artefact)",
+        fractions[1]
+    );
+}
+
+/// FNV-1a 64.
+fn fnv(bytes: &[u8]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+#[test]
+fn midpoint_reproduces_version_0_1_bit_for_bit() {
+    // The quick scene to full coverage under `quadrature = "midpoint"`,
+    // recorded every 0.1 s: the final field and trajectory.csv hash to what
+    // covsim 0.1 (commit 4705387, midpoint only) wrote for the same run.
+    use covsim::scene::Scene;
+    use covsim::sim::run::{run, RunOptions};
+    let tmp = tempfile::tempdir().unwrap();
+    let mut sc = Scene::load(&common::scene_path("quick.toml")).unwrap();
+    sc.quadrature = Quadrature::Midpoint;
+    let mut opts = RunOptions::new(tmp.path());
+    (opts.record_every, opts.quiet) = (0.1, true);
+    let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None);
+    run(
+        &sc,
+        &mut f,
+        &opts,
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+    .unwrap();
+    let q: Vec<u8> = f.values().iter().flat_map(|v| v.to_le_bytes()).collect();
+    let traj = std::fs::read(tmp.path().join("trajectory.csv")).unwrap();
+    assert_eq!(
+        fnv(&q),
+        0x993f_f943_1314_f0fa,
+        "final field differs from 0.1"
+    );
+    assert_eq!(
+        fnv(&traj),
+        0xe4f2_7678_3cbd_dd92,
+        "trajectory.csv differs from 0.1"
+    );
 }

@@ -84,6 +84,27 @@ fn sensing_mirrors_the_rust_module() {
     }
 }
 
+#[test]
+fn local_terms_mirrors_the_quadrature_module() {
+    // The by-parts voxel formula under the names of src/model/quadrature.rs.
+    let m = validate(&kernel_source(Kernel::LocalTerms, 1, 1), "local_terms");
+    let names: Vec<&str> = m
+        .functions
+        .iter()
+        .filter_map(|(_, f)| f.name.as_deref())
+        .collect();
+    for f in [
+        "central_gradient",
+        "by_parts_terms",
+        "in_grid_i",
+        "offset_to_i",
+    ] {
+        assert!(names.contains(&f), "missing WGSL function {f}: {names:?}");
+    }
+    let body = Kernel::LocalTerms.body();
+    assert!(body.contains("eq. 15-21 by parts") && body.contains("src/model/quadrature.rs"));
+}
+
 /// Size and member offsets of the WGSL struct `name` in `m`.
 fn wgsl_layout(m: &naga::Module, name: &str) -> (u32, Vec<(String, u32)>) {
     let mut layouter = naga::proc::Layouter::default();
@@ -115,7 +136,8 @@ fn records_match_their_rust_twins() {
         &kernel_source(Kernel::OrientationScores, 1, 1),
         "orientation_scores",
     );
-    let cases: [Case; 9] = [
+    let dep = validate(&kernel_source(Kernel::Deposit, 1, 1), "deposit");
+    let cases: [Case; 10] = [
         (
             &lt,
             "Grid",
@@ -143,6 +165,7 @@ fn records_match_their_rust_twins() {
                 ("cos_half", 44),
                 ("range_sq_hi", 48),
                 ("range_sq_lo", 52),
+                ("pitch", 56),
             ],
         ),
         (
@@ -173,6 +196,17 @@ fn records_match_their_rust_twins() {
         ),
         (
             &lt,
+            "ItemParams",
+            size_of::<ItemParams>(),
+            &[
+                ("n_items", 0),
+                ("wg_per_item", 4),
+                ("dt", 8),
+                ("quadrature", 12),
+            ],
+        ),
+        (
+            &dep,
             "ItemParams",
             size_of::<ItemParams>(),
             &[("n_items", 0), ("wg_per_item", 4), ("dt", 8)],
@@ -214,6 +248,8 @@ fn records_match_their_rust_twins() {
         }
     }
     // The Rust side's own offsets (the same table).
+    assert_eq!(std::mem::offset_of!(SensorRec, pitch), 56);
+    assert_eq!(std::mem::offset_of!(ItemParams, quadrature), 12);
     assert_eq!(std::mem::offset_of!(AgentRec, frac), 80);
     assert_eq!(std::mem::offset_of!(OrientParams, n_balls), 140);
     assert_eq!(std::mem::offset_of!(GridUniform, c_up), 44);

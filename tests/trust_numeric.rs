@@ -16,6 +16,15 @@ fn an_overflowing_gain_stops_the_run_with_a_named_non_finite_command() {
         "gains = [1e308, 1e308, 1e308, 0.05, 0.05]",
     );
     assert!(text.contains("1e308"));
+    // Agent 1 low enough that its footprint crosses the floor z = 0: the
+    // first command is non-zero on the empty field (on a uniform field away
+    // from the faces of D the by-parts gradient is exactly zero).
+    let text = text.replacen(
+        "position = [12.0, 20.0, 10.0]",
+        "position = [12.0, 20.0, 3.0]",
+        1,
+    );
+    assert!(text.contains("[12.0, 20.0, 3.0]"));
     let sc = tmp.path().join("overflow.toml");
     std::fs::write(&sc, text).unwrap();
     let out = tmp.path().join("out");

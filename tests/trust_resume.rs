@@ -230,6 +230,29 @@ fn checkpoint_of_another_scene_is_refused() {
 }
 
 #[test]
+fn checkpoint_under_another_quadrature_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (dir, copy) = base_run(tmp.path());
+    let text = std::fs::read_to_string(scene("quick.toml")).unwrap();
+    let other = tmp.path().join("midpoint.toml");
+    let changed = text.replace("target = 0.5", "target = 0.5\nquadrature = \"midpoint\"");
+    assert_ne!(changed, text);
+    std::fs::write(&other, changed).unwrap();
+    let o = covsim(&{
+        let mut a = resume_args(&dir, &[]);
+        a.insert(1, other.display().to_string());
+        a
+    });
+    let ck = dir.join("checkpoint").display().to_string();
+    assert_refused(
+        &o,
+        &[&ck, "coverage.quadrature", "byparts", "midpoint"],
+        "other quadrature",
+    );
+    assert_untouched(&dir, &copy);
+}
+
+#[test]
 fn checkpoint_of_another_version_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let (dir, copy) = base_run(tmp.path());

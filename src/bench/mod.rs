@@ -192,16 +192,16 @@ pub fn markdown(rows: &[BenchRow]) -> String {
         "| scene | agents | voxels | backend | quadrature | steps/s | sim s / wall s | waypoint ms | orientation ms | GPU/CPU steps | time per step vs midpoint |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
-        let cpu = rows.iter().find(|c| {
-            c.scene == r.scene && c.backend == "cpu" && c.quadrature == r.quadrature
-        });
+        let cpu = rows
+            .iter()
+            .find(|c| c.scene == r.scene && c.backend == "cpu" && c.quadrature == r.quadrature);
         let ratio = match (r.backend.as_str(), cpu) {
             ("gpu", Some(c)) => format!("{:.2}×", r.steps_per_second / c.steps_per_second),
             _ => "—".into(),
         };
-        let mid = rows.iter().find(|c| {
-            c.scene == r.scene && c.backend == r.backend && c.quadrature == "midpoint"
-        });
+        let mid = rows
+            .iter()
+            .find(|c| c.scene == r.scene && c.backend == r.backend && c.quadrature == "midpoint");
         let vs_mid = match mid {
             Some(m) if r.quadrature != "midpoint" => {
                 format!("{:.2}×", m.steps_per_second / r.steps_per_second)

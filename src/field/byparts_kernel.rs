@@ -115,12 +115,7 @@ fn terms_avx2(f: &SensorFrame, pts: &Points, grads: &Grads, s_out: &mut [f32]) -
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn terms_avx512(
-    f: &SensorFrame,
-    pts: &Points,
-    grads: &Grads,
-    s_out: &mut [f32],
-) -> LocalIntegrals {
+fn terms_avx512(f: &SensorFrame, pts: &Points, grads: &Grads, s_out: &mut [f32]) -> LocalIntegrals {
     terms_impl(f, pts, grads, s_out)
 }
 

@@ -556,6 +556,15 @@ impl CoverageField for CpuField {
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
+        self.local_terms_where(views, &vec![true; views.len()])
+    }
+
+    fn local_terms_where(
+        &mut self,
+        views: &[AgentView],
+        need: &[bool],
+    ) -> Result<StepTerms, Error> {
+        assert_eq!(need.len(), views.len(), "one flag per view");
         // Few agents: cut each footprint into z-slabs so several cores stay
         // busy. The cut depends on the team size only, never on the thread
         // count, so the sums (and the run) are the same on any machine.
@@ -582,13 +591,21 @@ impl CoverageField for CpuField {
             SCRATCH.with(|sc| {
                 let sc = &mut sc.borrow_mut();
                 let view = &views[a];
-                match quadrature {
-                    Quadrature::Midpoint => {
+                match (quadrature, need[a]) {
+                    (Quadrature::Midpoint, _) => {
                         local_terms_one(grid, q, target, view, lookup, ks, isa, sc, fp)
                     }
-                    Quadrature::ByParts => byparts::local_terms_one_by_parts(
+                    (Quadrature::ByParts, true) => byparts::local_terms_one_by_parts(
                         grid, q, target, view, lookup, ks, isa, sc, fp,
                     ),
+                    // ê and a0 are the same voxel sums under both
+                    // quadratures: the midpoint gather is the cheaper one.
+                    (Quadrature::ByParts, false) => LocalIntegrals {
+                        grad_p: [0.0; 3],
+                        d_theta: 0.0,
+                        d_psi: 0.0,
+                        ..local_terms_one(grid, q, target, view, lookup, ks, isa, sc, fp)
+                    },
                 }
             })
         };

@@ -115,6 +115,20 @@ pub trait CoverageField {
     /// on the current field, and the current error `E`.
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error>;
 
+    /// [`CoverageField::local_terms`] where agent `i`'s gradient terms
+    /// (`grad_p`, `d_theta`, `d_psi`) are needed only if `need[i]`: a backend
+    /// may then skip them and leave them zero (an agent outside local mode
+    /// needs `ê` for its guards, not `a1..a5`). `ê`, `a0` and `E` are always
+    /// computed. The default computes everything.
+    fn local_terms_where(
+        &mut self,
+        views: &[AgentView],
+        need: &[bool],
+    ) -> Result<StepTerms, Error> {
+        let _ = need;
+        self.local_terms(views)
+    }
+
     /// `Q ← Q + dt Σ_i S(q_i, ·)` (eq. 6, explicit Euler in time).
     fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error>;
 

@@ -120,12 +120,7 @@ pub fn local_terms_reference(
                         }
                         let g = grad_h_prime(grid, q, target, &view.balls, v);
                         let r = [x[0] - s.p[0], x[1] - s.p[1], x[2] - s.p[2]];
-                        let (gp, th, ps) = by_parts_terms(sv, g, r, f.pitch);
-                        for a in 0..3 {
-                            li.grad_p[a] += gp[a];
-                        }
-                        li.d_theta += th;
-                        li.d_psi += ps;
+                        li.add_gradient(by_parts_terms(sv, g, r, f.pitch));
                     }
                 }
             }

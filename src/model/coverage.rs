@@ -56,6 +56,16 @@ impl LocalIntegrals {
         self.h1_s += o.h1_s;
     }
 
+    /// Add a share of the gradient terms: `grad_p += gp`, `d_theta += th`,
+    /// `d_psi += ps` (e.g. one voxel's `model::quadrature::by_parts_terms`).
+    pub fn add_gradient(&mut self, (gp, th, ps): ([f64; 3], f64, f64)) {
+        for (a, g) in self.grad_p.iter_mut().zip(gp) {
+            *a += g;
+        }
+        self.d_theta += th;
+        self.d_psi += ps;
+    }
+
     /// Scale every component (the voxel volume `h³`).
     pub fn scaled(mut self, f: f64) -> LocalIntegrals {
         for a in 0..3 {

@@ -186,7 +186,9 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
                 "coverage.quadrature",
                 format!(
                     "unknown quadrature {name:?}; expected one of {}",
-                    Quadrature::ALL.map(|q| format!("{:?}", q.name())).join(", ")
+                    Quadrature::ALL
+                        .map(|q| format!("{:?}", q.name()))
+                        .join(", ")
                 ),
             )
         })?,

@@ -185,7 +185,21 @@ pub fn decide(
             balls: balls[i].clone(),
         })
         .collect();
-    let terms = field.local_terms(&views)?;
+    // a1..a5 only matter in local mode, or where a guard can enter it this
+    // step (global and scan enter local only at their target).
+    let need: Vec<bool> = (0..n)
+        .map(|i| {
+            let (ag, a) = (&st.agents[i], &scene.agents[i]);
+            let at = || at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2]);
+            match ag.mode {
+                Mode::Local => true,
+                Mode::Global => ag.waypoint.is_some() && at(),
+                Mode::Scan => at(),
+                Mode::Hold => false,
+            }
+        })
+        .collect();
+    let terms = field.local_terms_where(&views, &need)?;
     if !terms.error.is_finite() {
         return Err(Error::NonFinite {
             quantity: "field error E".into(),

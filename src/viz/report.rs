@@ -1,6 +1,6 @@
 //! The reproduction report (`covsim report`): regenerates
 //! `docs/reproduction.md` from the run directories of the paper's three
-//! trials, next to the paper's table (SPEC §3).
+//! trials, next to the paper's table (docs/model.md, "Defaults").
 //!
 //! [`write_report`] expects `RUNS/paper-control`, `RUNS/paper-trial1` and
 //! `RUNS/paper-trial2`. For each one present it runs the plots, copies them to
@@ -39,7 +39,7 @@ pub struct PaperTrial {
     pub effort_pct: [f64; 3],
 }
 
-/// The paper's table (SPEC §3).
+/// The paper's table (docs/model.md, "Defaults").
 pub const PAPER: [PaperTrial; 3] = [
     PaperTrial {
         key: "paper-control",
@@ -119,7 +119,7 @@ fn local_share_until(run: &RunData, t1: f64) -> Vec<f64> {
 }
 
 /// A scene value from `scene.toml` as text: `agent_defaults` keys fall back
-/// from the first agent, then to SPEC's default.
+/// from the first agent, then to the documented default.
 fn scene_value(
     scene: Option<&toml::Table>,
     section: &str,
@@ -250,9 +250,33 @@ fn render_markdown(
     );
     let _ = writeln!(
         s,
-        "Scenario (SPEC §3): 3 agents, domain 200 × 200 × 100 m, C* = 0.5, R = 10 m, r = 3.5 m, \
+        "Scenario (docs/model.md): 3 agents, domain 200 × 200 × 100 m, C* = 0.5, R = 10 m, r = 3.5 m, \
          Λ1 = 1, k_u = k_v = k_w = 0.07, k_r = k_s = 0.015, ε = (0.05, 0.1, 0.01).\n"
     );
+    // The gradient quadrature each run used (summary.json; absent before 0.2).
+    let quads: Vec<String> = runs
+        .iter()
+        .flatten()
+        .map(|r| {
+            std::fs::read_to_string(r.dir.join("summary.json"))
+                .ok()
+                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                .and_then(|v| v["quadrature"].as_str().map(String::from))
+                .unwrap_or_else(|| "midpoint (no quadrature in summary.json)".into())
+        })
+        .collect();
+    if let Some(q) = quads.first() {
+        let same = quads.iter().all(|x| x == q);
+        let _ = writeln!(
+            s,
+            "Gradient quadrature (docs/model.md, docs/convergence.md): {}.\n",
+            if same {
+                format!("`{q}`")
+            } else {
+                format!("mixed: {quads:?}")
+            }
+        );
+    }
 
     // Times.
     let _ = writeln!(s, "## Error reduction times\n");
@@ -465,10 +489,10 @@ fn render_markdown(
     let scene = scene_run.and_then(|r| read_scene(&r.dir));
     let src = match (&scene, scene_run) {
         (Some(_), Some(r)) => format!("from `{}`", r.dir.join("scene.toml").display()),
-        _ => "SPEC §3 defaults (no scene.toml in the run directories)".to_string(),
+        _ => "the documented defaults (no scene.toml in the run directories)".to_string(),
     };
-    let _ = writeln!(s, "Values {src}; SPEC §3 explains each choice.\n");
-    let _ = writeln!(s, "| quantity | ours | SPEC default |");
+    let _ = writeln!(s, "Values {src}; docs/model.md explains each choice.\n");
+    let _ = writeln!(s, "| quantity | ours | default |");
     let _ = writeln!(s, "|---|---|---|");
     let rows: [(&str, &str, &str, &str); 11] = [
         (

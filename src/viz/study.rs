@@ -170,7 +170,11 @@ fn member_scene(
     put("time", "dt", toml::Value::Float(dt));
     put("time", "stop_error", toml::Value::Float(stop));
     put("time", "t_max", toml::Value::Float(t_max));
-    put("coverage", "quadrature", toml::Value::String(q.name().into()));
+    put(
+        "coverage",
+        "quadrature",
+        toml::Value::String(q.name().into()),
+    );
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let path = dir.join("member.toml");
     let out = toml::to_string(&doc).map_err(|e| Error::Other(e.to_string()))?;
@@ -219,7 +223,8 @@ pub fn run_study(o: &StudyOptions) -> Result<Vec<StudyRow>, Error> {
                 for track in &traj {
                     if let Some(r) = track.first() {
                         let v = r.vel;
-                        bias_speed = bias_speed.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
+                        bias_speed =
+                            bias_speed.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
                         bias_rate = bias_rate.max(r.rates[1].abs()).max(r.rates[2].abs());
                     }
                 }
@@ -332,7 +337,10 @@ pub fn write_study(o: &StudyOptions) -> Result<Vec<StudyRow>, Error> {
         let file = format!("convergence-{q}.png");
         compare_figure(&load_runs(&dirs)?, &img.join(&file))?;
         figures.push((
-            format!("E/E0 and effort at each voxel size, {q}, dt = {} s", o.dts[0]),
+            format!(
+                "E/E0 and effort at each voxel size, {q}, dt = {} s",
+                o.dts[0]
+            ),
             format!("img/{file}"),
         ));
     }

@@ -42,7 +42,11 @@ pub fn graded(len: f64, levels: usize, per: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let mut out = Vec::new();
     let mut a = 0.0;
     for k in 0..=levels {
-        let b = if k == levels { len } else { len * (1.0 - 0.5f64.powi(k as i32 + 1)) };
+        let b = if k == levels {
+            len
+        } else {
+            len * (1.0 - 0.5f64.powi(k as i32 + 1))
+        };
         for &(x, w) in per {
             out.push((a + 0.5 * (b - a) * (x + 1.0), 0.5 * (b - a) * w));
         }
@@ -81,9 +85,17 @@ pub fn continuum_terms(
     // nodes = [Gauss points per panel, grading levels, azimuth samples].
     let (lo, hi) = (grid.min, grid.max());
     let ax = sensor.axis();
-    let helper = if ax[2].abs() < 0.9 { [0.0, 0.0, 1.0] } else { [1.0, 0.0, 0.0] };
+    let helper = if ax[2].abs() < 0.9 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [1.0, 0.0, 0.0]
+    };
     let cross = |a: [f64; 3], b: [f64; 3]| {
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
     };
     let e1 = {
         let c = cross(ax, helper);
@@ -100,7 +112,11 @@ pub fn continuum_terms(
     let mut gp = Vec::new();
     let mut start = 0.0;
     for &e in &ends {
-        gp.extend(graded(e - start, nodes[1], &per).into_iter().map(|(x, w)| (start + x, w)));
+        gp.extend(
+            graded(e - start, nodes[1], &per)
+                .into_iter()
+                .map(|(x, w)| (start + x, w)),
+        );
         start = e;
     }
     let mut li = LocalIntegrals::default();

@@ -86,7 +86,10 @@ impl HpLines {
         self.need.resize(self.nj * self.nk, (i64::MAX, i64::MIN));
         let (nj, ni) = (self.nj, self.ni);
         for r in rows {
-            let (cj, ck) = ((r.j as i64 - self.jb) as usize, (r.k as i64 - self.kb) as usize);
+            let (cj, ck) = (
+                (r.j as i64 - self.jb) as usize,
+                (r.k as i64 - self.kb) as usize,
+            );
             for (dj, dk, pad) in [(1, 1, 1), (0, 1, 0), (2, 1, 0), (1, 0, 0), (1, 2, 0)] {
                 let c = (ck + dk - 1) * nj + cj + dj - 1;
                 self.slot[c] = 0; // marked; assigned below
@@ -244,8 +247,21 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
     grads.clear();
     cov.clear();
     let (mut nu, mut nc) = (0usize, 0usize); // entries of idx_u (and sub_u), idx_c
-    hp.build(grid, q, target, &view.balls, rows);
+                                             // Away from the faces of D and from every ball, the six neighbours are
+                                             // read straight from the field; elsewhere from lines that know both.
+    let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
+    let direct = rows.iter().all(|r| {
+        r.i0 >= 1 && r.i1 + 1 < nx && r.j >= 1 && r.j + 1 < ny && r.k >= 1 && r.k + 1 < nz
+    }) && view.balls.iter().all(|b| {
+        let d2: f64 = (0..3).map(|a| (b.centre[a] - s.p[a]).powi(2)).sum();
+        let reach = b.radius + s.range + 2.0 * h;
+        d2 > reach * reach
+    });
+    if !direct {
+        hp.build(grid, q, target, &view.balls, rows);
+    }
     let inv = 0.5 / h; // central_gradient's factor
+    let plane = nx * ny;
     for row in rows.iter() {
         near.clear();
         near.extend(view.balls.iter().filter(|b| {
@@ -256,9 +272,6 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
         let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
         let qrow = &q[row.base + row.i0..=row.base + row.i1];
         let m = qrow.len();
-        let hc = &hp.line(j, k, row.i0, 1)[..m + 2];
-        let (hym, hyp) = (&hp.line(j - 1, k, row.i0, 0)[..m], &hp.line(j + 1, k, row.i0, 0)[..m]);
-        let (hzm, hzp) = (&hp.line(j, k - 1, row.i0, 0)[..m], &hp.line(j, k + 1, row.i0, 0)[..m]);
         for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c] {
             if v.len() < nu.max(nc) + m {
                 v.resize(nu.max(nc) + m, 0);
@@ -279,18 +292,46 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
             let ic = &mut idx_c[nc..nc + m];
             // ∇h' (model::quadrature::central_gradient, same operations);
             // a voxel weighs if uncovered or next to an uncovered one.
-            let keep = |w: f64, g: (f64, f64, f64)| {
-                (w > 0.0) | (g.0 != 0.0) | (g.1 != 0.0) | (g.2 != 0.0)
-            };
+            let keep =
+                |w: f64, g: (f64, f64, f64)| (w > 0.0) | (g.0 != 0.0) | (g.1 != 0.0) | (g.2 != 0.0);
             let mut n_keep = 0usize;
-            for t in 0..m {
-                let g = (
-                    (hc[t + 2] - hc[t]) * inv,
-                    (hyp[t] - hym[t]) * inv,
-                    (hzp[t] - hzm[t]) * inv,
+            if direct {
+                let c0 = row.base + row.i0;
+                let qx = &q[c0 - 1..c0 + m + 1];
+                let (qym, qyp) = (&q[c0 - nx..c0 - nx + m], &q[c0 + nx..c0 + nx + m]);
+                let (qzm, qzp) = (
+                    &q[c0 - plane..c0 - plane + m],
+                    &q[c0 + plane..c0 + plane + m],
                 );
-                (gx[t], gy[t], gz[t]) = g;
-                n_keep += keep(target - qrow[t] as f64, g) as usize;
+                let hq = |v: f32| h_prime_finite(target - v as f64);
+                for t in 0..m {
+                    let g = (
+                        (hq(qx[t + 2]) - hq(qx[t])) * inv,
+                        (hq(qyp[t]) - hq(qym[t])) * inv,
+                        (hq(qzp[t]) - hq(qzm[t])) * inv,
+                    );
+                    (gx[t], gy[t], gz[t]) = g;
+                    n_keep += keep(target - qrow[t] as f64, g) as usize;
+                }
+            } else {
+                let hc = &hp.line(j, k, row.i0, 1)[..m + 2];
+                let (hym, hyp) = (
+                    &hp.line(j - 1, k, row.i0, 0)[..m],
+                    &hp.line(j + 1, k, row.i0, 0)[..m],
+                );
+                let (hzm, hzp) = (
+                    &hp.line(j, k - 1, row.i0, 0)[..m],
+                    &hp.line(j, k + 1, row.i0, 0)[..m],
+                );
+                for t in 0..m {
+                    let g = (
+                        (hc[t + 2] - hc[t]) * inv,
+                        (hyp[t] - hym[t]) * inv,
+                        (hzp[t] - hzm[t]) * inv,
+                    );
+                    (gx[t], gy[t], gz[t]) = g;
+                    n_keep += keep(target - qrow[t] as f64, g) as usize;
+                }
             }
             let i0 = row.i0 as u32;
             let x_of = |t: usize| grid.min[0] + ((i0 + t as u32) as f64 + 0.5) * h - s.p[0];
@@ -434,12 +475,7 @@ pub(super) fn face_terms(
                     }
                     let g = central_gradient(minus, plus, h);
                     let r = [x[0] - s.p[0], x[1] - s.p[1], x[2] - s.p[2]];
-                    let (gp, th, ps) = by_parts_terms(sv, g, r, fr.pitch);
-                    for k in 0..3 {
-                        li.grad_p[k] += gp[k];
-                    }
-                    li.d_theta += th;
-                    li.d_psi += ps;
+                    li.add_gradient(by_parts_terms(sv, g, r, fr.pitch));
                 }
             }
         }

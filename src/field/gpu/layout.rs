@@ -6,6 +6,7 @@
 use bytemuck::{Pod, Zeroable};
 
 use crate::field::{Ball, Grid};
+use crate::model::quadrature::{pitch_axis, Quadrature};
 use crate::model::sensing::{camera_axis, Sensor};
 
 /// The grid and target. Keep in sync with `struct Grid` in shaders/common.wgsl.
@@ -78,10 +79,9 @@ pub struct SensorRec {
     pub range_sq_hi: f32,
     /// `R² − range_sq_hi`.
     pub range_sq_lo: f32,
-    /// Padding.
-    pub _pad0: f32,
-    /// Padding.
-    pub _pad1: f32,
+    /// The pitch axis `ω_Θ = (−sΨ, cΨ, 0)` without its zero `z`, computed in
+    /// f64 (`model::quadrature::pitch_axis`; the by-parts quadrature).
+    pub pitch: [f32; 2],
 }
 
 /// `x` as an f32 pair `(hi, lo)` with `hi + lo = x` to about 1e-15 relative.
@@ -107,6 +107,7 @@ impl SensorRec {
     pub fn new(s: &Sensor) -> SensorRec {
         let [axis, axis_dtheta, axis_dpsi] = axes(s.theta, s.psi);
         let (range_sq_hi, range_sq_lo) = split(s.range * s.range);
+        let pitch = pitch_axis(s.psi);
         SensorRec {
             axis,
             range: s.range as f32,
@@ -116,8 +117,7 @@ impl SensorRec {
             cos_half: s.half_angle.cos() as f32,
             range_sq_hi,
             range_sq_lo,
-            _pad0: 0.0,
-            _pad1: 0.0,
+            pitch: [pitch[0] as f32, pitch[1] as f32],
         }
     }
 }
@@ -157,6 +157,19 @@ pub fn ball_box(grid: &Grid, c: [f64; 3], radius: f64) -> ([u32; 3], [u32; 3]) {
     (b0, bn)
 }
 
+/// The voxel box of [`ball_box`] on `grid` with its ghost layer (the voxels
+/// at coordinate −1 and `n` along an axis, which the by-parts quadrature
+/// visits), in coordinates shifted by one: box voxel `u` is voxel `u − 1` of
+/// `grid` (every coordinate of the box is then `≥ 0`). Empty when `bn` has a 0.
+pub fn ghost_box(grid: &Grid, c: [f64; 3], radius: f64) -> ([u32; 3], [u32; 3]) {
+    let ext = Grid {
+        min: std::array::from_fn(|a| grid.min[a] - grid.h),
+        h: grid.h,
+        n: std::array::from_fn(|a| grid.n[a] + 2),
+    };
+    ball_box(&ext, c, radius)
+}
+
 /// One agent. Keep in sync with `struct AgentRec` in shaders/common.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -171,7 +184,8 @@ pub struct AgentRec {
     pub frac: [f32; 3],
     /// Number of augmentation balls.
     pub ball_count: u32,
-    /// Box origin voxel.
+    /// Box origin voxel (of the [`ghost_box`], shifted by one, in a by-parts
+    /// `local_terms` record: see [`AgentRec::for_local_terms`]).
     pub b0: [u32; 3],
     /// Padding.
     pub _pad0: u32,
@@ -197,6 +211,23 @@ impl AgentRec {
             bn,
             _pad1: 0,
         }
+    }
+
+    /// The record `local_terms` takes under quadrature `quad`: for
+    /// [`Quadrature::ByParts`] the box is the [`ghost_box`] (shifted by one,
+    /// shaders/local_terms.wgsl undoes the shift), else the [`ball_box`].
+    pub fn for_local_terms(
+        grid: &Grid,
+        s: &Sensor,
+        ball_start: u32,
+        ball_count: u32,
+        quad: Quadrature,
+    ) -> AgentRec {
+        let mut rec = AgentRec::new(grid, s, ball_start, ball_count);
+        if quad == Quadrature::ByParts {
+            (rec.b0, rec.bn) = ghost_box(grid, s.p, s.range);
+        }
+        rec
     }
 
     /// Voxels in the box.
@@ -258,8 +289,9 @@ pub struct ItemParams {
     pub wg_per_item: u32,
     /// Time step, s (deposit).
     pub dt: f32,
-    /// Padding.
-    pub _pad0: u32,
+    /// [`Quadrature::code`] of the gradient terms (local_terms; padding to
+    /// deposit, whose WGSL twin still names it `_pad0`).
+    pub quadrature: u32,
 }
 
 /// Parameters of `error_full` and `subdomain_sums`. Keep in sync with
@@ -326,6 +358,7 @@ mod tests {
         assert_eq!(offset_of!(SensorRec, axis_dtheta), 16);
         assert_eq!(offset_of!(SensorRec, cos_half), 44);
         assert_eq!(offset_of!(SensorRec, range_sq_lo), 52);
+        assert_eq!(offset_of!(SensorRec, pitch), 56);
         assert_eq!(size_of::<AgentRec>(), 128);
         assert_eq!(offset_of!(AgentRec, anchor), 64);
         assert_eq!(offset_of!(AgentRec, frac), 80);
@@ -336,6 +369,7 @@ mod tests {
         assert_eq!(offset_of!(BallRec, r2_lo), 28);
         assert_eq!(size_of::<SubStat>(), 16);
         assert_eq!(size_of::<ItemParams>(), 16);
+        assert_eq!(offset_of!(ItemParams, quadrature), 12);
         assert_eq!(size_of::<ListParams>(), 16);
         assert_eq!(size_of::<OrientParams>(), 144);
         assert_eq!(offset_of!(OrientParams, n_cand), 128);
@@ -359,6 +393,30 @@ mod tests {
                 q = f32::from_bits(q.to_bits() + 1);
             }
         }
+    }
+
+    #[test]
+    fn ghost_box_adds_the_ghost_layer() {
+        let g = Grid {
+            min: [0.0; 3],
+            h: 1.0,
+            n: [10, 10, 10],
+        };
+        // Inside D: the same box, shifted by one.
+        let c = [5.2, 4.9, 5.5];
+        let (b0, bn) = ball_box(&g, c, 2.0);
+        assert_eq!(ghost_box(&g, c, 2.0), (b0.map(|x| x + 1), bn));
+        // Across the face x = 0 (and y = 10): one more voxel on that side.
+        let c = [0.7, 9.6, 5.0];
+        let (b0, bn) = ball_box(&g, c, 2.0);
+        let (e0, en) = ghost_box(&g, c, 2.0);
+        assert_eq!((b0[0], e0[0], en[0]), (0, 0, bn[0] + 1));
+        assert_eq!((e0[1], en[1]), (b0[1] + 1, bn[1] + 1));
+        assert_eq!((e0[2], en[2]), (b0[2] + 1, bn[2]));
+        // Apex just outside D: no voxel of D in range, one ghost voxel.
+        let c = [-0.6, 5.5, 5.5];
+        assert!(ball_box(&g, c, 0.8).1.contains(&0));
+        assert_eq!(ghost_box(&g, c, 0.8), ([0, 6, 6], [1, 1, 1]));
     }
 
     #[test]

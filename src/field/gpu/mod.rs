@@ -39,9 +39,9 @@ use self::source::{kernel_source, Kernel};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
-use crate::model::quadrature::Quadrature;
 use crate::error::Error;
 use crate::model::coverage::LocalIntegrals;
+use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 
 /// Invocations per workgroup (`WG` in shaders/common.wgsl).
@@ -974,11 +974,13 @@ impl CoverageField for GpuField {
             let mut recs = Vec::with_capacity(n);
             let mut balls = Vec::new();
             for v in views {
-                recs.push(AgentRec::new(
+                // Under ByParts the box takes in the ghost layer (layout::ghost_box).
+                recs.push(AgentRec::for_local_terms(
                     &self.grid,
                     &v.sensor,
                     balls.len() as u32,
                     v.balls.len() as u32,
+                    self.quadrature,
                 ));
                 balls.extend(v.balls.iter().map(|b| BallRec::new(&self.grid, b)));
             }
@@ -997,7 +999,7 @@ impl CoverageField for GpuField {
                 n_items: n as u32,
                 wg_per_item: wg,
                 dt: 0.0,
-                _pad0: 0,
+                quadrature: self.quadrature.code(),
             };
             q.write_buffer(&self.lt.params, 0, bytemuck::bytes_of(&params));
             Self::dispatch(d, &self.field_bg, &mut enc, &mut self.lt, (wg, n as u32, 1));
@@ -1064,7 +1066,8 @@ impl CoverageField for GpuField {
                 n_items: n as u32,
                 wg_per_item: wg,
                 dt: dt as f32,
-                _pad0: 0,
+                // Unused by deposit.
+                quadrature: 0,
             }),
         );
         if !touched.is_empty() {

@@ -15,7 +15,8 @@ pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
 /// The compute kernels, twins of the CPU functions of the same names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kernel {
-    /// Per-agent reductions of eq. 12, 15–21 with augmentation.
+    /// Per-agent reductions of eq. 12, 15–21 with augmentation, under either
+    /// quadrature (`model::quadrature`; midpoint or by parts with the ghost layer).
     LocalTerms,
     /// `Q ← Q + dt Σ S` (eq. 6).
     Deposit,
