@@ -5,7 +5,7 @@
 //! midpoint gather (`local_terms_one`); the twin of
 //! `field::reference::local_terms_reference` with `Quadrature::ByParts`.
 
-use super::{Footprint, Scratch, SubLookup};
+use super::{prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
 use crate::field::batch_kernel::Isa;
 use crate::field::byparts_kernel::footprint_terms_by_parts;
 use crate::field::footprint::{for_each_ball_row, front_of, Row};
@@ -262,7 +262,17 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
     }
     let inv = 0.5 / h; // central_gradient's factor
     let plane = nx * ny;
-    for row in rows.iter() {
+    for (r, row) in rows.iter().enumerate() {
+        if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
+            // Rows jump through memory: ask for a later row and its
+            // neighbour rows below and above now (large fields miss the cache).
+            let c = ahead.base + ahead.i0;
+            prefetch(&q[c]);
+            if direct {
+                prefetch(&q[c - plane]);
+                prefetch(&q[c + plane]);
+            }
+        }
         near.clear();
         near.extend(view.balls.iter().filter(|b| {
             let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
