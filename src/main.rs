@@ -370,6 +370,21 @@ fn cmd_adapters() -> Result<ExitCode, Error> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `--quadratures byparts,midpoint`.
+fn parse_quadratures(
+    names: &[String],
+) -> Result<Vec<covsim::model::quadrature::Quadrature>, Error> {
+    names
+        .iter()
+        .map(|q| {
+            covsim::model::quadrature::Quadrature::parse(q).ok_or_else(|| Error::Argument {
+                arg: "--quadratures".into(),
+                msg: format!("unknown quadrature `{q}` (byparts, midpoint)"),
+            })
+        })
+        .collect()
+}
+
 fn cmd_bench(
     backends: Vec<String>,
     quadratures: Vec<String>,
@@ -390,15 +405,7 @@ fn cmd_bench(
             }),
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let quadratures = quadratures
-        .iter()
-        .map(|q| {
-            covsim::model::quadrature::Quadrature::parse(q).ok_or_else(|| Error::Argument {
-                arg: "--quadratures".into(),
-                msg: format!("unknown quadrature `{q}` (byparts, midpoint)"),
-            })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let quadratures = parse_quadratures(&quadratures)?;
     // `paper-control` names `paper-control.toml`.
     let scenes: Vec<String> = scenes
         .into_iter()
@@ -481,15 +488,7 @@ fn main() -> ExitCode {
             runs,
             out,
         } => (|| {
-            let quadratures = quadratures
-                .iter()
-                .map(|q| {
-                    covsim::model::quadrature::Quadrature::parse(q).ok_or_else(|| Error::Argument {
-                        arg: "--quadratures".into(),
-                        msg: format!("unknown quadrature `{q}` (byparts, midpoint)"),
-                    })
-                })
-                .collect::<Result<Vec<_>, _>>()?;
+            let quadratures = parse_quadratures(&quadratures)?;
             for (name, v) in [("--voxels", &voxels), ("--dts", &dts)] {
                 if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
                     return Err(Error::Argument {

@@ -158,6 +158,23 @@ fn prefetch<T>(x: &T) {
     let _ = x;
 }
 
+/// Augmented voxels of `row` (inside one of `near`, the balls that reach
+/// it): `Q́ = Q + C*` there, so their weight `w` becomes −1 and they never
+/// weigh. `iu` holds the voxels' indices, `base` that of the row's first.
+#[inline]
+fn mark_augmented(grid: &Grid, row: &Row, base: u32, near: &[Ball], uw: &mut [f64], iu: &[u32]) {
+    if near.is_empty() {
+        return;
+    }
+    for (w, &idx) in uw.iter_mut().zip(iu) {
+        let k = (idx - base) as usize;
+        let xc = grid.min[0] + ((row.i0 + k) as f64 + 0.5) * grid.h;
+        if near.iter().any(|b| b.contains([xc, row.y, row.z])) {
+            *w = -1.0;
+        }
+    }
+}
+
 /// Whether `x` lies in any of `balls`.
 #[inline]
 fn in_any(balls: &[Ball], x: [f64; 3]) -> bool {
@@ -392,16 +409,7 @@ pub fn local_terms_one(
                 let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
                 by * by + bz * bz <= b.radius * b.radius
             }));
-            if !near.is_empty() {
-                // Augmented voxels: Q́ = Q + C*, so they never weigh.
-                for (w, &idx) in uw[..a].iter_mut().zip(&iu[..a]) {
-                    let k = (idx - base) as usize;
-                    let xc = grid.min[0] + ((row.i0 + k) as f64 + 0.5) * h;
-                    if near.iter().any(|b| b.contains([xc, row.y, row.z])) {
-                        *w = -1.0;
-                    }
-                }
-            }
+            mark_augmented(grid, row, base, near, &mut uw[..a], &iu[..a]);
         }
         pts.advance(a);
         cov.advance(b);

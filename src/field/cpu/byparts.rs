@@ -5,7 +5,7 @@
 //! midpoint gather (`local_terms_one`); the twin of
 //! `field::reference::local_terms_reference` with `Quadrature::ByParts`.
 
-use super::{prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
+use super::{mark_augmented, prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
 use crate::field::batch_kernel::Isa;
 use crate::field::byparts_kernel::footprint_terms_by_parts;
 use crate::field::footprint::{for_each_ball_row, front_of, Row};
@@ -397,17 +397,8 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
                     b += !kt as usize;
                 }
             }
-            if !near.is_empty() {
-                // Augmented voxels: Q́ = Q + C*, so they never weigh (their
-                // ∇h' already saw the balls).
-                for (w, &idx) in uw[..a].iter_mut().zip(&iu[..a]) {
-                    let t = (idx - base) as usize;
-                    let xc = grid.min[0] + ((row.i0 + t) as f64 + 0.5) * h;
-                    if near.iter().any(|bl| bl.contains([xc, row.y, row.z])) {
-                        *w = -1.0;
-                    }
-                }
-            }
+            // (Their ∇h' already saw the balls.)
+            mark_augmented(grid, row, base, near, &mut uw[..a], &iu[..a]);
         }
         pts.advance(a);
         grads.advance(a);
