@@ -95,6 +95,9 @@ enum Command {
         /// Window of the chatter count, s.
         #[arg(long, default_value_t = 300.0)]
         window: f64,
+        /// Wall seconds of `covsim bench` per quadrature for the cost table (0: none).
+        #[arg(long, default_value_t = 10.0)]
+        bench_seconds: f64,
         /// Folder for the member runs.
         #[arg(long, default_value = "runs/convergence")]
         runs: PathBuf,
@@ -485,6 +488,7 @@ fn main() -> ExitCode {
             dt_voxel_min,
             quadratures,
             window,
+            bench_seconds,
             runs,
             out,
         } => (|| {
@@ -507,6 +511,7 @@ fn main() -> ExitCode {
                 dt_voxel_min,
                 quadratures,
                 window,
+                bench_seconds,
             };
             let rows = covsim::viz::study::write_study(&o)?;
             eprintln!(
