@@ -5,7 +5,7 @@
 // Invocations per workgroup of every kernel.
 const WG: u32 = 256u;
 
-// The voxel grid and target (SPEC 2). Layout (nz, ny, nx), x fastest.
+// The voxel grid and target (docs/model.md 8). Layout (nz, ny, nx), x fastest.
 // Keep in sync with GridUniform in src/field/gpu/layout.rs.
 struct Grid {
     // Voxel counts (nx, ny, nz).

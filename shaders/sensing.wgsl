@@ -19,7 +19,7 @@
 //   the same quantity without cancellation; its limit -4/alpha^3 at phi -> 0 is
 //   reached by replacing phi/sin(phi) with 1 below PHI_SMALL.
 
-// Below this polar angle (rad), phi / sin(phi) is taken as 1 (SPEC 1.4).
+// Below this polar angle (rad), phi / sin(phi) is taken as 1 (docs/model.md 2).
 const PHI_SMALL: f32 = 1e-4;
 // Below this distance (m) from the apex the direction is undefined: the point
 // is taken to lie on the camera axis (apex_value).
@@ -154,7 +154,7 @@ fn sensing(sensor: Sensor, o: Offset) -> f32 {
 
 // S and its analytic derivatives in the agent's position, pitch and yaw at the
 // apex-relative offset o (r = p~ - p).
-// With r^ = r/d, mu = r^ . x_B = cos(phi) (SPEC 1.4): dS/dCk = S^2/Ck^2,
+// With r^ = r/d, mu = r^ . x_B = cos(phi) (docs/model.md 2): dS/dCk = S^2/Ck^2,
 // dc1/dp = 2 r, dmu/dp = -(x_B - mu r^)/d, dphi/d(.) = -dmu/d(.) / sin(phi),
 // dS/dphi = S^2 (1/C3^2 - 1/C2^2).
 fn sensing_grad(sensor: Sensor, o: Offset) -> SensingGrad {

@@ -1,6 +1,6 @@
 //! End to end through the binary: `quick.toml` and a crowded scene reach full
 //! coverage, `E/E0` never increases, no pair ever touches, every mode of the
-//! automaton is visited, and the output files have the columns of SPEC §4.
+//! automaton is visited, and the output files have the columns of docs/model.md §10.
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 mod common;
@@ -69,7 +69,7 @@ fn check_run(name: &str) {
         rows += 1;
     }
     assert!(rows > 10);
-    // trajectory.csv has the SPEC columns and one row per agent per record.
+    // trajectory.csv has the documented columns and one row per agent per record.
     let traj = std::fs::read_to_string(dir.path().join("trajectory.csv")).unwrap();
     assert_eq!(
         traj.lines().next().unwrap(),

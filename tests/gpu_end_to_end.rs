@@ -36,7 +36,7 @@ fn quick_scene_matches_the_cpu_over_a_short_horizon() {
         |k| open_backend(k, grid.clone(), scene.target, scene.subdomain_side(), None).unwrap();
     let (mut cpu, mut gpu) = (open(BackendKind::Cpu), open(BackendKind::Gpu));
     // Half a second (5 steps). The horizon is short on purpose: at 1 m voxels
-    // the local law's quadrature bias (SPEC §2) swings with the apex's
+    // the local law's quadrature bias (docs/model.md §5) swings with the apex's
     // sub-voxel offset, so the GPU's f32 terms (parity ~1e-5 of the sums)
     // grow about tenfold per step into a different flight after ~8 steps.
     let (sc, sg) = (

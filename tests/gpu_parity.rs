@@ -9,7 +9,7 @@
 //! - local terms, the 7 reductions, under each quadrature (`Quadrature::ALL`,
 //!   the same tolerance): |Δ| ≤ 1e-6 |value| + 5e-5 Σ|term| (7e-6; by parts
 //!   4e-6), against the CPU kernel run on exactly the GPU's field (a1..a5 are
-//!   sums with cancellation, SPEC §2, so they are judged against Σ|term|, the
+//!   sums with cancellation, docs/model.md §8, so they are judged against Σ|term|, the
 //!   sum of the absolute values of the quadrature's own integrands: `h'∇_pS`
 //!   etc. for midpoint, `S∇h'` etc. over D and its ghost layer for by parts);
 //!   with footprints across faces of D and augmentation balls cutting them;

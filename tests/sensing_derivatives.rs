@@ -1,4 +1,4 @@
-//! The analytic derivatives of `S` (SPEC §1.4) against central finite
+//! The analytic derivatives of `S` (docs/model.md §2) against central finite
 //! differences at thousands of random states and points, near the axis
 //! (`φ → 0`) and near the rim included.
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math

@@ -14,7 +14,7 @@
 //!   ranks candidates; the sums stay `f64`).
 //!
 //! Both evaluate the formulas of `model::sensing` (eq. 3–5 and the
-//! derivatives of SPEC §1.4), rearranged to need few divisions: with
+//! derivatives of docs/model.md §2), rearranged to need few divisions: with
 //! `P = C2·C3` and `D = P + C1(C2 + C3)`,
 //!
 //! ```text
@@ -219,7 +219,7 @@ struct Lane {
     gps: f64,
 }
 
-/// `S` (eq. 3–5) and `∂S/∂p`, `∂S/∂Θ`, `∂S/∂Ψ` (SPEC §1.4) at the offset
+/// `S` (eq. 3–5) and `∂S/∂p`, `∂S/∂Θ`, `∂S/∂Ψ` (docs/model.md §2) at the offset
 /// `(x, y, z)` from the apex; zeros outside the sector, the on-axis limit
 /// `apex_s` at the apex.
 #[inline(always)]

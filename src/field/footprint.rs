@@ -1,6 +1,6 @@
 //! Footprint traversal shared by the CPU kernels: the voxels whose centres lie
 //! in the ball of radius `R` around an apex, row by row, so that work scales
-//! with the footprint and not with the domain (SPEC §2). For a sector of
+//! with the footprint and not with the domain (docs/model.md §8). For a sector of
 //! half-angle `α ≤ 90°` each row is also cut to the half-space in front of
 //! the camera, which halves the work.
 

@@ -1,5 +1,5 @@
 //! The voxel grid of the domain `D` and its partition into subdomains `D_j`
-//! (SPEC §2 and §1.5). Layout is `(nz, ny, nx)` in C order: x varies fastest.
+//! (docs/model.md §8 and §6). Layout is `(nz, ny, nx)` in C order: x varies fastest.
 
 /// A uniform voxel grid: cubes of edge `h`, centres at `min + (i + ½) h`.
 #[derive(Clone, Debug, PartialEq)]
@@ -90,7 +90,7 @@ fn ceil_inline(x: f64) -> f64 {
     -floor_inline(-x)
 }
 
-/// The partition of `D` into cubes of side `ℓ` with centroids `W_j` (SPEC §1.5).
+/// The partition of `D` into cubes of side `ℓ` with centroids `W_j` (docs/model.md §6).
 /// Subdomain `j = (sz·msy + sy)·msx + sx`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Subdomains {

@@ -1,4 +1,4 @@
-//! The hybrid automaton of Fig. 2 (SPEC §1.7): modes and guards as pure functions.
+//! The hybrid automaton of Fig. 2 (docs/model.md §7): modes and guards as pure functions.
 
 use super::control::attitude_error;
 

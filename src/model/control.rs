@@ -47,7 +47,7 @@ pub fn cap(cmd: Command, max_speed: f64, max_rate: f64) -> Command {
     }
 }
 
-/// Actuation effort rate `|u| + |v| + |w| + |r| + |s|` (SPEC §3).
+/// Actuation effort rate `|u| + |v| + |w| + |r| + |s|` (docs/model.md §9).
 pub fn effort_rate(cmd: &Command) -> f64 {
     cmd.lin[0].abs() + cmd.lin[1].abs() + cmd.lin[2].abs() + cmd.rates[1].abs() + cmd.rates[2].abs()
 }

@@ -5,7 +5,7 @@
 //! All quantities are SI (metres, radians). `S` does not depend on roll.
 
 /// Below this polar angle φ (rad) the factor `(1/C3² − 1/C2²)/sin φ` is
-/// replaced by its limit `−4/α³` (SPEC §1.4).
+/// replaced by its limit `−4/α³` (docs/model.md §2).
 pub const PHI_SMALL: f64 = 1e-4;
 
 /// Below this distance (m) from the apex the direction to a point is
@@ -167,7 +167,7 @@ pub fn sensing_in(f: &SensorFrame, x: [f64; 3]) -> f64 {
 
 /// `S` and its analytic derivatives in the agent's position, pitch and yaw at `x`.
 ///
-/// With `r⃗ = p̃ − p`, `r̂ = r⃗/d`, `μ = r̂·x̂_B = cos φ` (SPEC §1.4):
+/// With `r⃗ = p̃ − p`, `r̂ = r⃗/d`, `μ = r̂·x̂_B = cos φ` (docs/model.md §2):
 /// `∂S/∂Ck = S²/Ck²`, `∂c1/∂p = 2r⃗`, `∂μ/∂p = −(x̂_B − μr̂)/d`,
 /// `∂φ/∂(·) = −∂μ/∂(·) / sin φ`, `∂S/∂φ = S²(1/C3² − 1/C2²)`.
 #[inline]
@@ -249,7 +249,7 @@ pub fn sensing_grad_parts(f: &SensorFrame, r: [f64; 3], d2: f64, d: f64, mu: f64
 }
 
 /// `∫ S dV` of one footprint by midpoint quadrature on a grid of edge `h`
-/// centred on the apex (used by `covsim check` and the efficiency bound of SPEC §3).
+/// centred on the apex (used by `covsim check` and the efficiency bound of docs/model.md §9).
 pub fn footprint_integral(range: f64, half_angle: f64, h: f64) -> f64 {
     let sensor = Sensor {
         p: [0.0; 3],

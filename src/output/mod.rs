@@ -1,4 +1,4 @@
-//! Run outputs (SPEC §4): `summary.json`, `metrics.csv`, `trajectory.csv`,
+//! Run outputs (docs/model.md §10): `summary.json`, `metrics.csv`, `trajectory.csv`,
 //! `field.npy`, written into the run directory.
 
 pub mod atomic;

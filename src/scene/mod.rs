@@ -47,7 +47,7 @@ pub struct Time {
     pub stop_error: f64,
 }
 
-/// Network-wide planner parameters (SPEC §1.5–1.6).
+/// Network-wide planner parameters (docs/model.md §6–7).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Planner {
     /// Subdomain edge `ℓ`, m.

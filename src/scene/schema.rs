@@ -1,4 +1,4 @@
-//! The scene file as written (SPEC §4): TOML with every key optional except
+//! The scene file as written (docs/model.md §10): TOML with every key optional except
 //! `domain.min`, `domain.max` and each agent's `position`. Unknown keys are
 //! errors. Vectors are read as lists so that a wrong length gets its own message.
 

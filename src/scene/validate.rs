@@ -318,7 +318,7 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         }
     }
 
-    // Reachability of every subdomain cube (SPEC §1.5): the farthest voxel
+    // Reachability of every subdomain cube (docs/model.md §6): the farthest voxel
     // centre from a centroid must lie strictly within the smallest range.
     let r_min = agents.iter().map(|a| a.range).fold(f64::INFINITY, f64::min);
     let reach = 3f64.sqrt() * (planner.subdomain / 2.0 - voxel / 2.0);

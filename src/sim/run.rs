@@ -1,5 +1,5 @@
 //! The run loop: steps a scene on a field backend until full coverage or the
-//! horizon, records the outputs of SPEC §4, writes checkpoints, and shows
+//! horizon, records the outputs of docs/model.md §10, writes checkpoints, and shows
 //! progress.
 //!
 //! Checkpoints ([`super::checkpoint`]) are written every

@@ -1,4 +1,4 @@
-//! One step of the simulation (SPEC §2), in two phases:
+//! One step of the simulation (docs/model.md §8), in two phases:
 //! [`decide`] computes every agent's terms from `Q(t)`, runs the automaton's
 //! guards and entry actions, and sets the commands; [`advance`] deposits
 //! `dt Σ S(q_i(t), ·)` and integrates the kinematics to `t + dt`.

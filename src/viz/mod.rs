@@ -1,7 +1,7 @@
 //! Seeing the coverage (issue 4): the paper's figures as plots, slice
 //! renders, ParaView export and the reproduction report.
 //!
-//! - [`rundir`]: reading a run directory (SPEC §4) with input errors that name
+//! - [`rundir`]: reading a run directory (docs/model.md §10) with input errors that name
 //!   the file and key.
 //! - [`plots`]: `covsim plot RUN_DIR` → `RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png`.
 //! - [`compare`]: `covsim compare RUN_DIR...` → one overlay figure and a markdown table.

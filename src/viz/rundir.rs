@@ -1,4 +1,4 @@
-//! Reading a run directory written by `covsim run` (SPEC §4) robustly.
+//! Reading a run directory written by `covsim run` (docs/model.md §10) robustly.
 //!
 //! Every reader checks what it needs and reports a missing or malformed file
 //! or key as [`Error::Input`] naming the file, the key (or `line N, column C`)
