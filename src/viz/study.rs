@@ -292,7 +292,7 @@ pub fn study_markdown(
         "{:.0} s that flip the sign of a velocity component above 0.2 m/s from one step to the next. *First-step bias* is the first command on the start field: for an empty field and agents inside `D` the continuous `a1..a5` vanish, so any command there is discretization error.\n\n",
         o.window
     ));
-    s.push_str("| voxel h (m) | dt (s) | quadrature | t_90 (s) | t_99 (s) | chatter | first-step ‖(u,v,w)‖ (m/s) | first-step max(|r|,|s|) (rad/s) | steps/s |\n|---:|---:|---|---:|---:|---:|---:|---:|---:|\n");
+    s.push_str("| voxel h (m) | dt (s) | quadrature | t_90 (s) | t_99 (s) | chatter | first-step ‖(u,v,w)‖ (m/s) | first-step max(|r|,|s|) (rad/s) | steps/s of the long run |\n|---:|---:|---|---:|---:|---:|---:|---:|---:|\n");
     for r in rows {
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {:.1} % | {:.3} | {:.4} | {:.0} |\n",
@@ -327,6 +327,48 @@ pub fn study_markdown(
         }
     }
     s.push_str("\n(The change is `(t_90(fine) − t_90(coarse)) / t_90(fine)`, i.e. how far the coarse grid is from the finer one.)\n");
+    if o.dts.len() > 1 {
+        s.push_str("\n## t_90 between time steps\n\n| quadrature | voxel h (m) | pair | t_90 change |\n|---|---:|---|---:|\n");
+        for &q in &o.quadratures {
+            for &h in &o.voxels {
+                let sel: Vec<&StudyRow> = rows
+                    .iter()
+                    .filter(|r| r.quadrature == q && r.voxel == h)
+                    .collect();
+                for w in sel.windows(2) {
+                    if let (Some(a), Some(b)) = (w[0].t_90, w[1].t_90) {
+                        s.push_str(&format!(
+                            "| {q} | {h} | dt {} s → {} s | {:+.1} % |\n",
+                            w[0].dt,
+                            w[1].dt,
+                            100.0 * (b - a) / b
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    s.push_str("\n## Spread\n\n| quadrature | configurations | t_90 min – max (s) | spread around the mean |\n|---|---:|---:|---:|\n");
+    for &q in &o.quadratures {
+        let t: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.quadrature == q)
+            .filter_map(|r| r.t_90)
+            .collect();
+        if t.is_empty() {
+            continue;
+        }
+        let (lo, hi) = t
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        let mean = t.iter().sum::<f64>() / t.len() as f64;
+        s.push_str(&format!(
+            "| {q} | {} | {lo:.0} – {hi:.0} | ±{:.1} % |\n",
+            t.len(),
+            50.0 * (hi - lo) / mean
+        ));
+    }
+    s.push_str("\nEach figure is one run of a chaotic system: two runs that differ by a rounding error part ways within seconds (a 1e-6 m change of one start position does it), so differences of a few per cent between single runs are within the run-to-run scatter. Ensembles of perturbed runs are what separate them.\n");
     if !bench.is_empty() {
         s.push_str("\n## Cost per step\n\n`covsim bench` on this scene, CPU backend, one run (local-mode steps from the start pose):\n\n");
         s.push_str(&crate::bench::markdown(bench));

@@ -304,7 +304,6 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
             // a voxel weighs if uncovered or next to an uncovered one.
             let keep =
                 |w: f64, g: (f64, f64, f64)| (w > 0.0) | (g.0 != 0.0) | (g.1 != 0.0) | (g.2 != 0.0);
-            let mut n_keep = 0usize;
             if direct {
                 let c0 = row.base + row.i0;
                 let qx = &q[c0 - 1..c0 + m + 1];
@@ -314,14 +313,15 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
                     &q[c0 + plane..c0 + plane + m],
                 );
                 let hq = |v: f32| h_prime_finite(target - v as f64);
-                for t in 0..m {
-                    let g = (
-                        (hq(qx[t + 2]) - hq(qx[t])) * inv,
-                        (hq(qyp[t]) - hq(qym[t])) * inv,
-                        (hq(qzp[t]) - hq(qzm[t])) * inv,
-                    );
-                    (gx[t], gy[t], gz[t]) = g;
-                    n_keep += keep(target - qrow[t] as f64, g) as usize;
+                // Three element-wise passes, which vectorize.
+                for (t, g) in gx.iter_mut().enumerate() {
+                    *g = (hq(qx[t + 2]) - hq(qx[t])) * inv;
+                }
+                for (g, (&p, &n)) in gy.iter_mut().zip(qyp.iter().zip(qym)) {
+                    *g = (hq(p) - hq(n)) * inv;
+                }
+                for (g, (&p, &n)) in gz.iter_mut().zip(qzp.iter().zip(qzm)) {
+                    *g = (hq(p) - hq(n)) * inv;
                 }
             } else {
                 let hc = &hp.line(j, k, row.i0, 1)[..m + 2];
@@ -333,16 +333,19 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
                     &hp.line(j, k - 1, row.i0, 0)[..m],
                     &hp.line(j, k + 1, row.i0, 0)[..m],
                 );
-                for t in 0..m {
-                    let g = (
-                        (hc[t + 2] - hc[t]) * inv,
-                        (hyp[t] - hym[t]) * inv,
-                        (hzp[t] - hzm[t]) * inv,
-                    );
-                    (gx[t], gy[t], gz[t]) = g;
-                    n_keep += keep(target - qrow[t] as f64, g) as usize;
+                for (t, g) in gx.iter_mut().enumerate() {
+                    *g = (hc[t + 2] - hc[t]) * inv;
+                }
+                for (g, (&p, &n)) in gy.iter_mut().zip(hyp.iter().zip(hym)) {
+                    *g = (p - n) * inv;
+                }
+                for (g, (&p, &n)) in gz.iter_mut().zip(hzp.iter().zip(hzm)) {
+                    *g = (p - n) * inv;
                 }
             }
+            let n_keep = (0..m)
+                .map(|t| keep(target - qrow[t] as f64, (gx[t], gy[t], gz[t])) as u32)
+                .sum::<u32>() as usize;
             let i0 = row.i0 as u32;
             let x_of = |t: usize| grid.min[0] + ((i0 + t as u32) as f64 + 0.5) * h - s.p[0];
             let (range2, yz2) = (fr.range2, dy * dy + dz * dz);
