@@ -1,10 +1,12 @@
 //! Criterion benches of every field kernel on every available backend, with
-//! throughput in voxels: `cargo bench --bench kernels`.
+//! throughput in voxels: `cargo bench --bench kernels`. The local terms run
+//! under each quadrature.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 use covsim::field::{open_backend, AgentView, BackendKind, Ball, CoverageField, Grid};
 use covsim::model::planner::orientation_candidates;
+use covsim::model::quadrature::Quadrature;
 use covsim::model::sensing::Sensor;
 
 fn sensors() -> Vec<Sensor> {
@@ -63,15 +65,18 @@ fn kernels(c: &mut Criterion) {
         let mut g = c.benchmark_group(format!("kernels/{name}"));
         g.sample_size(20);
         g.throughput(Throughput::Elements(footprint_voxels));
-        g.bench_function(
-            BenchmarkId::new("local_terms+deposit", "3 agents R10"),
-            |b| {
-                b.iter(|| {
-                    f.local_terms(&views).unwrap();
-                    f.deposit(&s, 1e-6).unwrap();
-                })
-            },
-        );
+        for quad in Quadrature::ALL {
+            f.set_quadrature(quad);
+            g.bench_function(
+                BenchmarkId::new(format!("local_terms+deposit/{quad}"), "3 agents R10"),
+                |b| {
+                    b.iter(|| {
+                        f.local_terms(&views).unwrap();
+                        f.deposit(&s, 1e-6).unwrap();
+                    })
+                },
+            );
+        }
         g.throughput(Throughput::Elements(grid.len() as u64));
         g.bench_function(BenchmarkId::new("subdomain_sums", "4M voxels"), |b| {
             b.iter(|| f.subdomain_sums(&views[0].balls).unwrap())
