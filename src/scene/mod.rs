@@ -136,6 +136,13 @@ impl Scene {
         parse_scene(&text, path)
     }
 
+    /// Parse and validate a scene from its TOML text. Errors name `origin`
+    /// (a file name or a label such as `<string>`), and an initial field's
+    /// path is taken relative to `origin`'s folder.
+    pub fn parse(text: &str, origin: &Path) -> Result<Scene, Error> {
+        parse_scene(text, origin)
+    }
+
     /// Subdomain edge in voxels.
     pub fn subdomain_side(&self) -> usize {
         (self.planner.subdomain / self.domain.voxel).round() as usize

@@ -547,10 +547,21 @@ impl Checkpoint {
         if !meta.is_file() {
             return Err(bad("-", "is not a regular file".into()));
         }
-        let file_len = meta.len();
         let f = File::open(path).map_err(|e| bad("-", e.to_string()))?;
+        Checkpoint::read_from(BufReader::with_capacity(1 << 16, f), meta.len(), path)
+    }
+
+    /// [`Checkpoint::read`] of the checkpoint held in `bytes`; `name` stands
+    /// for the file in errors.
+    pub fn from_bytes(bytes: &[u8], name: &Path) -> Result<Checkpoint, Error> {
+        Checkpoint::read_from(bytes, bytes.len() as u64, name)
+    }
+
+    /// Read a checkpoint of `file_len` bytes from `reader`; `path` names it in errors.
+    fn read_from(reader: impl Read, file_len: u64, path: &Path) -> Result<Checkpoint, Error> {
+        let bad = |key: &str, msg: String| Error::input(path, key, msg);
         let mut r = HashReader {
-            r: BufReader::with_capacity(1 << 16, f),
+            r: reader,
             h: Fnv::new(),
         };
         let short = |what: &str| {

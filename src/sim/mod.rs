@@ -1,8 +1,10 @@
 //! The simulation: plain state ([`state`]), one step in two phases
-//! ([`step`]), the run loop that records outputs ([`run`]), and checkpoints
-//! to resume a run ([`checkpoint`]).
+//! ([`step`]), the [`simulation::Simulation`] object that steps a scene on a
+//! field without any I/O, the run loop that adds outputs through observers
+//! ([`run`]), and checkpoints to resume a run ([`checkpoint`]).
 
 pub mod checkpoint;
 pub mod run;
+pub mod simulation;
 pub mod state;
 pub mod step;

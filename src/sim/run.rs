@@ -17,10 +17,10 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::checkpoint::{self, Checkpoint};
+use super::simulation::{steps_for, Simulation, StopReason};
 use super::state::SimState;
-use super::step::{advance, augmentation_balls, decide, monitor_separation, StepContext};
 use crate::error::Error;
-use crate::field::{AgentView, CoverageField};
+use crate::field::CoverageField;
 use crate::model::automaton::Mode;
 use crate::output::npy::write_f32;
 use crate::output::records::Records;
@@ -86,11 +86,6 @@ fn mode_counts(st: &SimState) -> String {
         .join(" ")
 }
 
-/// Steps to reach `t_max` with step `dt`.
-fn steps_for(t_max: f64, dt: f64) -> u64 {
-    (t_max / dt - 1e-9).ceil().max(0.0) as u64
-}
-
 /// Refuse a scene whose field this machine cannot hold, before anything is
 /// allocated: the run keeps `Q` and, for its outputs and checkpoints, one copy.
 pub fn check_memory(scene: &Scene) -> Result<(), Error> {
@@ -119,32 +114,6 @@ fn available_memory() -> Option<u64> {
     Some(kb.saturating_mul(1024))
 }
 
-/// `E(0)` as the backend reports it for the start state: the same sum as
-/// every later `E(t)`, so that `E/E0` is exactly 1 at `t = 0` and the
-/// reduction order is fixed.
-fn initial_error(
-    scene: &Scene,
-    st: &SimState,
-    field: &mut dyn CoverageField,
-) -> Result<f64, Error> {
-    let views: Vec<AgentView> = (0..st.agents.len())
-        .map(|i| AgentView {
-            sensor: st.agents[i].sensor(&scene.agents[i]),
-            balls: augmentation_balls(scene, &st.agents, i),
-        })
-        .collect();
-    let e = field.local_terms(&views)?.error;
-    if e.is_finite() {
-        Ok(e)
-    } else {
-        Err(Error::NonFinite {
-            quantity: "initial field error E(0)".into(),
-            agent: 0,
-            time: 0.0,
-        })
-    }
-}
-
 /// Run `scene` on `field`, writing into `opts.out_dir`. `stop` ends the run
 /// early (after the current step, with a checkpoint and every output written).
 pub fn run(
@@ -162,25 +131,11 @@ pub fn run(
         _ => {}
     }
     copy_scene(scene, out)?;
-    field.set_quadrature(scene.quadrature);
-    let mut st = SimState::new(scene, 0.0);
-    let e0 = initial_error(scene, &st, field)?;
-    st.e0 = e0;
-    st.error = e0;
+    let mut sim = Simulation::with_field(scene.clone(), field)?;
+    sim.set_t_max(opts.t_max.unwrap_or(scene.time.t_max));
     let rec = Records::create(out, scene.agents.len(), false)?;
-    drive(
-        scene,
-        field,
-        opts,
-        stop,
-        Start {
-            st,
-            rec,
-            wall_prior: 0.0,
-            scene_source: scene.source.display().to_string(),
-            t_max: opts.t_max.unwrap_or(scene.time.t_max),
-        },
-    )
+    let files = RunFiles::new(&sim, opts, rec, 0.0, scene.source.display().to_string());
+    drive(sim, opts, stop, files)
 }
 
 /// A run directory ready to resume: the scene and its checkpoint, checked
@@ -236,12 +191,6 @@ pub fn resume(
     ck: Checkpoint,
     ck_path: &Path,
 ) -> Result<RunOutcome, Error> {
-    field.set_quadrature(scene.quadrature);
-    if let Some(s) = &ck.sums {
-        field
-            .import_sums(s)
-            .map_err(|e| Error::input(ck_path, "sums", e.to_string()))?;
-    }
     let info = field.info();
     if info.backend != ck.backend {
         eprintln!(
@@ -256,29 +205,11 @@ pub fn resume(
             msg: format!("{t_max} s is before the checkpoint's time {} s", ck.state.t),
         });
     }
+    let mut sim = Simulation::resume(scene.clone(), field, &ck, ck_path)?;
+    sim.set_t_max(t_max);
     let rec = Records::resume(&opts.out_dir, ck.csv_bytes, ck_path)?;
-    drive(
-        scene,
-        field,
-        opts,
-        stop,
-        Start {
-            st: ck.state,
-            rec,
-            wall_prior: ck.wall_seconds,
-            scene_source: ck.scene_source,
-            t_max,
-        },
-    )
-}
-
-/// Where [`drive`] starts.
-struct Start {
-    st: SimState,
-    rec: Records,
-    wall_prior: f64,
-    scene_source: String,
-    t_max: f64,
+    let files = RunFiles::new(&sim, opts, rec, ck.wall_seconds, ck.scene_source);
+    drive(sim, opts, stop, files)
 }
 
 /// Every recorded number must be finite: a non-finite one stops the run
@@ -316,176 +247,296 @@ fn check_recordable(st: &SimState, margin: f64) -> Result<(), Error> {
     Ok(())
 }
 
-/// The run loop shared by [`run`] and [`resume`].
-fn drive(
-    scene: &Scene,
-    field: &mut dyn CoverageField,
-    opts: &RunOptions,
-    stop: &AtomicBool,
-    start: Start,
-) -> Result<RunOutcome, Error> {
-    let wall = Instant::now();
-    let out = &opts.out_dir;
-    let Start {
-        mut st,
-        mut rec,
-        wall_prior,
-        scene_source,
-        t_max,
-    } = start;
-    let ctx = StepContext::new(scene);
-    let dt = scene.time.dt;
-    let max_steps = steps_for(t_max, dt);
-    let stride = ((opts.record_every / dt).round() as u64).max(1);
-    let ck_stride = ((opts.checkpoint_every / dt).round() as u64).max(1);
-    let snap_stride = opts
-        .snapshot_every
-        .map(|s| ((s / dt).round() as u64).max(1));
-    let ck_path = out.join(checkpoint::FILE_NAME);
-    let info = field.info();
-    let g = ctx.grid.clone();
-    let shape = [g.n[2], g.n[1], g.n[0]];
-    let make_ck = |st: &SimState, bytes: [u64; 2], field: &mut dyn CoverageField| {
-        Ok::<_, Error>(Checkpoint {
+/// Hooks a run loop calls around a [`Simulation`]'s two phases (rapier's
+/// `EventHandler` is the model): the CLI's records, checkpoints, snapshots,
+/// progress bar and signals are observers; the simulation knows none of them.
+pub trait RunObserver {
+    /// After each decision phase; `reason` ends the run at this instant.
+    fn decided(&mut self, sim: &mut Simulation, reason: Option<StopReason>) -> Result<(), Error> {
+        let _ = (sim, reason);
+        Ok(())
+    }
+
+    /// After each integration phase.
+    fn advanced(&mut self, sim: &mut Simulation) -> Result<(), Error> {
+        let _ = sim;
+        Ok(())
+    }
+
+    /// Once at the end, whatever happened (`result` is the loop's).
+    fn finished(
+        &mut self,
+        sim: &mut Simulation,
+        result: &Result<StopReason, Error>,
+    ) -> Result<(), Error> {
+        let _ = (sim, result);
+        Ok(())
+    }
+}
+
+/// Step `sim` to its end, calling `observers` in order around each phase.
+/// Every observer's `finished` runs whatever happened; the loop's error, else
+/// the first observer's, is returned.
+pub fn run_observed(
+    sim: &mut Simulation,
+    observers: &mut [&mut dyn RunObserver],
+) -> Result<StopReason, Error> {
+    let result = (|| loop {
+        let reason = sim.decide()?;
+        for o in observers.iter_mut() {
+            o.decided(sim, reason)?;
+        }
+        if let Some(r) = reason {
+            return Ok(r);
+        }
+        sim.advance()?;
+        for o in observers.iter_mut() {
+            o.advanced(sim)?;
+        }
+    })();
+    let mut first_err = None;
+    for o in observers.iter_mut() {
+        if let Err(e) = o.finished(sim, &result) {
+            first_err.get_or_insert(e);
+        }
+    }
+    let r = result?;
+    match first_err {
+        Some(e) => Err(e),
+        None => Ok(r),
+    }
+}
+
+/// SIGINT/SIGTERM/SIGHUP: a raised flag interrupts the run after the step.
+struct Interrupt<'a>(&'a AtomicBool);
+
+impl RunObserver for Interrupt<'_> {
+    fn advanced(&mut self, sim: &mut Simulation) -> Result<(), Error> {
+        if self.0.load(Ordering::Relaxed) {
+            sim.interrupt();
+        }
+        Ok(())
+    }
+}
+
+/// The progress bar.
+struct Progress(ProgressBar);
+
+impl RunObserver for Progress {
+    fn advanced(&mut self, sim: &mut Simulation) -> Result<(), Error> {
+        let st = sim.state();
+        if st.steps.is_multiple_of(256) {
+            self.0.set_position(st.steps);
+            self.0.set_message(format!(
+                "t={:.0}s E/E0={:.3e} {}",
+                st.t,
+                st.error_norm(),
+                mode_counts(st)
+            ));
+        }
+        Ok(())
+    }
+
+    fn finished(&mut self, _: &mut Simulation, _: &Result<StopReason, Error>) -> Result<(), Error> {
+        self.0.finish_and_clear();
+        Ok(())
+    }
+}
+
+/// The run directory's files: records every `record_every`, snapshots,
+/// checkpoints every `checkpoint_every` and at the end, `field.npy` (and
+/// `field.vti`) and `summary.json`.
+struct RunFiles {
+    out: PathBuf,
+    rec: Records,
+    stride: u64,
+    ck_stride: u64,
+    snap_stride: Option<u64>,
+    record_every: f64,
+    export_vti: bool,
+    shape: [usize; 3],
+    wall: Instant,
+    wall_prior: f64,
+    scene_source: String,
+    last_ck: Option<u64>,
+    /// The state before the last decision and the CSV lengths then: the end checkpoint.
+    end: Option<(SimState, [u64; 2])>,
+    summary: Option<Summary>,
+}
+
+impl RunFiles {
+    fn new(
+        sim: &Simulation,
+        opts: &RunOptions,
+        rec: Records,
+        wall_prior: f64,
+        scene_source: String,
+    ) -> RunFiles {
+        let dt = sim.scene().time.dt;
+        let g = sim.scene().domain.grid();
+        RunFiles {
+            out: opts.out_dir.clone(),
+            rec,
+            stride: ((opts.record_every / dt).round() as u64).max(1),
+            ck_stride: ((opts.checkpoint_every / dt).round() as u64).max(1),
+            snap_stride: opts
+                .snapshot_every
+                .map(|s| ((s / dt).round() as u64).max(1)),
+            record_every: opts.record_every,
+            export_vti: opts.export_vti,
+            shape: [g.n[2], g.n[1], g.n[0]],
+            wall: Instant::now(),
+            wall_prior,
+            scene_source,
+            last_ck: None,
+            end: None,
+            summary: None,
+        }
+    }
+
+    fn wall_seconds(&self) -> f64 {
+        self.wall_prior + self.wall.elapsed().as_secs_f64()
+    }
+
+    fn checkpoint(
+        &self,
+        sim: &mut Simulation,
+        st: &SimState,
+        bytes: [u64; 2],
+    ) -> Result<(), Error> {
+        let scene = sim.scene();
+        let ck = Checkpoint {
             version: checkpoint::covsim_version().into(),
             fingerprint: checkpoint::scene_fingerprint(scene),
             quadrature: scene.quadrature,
-            scene_source: scene_source.clone(),
-            backend: info.backend.clone(),
-            t_max,
-            record_every: opts.record_every,
-            wall_seconds: wall_prior + wall.elapsed().as_secs_f64(),
+            scene_source: self.scene_source.clone(),
+            backend: sim.backend().backend,
+            t_max: sim.t_max(),
+            record_every: self.record_every,
+            wall_seconds: self.wall_seconds(),
             csv_bytes: bytes,
             state: st.clone(),
-            shape,
-            field: field.read_field()?,
-            sums: field.export_sums(),
-        })
-    };
+            shape: self.shape,
+            field: sim.read_field()?,
+            sums: sim.field().export_sums(),
+        };
+        ck.write(&self.out.join(checkpoint::FILE_NAME))
+    }
+}
 
+impl RunObserver for RunFiles {
+    fn decided(&mut self, sim: &mut Simulation, reason: Option<StopReason>) -> Result<(), Error> {
+        let pre_bytes = self.rec.bytes();
+        let steps = sim.steps();
+        if steps.is_multiple_of(self.stride) || reason.is_some() {
+            check_recordable(sim.state(), sim.separation_margin())?;
+            self.rec.record(sim.state(), sim.separation_margin())?;
+        }
+        if let Some(k) = self.snap_stride {
+            if steps.is_multiple_of(k) || reason.is_some() {
+                let q = sim.read_field()?;
+                crate::viz::write_snapshot(&self.out, sim.time(), &q, self.shape)?;
+            }
+        }
+        if reason.is_some() {
+            let pre = sim.state_before_decision().cloned();
+            self.end = pre.map(|p| (p, pre_bytes));
+        }
+        Ok(())
+    }
+
+    fn advanced(&mut self, sim: &mut Simulation) -> Result<(), Error> {
+        // An interrupted run decides and records this instant, then stops.
+        if !sim.interrupt_requested() && sim.steps().is_multiple_of(self.ck_stride) {
+            self.rec.sync()?;
+            let st = sim.state().clone();
+            self.checkpoint(sim, &st, self.rec.bytes())?;
+            self.last_ck = Some(sim.steps());
+        }
+        Ok(())
+    }
+
+    fn finished(
+        &mut self,
+        sim: &mut Simulation,
+        result: &Result<StopReason, Error>,
+    ) -> Result<(), Error> {
+        // Whatever happened, write what was simulated; the first error wins.
+        let mut first_err: Option<Error> = None;
+        let mut keep = |r: Result<(), Error>| {
+            if let Err(e) = r {
+                first_err.get_or_insert(e);
+            }
+        };
+        keep(self.rec.sync());
+        let reason = match result {
+            Ok(r) => r.as_str(),
+            Err(_) => "error",
+        };
+        if let (Ok(_), Some((pre, bytes))) = (result, &self.end) {
+            if self.last_ck != Some(pre.steps) {
+                keep(self.checkpoint(sim, pre, *bytes));
+            }
+        }
+        match sim.read_field() {
+            // The field only if finite: nothing non-finite is written as data.
+            Ok(q) if q.iter().all(|v| v.is_finite()) => {
+                keep(write_f32(&self.out.join("field.npy"), &self.shape, &q));
+                if self.export_vti {
+                    let g = sim.scene().domain.grid();
+                    keep(crate::viz::write_vti(
+                        &self.out.join("field.vti"),
+                        &q,
+                        g.min,
+                        g.h,
+                        self.shape,
+                    ));
+                }
+            }
+            Ok(_) => {}
+            Err(e) => keep(Err(e)),
+        }
+        let mut summary = sim.summary(self.wall_seconds(), reason);
+        summary.scene = self.scene_source.clone();
+        keep(summary.write(&self.out.join("summary.json")));
+        self.summary = Some(summary);
+        match first_err {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+/// The run loop shared by [`run`] and [`resume`]: the simulation with the
+/// signal flag, the progress bar and the run directory's files as observers.
+fn drive(
+    mut sim: Simulation,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+    mut files: RunFiles,
+) -> Result<RunOutcome, Error> {
     let bar = if opts.quiet {
         ProgressBar::hidden()
     } else {
-        let b = ProgressBar::new(max_steps);
+        let b = ProgressBar::new(steps_for(sim.t_max(), sim.scene().time.dt));
         b.set_style(
             ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {percent:>3}% {msg}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
-        b.set_position(st.steps);
+        b.set_position(sim.steps());
         b
     };
-
-    let mut interrupted = false;
-    let mut last_ck: Option<u64> = None;
-    // The state before the last decision phase and the CSV lengths then: the
-    // end checkpoint.
-    let mut end: Option<(SimState, [u64; 2])> = None;
-    let result: Result<&str, Error> = (|| loop {
-        let pre = st.clone();
-        let pre_bytes = rec.bytes();
-        let prev_error = st.error;
-        decide(&ctx, &mut st, field)?;
-        let en = st.error_norm();
-        st.milestones.observe(st.t, en);
-        if st.error > prev_error + 1e-12 * st.e0.max(1e-30) {
-            st.monitors.error_rises += 1;
-            if st.monitors.first_error_rise.is_none() {
-                st.monitors.first_error_rise = Some((st.t, st.error - prev_error));
-            }
-        }
-        let margin = monitor_separation(scene, &mut st);
-        let reason = if en <= scene.time.stop_error {
-            Some("full_coverage")
-        } else if st.steps >= max_steps {
-            Some("t_max")
-        } else if interrupted {
-            Some("interrupted")
-        } else {
-            None
-        };
-        if st.steps % stride == 0 || reason.is_some() {
-            check_recordable(&st, margin)?;
-            rec.record(&st, margin)?;
-        }
-        if let Some(k) = snap_stride {
-            if st.steps % k == 0 || reason.is_some() {
-                crate::viz::write_snapshot(out, st.t, &field.read_field()?, shape)?;
-            }
-        }
-        if let Some(r) = reason {
-            end = Some((pre, pre_bytes));
-            return Ok(r);
-        }
-        advance(&ctx, &mut st, field)?;
-        if stop.load(Ordering::Relaxed) {
-            // Finish: decide and record this instant, then stop.
-            interrupted = true;
-        } else if st.steps % ck_stride == 0 {
-            rec.sync()?;
-            make_ck(&st, rec.bytes(), field)?.write(&ck_path)?;
-            last_ck = Some(st.steps);
-        }
-        if st.steps % 256 == 0 {
-            bar.set_position(st.steps);
-            bar.set_message(format!(
-                "t={:.0}s E/E0={:.3e} {}",
-                st.t,
-                st.error_norm(),
-                mode_counts(&st)
-            ));
-        }
-    })();
-    bar.finish_and_clear();
-
-    // Whatever happened, write what was simulated; the first error wins.
-    let mut first_err: Option<Error> = None;
-    let mut keep = |r: Result<(), Error>| {
-        if let Err(e) = r {
-            first_err.get_or_insert(e);
-        }
-    };
-    keep(rec.sync());
-    let reason = match &result {
-        Ok(r) => *r,
-        Err(_) => "error",
-    };
-    if let (Ok(_), Some((pre, bytes))) = (&result, &end) {
-        if last_ck != Some(pre.steps) {
-            keep(make_ck(pre, *bytes, field).and_then(|c| c.write(&ck_path)));
-        }
-    }
-    match field.read_field() {
-        // The field only if finite: nothing non-finite is written as data.
-        Ok(q) if q.iter().all(|v| v.is_finite()) => {
-            keep(write_f32(&out.join("field.npy"), &shape, &q));
-            if opts.export_vti {
-                keep(crate::viz::write_vti(
-                    &out.join("field.vti"),
-                    &q,
-                    g.min,
-                    g.h,
-                    shape,
-                ));
-            }
-        }
-        Ok(_) => {}
-        Err(e) => keep(Err(e)),
-    }
-    let mut summary = Summary::new(
-        scene,
-        &st,
-        &info.backend,
-        &info.adapter,
-        wall_prior + wall.elapsed().as_secs_f64(),
-        reason,
-    );
-    summary.scene = scene_source;
-    keep(summary.write(&out.join("summary.json")));
-    result?;
-    if let Some(e) = first_err {
-        return Err(e);
-    }
-    Ok(RunOutcome { summary, state: st })
+    let mut interrupt = Interrupt(stop);
+    let mut progress = Progress(bar);
+    run_observed(&mut sim, &mut [&mut interrupt, &mut files, &mut progress])?;
+    let summary = files
+        .summary
+        .take()
+        .ok_or_else(|| Error::Other("the run wrote no summary".into()))?;
+    Ok(RunOutcome {
+        summary,
+        state: sim.state().clone(),
+    })
 }
 
 fn copy_scene(scene: &Scene, out: &Path) -> Result<(), Error> {

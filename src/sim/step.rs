@@ -20,9 +20,10 @@ use crate::model::sensing::Sensor;
 use crate::scene::Scene;
 
 /// What stepping needs besides the state: the scene and derived tables.
-pub struct StepContext<'a> {
-    /// The scene.
-    pub scene: &'a Scene,
+#[derive(Clone, Debug)]
+pub struct StepContext {
+    /// The scene (shared, so that a context owns it without copying).
+    pub scene: std::sync::Arc<Scene>,
     /// The grid.
     pub grid: Grid,
     /// Subdomain centroids `W_j`.
@@ -31,18 +32,24 @@ pub struct StepContext<'a> {
     pub candidates: Vec<(f64, f64)>,
 }
 
-impl<'a> StepContext<'a> {
-    /// Tables for `scene`.
-    pub fn new(scene: &'a Scene) -> StepContext<'a> {
+impl StepContext {
+    /// Tables for (a copy of) `scene`.
+    pub fn new(scene: &Scene) -> StepContext {
+        StepContext::shared(std::sync::Arc::new(scene.clone()))
+    }
+
+    /// Tables for the shared `scene`.
+    pub fn shared(scene: std::sync::Arc<Scene>) -> StepContext {
         let grid = scene.domain.grid();
         let subs = Subdomains::new(&grid, scene.subdomain_side());
         let centroids = (0..subs.len()).map(|j| subs.centroid(&grid, j)).collect();
         let [nt, np] = scene.planner.orientation_grid;
+        let candidates = orientation_candidates(nt, np, scene.planner.theta_max);
         StepContext {
             scene,
             grid,
             centroids,
-            candidates: orientation_candidates(nt, np, scene.planner.theta_max),
+            candidates,
         }
     }
 }
@@ -174,7 +181,7 @@ pub fn decide(
     st: &mut SimState,
     field: &mut dyn CoverageField,
 ) -> Result<(), Error> {
-    let scene = ctx.scene;
+    let scene = &*ctx.scene;
     let n = st.agents.len();
     let balls: Vec<Vec<Ball>> = (0..n)
         .map(|i| augmentation_balls(scene, &st.agents, i))
@@ -336,7 +343,7 @@ pub fn advance(
     st: &mut SimState,
     field: &mut dyn CoverageField,
 ) -> Result<(), Error> {
-    let scene = ctx.scene;
+    let scene = &*ctx.scene;
     let dt = scene.time.dt;
     field.deposit(&sensors(scene, &st.agents), dt)?;
     let lo = ctx.grid.min;

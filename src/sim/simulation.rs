@@ -1,0 +1,333 @@
+//! [`Simulation`]: one scene on one field as a library object, with no file
+//! I/O, progress bar or signal handling inside (rapier's `PhysicsPipeline`
+//! is the model). It owns the state, steps it, and answers read-only
+//! questions; [`super::run`] adds the outputs through [`RunObserver`]s.
+//!
+//! A step is the two phases of [`super::step`]: [`Simulation::decide`] (terms
+//! on `Q(t)`, guards, commands and the run's monitors, then the stop rules)
+//! and [`Simulation::advance`] (deposit and kinematics to `t + dt`). A run
+//! ends at a decision: the last instant is decided (and can be recorded) but
+//! not advanced.
+
+use std::sync::Arc;
+
+use super::checkpoint::Checkpoint;
+use super::state::{AgentState, SimState};
+use super::step::{advance, augmentation_balls, decide, monitor_separation, StepContext};
+use crate::error::Error;
+use crate::field::{AgentView, BackendInfo, CoverageField};
+use crate::model::automaton::Mode;
+use crate::output::summary::Summary;
+use crate::scene::Scene;
+
+/// Why a run stopped (`summary.json`'s `stop_reason`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// `E/E0 ≤ time.stop_error`.
+    FullCoverage,
+    /// The horizon was reached.
+    TMax,
+    /// [`Simulation::interrupt`] was called (a signal, in the CLI).
+    Interrupted,
+}
+
+impl StopReason {
+    /// The spelling of `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StopReason::FullCoverage => "full_coverage",
+            StopReason::TMax => "t_max",
+            StopReason::Interrupted => "interrupted",
+        }
+    }
+}
+
+/// The field a simulation steps: its own, or one it borrows.
+enum FieldSlot<'f> {
+    Owned(Box<dyn CoverageField>),
+    Borrowed(&'f mut dyn CoverageField),
+}
+
+impl FieldSlot<'_> {
+    fn get(&mut self) -> &mut dyn CoverageField {
+        match self {
+            FieldSlot::Owned(f) => f.as_mut(),
+            FieldSlot::Borrowed(f) => &mut **f,
+        }
+    }
+
+    fn peek(&self) -> &dyn CoverageField {
+        match self {
+            FieldSlot::Owned(f) => f.as_ref(),
+            FieldSlot::Borrowed(f) => &**f,
+        }
+    }
+}
+
+/// Steps to reach `t_max` with step `dt`.
+pub fn steps_for(t_max: f64, dt: f64) -> u64 {
+    (t_max / dt - 1e-9).ceil().max(0.0) as u64
+}
+
+/// One scene on one coverage field.
+pub struct Simulation<'f> {
+    ctx: StepContext,
+    field: FieldSlot<'f>,
+    state: SimState,
+    /// The state before the last decision phase (what a checkpoint holds).
+    pre: Option<SimState>,
+    t_max: f64,
+    max_steps: u64,
+    interrupt: bool,
+    /// The separation margin of the last decision.
+    margin: f64,
+    stopped: Option<StopReason>,
+}
+
+impl<'f> Simulation<'f> {
+    /// A fresh run of `scene` on its own `field` (which holds the start
+    /// field): sets the field's quadrature and computes `E(0)`.
+    pub fn new(scene: Scene, field: Box<dyn CoverageField>) -> Result<Simulation<'static>, Error> {
+        Simulation::start(Arc::new(scene), FieldSlot::Owned(field))
+    }
+
+    /// [`Simulation::new`] on a field the caller keeps.
+    pub fn with_field(scene: Scene, field: &'f mut dyn CoverageField) -> Result<Self, Error> {
+        Simulation::start(Arc::new(scene), FieldSlot::Borrowed(field))
+    }
+
+    /// The run of `ck` continued on `field`, which the caller created from
+    /// the checkpoint's field; `ck_path` names the checkpoint in errors.
+    pub fn resume(
+        scene: Scene,
+        field: &'f mut dyn CoverageField,
+        ck: &Checkpoint,
+        ck_path: &std::path::Path,
+    ) -> Result<Self, Error> {
+        field.set_quadrature(scene.quadrature);
+        if let Some(s) = &ck.sums {
+            field
+                .import_sums(s)
+                .map_err(|e| Error::input(ck_path, "sums", e.to_string()))?;
+        }
+        let scene = Arc::new(scene);
+        let t_max = scene.time.t_max;
+        Ok(Simulation {
+            max_steps: steps_for(t_max, scene.time.dt),
+            ctx: StepContext::shared(scene),
+            field: FieldSlot::Borrowed(field),
+            state: ck.state.clone(),
+            pre: None,
+            t_max,
+            interrupt: false,
+            margin: f64::INFINITY,
+            stopped: None,
+        })
+    }
+
+    fn start(scene: Arc<Scene>, mut field: FieldSlot<'f>) -> Result<Self, Error> {
+        field.get().set_quadrature(scene.quadrature);
+        let mut state = SimState::new(&scene, 0.0);
+        let e0 = initial_error(&scene, &state, field.get())?;
+        state.e0 = e0;
+        state.error = e0;
+        let t_max = scene.time.t_max;
+        Ok(Simulation {
+            max_steps: steps_for(t_max, scene.time.dt),
+            ctx: StepContext::shared(scene),
+            field,
+            state,
+            pre: None,
+            t_max,
+            interrupt: false,
+            margin: f64::INFINITY,
+            stopped: None,
+        })
+    }
+
+    /// Run to `t_max` instead of the scene's `time.t_max`.
+    pub fn set_t_max(&mut self, t_max: f64) {
+        self.t_max = t_max;
+        self.max_steps = steps_for(t_max, self.ctx.scene.time.dt);
+    }
+
+    /// Stop at the next decision (which is then recorded as `interrupted`).
+    pub fn interrupt(&mut self) {
+        self.interrupt = true;
+    }
+
+    /// Whether [`Simulation::interrupt`] was called.
+    pub fn interrupt_requested(&self) -> bool {
+        self.interrupt
+    }
+
+    /// The decision phase at the current time (eq. 12–37 and the automaton),
+    /// the run's monitors (milestones, error rises, separation), then the
+    /// stop rules: `Some(reason)` ends the run at this instant.
+    pub fn decide(&mut self) -> Result<Option<StopReason>, Error> {
+        self.pre = Some(self.state.clone());
+        let st = &mut self.state;
+        let prev_error = st.error;
+        decide(&self.ctx, st, self.field.get())?;
+        let en = st.error_norm();
+        st.milestones.observe(st.t, en);
+        if st.error > prev_error + 1e-12 * st.e0.max(1e-30) {
+            st.monitors.error_rises += 1;
+            if st.monitors.first_error_rise.is_none() {
+                st.monitors.first_error_rise = Some((st.t, st.error - prev_error));
+            }
+        }
+        self.margin = monitor_separation(&self.ctx.scene, st);
+        let reason = if en <= self.ctx.scene.time.stop_error {
+            Some(StopReason::FullCoverage)
+        } else if st.steps >= self.max_steps {
+            Some(StopReason::TMax)
+        } else if self.interrupt {
+            Some(StopReason::Interrupted)
+        } else {
+            None
+        };
+        self.stopped = reason;
+        Ok(reason)
+    }
+
+    /// The integration phase: deposit and kinematics to `t + dt`.
+    pub fn advance(&mut self) -> Result<(), Error> {
+        advance(&self.ctx, &mut self.state, self.field.get())
+    }
+
+    /// One step: decide, then advance unless a stop rule holds.
+    pub fn step(&mut self) -> Result<Option<StopReason>, Error> {
+        if let Some(r) = self.decide()? {
+            return Ok(Some(r));
+        }
+        self.advance()?;
+        Ok(None)
+    }
+
+    /// Step until a stop rule holds (or `stop(self)` says so after a step,
+    /// which then ends the run as interrupted at the next decision).
+    pub fn run_until(
+        &mut self,
+        mut stop: impl FnMut(&Simulation) -> bool,
+    ) -> Result<StopReason, Error> {
+        loop {
+            if let Some(r) = self.step()? {
+                return Ok(r);
+            }
+            if stop(self) {
+                self.interrupt();
+            }
+        }
+    }
+
+    /// The scene.
+    pub fn scene(&self) -> &Scene {
+        &self.ctx.scene
+    }
+
+    /// The full state (agents, clocks, monitors, milestones).
+    pub fn state(&self) -> &SimState {
+        &self.state
+    }
+
+    /// The state before the last decision phase (`None` before the first).
+    pub fn state_before_decision(&self) -> Option<&SimState> {
+        self.pre.as_ref()
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.state.t
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.state.steps
+    }
+
+    /// The horizon, s.
+    pub fn t_max(&self) -> f64 {
+        self.t_max
+    }
+
+    /// The agents.
+    pub fn agents(&self) -> &[AgentState] {
+        &self.state.agents
+    }
+
+    /// Each agent's mode.
+    pub fn modes(&self) -> Vec<Mode> {
+        self.state.agents.iter().map(|a| a.mode).collect()
+    }
+
+    /// `E/E0` at the last decision.
+    pub fn error_norm(&self) -> f64 {
+        self.state.error_norm()
+    }
+
+    /// Min over pairs of `d_ij − r_i − r_j` at the last decision.
+    pub fn separation_margin(&self) -> f64 {
+        self.margin
+    }
+
+    /// Why the run stopped, once it has.
+    pub fn stop_reason(&self) -> Option<StopReason> {
+        self.stopped
+    }
+
+    /// The backend and device.
+    pub fn backend(&self) -> BackendInfo {
+        self.field.peek().info()
+    }
+
+    /// The field backend (for queries such as the incremental sums).
+    pub fn field(&self) -> &dyn CoverageField {
+        self.field.peek()
+    }
+
+    /// A copy of `Q`, `(nz, ny, nx)` C order.
+    pub fn read_field(&mut self) -> Result<Vec<f32>, Error> {
+        self.field.get().read_field()
+    }
+
+    /// The summary of the run so far (`summary.json`), for `wall` seconds of
+    /// wall time; `stop_reason` is the reason or `"error"`/`"running"`.
+    pub fn summary(&self, wall: f64, stop_reason: &str) -> Summary {
+        let info = self.backend();
+        Summary::new(
+            &self.ctx.scene,
+            &self.state,
+            &info.backend,
+            &info.adapter,
+            wall,
+            stop_reason,
+        )
+    }
+}
+
+/// `E(0)` as the backend reports it for the start state: the same sum as
+/// every later `E(t)`, so that `E/E0` is exactly 1 at `t = 0` and the
+/// reduction order is fixed.
+fn initial_error(
+    scene: &Scene,
+    st: &SimState,
+    field: &mut dyn CoverageField,
+) -> Result<f64, Error> {
+    let views: Vec<AgentView> = (0..st.agents.len())
+        .map(|i| AgentView {
+            sensor: st.agents[i].sensor(&scene.agents[i]),
+            balls: augmentation_balls(scene, &st.agents, i),
+        })
+        .collect();
+    let e = field.local_terms(&views)?.error;
+    if e.is_finite() {
+        Ok(e)
+    } else {
+        Err(Error::NonFinite {
+            quantity: "initial field error E(0)".into(),
+            agent: 0,
+            time: 0.0,
+        })
+    }
+}

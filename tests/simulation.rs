@@ -1,0 +1,121 @@
+//! `Simulation` as a library object: stepped in code it gives exactly what
+//! `covsim run` writes, and a run resumed from a checkpoint's bytes continues
+//! bit for bit.
+
+mod trust_util;
+
+use covsim::field::{open_backend, BackendKind, CoverageField};
+use covsim::output::npy::read_f32;
+use covsim::scene::Scene;
+use covsim::sim::checkpoint::Checkpoint;
+use covsim::sim::simulation::{Simulation, StopReason};
+use trust_util::*;
+
+fn cpu_field(sc: &Scene, initial: Option<Vec<f32>>) -> Box<dyn CoverageField> {
+    open_backend(
+        BackendKind::Cpu,
+        sc.domain.grid(),
+        sc.target,
+        sc.subdomain_side(),
+        initial,
+    )
+    .unwrap()
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn a_simulation_stepped_in_code_equals_covsim_run() {
+    let path = scene("quick.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let sc = Scene::parse(&text, &path).unwrap();
+    let mut sim = Simulation::new(sc.clone(), cpu_field(&sc, None)).unwrap();
+    assert_eq!((sim.time(), sim.steps()), (0.0, 0));
+    assert_eq!(sim.error_norm(), 1.0);
+    let mut seen_steps = 0;
+    let reason = sim
+        .run_until(|s| {
+            seen_steps = s.steps();
+            false
+        })
+        .unwrap();
+    assert_eq!(reason, StopReason::FullCoverage);
+    assert_eq!(sim.stop_reason(), Some(StopReason::FullCoverage));
+    assert!(sim.error_norm() <= 1e-10);
+    assert_eq!(seen_steps, sim.steps());
+
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    run_ok(&path, &out, &[]);
+    let (_, q) = read_f32(&out.join("field.npy")).unwrap();
+    assert_eq!(bits(&q), bits(&sim.read_field().unwrap()), "fields differ");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["steps"].as_u64(), Some(sim.steps()));
+    assert_eq!(s["t_full"].as_f64(), sim.state().milestones.t_full);
+    assert_eq!(s["t_90"].as_f64(), sim.state().milestones.t_90);
+    let mine = sim.summary(0.0, reason.as_str());
+    assert_eq!(s["stop_reason"], mine.stop_reason);
+    assert_eq!(
+        s["agents"][0]["effort"].as_f64(),
+        Some(mine.agents[0].effort)
+    );
+}
+
+#[test]
+fn a_simulation_resumed_from_checkpoint_bytes_continues_bit_for_bit() {
+    let path = scene("quick.toml");
+    let sc = Scene::load(&path).unwrap();
+    // One go to 40 s, in code.
+    let mut one = Simulation::new(sc.clone(), cpu_field(&sc, None)).unwrap();
+    one.set_t_max(40.0);
+    assert_eq!(one.run_until(|_| false).unwrap(), StopReason::TMax);
+    // covsim run to 20 s, then the checkpoint's bytes into a new Simulation.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    run_ok(&path, &out, &["--t-max", "20"]);
+    let bytes = std::fs::read(out.join("checkpoint")).unwrap();
+    let mut ck = Checkpoint::from_bytes(&bytes, std::path::Path::new("<bytes>")).unwrap();
+    ck.check_scene(std::path::Path::new("<bytes>"), &sc)
+        .unwrap();
+    let mut field = cpu_field(&sc, Some(std::mem::take(&mut ck.field)));
+    let mut two = Simulation::resume(
+        sc.clone(),
+        field.as_mut(),
+        &ck,
+        std::path::Path::new("<bytes>"),
+    )
+    .unwrap();
+    assert!(
+        (two.time() - 20.0).abs() < 1e-9,
+        "resumed at {}",
+        two.time()
+    );
+    two.set_t_max(40.0);
+    assert_eq!(two.run_until(|_| false).unwrap(), StopReason::TMax);
+    assert_eq!(two.steps(), one.steps());
+    assert_eq!(two.agents(), one.agents(), "agents differ");
+    assert_eq!(two.state().error.to_bits(), one.state().error.to_bits());
+    assert_eq!(two.time().to_bits(), one.time().to_bits());
+    assert_eq!(
+        bits(&two.read_field().unwrap()),
+        bits(&one.read_field().unwrap())
+    );
+    // Truncated bytes are refused, naming the source.
+    let e = Checkpoint::from_bytes(&bytes[..bytes.len() / 2], std::path::Path::new("<bytes>"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("<bytes>") && e.contains("truncated"), "{e}");
+}
+
+#[test]
+fn an_interrupt_ends_the_run_at_the_next_decision() {
+    let sc = Scene::load(&scene("quick.toml")).unwrap();
+    let mut sim = Simulation::new(sc.clone(), cpu_field(&sc, None)).unwrap();
+    let r = sim.run_until(|s| s.steps() == 7).unwrap();
+    assert_eq!(r, StopReason::Interrupted);
+    assert_eq!(sim.steps(), 7);
+    assert_eq!(sim.modes().len(), 2);
+}
