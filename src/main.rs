@@ -442,6 +442,29 @@ fn cmd_bench(
     Ok(ExitCode::SUCCESS)
 }
 
+/// Without `XDG_RUNTIME_DIR`, probing adapters makes the Vulkan/EGL loaders
+/// print `error: XDG_RUNTIME_DIR is invalid or not set in the environment.`
+/// (twice), which reads as a failure of covsim: give the process a private
+/// one (mode 0700 under the temp folder) before any thread starts.
+#[cfg(unix)]
+fn ensure_runtime_dir() {
+    use std::os::unix::fs::PermissionsExt;
+    let valid =
+        std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir());
+    if valid {
+        return;
+    }
+    // SAFETY: getuid has no preconditions.
+    let uid = unsafe { libc::getuid() };
+    let dir = std::env::temp_dir().join(format!("covsim-runtime-{uid}"));
+    if std::fs::create_dir_all(&dir).is_ok()
+        && std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok()
+    {
+        // Single-threaded here: nothing reads the environment concurrently.
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
 fn main() -> ExitCode {
     // Die quietly on a closed pipe (`covsim check … | head`) instead of panicking.
     #[cfg(unix)]
@@ -449,6 +472,8 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    #[cfg(unix)]
+    ensure_runtime_dir();
     // The main thread joins rayon's pool, so the per-step parallel loops run
     // here and on the other workers without a hand-off to the pool each step.
     let _ = rayon::ThreadPoolBuilder::new()

@@ -153,3 +153,24 @@ fn snapshots_and_vti_export_from_the_cli() {
     assert_eq!(vti.values, q);
     assert!(q.iter().any(|&v| v > 0.0));
 }
+
+#[test]
+fn probing_adapters_without_a_runtime_dir_prints_nothing_alarming() {
+    // The Vulkan/EGL loaders complain about a missing XDG_RUNTIME_DIR while
+    // `--backend auto` probes; covsim gives them a private one.
+    let dir = tempfile::tempdir().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_covsim"))
+        .args([
+            "run",
+            &common::scene_path("quick.toml").display().to_string(),
+        ])
+        .args(["--quiet", "--t-max", "5", "--out"])
+        .arg(dir.path())
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    assert!(!err.to_lowercase().contains("error"), "{err}");
+}

@@ -31,8 +31,9 @@ use crate::model::sensing::{SensorFrame, D_MIN, PHI_SMALL};
 pub const LANES: usize = 8;
 
 /// The instruction set the kernels run with.
+/// The instruction sets the kernels are built for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Isa {
+pub(crate) enum IsaKind {
     /// Portable code (SSE2 on x86-64).
     Plain,
     /// AVX2 (4 lanes of f64).
@@ -41,41 +42,60 @@ pub enum Isa {
     Avx512,
 }
 
+/// An instruction set this CPU has, for the kernels to run with. Opaque: the
+/// only values are those of [`Isa::detect`] and [`Isa::available`], which
+/// check the CPU, so safe code cannot ask a kernel for an instruction the
+/// CPU lacks (the kernels' `unsafe` dispatch rests on that):
+///
+/// ```compile_fail
+/// // The variants are private to the crate: no `Isa` can be made by hand.
+/// let isa = covsim::field::batch_kernel::Isa(covsim::field::batch_kernel::IsaKind::Avx512);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Isa(IsaKind);
+
 impl Isa {
     /// The best instruction set this CPU has.
     pub fn detect() -> Isa {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
-                return Isa::Avx512;
+                return Isa(IsaKind::Avx512);
             }
             if std::arch::is_x86_feature_detected!("avx2") {
-                return Isa::Avx2;
+                return Isa(IsaKind::Avx2);
             }
         }
-        Isa::Plain
+        Isa(IsaKind::Plain)
     }
 
     /// Every instruction set this CPU can run (for tests comparing them).
     pub fn available() -> Vec<Isa> {
-        let best = Isa::detect();
-        [Isa::Plain, Isa::Avx2, Isa::Avx512]
+        let best = Isa::detect().0;
+        [IsaKind::Plain, IsaKind::Avx2, IsaKind::Avx512]
             .into_iter()
             .filter(|&i| match best {
-                Isa::Plain => i == Isa::Plain,
-                Isa::Avx2 => i != Isa::Avx512,
-                Isa::Avx512 => true,
+                IsaKind::Plain => i == IsaKind::Plain,
+                IsaKind::Avx2 => i != IsaKind::Avx512,
+                IsaKind::Avx512 => true,
             })
+            .map(Isa)
             .collect()
     }
 
     /// Lower-case name (`avx512`, `avx2`, `plain`).
     pub fn name(self) -> &'static str {
-        match self {
-            Isa::Plain => "plain",
-            Isa::Avx2 => "avx2",
-            Isa::Avx512 => "avx512",
+        match self.0 {
+            IsaKind::Plain => "plain",
+            IsaKind::Avx2 => "avx2",
+            IsaKind::Avx512 => "avx512",
         }
+    }
+
+    /// Which build of a kernel to run.
+    #[inline]
+    pub(crate) fn kind(self) -> IsaKind {
+        self.0
     }
 }
 
@@ -389,13 +409,13 @@ pub fn footprint_terms(
     pts: &Points,
     s_out: &mut [f32],
 ) -> LocalIntegrals {
-    match isa {
-        // SAFETY: `Isa::Avx2`/`Avx512` come from `Isa::detect` or
+    match isa.kind() {
+        // SAFETY: an `Isa` only comes from `Isa::detect` or
         // `Isa::available`, which check that the CPU has the feature.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { terms_avx2(f, pts, s_out) },
+        IsaKind::Avx2 => unsafe { terms_avx2(f, pts, s_out) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { terms_avx512(f, pts, s_out) },
+        IsaKind::Avx512 => unsafe { terms_avx512(f, pts, s_out) },
         _ => terms_impl(f, pts, s_out),
     }
 }
@@ -475,12 +495,12 @@ fn s_avx512(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
 /// `S` (eq. 3–5) in `f32` at each covered point, written to `s_out`
 /// (`pts.len()` long, a multiple of [`LANES`]).
 pub fn footprint_s(isa: Isa, f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
-    match isa {
+    match isa.kind() {
         // SAFETY: as in `footprint_terms`.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { s_avx2(f, pts, s_out) },
+        IsaKind::Avx2 => unsafe { s_avx2(f, pts, s_out) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { s_avx512(f, pts, s_out) },
+        IsaKind::Avx512 => unsafe { s_avx512(f, pts, s_out) },
         _ => s_impl(f, pts, s_out),
     }
 }
@@ -624,12 +644,12 @@ fn scores_avx512(f: &SensorFrame, d: &Directions) -> f64 {
 /// `Σ h'(w) S` over `d` for the sensor frame `f` (eq. 32's objective, not
 /// yet times `h³`), with `S` in `f32`.
 pub fn direction_scores(isa: Isa, f: &SensorFrame, d: &Directions) -> f64 {
-    match isa {
+    match isa.kind() {
         // SAFETY: as in `footprint_terms`.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { scores_avx2(f, d) },
+        IsaKind::Avx2 => unsafe { scores_avx2(f, d) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { scores_avx512(f, d) },
+        IsaKind::Avx512 => unsafe { scores_avx512(f, d) },
         _ => scores_impl(f, d),
     }
 }
@@ -659,6 +679,22 @@ mod tests {
                 [a[0] * t, a[1] * t + 1e-6 * k as f64, a[2] * t]
             }))
             .collect()
+    }
+
+    #[test]
+    fn every_obtainable_isa_runs_on_this_cpu() {
+        let all = Isa::available();
+        assert!(all.contains(&Isa::detect()) && all.contains(&Isa(IsaKind::Plain)));
+        for isa in all {
+            #[cfg(target_arch = "x86_64")]
+            match isa.kind() {
+                IsaKind::Avx512 => assert!(std::arch::is_x86_feature_detected!("avx512f")),
+                IsaKind::Avx2 => assert!(std::arch::is_x86_feature_detected!("avx2")),
+                IsaKind::Plain => {}
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            assert_eq!(isa.kind(), IsaKind::Plain);
+        }
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //! order, so AVX-512, AVX2 and plain builds give the same bits.
 
 use super::batch_kernel::{
-    accumulate, acos_poly, apex_value, lanes_sum, Columns, Isa, Points, BLOCK, LANES,
+    accumulate, acos_poly, apex_value, lanes_sum, Columns, Isa, IsaKind, Points, BLOCK, LANES,
 };
 use crate::model::coverage::LocalIntegrals;
 use crate::model::sensing::{SensorFrame, D_MIN};
@@ -129,13 +129,13 @@ pub fn footprint_terms_by_parts(
     grads: &Grads,
     s_out: &mut [f32],
 ) -> LocalIntegrals {
-    match isa {
-        // SAFETY: `Isa::Avx2`/`Avx512` come from `Isa::detect` or
+    match isa.kind() {
+        // SAFETY: an `Isa` only comes from `Isa::detect` or
         // `Isa::available`, which check that the CPU has the feature.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { terms_avx2(f, pts, grads, s_out) },
+        IsaKind::Avx2 => unsafe { terms_avx2(f, pts, grads, s_out) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { terms_avx512(f, pts, grads, s_out) },
+        IsaKind::Avx512 => unsafe { terms_avx512(f, pts, grads, s_out) },
         _ => terms_impl(f, pts, grads, s_out),
     }
 }

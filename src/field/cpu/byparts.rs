@@ -6,7 +6,7 @@
 //! `field::reference::local_terms_reference` with `Quadrature::ByParts`.
 
 use super::{mark_augmented, prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
-use crate::field::batch_kernel::Isa;
+use crate::field::batch_kernel::{Isa, IsaKind};
 use crate::field::byparts_kernel::footprint_terms_by_parts;
 use crate::field::footprint::{for_each_ball_row, front_of, Row};
 use crate::field::{AgentView, Ball, Grid};
@@ -171,13 +171,13 @@ pub fn local_terms_one_by_parts(
     let fr = SensorFrame::new(&view.sensor);
     fp.sensor = Some(view.sensor);
     let args = (grid, q, target, view, lookup, ks);
-    match isa {
-        // SAFETY: `Isa::Avx2`/`Avx512` come from `Isa::detect` or
+    match isa.kind() {
+        // SAFETY: an `Isa` only comes from `Isa::detect` or
         // `Isa::available`, which check that the CPU has the feature.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
+        IsaKind::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
+        IsaKind::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
         _ => gather(args, &fr, scratch, fp),
     }
     let Scratch {
