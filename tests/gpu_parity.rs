@@ -336,7 +336,7 @@ fn terms_both(
         // The GPU's field once its pending deposit has run.
         let reference = reference.get_or_insert_with(|| {
             let q = gpu.read_field().unwrap();
-            CpuField::new(g.clone(), target, side, Some(q))
+            CpuField::new(g.clone(), target, side, Some(q)).unwrap()
         });
         reference.set_quadrature(quad);
         let l1: Vec<[f64; 7]> = v
@@ -389,7 +389,7 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
     let Some(mut gpu) = open_gpu(g, target, side, &q0, opts) else {
         return;
     };
-    let mut cpu = CpuField::new(g.clone(), target, side, Some(q0.clone()));
+    let mut cpu = CpuField::new(g.clone(), target, side, Some(q0.clone())).unwrap();
     let e0c = cpu.recompute_error().unwrap();
     let e0g = gpu.recompute_error().unwrap();
     assert!(
@@ -594,7 +594,7 @@ fn local_parity(
     views: &[AgentView],
 ) -> Option<(Worst, [StepTerms; 2])> {
     let mut gpu = open_gpu(g, target, 2, q, &GpuOptions::default())?;
-    let mut cpu = CpuField::new(g.clone(), target, 2, Some(q.to_vec()));
+    let mut cpu = CpuField::new(g.clone(), target, 2, Some(q.to_vec())).unwrap();
     let mut worst = Worst::default();
     let mut out = Vec::new();
     for quad in Quadrature::ALL {
@@ -794,7 +794,7 @@ fn small_error_incremental_and_full() {
     let Some(mut gpu) = open_gpu(&g, target, 6, &q0, &GpuOptions::default()) else {
         return;
     };
-    let mut cpu = CpuField::new(g.clone(), target, 6, Some(q0));
+    let mut cpu = CpuField::new(g.clone(), target, 6, Some(q0)).unwrap();
     let e_empty = g.volume() * target.powi(3);
     let mut ag = agents(&mut rng, &g, 3, 8.0);
     for step in 0..6 {
@@ -874,7 +874,7 @@ fn subdomain_sums_full_flags() {
     let Some(mut gpu) = open_gpu(&g, 0.5, side, &q, &GpuOptions::default()) else {
         return;
     };
-    let mut cpu = CpuField::new(g.clone(), 0.5, side, Some(q));
+    let mut cpu = CpuField::new(g.clone(), 0.5, side, Some(q)).unwrap();
     let balls = vec![
         Ball {
             centre: [23.0, 23.0, 12.0],

@@ -105,7 +105,7 @@ fn paper_grid_step_timing() {
         gpu.info().adapter,
         t.elapsed().as_secs_f64() * 1e3
     );
-    let mut cpu = CpuField::new(g, 0.5, 10, None);
+    let mut cpu = CpuField::new(g, 0.5, 10, None).unwrap();
     let steps = 200;
     let (ms_g, e_g) = time_steps(&mut gpu, steps);
     let (ms_c, e_c) = time_steps(&mut cpu, steps);
@@ -148,7 +148,7 @@ fn quarter_metre_paper_grid_is_chunked() {
         t.elapsed().as_secs_f64() * 1e3,
         gpu.chunk_plan()
     );
-    let mut cpu = CpuField::new(g, 0.5, 40, None);
+    let mut cpu = CpuField::new(g, 0.5, 40, None).unwrap();
     for t in 0..3 {
         let s = sensors(t);
         let tg = gpu.local_terms(&views(&s)).unwrap();

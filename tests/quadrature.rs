@@ -105,7 +105,7 @@ fn by_parts_converges_to_the_continuum_inside_and_across_a_face() {
         for h in [1.0, 0.5, 0.25] {
             let g = box_grid(h);
             let q = sample(&g, &prior);
-            let mut f = CpuField::new(g.clone(), 0.5, 1, Some(q.clone()));
+            let mut f = CpuField::new(g.clone(), 0.5, 1, Some(q.clone())).unwrap();
             let e = rel_error(
                 command(&terms(&mut f, Quadrature::ByParts, &view(s)), &s),
                 reference,
@@ -340,7 +340,7 @@ fn the_fast_cpu_path_matches_the_reference_loop() {
         for isa in Isa::available() {
             // One agent (8 slabs each) and the whole team (2 slabs each).
             for team in [1, views.len()] {
-                let mut f = CpuField::new(g.clone(), 0.5, 2, Some(q.clone()));
+                let mut f = CpuField::new(g.clone(), 0.5, 2, Some(q.clone())).unwrap();
                 f.set_isa(isa);
                 f.set_quadrature(quad);
                 let got = f.local_terms(&views[..team]).unwrap();
@@ -382,7 +382,7 @@ fn no_chatter_in_local_mode() {
         let out = tmp.path().join(quad.name());
         let mut opts = RunOptions::new(&out);
         (opts.record_every, opts.quiet, opts.t_max) = (sc.time.dt, true, Some(150.0));
-        let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None);
+        let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None).unwrap();
         run(
             &sc,
             &mut f,
@@ -435,7 +435,7 @@ fn midpoint_reproduces_version_0_1_bit_for_bit() {
     sc.quadrature = Quadrature::Midpoint;
     let mut opts = RunOptions::new(tmp.path());
     (opts.record_every, opts.quiet) = (0.1, true);
-    let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None);
+    let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None).unwrap();
     run(
         &sc,
         &mut f,

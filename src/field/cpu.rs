@@ -184,10 +184,28 @@ fn in_any(balls: &[Ball], x: [f64; 3]) -> bool {
 impl CpuField {
     /// A field on `grid` with target `C*`, subdomains of `side` voxels, and an
     /// optional initial `Q` (`(nz, ny, nx)`, C order; zero when `None`).
-    pub fn new(grid: Grid, target: f64, side: usize, initial: Option<Vec<f32>>) -> CpuField {
+    /// Errors, as the GPU backend's: an empty grid, subdomains that do not
+    /// divide it, an initial field of the wrong length.
+    pub fn new(
+        grid: Grid,
+        target: f64,
+        side: usize,
+        initial: Option<Vec<f32>>,
+    ) -> Result<CpuField, Error> {
         let n = grid.len();
+        if grid.is_empty() || side == 0 || grid.n.iter().any(|&m| m % side != 0) {
+            return Err(Error::Other(format!(
+                "grid {}×{}×{} is not a whole number of subdomains of {side} voxels",
+                grid.n[0], grid.n[1], grid.n[2]
+            )));
+        }
         let q = initial.unwrap_or_else(|| vec![0.0; n]);
-        assert_eq!(q.len(), n, "initial field has the wrong length");
+        if q.len() != n {
+            return Err(Error::Other(format!(
+                "initial field has {} values, the grid has {n}",
+                q.len()
+            )));
+        }
         let subs = Subdomains::new(&grid, side);
         let m = subs.len();
         let lookup = SubLookup::new(&grid, &subs);
@@ -208,7 +226,7 @@ impl CpuField {
             quadrature: Quadrature::default(),
         };
         f.resync();
-        f
+        Ok(f)
     }
 
     /// Run single-threaded (for benchmarks and determinism checks).
@@ -827,6 +845,23 @@ mod tests {
     use super::*;
     use crate::model::planner::orientation_candidates;
 
+    /// Bad inputs are errors, as on the GPU backend, never panics.
+    #[test]
+    fn bad_inputs_are_errors() {
+        let grid = Grid {
+            min: [0.0; 3],
+            h: 1.0,
+            n: [10, 10, 10],
+        };
+        let e = CpuField::new(grid.clone(), 0.5, 5, Some(vec![0.0; 7]))
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("7 values"), "{e}");
+        let e = CpuField::new(grid.clone(), 0.5, 3, None).err().unwrap();
+        assert!(e.to_string().contains("subdomains of 3"), "{e}");
+        assert!(CpuField::new(grid, 0.5, 5, None).is_ok());
+    }
+
     /// A big team deposits by z-layers in parallel: the same bits as one
     /// thread, sums included.
     #[test]
@@ -859,7 +894,7 @@ mod tests {
             .collect();
         let init: Vec<f32> = (0..grid.len()).map(|i| 0.05 * (i % 11) as f32).collect();
         let run = |parallel: bool| {
-            let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone()));
+            let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone())).unwrap();
             f.set_parallel(parallel);
             let mut errors = Vec::new();
             for _ in 0..4 {
@@ -918,7 +953,7 @@ mod tests {
         let cands = orientation_candidates(7, 12, 1.5);
         let mut results = Vec::new();
         for isa in Isa::available() {
-            let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone()));
+            let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone())).unwrap();
             f.set_isa(isa);
             let mut terms = Vec::new();
             for _ in 0..3 {

@@ -31,7 +31,7 @@ pub fn open_backend(
             target,
             subdomain_side,
             initial,
-        ))),
+        )?)),
         BackendKind::Gpu => Ok(Box::new(GpuField::new(
             grid,
             target,
@@ -58,7 +58,7 @@ pub fn open_backend(
                 target,
                 subdomain_side,
                 initial,
-            )))
+            )?))
         }
     }
 }
