@@ -598,6 +598,16 @@ impl Checkpoint {
         let mut vb = vec![0u8; vlen];
         r.get(&mut vb).map_err(|_| short("header"))?;
         let version = String::from_utf8_lossy(&vb).into_owned();
+        let printable = version.len() <= 40
+            && version
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || ".-+_".contains(c));
+        if !printable {
+            return Err(bad(
+                "version",
+                format!("corrupt: the version field holds {vlen} bytes that are not a version"),
+            ));
+        }
         if version != covsim_version() {
             return Err(bad(
                 "version",
