@@ -271,7 +271,7 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
                 .map_or("?".into(), |v| v.to_string())
         );
     }
-    if s.stop_reason == "interrupted" {
+    if s.stop_reason == covsim::output::summary::StopStatus::Interrupted {
         eprintln!(
             "interrupted at t = {:.1} s; outputs and checkpoint written to {} (continue with --resume {})",
             s.sim_time,

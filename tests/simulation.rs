@@ -56,8 +56,13 @@ fn a_simulation_stepped_in_code_equals_covsim_run() {
     assert_eq!(s["steps"].as_u64(), Some(sim.steps()));
     assert_eq!(s["t_full"].as_f64(), sim.state().milestones.t_full);
     assert_eq!(s["t_90"].as_f64(), sim.state().milestones.t_90);
-    let mine = sim.summary(0.0, reason.as_str());
-    assert_eq!(s["stop_reason"], mine.stop_reason);
+    let mine = sim.summary(0.0, reason.into());
+    assert_eq!(s["stop_reason"], mine.stop_reason.as_str());
+    assert_eq!(s["stop_reason"], reason.as_str());
+    // The enums serialize as the strings of 0.1.
+    let json = serde_json::to_value(&mine).unwrap();
+    assert_eq!(json["stop_reason"], "full_coverage");
+    assert_eq!(json["backend"], "cpu");
     assert_eq!(
         s["agents"][0]["effort"].as_f64(),
         Some(mine.agents[0].effort)

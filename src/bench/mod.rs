@@ -170,7 +170,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
             let (sps, wp, os, steps) = bench_one(&scene, field.as_mut(), opts.seconds)?;
             rows.push(BenchRow {
                 scene: name.into(),
-                backend: info.backend,
+                backend: info.backend.as_str().into(),
                 quadrature: quad.name().into(),
                 adapter: info.adapter,
                 agents: scene.agents.len(),

@@ -564,7 +564,7 @@ pub fn error_full(grid: &Grid, q: &[f32], target: f64) -> f64 {
 impl CoverageField for CpuField {
     fn info(&self) -> BackendInfo {
         BackendInfo {
-            backend: "cpu".into(),
+            backend: super::Backend::Cpu,
             adapter: cpu_name(),
         }
     }

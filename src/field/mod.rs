@@ -72,11 +72,43 @@ pub struct SubdomainSum {
     pub full: bool,
 }
 
+/// Which backend a field is (`summary.json`'s `backend`: `"cpu"`, `"gpu"`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// The CPU backend.
+    Cpu,
+    /// The GPU backend.
+    Gpu,
+}
+
+impl Backend {
+    /// The spelling of `summary.json` and checkpoints.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        }
+    }
+}
+
+impl std::fmt::Display for Backend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl PartialEq<&str> for Backend {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
 /// Backend and device a field runs on, for `summary.json`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BackendInfo {
-    /// `"cpu"` or `"gpu"`.
-    pub backend: String,
+    /// The backend.
+    pub backend: Backend,
     /// Adapter name (the CPU model for the CPU backend).
     pub adapter: String,
 }

@@ -57,11 +57,48 @@ pub struct AgentParamsSummary {
     pub half_angle_deg: f64,
 }
 
+/// How a run ended (`summary.json`'s `stop_reason`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopStatus {
+    /// `E/E0 ≤ time.stop_error`.
+    FullCoverage,
+    /// The horizon was reached.
+    TMax,
+    /// Stopped by a signal (or `Simulation::interrupt`).
+    Interrupted,
+    /// An error ended it; what was simulated was written.
+    Error,
+}
+
+impl StopStatus {
+    /// The spelling of `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StopStatus::FullCoverage => "full_coverage",
+            StopStatus::TMax => "t_max",
+            StopStatus::Interrupted => "interrupted",
+            StopStatus::Error => "error",
+        }
+    }
+}
+
+impl From<crate::sim::simulation::StopReason> for StopStatus {
+    fn from(r: crate::sim::simulation::StopReason) -> StopStatus {
+        use crate::sim::simulation::StopReason as R;
+        match r {
+            R::FullCoverage => StopStatus::FullCoverage,
+            R::TMax => StopStatus::TMax,
+            R::Interrupted => StopStatus::Interrupted,
+        }
+    }
+}
+
 /// The whole `summary.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
     /// `"cpu"` or `"gpu"`.
-    pub backend: String,
+    pub backend: crate::field::Backend,
     /// Adapter or CPU name.
     pub adapter: String,
     /// Scene file.
@@ -99,7 +136,7 @@ pub struct Summary {
     /// First rise: `{t, amount}`.
     pub first_error_rise: Option<serde_json::Value>,
     /// Why the run stopped: `"full_coverage"`, `"t_max"`, `"interrupted"`, `"error"`.
-    pub stop_reason: String,
+    pub stop_reason: StopStatus,
     /// `C*`.
     pub target: f64,
     /// Quadrature of the gradient terms (`"byparts"`, `"midpoint"`).
@@ -117,15 +154,15 @@ impl Summary {
     pub fn new(
         scene: &Scene,
         st: &SimState,
-        backend: &str,
+        backend: crate::field::Backend,
         adapter: &str,
         wall: f64,
-        stop_reason: &str,
+        stop_reason: StopStatus,
     ) -> Summary {
         let g = scene.domain.grid();
         let m = &st.monitors;
         Summary {
-            backend: backend.into(),
+            backend,
             adapter: adapter.into(),
             scene: scene.source.display().to_string(),
             version: env!("CARGO_PKG_VERSION").into(),
@@ -151,7 +188,7 @@ impl Summary {
             first_error_rise: m
                 .first_error_rise
                 .map(|(t, a)| serde_json::json!({"t": t, "amount": a})),
-            stop_reason: stop_reason.into(),
+            stop_reason,
             target: scene.target,
             quadrature: scene.quadrature.name().into(),
             grid: GridSummary {

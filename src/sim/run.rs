@@ -24,7 +24,7 @@ use crate::field::CoverageField;
 use crate::model::automaton::Mode;
 use crate::output::npy::write_f32;
 use crate::output::records::Records;
-use crate::output::summary::Summary;
+use crate::output::summary::{StopStatus, Summary};
 use crate::scene::Scene;
 
 /// Default checkpoint interval, s of simulated time.
@@ -192,7 +192,7 @@ pub fn resume(
     ck_path: &Path,
 ) -> Result<RunOutcome, Error> {
     let info = field.info();
-    if info.backend != ck.backend {
+    if info.backend.as_str() != ck.backend {
         eprintln!(
             "note: the checkpoint was written on the {} backend, resuming on {}: the result is not bit for bit the run done in one go",
             ck.backend, info.backend
@@ -410,7 +410,7 @@ impl RunFiles {
             fingerprint: checkpoint::scene_fingerprint(scene),
             quadrature: scene.quadrature,
             scene_source: self.scene_source.clone(),
-            backend: sim.backend().backend,
+            backend: sim.backend().backend.as_str().into(),
             t_max: sim.t_max(),
             record_every: self.record_every,
             wall_seconds: self.wall_seconds(),
@@ -470,8 +470,8 @@ impl RunObserver for RunFiles {
         };
         keep(self.rec.sync());
         let reason = match result {
-            Ok(r) => r.as_str(),
-            Err(_) => "error",
+            Ok(r) => StopStatus::from(*r),
+            Err(_) => StopStatus::Error,
         };
         if let (Ok(_), Some((pre, bytes))) = (result, &self.end) {
             if self.last_ck != Some(pre.steps) {

@@ -17,7 +17,7 @@ use super::step::{advance, augmentation_balls, decide, monitor_separation, StepC
 use crate::error::Error;
 use crate::field::{AgentView, BackendInfo, CoverageField};
 use crate::model::automaton::Mode;
-use crate::output::summary::Summary;
+use crate::output::summary::{StopStatus, Summary};
 use crate::scene::Scene;
 
 /// Why a run stopped (`summary.json`'s `stop_reason`).
@@ -292,13 +292,13 @@ impl<'f> Simulation<'f> {
     }
 
     /// The summary of the run so far (`summary.json`), for `wall` seconds of
-    /// wall time; `stop_reason` is the reason or `"error"`/`"running"`.
-    pub fn summary(&self, wall: f64, stop_reason: &str) -> Summary {
+    /// wall time, ended by `stop_reason`.
+    pub fn summary(&self, wall: f64, stop_reason: StopStatus) -> Summary {
         let info = self.backend();
         Summary::new(
             &self.ctx.scene,
             &self.state,
-            &info.backend,
+            info.backend,
             &info.adapter,
             wall,
             stop_reason,

@@ -940,7 +940,7 @@ impl GpuField {
 impl CoverageField for GpuField {
     fn info(&self) -> BackendInfo {
         BackendInfo {
-            backend: "gpu".into(),
+            backend: super::Backend::Gpu,
             adapter: self.adapter.label(),
         }
     }
