@@ -13,6 +13,7 @@
 //! - [`bench`]: the benchmark matrix of `covsim bench`.
 //! - [`viz`]: plots, slice renders, VTK export and the reproduction report.
 
+pub mod atomic;
 pub mod bench;
 pub mod error;
 pub mod field;

@@ -9,8 +9,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use covsim::field::Grid;
 use covsim::model::sensing::footprint_integral;
+use covsim::output::run::{run, RunOptions};
 use covsim::scene::Scene;
-use covsim::sim::run::{run, RunOptions};
 use covsim::Error;
 
 /// Energy-aware 3-D dynamic coverage by power-constrained UAV teams
@@ -134,7 +134,7 @@ struct RunArgs {
     #[arg(long, allow_hyphen_values = true)]
     record_every: Option<f64>,
     /// Checkpoint interval in simulated seconds (a checkpoint is also written at the end).
-    #[arg(long, allow_hyphen_values = true, default_value_t = covsim::sim::run::DEFAULT_CHECKPOINT_EVERY)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = covsim::output::run::DEFAULT_CHECKPOINT_EVERY)]
     checkpoint_every: f64,
     /// Continue the run in RUN_DIR from RUN_DIR/checkpoint, appending to its outputs.
     #[arg(long, value_name = "RUN_DIR")]
@@ -196,7 +196,7 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
             .map_err(|e| Error::Other(e.to_string()))?;
     }
     let (out, res) = if let Some(dir) = a.resume {
-        let r = covsim::sim::run::load_resumable(&dir, a.scene.as_deref())?;
+        let r = covsim::output::run::load_resumable(&dir, a.scene.as_deref())?;
         let mut ck = r.checkpoint;
         let sc = r.scene;
         let initial = Some(std::mem::take(&mut ck.field));
@@ -216,12 +216,12 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
             snapshot_every: a.snapshot_every,
             export_vti: a.export == Some(ExportArg::Vti),
         };
-        let res = covsim::sim::run::resume(&sc, field.as_mut(), &opts, &stop, ck, &r.path)?;
+        let res = covsim::output::run::resume(&sc, field.as_mut(), &opts, &stop, ck, &r.path)?;
         (dir, res)
     } else {
         let scene = a.scene.unwrap_or_default();
         let sc = Scene::load(&scene)?;
-        covsim::sim::run::check_memory(&sc)?;
+        covsim::output::run::check_memory(&sc)?;
         let out = a
             .out
             .unwrap_or_else(|| PathBuf::from("runs").join(scene.file_stem().unwrap_or_default()));

@@ -371,8 +371,8 @@ fn no_chatter_in_local_mode() {
     // The quick scene's first 150 s, every step recorded: by parts flies
     // smoothly; the midpoint sum flips the sign of the velocity at voxel
     // faces (the artefact of issue 10: ~50 % of steps on the paper's trial).
+    use covsim::output::run::{run, RunOptions};
     use covsim::scene::Scene;
-    use covsim::sim::run::{run, RunOptions};
     use covsim::viz::study::{chatter_fraction, read_commands};
     let tmp = tempfile::tempdir().unwrap();
     let mut fractions = Vec::new();
@@ -428,8 +428,8 @@ fn midpoint_reproduces_version_0_1_bit_for_bit() {
     // The quick scene to full coverage under `quadrature = "midpoint"`,
     // recorded every 0.1 s: the final field and trajectory.csv hash to what
     // covsim 0.1 (commit 4705387, midpoint only) wrote for the same run.
+    use covsim::output::run::{run, RunOptions};
     use covsim::scene::Scene;
-    use covsim::sim::run::{run, RunOptions};
     let tmp = tempfile::tempdir().unwrap();
     let mut sc = Scene::load(&common::scene_path("quick.toml")).unwrap();
     sc.quadrature = Quadrature::Midpoint;

@@ -56,7 +56,7 @@ fn a_simulation_stepped_in_code_equals_covsim_run() {
     assert_eq!(s["steps"].as_u64(), Some(sim.steps()));
     assert_eq!(s["t_full"].as_f64(), sim.state().milestones.t_full);
     assert_eq!(s["t_90"].as_f64(), sim.state().milestones.t_90);
-    let mine = sim.summary(0.0, reason.into());
+    let mine = covsim::output::summary::Summary::of(&sim, 0.0, reason.into());
     assert_eq!(s["stop_reason"], mine.stop_reason.as_str());
     assert_eq!(s["stop_reason"], reason.as_str());
     // The enums serialize as the strings of 0.1.

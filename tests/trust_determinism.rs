@@ -6,9 +6,9 @@ mod trust_util;
 use std::sync::atomic::AtomicBool;
 
 use covsim::field::{open_backend, BackendKind};
+use covsim::output::run::{run, RunOptions};
 use covsim::scene::Scene;
 use covsim::sim::checkpoint::{scene_fingerprint, Checkpoint};
-use covsim::sim::run::{run, RunOptions};
 use trust_util::*;
 
 #[test]

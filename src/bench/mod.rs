@@ -239,5 +239,5 @@ pub fn markdown(rows: &[BenchRow]) -> String {
 /// Write the rows as JSON.
 pub fn write_json(path: &Path, rows: &[BenchRow]) -> Result<(), Error> {
     let text = serde_json::to_string_pretty(rows).map_err(|e| Error::Other(e.to_string()))?;
-    crate::output::atomic::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
+    crate::atomic::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
 }

@@ -9,11 +9,11 @@ pub mod byparts_kernel;
 pub mod cpu;
 pub mod footprint;
 pub mod gpu;
-pub mod grid;
 pub mod reference;
 pub mod select;
 
-pub use grid::{Grid, Subdomains};
+pub use crate::model::coverage::SubdomainSum;
+pub use crate::model::grid::{Grid, Subdomains};
 pub use select::{open_backend, BackendKind};
 
 use crate::error::Error;
@@ -61,15 +61,6 @@ pub struct StepTerms {
     pub agents: Vec<LocalIntegrals>,
     /// `E(t) = ∫ h(C* − Q) dp̃` (eq. 8) of the field the terms were computed on.
     pub error: f64,
-}
-
-/// One subdomain's anticipated coverage (eq. 29) for one agent.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SubdomainSum {
-    /// `∫_{D_j} min(C*, Q́_i) dp̃`, m³ (finite even when full).
-    pub covered: f64,
-    /// Every voxel of `D_j` has `Q́_i ≥ C*` (then `Ĉ_j = ∞`).
-    pub full: bool,
 }
 
 /// Which backend a field is (`summary.json`'s `backend`: `"cpu"`, `"gpu"`).

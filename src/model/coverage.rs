@@ -23,6 +23,15 @@ pub fn h_second(w: f64) -> f64 {
     6.0 * w.max(0.0)
 }
 
+/// One subdomain's anticipated coverage (eq. 29) for one agent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SubdomainSum {
+    /// `∫_{D_j} min(C*, Q́_i) dp̃`, m³ (finite even when full).
+    pub covered: f64,
+    /// Every voxel of `D_j` has `Q́_i ≥ C*` (then `Ĉ_j = ∞`).
+    pub full: bool,
+}
+
 /// The raw per-agent reductions a field backend computes over the footprint,
 /// with `w = C* − Q́_i` (map augmentation applied), each already times `h³`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

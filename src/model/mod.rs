@@ -29,6 +29,7 @@
 pub mod automaton;
 pub mod control;
 pub mod coverage;
+pub mod grid;
 pub mod kinematics;
 pub mod navigation;
 pub mod planner;

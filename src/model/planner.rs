@@ -1,7 +1,7 @@
 //! Global-mode planning: the energy-aware waypoint choice (eq. 31) and the
 //! orientation search (eq. 32) over a grid of candidate attitudes.
 
-use crate::field::SubdomainSum;
+use super::coverage::SubdomainSum;
 
 /// Energy-aware waypoint choice (eq. 31):
 /// `j̃ = argmin_j (Λ0 + Γ_i) ‖p_i − W_j‖ + Λ1 Ĉ_j` over the subdomains that are

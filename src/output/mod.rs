@@ -1,7 +1,10 @@
 //! Run outputs (docs/model.md §10): `summary.json`, `metrics.csv`, `trajectory.csv`,
 //! `field.npy`, written into the run directory.
 
-pub mod atomic;
+pub use crate::atomic;
 pub mod npy;
 pub mod records;
+pub mod run;
+pub mod snapshots;
 pub mod summary;
+pub mod vti;

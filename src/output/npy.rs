@@ -1,12 +1,30 @@
-//! `.npy` reading and writing of `float32` fields (through `npyz`).
+//! Writing `float32` `.npy` fields (through `npyz`), atomically; reading
+//! lives with the scenes that need it ([`crate::scene::npy`]).
+
+pub use crate::scene::npy::read_f32;
 
 use std::io::Write;
 use std::path::Path;
 
 use npyz::WriterBuilder;
 
-use super::atomic::write_atomic;
+use crate::atomic::write_atomic;
 use crate::error::Error;
+
+/// Write `field` (`(nz, ny, nx)`, C order) as a `float32` `.npy`, atomically,
+/// after checking that the shape holds exactly its values.
+pub fn write_npy(path: &Path, field: &[f32], shape_zyx: [usize; 3]) -> Result<(), Error> {
+    let n = shape_zyx[0] * shape_zyx[1] * shape_zyx[2];
+    if n != field.len() {
+        return Err(Error::Other(format!(
+            "{}: field has {} values, shape {:?} needs {n}",
+            path.display(),
+            field.len(),
+            shape_zyx
+        )));
+    }
+    write_f32(path, &shape_zyx, field)
+}
 
 /// Write `data` with `shape` (C order) as a `float32` `.npy`, atomically.
 pub fn write_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<(), Error> {
@@ -21,45 +39,4 @@ pub fn write_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<(), Error
         wr.finish()?;
         w.flush()
     })
-}
-
-/// Read a `float32` `.npy` in C order: `(shape, data)`; the message says what
-/// is wrong otherwise.
-///
-/// Only regular files up to [`crate::scene::MAX_FIELD_BYTES`] (plus a header)
-/// are read: a device such as `/dev/zero` or a huge file is refused before
-/// anything is allocated, and so is a header whose shape the data cannot fill.
-pub fn read_f32(path: &Path) -> Result<(Vec<usize>, Vec<f32>), String> {
-    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
-    if !meta.is_file() {
-        return Err("not a regular file".into());
-    }
-    let limit = crate::scene::MAX_FIELD_BYTES + (1 << 20);
-    if meta.len() > limit {
-        return Err(format!(
-            "{} bytes, more than a field may hold ({limit} bytes)",
-            meta.len()
-        ));
-    }
-    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
-    let npy = npyz::NpyFile::new(&bytes[..]).map_err(|e| format!("not a .npy file ({e})"))?;
-    if npy.order() != npyz::Order::C {
-        return Err("array is in Fortran order; C order is required".into());
-    }
-    let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
-    let fits = npy
-        .shape()
-        .iter()
-        .try_fold(1u64, |a, &s| a.checked_mul(s))
-        .is_some_and(|n| n.saturating_mul(4) <= bytes.len() as u64);
-    if !fits {
-        return Err(format!(
-            "the header's shape {shape:?} needs more data than the file's {} bytes",
-            bytes.len()
-        ));
-    }
-    let data: Vec<f32> = npy
-        .into_vec::<f32>()
-        .map_err(|e| format!("not a float32 array ({e})"))?;
-    Ok((shape, data))
 }

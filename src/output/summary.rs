@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::atomic::write_atomic;
+use crate::atomic::write_atomic;
 use crate::error::Error;
 use crate::scene::Scene;
 use crate::sim::state::SimState;
@@ -221,6 +221,24 @@ impl Summary {
                 })
                 .collect(),
         }
+    }
+
+    /// The summary of `sim` so far, for `wall` seconds of wall time, ended
+    /// by `stop_reason`.
+    pub fn of(
+        sim: &crate::sim::simulation::Simulation,
+        wall: f64,
+        stop_reason: StopStatus,
+    ) -> Summary {
+        let info = sim.backend();
+        Summary::new(
+            sim.scene(),
+            sim.state(),
+            info.backend,
+            &info.adapter,
+            wall,
+            stop_reason,
+        )
     }
 
     /// Write `summary.json` atomically.

@@ -2,13 +2,14 @@
 //! [`Scene`] every other part reads. Units: metres, seconds, radians inside
 //! (degrees only in the file, in keys ending in `_deg`).
 
+pub mod npy;
 pub mod schema;
 mod validate;
 
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
-use crate::field::Grid;
+use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 
 pub use validate::{parse_scene, MAX_FIELD_BYTES};
@@ -156,7 +157,7 @@ impl Scene {
         };
         let g = self.domain.grid();
         let want = vec![g.n[2], g.n[1], g.n[0]];
-        let (shape, data) = crate::output::npy::read_f32(p).map_err(|m| {
+        let (shape, data) = npy::read_f32(p).map_err(|m| {
             Error::input(
                 &self.source,
                 "coverage.initial",

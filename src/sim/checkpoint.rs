@@ -506,7 +506,7 @@ impl Checkpoint {
         let sums = self.sums_bytes();
         let field_bytes = 24 + 4 * self.field.len() as u64;
         let body_len = 8 + head.len() as u64 + field_bytes + sums.len() as u64;
-        crate::output::atomic::write_atomic(path, |w| {
+        crate::atomic::write_atomic(path, |w| {
             let mut hw = HashWriter { w, h: Fnv::new() };
             hw.put(MAGIC)?;
             hw.put(&FORMAT_VERSION.to_le_bytes())?;

@@ -4,7 +4,6 @@
 //! ([`run`]), and checkpoints to resume a run ([`checkpoint`]).
 
 pub mod checkpoint;
-pub mod run;
 pub mod simulation;
 pub mod state;
 pub mod step;

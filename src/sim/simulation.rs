@@ -1,7 +1,7 @@
 //! [`Simulation`]: one scene on one field as a library object, with no file
 //! I/O, progress bar or signal handling inside (rapier's `PhysicsPipeline`
 //! is the model). It owns the state, steps it, and answers read-only
-//! questions; [`super::run`] adds the outputs through `RunObserver`s.
+//! questions; [`crate::output::run`] adds the outputs through `RunObserver`s.
 //!
 //! A step is the two phases of [`super::step`]: [`Simulation::decide`] (terms
 //! on `Q(t)`, guards, commands and the run's monitors, then the stop rules)
@@ -17,7 +17,6 @@ use super::step::{advance, augmentation_balls, decide, monitor_separation, StepC
 use crate::error::Error;
 use crate::field::{AgentView, BackendInfo, CoverageField};
 use crate::model::automaton::Mode;
-use crate::output::summary::{StopStatus, Summary};
 use crate::scene::Scene;
 
 /// Why a run stopped (`summary.json`'s `stop_reason`).
@@ -289,20 +288,6 @@ impl<'f> Simulation<'f> {
     /// A copy of `Q`, `(nz, ny, nx)` C order.
     pub fn read_field(&mut self) -> Result<Vec<f32>, Error> {
         self.field.get().read_field()
-    }
-
-    /// The summary of the run so far (`summary.json`), for `wall` seconds of
-    /// wall time, ended by `stop_reason`.
-    pub fn summary(&self, wall: f64, stop_reason: StopStatus) -> Summary {
-        let info = self.backend();
-        Summary::new(
-            &self.ctx.scene,
-            &self.state,
-            info.backend,
-            &info.adapter,
-            wall,
-            stop_reason,
-        )
     }
 }
 

@@ -25,64 +25,12 @@ pub mod report;
 pub mod rundir;
 pub mod slice;
 pub mod study;
-pub mod vti;
+pub use crate::output::vti;
 
+pub use crate::output::snapshots::{snapshot_path, write_snapshot};
 pub use vti::write_vti;
 
-use crate::error::Error;
-use std::path::{Path, PathBuf};
-
-/// Write `field` (`(nz, ny, nx)`, C order) as a float32 `.npy` file.
-pub fn write_npy(path: &Path, field: &[f32], shape_zyx: [usize; 3]) -> Result<(), Error> {
-    use npyz::WriterBuilder;
-    use std::io::Write;
-    let n = shape_zyx[0] * shape_zyx[1] * shape_zyx[2];
-    if n != field.len() {
-        return Err(Error::Other(format!(
-            "{}: field has {} values, shape {:?} needs {n}",
-            path.display(),
-            field.len(),
-            shape_zyx
-        )));
-    }
-    let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    let mut buf = std::io::BufWriter::new(file);
-    let shape = [
-        shape_zyx[0] as u64,
-        shape_zyx[1] as u64,
-        shape_zyx[2] as u64,
-    ];
-    let mut w = npyz::WriteOptions::<f32>::new()
-        .default_dtype()
-        .shape(&shape)
-        .writer(&mut buf)
-        .begin_nd()
-        .map_err(|e| Error::io(path, e))?;
-    w.extend(field.iter().copied())
-        .map_err(|e| Error::io(path, e))?;
-    w.finish().map_err(|e| Error::io(path, e))?;
-    buf.flush().map_err(|e| Error::io(path, e))
-}
-
-/// The path of the snapshot of time `t` under `out_dir`:
-/// `out_dir/snapshots/field_t{t:010.1}.npy`.
-pub fn snapshot_path(out_dir: &Path, t: f64) -> PathBuf {
-    out_dir.join("snapshots").join(rundir::snapshot_name(t))
-}
-
-/// Write a field snapshot for `covsim run --snapshot-every S`: the field at
-/// simulated time `t` (s) as `out_dir/snapshots/field_t{t:010.1}.npy`, same
-/// format as `field.npy` (`shape = (nz, ny, nx)`). Creates `snapshots/`.
-pub fn write_snapshot(
-    out_dir: &Path,
-    t: f64,
-    field: &[f32],
-    shape: [usize; 3],
-) -> Result<(), Error> {
-    let dir = out_dir.join("snapshots");
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    write_npy(&snapshot_path(out_dir, t), field, shape)
-}
+pub use crate::output::npy::write_npy;
 
 #[cfg(test)]
 mod tests {

@@ -882,10 +882,7 @@ pub fn read_field(dir: &Path, grid: Option<&GridInfo>) -> Result<Vec<f32>, Error
     Ok(values)
 }
 
-/// The name of the snapshot file for time `t`: `field_t{t:010.1}.npy`.
-pub fn snapshot_name(t: f64) -> String {
-    format!("field_t{t:010.1}.npy")
-}
+pub use crate::output::snapshots::snapshot_name;
 
 /// The snapshots in `DIR/snapshots/`, sorted by time (empty when none).
 pub fn list_snapshots(dir: &Path) -> Result<Vec<Snapshot>, Error> {

@@ -16,8 +16,8 @@ use crate::error::Error;
 use crate::field::open_backend;
 use crate::field::BackendKind;
 use crate::model::quadrature::Quadrature;
+use crate::output::run::{run, RunOptions};
 use crate::scene::Scene;
-use crate::sim::run::{run, RunOptions};
 use crate::viz::compare::{compare_figure, load_runs};
 
 /// What to study.

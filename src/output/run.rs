@@ -2,7 +2,7 @@
 //! horizon, records the outputs of docs/model.md §10, writes checkpoints, and shows
 //! progress.
 //!
-//! Checkpoints ([`super::checkpoint`]) are written every
+//! Checkpoints ([`crate::sim::checkpoint`]) are written every
 //! `checkpoint_every` simulated seconds and at the end, each holding the state
 //! before a step's decision phase. A run stopped by the `stop` flag (SIGINT, SIGHUP,
 //! SIGTERM) finishes its step, decides and records the next instant, writes a
@@ -16,16 +16,16 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use super::checkpoint::{self, Checkpoint};
-use super::simulation::{steps_for, Simulation, StopReason};
-use super::state::SimState;
+use super::npy::write_f32;
+use super::records::Records;
+use super::summary::{StopStatus, Summary};
 use crate::error::Error;
 use crate::field::CoverageField;
 use crate::model::automaton::Mode;
-use crate::output::npy::write_f32;
-use crate::output::records::Records;
-use crate::output::summary::{StopStatus, Summary};
 use crate::scene::Scene;
+use crate::sim::checkpoint::{self, Checkpoint};
+use crate::sim::simulation::{steps_for, Simulation, StopReason};
+use crate::sim::state::SimState;
 
 /// Default checkpoint interval, s of simulated time.
 pub const DEFAULT_CHECKPOINT_EVERY: f64 = 600.0;
@@ -435,7 +435,7 @@ impl RunObserver for RunFiles {
         if let Some(k) = self.snap_stride {
             if steps.is_multiple_of(k) || reason.is_some() {
                 let q = sim.read_field()?;
-                crate::viz::write_snapshot(&self.out, sim.time(), &q, self.shape)?;
+                super::snapshots::write_snapshot(&self.out, sim.time(), &q, self.shape)?;
             }
         }
         if reason.is_some() {
@@ -484,7 +484,7 @@ impl RunObserver for RunFiles {
                 keep(write_f32(&self.out.join("field.npy"), &self.shape, &q));
                 if self.export_vti {
                     let g = sim.scene().domain.grid();
-                    keep(crate::viz::write_vti(
+                    keep(super::vti::write_vti(
                         &self.out.join("field.vti"),
                         &q,
                         g.min,
@@ -496,7 +496,7 @@ impl RunObserver for RunFiles {
             Ok(_) => {}
             Err(e) => keep(Err(e)),
         }
-        let mut summary = sim.summary(self.wall_seconds(), reason);
+        let mut summary = Summary::of(sim, self.wall_seconds(), reason);
         summary.scene = self.scene_source.clone();
         keep(summary.write(&self.out.join("summary.json")));
         self.summary = Some(summary);
@@ -542,5 +542,5 @@ fn drive(
 fn copy_scene(scene: &Scene, out: &Path) -> Result<(), Error> {
     let dst = out.join("scene.toml");
     let text = std::fs::read(&scene.source).map_err(|e| Error::io(&scene.source, e))?;
-    crate::output::atomic::write_atomic(&dst, |w| std::io::Write::write_all(w, &text))
+    crate::atomic::write_atomic(&dst, |w| std::io::Write::write_all(w, &text))
 }
