@@ -2,8 +2,9 @@
 
 use super::control::attitude_error;
 
-/// The four modes: local coverage ζ0, global coverage ζ1, scan ζ2, hold ζ3.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+/// The four modes: local coverage ζ0, global coverage ζ1, scan ζ2, hold ζ3;
+/// spelled `local|global|scan|hold` in the output files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Mode {
     /// ζ0: gradient coverage with the local law.
     Local,
@@ -32,6 +33,25 @@ impl Mode {
             Mode::Scan => "scan",
             Mode::Hold => "hold",
         }
+    }
+
+    /// The CSV spelling ([`Mode::name`]).
+    pub fn as_str(self) -> &'static str {
+        self.name()
+    }
+
+    /// Parse the CSV spelling (case-insensitive, surrounding blanks ignored).
+    pub fn parse(s: &str) -> Option<Mode> {
+        let s = s.trim();
+        Mode::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s))
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

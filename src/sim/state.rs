@@ -106,7 +106,10 @@ pub struct Monitors {
     pub first_error_rise: Option<(f64, f64)>,
 }
 
-/// First times the normalized error fell to 0.1, 0.01, 0.001 and 1e-10.
+/// The levels of `E/E0` behind `t_90`, `t_99`, `t_999` and `t_full`.
+pub const MILESTONE_LEVELS: [f64; 4] = [0.1, 0.01, 0.001, 1e-10];
+
+/// First times the normalized error fell to each of [`MILESTONE_LEVELS`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Milestones {
     /// `t_90`.
@@ -122,12 +125,13 @@ pub struct Milestones {
 impl Milestones {
     /// Note the normalized error at time `t`.
     pub fn observe(&mut self, t: f64, e: f64) {
-        for (slot, level) in [
-            (&mut self.t_90, 0.1),
-            (&mut self.t_99, 0.01),
-            (&mut self.t_999, 0.001),
-            (&mut self.t_full, 1e-10),
-        ] {
+        let slots = [
+            &mut self.t_90,
+            &mut self.t_99,
+            &mut self.t_999,
+            &mut self.t_full,
+        ];
+        for (slot, level) in slots.into_iter().zip(MILESTONE_LEVELS) {
             if slot.is_none() && e <= level {
                 *slot = Some(t);
             }

@@ -173,7 +173,7 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
             .y_label_formatter(&|v| pow10_label(*v))
             .draw()
             .map_err(draw_err)?;
-        for level in [0.1, 0.01, 0.001] {
+        for level in crate::sim::state::MILESTONE_LEVELS[..3].iter().copied() {
             chart
                 .draw_series(DashedLineSeries::new(
                     vec![(0.0, level), (t_end, level)],

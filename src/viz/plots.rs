@@ -231,7 +231,7 @@ pub fn pair_sub(i: usize, j: usize) -> String {
 }
 
 const MILESTONE_NAMES: [&str; 4] = ["t₉₀", "t₉₉", "t₉₉.₉", "t_full"];
-const MILESTONE_LEVELS: [f64; 4] = [0.1, 0.01, 0.001, 1e-10];
+use crate::sim::state::MILESTONE_LEVELS;
 const MILESTONE_COLORS: [RGBColor; 4] = [
     RGBColor(214, 39, 40),
     RGBColor(255, 127, 14),

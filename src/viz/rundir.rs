@@ -14,59 +14,10 @@
 use crate::error::Error;
 use serde_json::Value;
 use std::collections::HashMap;
-use std::fmt;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
-/// The automaton's modes as written in the CSVs (`local|global|scan|hold`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Mode {
-    /// ζ0, local coverage.
-    Local,
-    /// ζ1, global coverage (navigating to a waypoint).
-    Global,
-    /// ζ2, scanning at the waypoint.
-    Scan,
-    /// ζ3, holding.
-    Hold,
-}
-
-impl Mode {
-    /// All modes in automaton order.
-    pub const ALL: [Mode; 4] = [Mode::Local, Mode::Global, Mode::Scan, Mode::Hold];
-
-    /// The CSV spelling.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Mode::Local => "local",
-            Mode::Global => "global",
-            Mode::Scan => "scan",
-            Mode::Hold => "hold",
-        }
-    }
-
-    /// Position in [`Mode::ALL`].
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    /// Parse the CSV spelling (case-insensitive, surrounding blanks ignored).
-    pub fn parse(s: &str) -> Option<Mode> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "local" => Some(Mode::Local),
-            "global" => Some(Mode::Global),
-            "scan" => Some(Mode::Scan),
-            "hold" => Some(Mode::Hold),
-            _ => None,
-        }
-    }
-}
-
-impl fmt::Display for Mode {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
+pub use crate::model::automaton::Mode;
 
 /// The voxel grid as recorded in `summary.json` (`"grid"`).
 #[derive(Clone, Debug, PartialEq)]
