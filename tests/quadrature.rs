@@ -371,25 +371,12 @@ fn no_chatter_in_local_mode() {
     // The quick scene's first 150 s, every step recorded: by parts flies
     // smoothly; the midpoint sum flips the sign of the velocity at voxel
     // faces (the artefact of issue 10: ~50 % of steps on the paper's trial).
-    use covsim::output::run::{run, RunOptions};
-    use covsim::scene::Scene;
     use covsim::viz::study::{chatter_fraction, read_commands};
     let tmp = tempfile::tempdir().unwrap();
     let mut fractions = Vec::new();
     for quad in [Quadrature::ByParts, Quadrature::Midpoint] {
-        let mut sc = Scene::load(&common::scene_path("quick.toml")).unwrap();
-        sc.quadrature = quad;
         let out = tmp.path().join(quad.name());
-        let mut opts = RunOptions::new(&out);
-        (opts.record_every, opts.quiet, opts.t_max) = (sc.time.dt, true, Some(150.0));
-        let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None).unwrap();
-        run(
-            &sc,
-            &mut f,
-            &opts,
-            &std::sync::atomic::AtomicBool::new(false),
-        )
-        .unwrap();
+        run_quick(quad, &out, 0.1, Some(150.0));
         let rows = read_commands(&out.join("trajectory.csv")).unwrap();
         let local_steps: usize = rows
             .iter()
@@ -428,21 +415,8 @@ fn midpoint_reproduces_version_0_1_bit_for_bit() {
     // The quick scene to full coverage under `quadrature = "midpoint"`,
     // recorded every 0.1 s: the final field and trajectory.csv hash to what
     // covsim 0.1 (commit 4705387, midpoint only) wrote for the same run.
-    use covsim::output::run::{run, RunOptions};
-    use covsim::scene::Scene;
     let tmp = tempfile::tempdir().unwrap();
-    let mut sc = Scene::load(&common::scene_path("quick.toml")).unwrap();
-    sc.quadrature = Quadrature::Midpoint;
-    let mut opts = RunOptions::new(tmp.path());
-    (opts.record_every, opts.quiet) = (0.1, true);
-    let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None).unwrap();
-    run(
-        &sc,
-        &mut f,
-        &opts,
-        &std::sync::atomic::AtomicBool::new(false),
-    )
-    .unwrap();
+    let f = run_quick(Quadrature::Midpoint, tmp.path(), 0.1, None);
     let q: Vec<u8> = f.values().iter().flat_map(|v| v.to_le_bytes()).collect();
     let traj = std::fs::read(tmp.path().join("trajectory.csv")).unwrap();
     assert_eq!(
@@ -455,4 +429,29 @@ fn midpoint_reproduces_version_0_1_bit_for_bit() {
         0xe4f2_7678_3cbd_dd92,
         "trajectory.csv differs from 0.1"
     );
+}
+
+/// The quick scene under `quad`, recorded every `record_every` s into `out`
+/// (to `t_max` or the scene's end), through the CLI's run loop; the field.
+fn run_quick(
+    quad: Quadrature,
+    out: &std::path::Path,
+    record_every: f64,
+    t_max: Option<f64>,
+) -> CpuField {
+    use covsim::output::run::{run, RunOptions};
+    use covsim::scene::Scene;
+    let mut sc = Scene::load(&common::scene_path("quick.toml")).unwrap();
+    sc.quadrature = quad;
+    let mut opts = RunOptions::new(out);
+    (opts.record_every, opts.quiet, opts.t_max) = (record_every, true, t_max);
+    let mut f = CpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None).unwrap();
+    run(
+        &sc,
+        &mut f,
+        &opts,
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+    .unwrap();
+    f
 }
