@@ -124,3 +124,29 @@ fn an_interrupt_ends_the_run_at_the_next_decision() {
     assert_eq!(sim.steps(), 7);
     assert_eq!(sim.modes().len(), 2);
 }
+
+#[test]
+fn the_readme_library_example_runs() {
+    // The README's "As a library" snippet, as written there.
+    fn example() -> Result<(), covsim::Error> {
+        use covsim::field::{open_backend, BackendKind};
+        use covsim::scene::Scene;
+        use covsim::sim::simulation::Simulation;
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick.toml");
+        let scene = Scene::load(&path)?;
+        let field = open_backend(
+            BackendKind::Cpu,
+            scene.domain.grid(),
+            scene.target,
+            scene.subdomain_side(),
+            scene.load_initial()?,
+        )?;
+        let mut sim = Simulation::new(scene, field)?;
+        while sim.step()?.is_none() {
+            assert!(sim.error_norm() <= 1.0 && sim.agents().len() == 2);
+        }
+        assert_eq!(sim.stop_reason(), Some(StopReason::FullCoverage));
+        Ok(())
+    }
+    example().unwrap();
+}
