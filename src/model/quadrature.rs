@@ -32,7 +32,8 @@
 use std::fmt;
 
 /// How the gradient terms `a1..a5` are integrated over the voxels.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Quadrature {
     /// Voxel sum of `h'(w)` times the analytic derivatives of `S` (eq.
     /// 15–21 as written); version 0.1's only quadrature, kept bit for bit.

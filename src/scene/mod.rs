@@ -15,7 +15,7 @@ use crate::model::quadrature::Quadrature;
 pub use validate::{parse_scene, MAX_FIELD_BYTES};
 
 /// The domain `D` and its voxel grid.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Domain {
     /// Lower corner, m.
     pub min: [f64; 3],
@@ -38,7 +38,7 @@ impl Domain {
 }
 
 /// Time stepping.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Time {
     /// Step `dt`, s.
     pub dt: f64,
@@ -49,7 +49,7 @@ pub struct Time {
 }
 
 /// Network-wide planner parameters (docs/model.md §6–7).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Planner {
     /// Subdomain edge `ℓ`, m.
     pub subdomain: f64,
@@ -68,7 +68,7 @@ pub struct Planner {
 }
 
 /// One agent's parameters, `[agent_defaults]` with its overrides applied.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct AgentParams {
     /// Start position, m.
     pub position: [f64; 3],
@@ -107,7 +107,7 @@ impl AgentParams {
 }
 
 /// A validated scene.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Scene {
     /// The file it came from.
     pub source: PathBuf,

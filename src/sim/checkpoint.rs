@@ -108,7 +108,9 @@ impl Fnv {
 /// Fingerprint of a scene's resolved parameters: everything but the file's
 /// location, the initial field's path (the checkpoint carries `Q`) and the
 /// horizon `t_max` (a resumed run may go further). Comments and layout of
-/// the file do not change it.
+/// the file do not change it. It hashes the scene's canonical serialization
+/// (JSON of the resolved scene, fields in declaration order, floats exact),
+/// not its `Debug` text.
 pub fn scene_fingerprint(scene: &Scene) -> u64 {
     let mut s = scene.clone();
     s.source = Default::default();
@@ -116,8 +118,9 @@ pub fn scene_fingerprint(scene: &Scene) -> u64 {
     s.time.t_max = 0.0;
     // Carried and checked on its own, for a message that names it.
     s.quadrature = Quadrature::default();
+    let text = serde_json::to_string(&s).unwrap_or_else(|e| format!("unserializable scene: {e}"));
     let mut h = Fnv::new();
-    h.update(format!("{s:?}").as_bytes());
+    h.update(text.as_bytes());
     h.0
 }
 
@@ -869,6 +872,32 @@ fn agent_finite(a: &AgentState) -> bool {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_fingerprint_follows_the_parameters_not_the_file() {
+        let base = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick.toml");
+        let sc = Scene::load(&base).unwrap();
+        let f = scene_fingerprint(&sc);
+        let mut other = sc.clone();
+        other.source = "elsewhere.toml".into();
+        other.time.t_max *= 2.0;
+        assert_eq!(
+            scene_fingerprint(&other),
+            f,
+            "location and horizon are not the scene"
+        );
+        let mut g = sc.clone();
+        g.agents[1].gains[3] = f64::from_bits(g.agents[1].gains[3].to_bits() + 1);
+        assert_ne!(
+            scene_fingerprint(&g),
+            f,
+            "one ulp of one gain is another scene"
+        );
+        let mut p = sc.clone();
+        p.planner.orientation_grid[0] += 1;
+        assert_ne!(scene_fingerprint(&p), f);
+    }
+
     use super::*;
     use rand::Rng;
 
