@@ -527,6 +527,28 @@ fn main() -> ExitCode {
                 }
             }
             positive_arg("--window", Some(window))?;
+            // The cost per step of each quadrature, measured in one run.
+            let name = scene
+                .file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or("")
+                .to_string();
+            let cost_table =
+                if bench_seconds > 0.0 && covsim::bench::MATRIX.contains(&name.as_str()) {
+                    let rows = covsim::bench::run_bench(&covsim::bench::BenchOptions {
+                        backends: vec![covsim::field::BackendKind::Cpu],
+                        quadratures: quadratures.clone(),
+                        scenes_dir: scene
+                            .parent()
+                            .unwrap_or_else(|| std::path::Path::new("."))
+                            .to_path_buf(),
+                        only: vec![name],
+                        seconds: bench_seconds,
+                    })?;
+                    Some(covsim::bench::markdown(&rows))
+                } else {
+                    None
+                };
             let o = covsim::viz::study::StudyOptions {
                 scene,
                 runs_dir: runs,
@@ -536,7 +558,7 @@ fn main() -> ExitCode {
                 dt_voxel_min,
                 quadratures,
                 window,
-                bench_seconds,
+                cost_table,
             };
             let rows = covsim::viz::study::write_study(&o)?;
             eprintln!(

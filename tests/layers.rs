@@ -1,11 +1,11 @@
 //! The layers only point down (ARCHITECTURE.md): model ← scene ← field ←
-//! sim ← output ← bench ← viz ← cli. No module of `src/` names a module of a
+//! sim ← output ← viz ← bench, cli. No module of `src/` names a module of a
 //! layer above its own through a `crate::` path in code (comments may point
 //! anywhere); `error` and `atomic` are shared utilities below every layer.
 
 use std::path::Path;
 
-const ORDER: [&str; 7] = ["model", "scene", "field", "sim", "output", "bench", "viz"];
+const ORDER: [&str; 7] = ["model", "scene", "field", "sim", "output", "viz", "bench"];
 
 fn rank(m: &str) -> Option<usize> {
     ORDER.iter().position(|&o| o == m)

@@ -297,20 +297,21 @@ fn the_fast_cpu_path_matches_the_reference_loop() {
         })
         .collect();
     let mut views = Vec::new();
-    for a in 0..5 {
+    for a in 0..6 {
         let s = Sensor {
-            // Some near the faces of D, some inside.
+            // Some near the faces of D, some inside; the last well inside
+            // and away from any ball (the gather's direct path).
             p: [
-                -3.0 + [1.2, 14.7, 26.9, 15.1, 2.0][a],
-                2.0 + [13.3, 0.4, 14.2, 27.5, 26.0][a],
-                [12.1, 11.7, 0.3, 23.6, 12.0][a],
+                -3.0 + [1.2, 14.7, 26.9, 15.1, 2.0, 12.3][a],
+                2.0 + [13.3, 0.4, 14.2, 27.5, 26.0, 13.8][a],
+                [12.1, 11.7, 0.3, 23.6, 12.0, 11.6][a],
             ],
             theta: rng.random_range(-1.0..1.0),
             psi: rng.random_range(-3.1..3.1),
-            range: [8.0, 6.5, 9.0, 7.0, 5.0][a],
-            half_angle: [HALF_PI, 1.1, 2.2, 0.7, HALF_PI][a],
+            range: [8.0, 6.5, 9.0, 7.0, 5.0, 6.0][a],
+            half_angle: [HALF_PI, 1.1, 2.2, 0.7, HALF_PI, 1.4][a],
         };
-        let balls = if a % 2 == 0 {
+        let balls = if a % 2 == 0 && a < 5 {
             vec![Ball {
                 centre: [s.p[0] + 3.0, s.p[1] - 1.0, s.p[2]],
                 radius: 4.0,

@@ -1,7 +1,8 @@
 //! [`Simulation`]: one scene on one field as a library object, with no file
 //! I/O, progress bar or signal handling inside (rapier's `PhysicsPipeline`
 //! is the model). It owns the state, steps it, and answers read-only
-//! questions; [`crate::output::run`] adds the outputs through `RunObserver`s.
+//! questions; the run loop of `output::run` adds the outputs through
+//! `RunObserver`s.
 //!
 //! A step is the two phases of [`super::step`]: [`Simulation::decide`] (terms
 //! on `Q(t)`, guards, commands and the run's monitors, then the stop rules)

@@ -1,0 +1,139 @@
+//! Unit tests of `field::cpu`.
+use super::*;
+use crate::model::planner::orientation_candidates;
+
+/// Bad inputs are errors, as on the GPU backend, never panics.
+#[test]
+fn bad_inputs_are_errors() {
+    let grid = Grid {
+        min: [0.0; 3],
+        h: 1.0,
+        n: [10, 10, 10],
+    };
+    let e = CpuField::new(grid.clone(), 0.5, 5, Some(vec![0.0; 7]))
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("7 values"), "{e}");
+    let e = CpuField::new(grid.clone(), 0.5, 3, None).err().unwrap();
+    assert!(e.to_string().contains("subdomains of 3"), "{e}");
+    assert!(CpuField::new(grid, 0.5, 5, None).is_ok());
+}
+
+/// A big team deposits by z-layers in parallel: the same bits as one
+/// thread, sums included.
+#[test]
+fn parallel_deposit_matches_the_sequential_one() {
+    let grid = Grid {
+        min: [0.0; 3],
+        h: 1.0,
+        n: [60, 60, 40],
+    };
+    // 20 agents, footprints overlapping and crossing subdomain layers.
+    let sensors: Vec<Sensor> = (0..20)
+        .map(|a| Sensor {
+            p: [
+                10.3 + 9.7 * (a % 5) as f64,
+                12.1 + 11.3 * (a / 5) as f64,
+                14.7 + 3.1 * (a % 3) as f64,
+            ],
+            theta: 0.4 - 0.1 * (a % 7) as f64,
+            psi: 0.9 * a as f64,
+            range: 10.0,
+            half_angle: 1.3,
+        })
+        .collect();
+    let views: Vec<AgentView> = sensors
+        .iter()
+        .map(|s| AgentView {
+            sensor: *s,
+            balls: vec![],
+        })
+        .collect();
+    let init: Vec<f32> = (0..grid.len()).map(|i| 0.05 * (i % 11) as f32).collect();
+    let run = |parallel: bool| {
+        let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone())).unwrap();
+        f.set_parallel(parallel);
+        let mut errors = Vec::new();
+        for _ in 0..4 {
+            errors.push(f.local_terms(&views).unwrap().error);
+            f.deposit(&sensors, 0.5).unwrap();
+        }
+        assert!(f.big_team, "the team is too small to test");
+        let sums = f.subdomain_sums(&[]).unwrap();
+        (
+            errors,
+            f.values().to_vec(),
+            format!("{sums:?}"),
+            f.sub_under.clone(),
+        )
+    };
+    let (e1, q1, s1, u1) = run(false);
+    let (e2, q2, s2, u2) = run(true);
+    assert!(e1[3] < e1[0], "the deposits did not lower E");
+    assert_eq!(
+        e1.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        e2.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+    assert!(q1 == q2, "fields differ");
+    assert_eq!(s1, s2, "subdomain sums differ");
+    assert_eq!(u1, u2);
+}
+
+/// Every instruction set gives the same bits: terms, field and scores.
+#[test]
+fn results_do_not_depend_on_the_instruction_set() {
+    let grid = Grid {
+        min: [0.0; 3],
+        h: 1.0,
+        n: [40, 40, 30],
+    };
+    let init: Vec<f32> = (0..grid.len()).map(|i| 0.07 * (i % 9) as f32).collect();
+    let sensors: Vec<Sensor> = (0..3)
+        .map(|a| Sensor {
+            p: [12.3 + 7.0 * a as f64, 20.1, 14.7],
+            theta: 0.3 - 0.2 * a as f64,
+            psi: 1.1 * a as f64,
+            range: 10.0,
+            half_angle: [1.6, 1.0, 2.2][a],
+        })
+        .collect();
+    let views: Vec<AgentView> = sensors
+        .iter()
+        .map(|s| AgentView {
+            sensor: *s,
+            balls: vec![Ball {
+                centre: [s.p[0] + 6.0, s.p[1], s.p[2]],
+                radius: 5.0,
+            }],
+        })
+        .collect();
+    let cands = orientation_candidates(7, 12, 1.5);
+    let mut results = Vec::new();
+    for isa in Isa::available() {
+        let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone())).unwrap();
+        f.set_isa(isa);
+        let mut terms = Vec::new();
+        for _ in 0..3 {
+            terms.push(f.local_terms(&views).unwrap());
+            f.deposit(&sensors, 0.1).unwrap();
+        }
+        let scores = f
+            .orientation_scores(&sensors[0], &views[0].balls, &cands)
+            .unwrap();
+        assert!(
+            terms[0].agents.iter().all(|t| t.h1_s > 0.0),
+            "{isa:?}: {terms:?}"
+        );
+        results.push((isa, format!("{terms:?}"), f.values().to_vec(), scores));
+    }
+    let (_, t0, q0, s0) = &results[0];
+    for (isa, t, q, s) in &results[1..] {
+        assert_eq!(t, t0, "{isa:?}: terms differ");
+        assert!(q == q0, "{isa:?}: fields differ");
+        assert_eq!(
+            s.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            s0.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            "{isa:?}: scores differ"
+        );
+    }
+}
