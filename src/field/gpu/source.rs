@@ -38,6 +38,11 @@ impl Kernel {
         Kernel::OrientationScores,
     ];
 
+    /// Its position in [`Kernel::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
     /// The entry point (the name of the CPU twin).
     pub fn entry(self) -> &'static str {
         match self {

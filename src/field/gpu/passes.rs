@@ -1,0 +1,254 @@
+//! A field's resources for each kernel: its uniform parameters, its storage
+//! buffers (which only grow) and its bind group 0, with the table of what each
+//! kernel binds and the dispatch helpers.
+
+use super::context::{GpuContext, KernelSet};
+use super::layout::{ItemParams, ListParams, OrientParams};
+use super::source::Kernel;
+use super::WG;
+use crate::error::Error;
+
+/// What a kernel binds in group 0 besides its parameters (binding 0).
+pub(super) struct KernelSpec {
+    /// Size of the uniform parameter struct.
+    pub params_size: usize,
+    /// Label and read-only flag of storage bindings 1, 2, ….
+    pub bufs: &'static [(&'static str, bool)],
+}
+
+impl KernelSpec {
+    /// The bindings of `kernel` (keep in sync with the `@group(0)` declarations
+    /// of its shader).
+    pub fn of(kernel: Kernel) -> KernelSpec {
+        let item = std::mem::size_of::<ItemParams>();
+        let list = std::mem::size_of::<ListParams>();
+        match kernel {
+            Kernel::LocalTerms => KernelSpec {
+                params_size: item,
+                bufs: &[
+                    ("local_terms agents", true),
+                    ("local_terms balls", true),
+                    ("local_terms partials", false),
+                ],
+            },
+            Kernel::Deposit => KernelSpec {
+                params_size: item,
+                bufs: &[("deposit agents", true)],
+            },
+            Kernel::ErrorFull => KernelSpec {
+                params_size: list,
+                bufs: &[("error_full list", true), ("error_full stats", false)],
+            },
+            Kernel::SubdomainSums => KernelSpec {
+                params_size: list,
+                bufs: &[
+                    ("subdomain_sums list", true),
+                    ("subdomain_sums balls", true),
+                    ("subdomain_sums stats", false),
+                ],
+            },
+            Kernel::OrientationScores => KernelSpec {
+                params_size: std::mem::size_of::<OrientParams>(),
+                bufs: &[
+                    ("orientation_scores candidates", true),
+                    ("orientation_scores balls", true),
+                    ("orientation_scores partials", false),
+                ],
+            },
+        }
+    }
+}
+
+pub(super) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+pub(super) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// Workgroups per item for a box of `nb` voxels, at most `cap`.
+pub(super) fn wg_for(nb: u64, cap: u64) -> u32 {
+    nb.div_ceil(WG).clamp(1, cap) as u32
+}
+
+/// A 2-D dispatch of `n` workgroups with at most `max_dim` along x.
+pub(super) fn dims_for(n: usize, max_dim: u32) -> (u32, u32) {
+    let x = (n as u64).clamp(1, max_dim as u64);
+    (x as u32, (n as u64).div_ceil(x).max(1) as u32)
+}
+
+/// A buffer that only grows.
+pub(super) struct GrowBuf {
+    pub buf: wgpu::Buffer,
+    usage: wgpu::BufferUsages,
+    label: &'static str,
+}
+
+impl GrowBuf {
+    fn new(device: &wgpu::Device, label: &'static str, usage: wgpu::BufferUsages) -> GrowBuf {
+        GrowBuf {
+            buf: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: 256,
+                usage,
+                mapped_at_creation: false,
+            }),
+            usage,
+            label,
+        }
+    }
+
+    /// Make room for `size` bytes; `true` when the buffer was replaced.
+    fn ensure(&mut self, device: &wgpu::Device, size: u64, limit: u64) -> Result<bool, Error> {
+        if size <= self.buf.size() {
+            return Ok(false);
+        }
+        if size > limit {
+            return Err(Error::Gpu(format!(
+                "buffer {} needs {size} bytes, the adapter allows {limit}",
+                self.label
+            )));
+        }
+        let new = size.next_power_of_two().clamp(256, limit.max(size));
+        self.buf = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(self.label),
+            size: new,
+            usage: self.usage,
+            mapped_at_creation: false,
+        });
+        Ok(true)
+    }
+}
+
+/// One field's resources for one kernel: binding 0 the uniform parameters,
+/// bindings 1.. its storage buffers, and the bind group over them.
+pub(super) struct Pass {
+    kernel: Kernel,
+    pub params: wgpu::Buffer,
+    pub bufs: Vec<GrowBuf>,
+    bind_group: Option<wgpu::BindGroup>,
+}
+
+impl Pass {
+    /// The resources of `kernel` as [`KernelSpec::of`] lists them.
+    pub fn new(device: &wgpu::Device, kernel: Kernel) -> Pass {
+        let spec = KernelSpec::of(kernel);
+        let params = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(kernel.entry()),
+            size: spec.params_size as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bufs = spec
+            .bufs
+            .iter()
+            .map(|&(label, read_only)| {
+                let usage = wgpu::BufferUsages::STORAGE
+                    | if read_only {
+                        wgpu::BufferUsages::COPY_DST
+                    } else {
+                        wgpu::BufferUsages::COPY_SRC
+                    };
+                GrowBuf::new(device, label, usage)
+            })
+            .collect();
+        Pass {
+            kernel,
+            params,
+            bufs,
+            bind_group: None,
+        }
+    }
+
+    /// Make room for `size` bytes in storage buffer `i` (binding `i + 1`).
+    pub fn ensure(&mut self, ctx: &GpuContext, i: usize, size: u64) -> Result<(), Error> {
+        if self.bufs[i].ensure(&ctx.device, size, ctx.binding_limit())? {
+            self.bind_group = None;
+        }
+        Ok(())
+    }
+
+    /// Upload `data` to storage buffer `i`, growing it.
+    pub fn upload<T: bytemuck::Pod>(
+        &mut self,
+        ctx: &GpuContext,
+        i: usize,
+        data: &[T],
+    ) -> Result<(), Error> {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        self.ensure(ctx, i, bytes.len() as u64)?;
+        if !bytes.is_empty() {
+            ctx.queue.write_buffer(&self.bufs[i].buf, 0, bytes);
+        }
+        Ok(())
+    }
+
+    /// Write the uniform parameters.
+    pub fn set_params<T: bytemuck::Pod>(&self, ctx: &GpuContext, params: &T) {
+        ctx.queue
+            .write_buffer(&self.params, 0, bytemuck::bytes_of(params));
+    }
+
+    fn bind_group(&mut self, device: &wgpu::Device, set: &KernelSet) -> wgpu::BindGroup {
+        if let Some(bg) = &self.bind_group {
+            return bg.clone();
+        }
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: self.params.as_entire_binding(),
+        }];
+        for (i, b) in self.bufs.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry {
+                binding: i as u32 + 1,
+                resource: b.buf.as_entire_binding(),
+            });
+        }
+        let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(self.kernel.entry()),
+            layout: &set.get(self.kernel).bgl,
+            entries: &entries,
+        });
+        self.bind_group = Some(bg.clone());
+        bg
+    }
+
+    /// Encode this kernel with dispatch `(x, y, z)` over the field bound as
+    /// `field_bg`.
+    pub fn dispatch(
+        &mut self,
+        device: &wgpu::Device,
+        set: &KernelSet,
+        field_bg: &wgpu::BindGroup,
+        enc: &mut wgpu::CommandEncoder,
+        (x, y, z): (u32, u32, u32),
+    ) {
+        let bg = self.bind_group(device, set);
+        let mut cp = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(self.kernel.entry()),
+            timestamp_writes: None,
+        });
+        cp.set_pipeline(&set.get(self.kernel).pipeline);
+        cp.set_bind_group(0, &bg, &[]);
+        cp.set_bind_group(1, field_bg, &[]);
+        cp.dispatch_workgroups(x, y, z);
+    }
+}
