@@ -63,20 +63,20 @@ struct SubStat {
 
 @group(1) @binding(0) var<uniform> grid: Grid;
 
-// h(w) = max(0, w)^3 (eq. 7).
-fn h(w: f32) -> f32 {
+// penalty(w) = max(0, w)^3 (eq. 7).
+fn penalty(w: f32) -> f32 {
     let m = max(w, 0.0);
     return m * m * m;
 }
 
 // h'(w) = 3 max(0, w)^2.
-fn h_prime(w: f32) -> f32 {
+fn penalty_prime(w: f32) -> f32 {
     let m = max(w, 0.0);
     return 3.0 * m * m;
 }
 
 // h''(w) = 6 max(0, w).
-fn h_second(w: f32) -> f32 {
+fn penalty_second(w: f32) -> f32 {
     return 6.0 * max(w, 0.0);
 }
 

@@ -1,5 +1,5 @@
 // error_full.wgsl: twin of `error_full` in src/field/cpu.rs, per subdomain:
-//   e = sum h(C* - Q) (eq. 8, times h^3 on the host),
+//   e = sum penalty(C* - Q) (eq. 8, times h^3 on the host),
 //   under_q = sum of Q over the voxels with Q < C*, under = their count
 // (so that sum min(C*, Q) = under_q + (side^3 - under) C*, eq. 29).
 // Run over the subdomains a deposit touched (the incremental E of each step:
@@ -42,7 +42,7 @@ fn error_full(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
         for (var v = lid; v < nv; v += WG) {
             let q = q_load(voxel_index(sub_voxel(o, v)));
             if (is_under(q)) {
-                e += h(deficit(q));
+                e += penalty(deficit(q));
                 uq += q;
                 un += 1u;
             }

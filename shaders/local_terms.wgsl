@@ -90,14 +90,14 @@ fn grad_h_prime(ball_start: u32, ball_count: u32, u: vec3<i32>) -> vec3<f32> {
     let ey = vec3<i32>(0, 1, 0);
     let ez = vec3<i32>(0, 0, 1);
     let minus = vec3<f32>(
-        h_prime(weight_at(ball_start, ball_count, u - ex)),
-        h_prime(weight_at(ball_start, ball_count, u - ey)),
-        h_prime(weight_at(ball_start, ball_count, u - ez)),
+        penalty_prime(weight_at(ball_start, ball_count, u - ex)),
+        penalty_prime(weight_at(ball_start, ball_count, u - ey)),
+        penalty_prime(weight_at(ball_start, ball_count, u - ez)),
     );
     let plus = vec3<f32>(
-        h_prime(weight_at(ball_start, ball_count, u + ex)),
-        h_prime(weight_at(ball_start, ball_count, u + ey)),
-        h_prime(weight_at(ball_start, ball_count, u + ez)),
+        penalty_prime(weight_at(ball_start, ball_count, u + ex)),
+        penalty_prime(weight_at(ball_start, ball_count, u + ey)),
+        penalty_prime(weight_at(ball_start, ball_count, u + ez)),
     );
     return central_gradient(minus, plus, grid.h);
 }
@@ -127,7 +127,7 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             let g = grad_h_prime(ag.ball_start, ag.ball_count, u);
             let t = by_parts_terms(s, g, o.r, pitch);
             acc_a += vec4<f32>(t.grad_p, t.d_theta);
-            acc_b += vec4<f32>(t.d_psi, h_second(w) * s * s, h_prime(w) * s, 0.0);
+            acc_b += vec4<f32>(t.d_psi, penalty_second(w) * s * s, penalty_prime(w) * s, 0.0);
         }
     } else {
         for (var v = wid.x * WG + lid; v < nb; v += stride) {
@@ -157,9 +157,9 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             let w = deficit(q);
             let sg = sensing_grad(sensor, o);
             if (sg.s > 0.0) {
-                let h1 = h_prime(w);
+                let h1 = penalty_prime(w);
                 acc_a += vec4<f32>(h1 * sg.dp, h1 * sg.dtheta);
-                acc_b += vec4<f32>(h1 * sg.dpsi, h_second(w) * sg.s * sg.s, h1 * sg.s, 0.0);
+                acc_b += vec4<f32>(h1 * sg.dpsi, penalty_second(w) * sg.s * sg.s, h1 * sg.s, 0.0);
             }
         }
     }

@@ -57,7 +57,7 @@ fn orientation_scores(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invo
             }
             let q = q_load(voxel_index(g));
             if (is_under(q)) {
-                acc += h_prime(deficit(q)) * s;
+                acc += penalty_prime(deficit(q)) * s;
             }
         }
     }

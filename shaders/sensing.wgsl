@@ -11,8 +11,9 @@
 //   world coordinates, and c1 = R^2 - d^2 is evaluated without the cancellation
 //   of R^2 - dot(r, r) near the sphere, where dS/dC1 -> 1 makes grad S jump.
 // - The camera axis and its Theta/Psi derivatives are precomputed by the host
-//   in f64 (Sensor below): WGSL only guarantees 2^-11 absolute error for
-//   sin/cos. camera_axis/axis_dtheta/axis_dpsi are kept here as the reference.
+//   in f64 (Sensor below; SensorRec::new in src/field/gpu/layout.rs, from
+//   camera_axis in src/model/sensing.rs): WGSL only guarantees 2^-11 absolute error for
+//   sin/cos, so the kernels never evaluate the axis themselves.
 // - phi = atan2(|r x x_B|, r . x_B) (polar_angle, a portable polynomial) instead
 //   of acos(mu), which loses half the f32 digits near phi = 0.
 // - (1/C3^2 - 1/C2^2) / sin(phi) is evaluated as -4 alpha phi / ((C2 C3)^2 sin(phi)),
@@ -70,21 +71,6 @@ struct SensingGrad {
     dp: vec3<f32>,
     dtheta: f32,
     dpsi: f32,
-}
-
-// Camera axis x_B = (cPsi cTheta, sPsi cTheta, -sTheta) (eq. 4).
-fn camera_axis(theta: f32, psi: f32) -> vec3<f32> {
-    return vec3<f32>(cos(psi) * cos(theta), sin(psi) * cos(theta), -sin(theta));
-}
-
-// d x_B / d Theta = (-cPsi sTheta, -sPsi sTheta, -cTheta).
-fn axis_dtheta(theta: f32, psi: f32) -> vec3<f32> {
-    return vec3<f32>(-cos(psi) * sin(theta), -sin(psi) * sin(theta), -cos(theta));
-}
-
-// d x_B / d Psi = (-sPsi cTheta, cPsi cTheta, 0).
-fn axis_dpsi(theta: f32, psi: f32) -> vec3<f32> {
-    return vec3<f32>(-sin(psi) * cos(theta), cos(psi) * cos(theta), 0.0);
 }
 
 // atan2(y, x) for y >= 0, in [0, pi], to about 1e-7 rad on every GPU:

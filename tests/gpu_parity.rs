@@ -29,7 +29,7 @@ use covsim::field::footprint::for_each_in_ball;
 use covsim::field::gpu::{test_adapter_or_skip, GpuField, GpuOptions};
 use covsim::field::reference::{centre_of, deficit, grad_h_prime, in_grid};
 use covsim::field::{AgentView, Ball, CoverageField, Grid, StepTerms};
-use covsim::model::coverage::{h_prime, h_second, LocalIntegrals};
+use covsim::model::coverage::{penalty_prime, penalty_second, LocalIntegrals};
 use covsim::model::quadrature::{by_parts_terms, pitch_axis, Quadrature};
 use covsim::model::sensing::{sensing, sensing_grad, Sensor};
 use rand::{Rng, SeedableRng};
@@ -169,14 +169,14 @@ fn l1_midpoint(g: &Grid, q: &[f32], target: f64, v: &AgentView) -> [f64; 7] {
             return;
         }
         let d = sensing_grad(s, x);
-        let h1 = h_prime(w);
+        let h1 = penalty_prime(w);
         let t = [
             h1 * d.dp[0],
             h1 * d.dp[1],
             h1 * d.dp[2],
             h1 * d.dtheta,
             h1 * d.dpsi,
-            h_second(w) * d.s * d.s,
+            penalty_second(w) * d.s * d.s,
             h1 * d.s,
         ];
         for k in 0..7 {
@@ -213,8 +213,8 @@ fn l1_by_parts(g: &Grid, q: &[f32], target: f64, v: &AgentView, ghost_only: bool
                 if inside {
                     let w = deficit(g, q, target, &v.balls, u);
                     if w > 0.0 {
-                        m[5] += (h_second(w) * sv * sv).abs();
-                        m[6] += (h_prime(w) * sv).abs();
+                        m[5] += (penalty_second(w) * sv * sv).abs();
+                        m[6] += (penalty_prime(w) * sv).abs();
                     }
                 }
                 let gr = grad_h_prime(g, q, target, &v.balls, u);

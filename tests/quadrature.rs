@@ -15,7 +15,7 @@ use covsim::field::cpu::CpuField;
 use covsim::field::reference::local_terms_reference;
 use covsim::field::{AgentView, Ball, CoverageField, Grid};
 use covsim::model::control::local_command;
-use covsim::model::coverage::{local_terms, LocalIntegrals};
+use covsim::model::coverage::{command_coefficients, LocalIntegrals};
 use covsim::model::quadrature::{pitch_axis, Quadrature};
 use covsim::model::sensing::{sensing, sensing_grad, Sensor};
 use rand::{Rng, SeedableRng};
@@ -27,7 +27,7 @@ const HALF_PI: f64 = std::f64::consts::FRAC_PI_2;
 
 /// The first local command `(u, v, w, r, s)` of an agent with these terms (roll 0).
 fn command(li: &LocalIntegrals, s: &Sensor) -> [f64; 5] {
-    let c = local_command(&local_terms(li, [0.0, s.theta, s.psi]), &GAINS);
+    let c = local_command(&command_coefficients(li, [0.0, s.theta, s.psi]), &GAINS);
     [c.lin[0], c.lin[1], c.lin[2], c.rates[1], c.rates[2]]
 }
 

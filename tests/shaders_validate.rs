@@ -70,15 +70,12 @@ fn sensing_mirrors_the_rust_module() {
         .filter_map(|(_, f)| f.name.as_deref())
         .collect();
     for f in [
-        "camera_axis",
-        "axis_dtheta",
-        "axis_dpsi",
         "sector_combine",
         "sensing",
         "sensing_grad",
-        "h",
-        "h_prime",
-        "h_second",
+        "penalty",
+        "penalty_prime",
+        "penalty_second",
     ] {
         assert!(names.contains(&f), "missing WGSL function {f}: {names:?}");
     }

@@ -25,7 +25,7 @@ use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
 use crate::error::Error;
-use crate::model::coverage::{h, h_prime, LocalIntegrals};
+use crate::model::coverage::{penalty, penalty_prime, LocalIntegrals};
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::{sensing_in, Sensor, SensorFrame};
 
@@ -121,7 +121,7 @@ pub struct CpuField {
     target: f64,
     q: Vec<f32>,
     subs: Subdomains,
-    /// Per subdomain: `Σ h(C* − Q)` over its voxels (without `h³`).
+    /// Per subdomain: `Σ penalty(C* − Q)` over its voxels (without `h³`).
     sub_error: Vec<f64>,
     /// Per subdomain: `Σ min(C*, Q)` (without `h³`).
     sub_covered: Vec<f64>,
@@ -259,7 +259,7 @@ impl CpuField {
                 for i in 0..g.n[0] {
                     let q = self.q[g.index(i, j, k)] as f64;
                     let s = subs.of_voxel(i, j, k);
-                    e[s] += h(c - q);
+                    e[s] += penalty(c - q);
                     cov[s] += c.min(q);
                     if q < c {
                         und[s] += 1;
@@ -332,7 +332,11 @@ fn deposit_entries(
         }
         let (o, n) = (old as f64, new as f64);
         let under = o < c;
-        de += if under { h(c - n) - h(c - o) } else { 0.0 };
+        de += if under {
+            penalty(c - n) - penalty(c - o)
+        } else {
+            0.0
+        };
         dc += if under { c.min(n) - o } else { 0.0 };
         du += (under && n >= c) as u32;
     }
@@ -368,7 +372,7 @@ pub fn orientation_scores(
         let w = target - q[idx] as f64;
         if w > 0.0 && !in_any(balls, x) {
             let r = [x[0] - sensor.p[0], x[1] - sensor.p[1], x[2] - sensor.p[2]];
-            dirs.push(r, range2, h_prime(w));
+            dirs.push(r, range2, penalty_prime(w));
         }
     });
     dirs.pad();
@@ -387,11 +391,11 @@ pub fn orientation_scores(
     }
 }
 
-/// Kernel `error_full`: `E = ∫ h(C* − Q) dp̃` over the whole field (eq. 8).
+/// Kernel `error_full`: `E = ∫ penalty(C* − Q) dp̃` over the whole field (eq. 8).
 pub fn error_full(grid: &Grid, q: &[f32], target: f64) -> f64 {
     let s: f64 = q
         .par_chunks(1 << 16)
-        .map(|c| c.iter().map(|&v| h(target - v as f64)).sum::<f64>())
+        .map(|c| c.iter().map(|&v| penalty(target - v as f64)).sum::<f64>())
         .collect::<Vec<f64>>()
         .iter()
         .sum();

@@ -59,7 +59,7 @@ pub struct AgentView {
 pub struct StepTerms {
     /// Per agent, in the order of the views.
     pub agents: Vec<LocalIntegrals>,
-    /// `E(t) = ∫ h(C* − Q) dp̃` (eq. 8) of the field the terms were computed on.
+    /// `E(t) = ∫ penalty(C* − Q) dp̃` (eq. 8) of the field the terms were computed on.
     pub error: f64,
 }
 
@@ -109,7 +109,7 @@ pub struct BackendInfo {
 /// backend (which differ in the last bits from sums recomputed from `Q`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct IncrementalSums {
-    /// Per subdomain: `Σ h(C* − Q)` over its voxels (without `h³`).
+    /// Per subdomain: `Σ penalty(C* − Q)` over its voxels (without `h³`).
     pub error: Vec<f64>,
     /// Per subdomain: `Σ min(C*, Q)` over its voxels (without `h³`).
     pub covered: Vec<f64>,

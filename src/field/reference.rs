@@ -5,7 +5,7 @@
 //! are tested against these.
 
 use super::{AgentView, Ball, Grid};
-use crate::model::coverage::{h_prime, h_second, LocalIntegrals};
+use crate::model::coverage::{penalty_prime, penalty_second, LocalIntegrals};
 use crate::model::quadrature::{by_parts_terms, central_gradient, Quadrature};
 use crate::model::sensing::{sensing_grad_in, sensing_in, SensorFrame};
 
@@ -40,7 +40,7 @@ pub fn h_prime_ext(grid: &Grid, q: &[f32], target: f64, balls: &[Ball], v: [i64;
     if !in_grid(grid, v) {
         return 0.0;
     }
-    h_prime(deficit(grid, q, target, balls, v))
+    penalty_prime(deficit(grid, q, target, balls, v))
 }
 
 /// `∇h'` at voxel `v` by central differences of [`h_prime_ext`].
@@ -100,13 +100,13 @@ pub fn local_terms_reference(
                             continue;
                         }
                         let sg = sensing_grad_in(&f, x);
-                        let h1 = h_prime(w);
+                        let h1 = penalty_prime(w);
                         for a in 0..3 {
                             li.grad_p[a] += h1 * sg.dp[a];
                         }
                         li.d_theta += h1 * sg.dtheta;
                         li.d_psi += h1 * sg.dpsi;
-                        li.a0 += h_second(w) * sg.s * sg.s;
+                        li.a0 += penalty_second(w) * sg.s * sg.s;
                         li.h1_s += h1 * sg.s;
                     }
                     Quadrature::ByParts => {
@@ -115,8 +115,8 @@ pub fn local_terms_reference(
                             continue;
                         }
                         if w > 0.0 {
-                            li.a0 += h_second(w) * sv * sv;
-                            li.h1_s += h_prime(w) * sv;
+                            li.a0 += penalty_second(w) * sv * sv;
+                            li.h1_s += penalty_prime(w) * sv;
                         }
                         let g = grad_h_prime(grid, q, target, &view.balls, v);
                         let r = [x[0] - s.p[0], x[1] - s.p[1], x[2] - s.p[2]];

@@ -1,25 +1,27 @@
-//! The coverage error penalty `h` and its derivatives (paper eq. 7–8, 12), and
-//! the combination of the backend's reductions into `a0..a5` (eq. 15–21).
+//! The coverage error penalty (the paper's `h`, eq. 7–8, 12; named
+//! [`penalty`] here so that it does not collide with the voxel edge `h` of
+//! [`Grid`](super::grid::Grid)) and its derivatives, and the combination of
+//! the backend's reductions into the command coefficients `a0..a5` (eq. 15–21).
 
 use super::kinematics::body_axis;
 
-/// `h(w) = max(0, w)³` (eq. 7).
+/// `penalty(w) = max(0, w)³` (eq. 7).
 #[inline]
-pub fn h(w: f64) -> f64 {
+pub fn penalty(w: f64) -> f64 {
     let m = w.max(0.0);
     m * m * m
 }
 
 /// `h'(w) = 3 max(0, w)²`.
 #[inline]
-pub fn h_prime(w: f64) -> f64 {
+pub fn penalty_prime(w: f64) -> f64 {
     let m = w.max(0.0);
     3.0 * m * m
 }
 
 /// `h''(w) = 6 max(0, w)`.
 #[inline]
-pub fn h_second(w: f64) -> f64 {
+pub fn penalty_second(w: f64) -> f64 {
     6.0 * w.max(0.0)
 }
 
@@ -99,7 +101,7 @@ impl LocalIntegrals {
 /// `a0..a5` of eq. 15–21 from the reductions and the agent's attitude:
 /// `a_k = ∫h' ∇_pS · R1 e_k` for k = 1..3,
 /// `a4 = ∫h'(∂S/∂Ψ sΦ/cΘ + ∂S/∂Θ cΦ)`, `a5 = ∫h'(∂S/∂Ψ cΦ/cΘ − ∂S/∂Θ sΦ)`.
-pub fn local_terms(li: &LocalIntegrals, att: [f64; 3]) -> [f64; 6] {
+pub fn command_coefficients(li: &LocalIntegrals, att: [f64; 3]) -> [f64; 6] {
     let (sf, cf) = att[0].sin_cos();
     let ct = att[1].cos();
     let mut a = [0.0; 6];

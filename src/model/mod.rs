@@ -12,11 +12,11 @@
 //! | 3–5 | sensing `S` | [`sensing::sensing_in`] | `field::batch_kernel` (`sense_grad`, `s_impl`, `scores_impl`), `field::byparts_kernel` (`sense`) | `sensing` (sensing.wgsl) |
 //! | 3–5 | `∇_p S`, `∂S/∂Θ`, `∂S/∂Ψ` | [`sensing::sensing_grad_in`] | `field::batch_kernel` (`sense_grad`) | `sensing_grad` (sensing.wgsl) |
 //! | 6 | deposit `Q += dt Σ S` | `field::cpu::CpuField::deposit` | `field::cpu` (`deposit_entries`) | `deposit` (deposit.wgsl) |
-//! | 7–8 | `h`, `E` | [`coverage::h`] | `field::cpu` (incremental per subdomain), `field::cpu::error_full` | `h`, `error_full` (common.wgsl, error_full.wgsl) |
-//! | 12 | `ê` (with `h'`) | [`coverage::h_prime`], [`coverage::LocalIntegrals::e_hat`] | the local-terms kernels | `h_prime` (common.wgsl) |
+//! | 7–8 | penalty `h`, `E` | [`coverage::penalty`] | `field::cpu` (incremental per subdomain), `field::cpu::error_full` | `penalty`, `error_full` (common.wgsl, error_full.wgsl) |
+//! | 12 | `ê` (with `h'`) | [`coverage::penalty_prime`], [`coverage::LocalIntegrals::e_hat`] | the local-terms kernels | `penalty_prime` (common.wgsl) |
 //! | 15–21 | `a0..a5`: the sums | `field::reference::local_terms_reference` | `field::cpu::local_terms_one` (midpoint), `field::cpu::byparts` (by parts) | `local_terms` (local_terms.wgsl) |
 //! | 15–21 | by parts: `∇h'`, per-voxel terms | [`quadrature::central_gradient`], [`quadrature::by_parts_terms`] | `field::byparts_kernel` | `central_gradient`, `by_parts_terms` (local_terms.wgsl) |
-//! | 15–21 | `a0..a5` from the sums and the attitude | [`coverage::local_terms`] | — | — |
+//! | 15–21 | `a0..a5` from the sums and the attitude | [`coverage::command_coefficients`] | — | — |
 //! | 23, 27 | local law | [`control::local_command`] | — | — |
 //! | 24–26 | map augmentation (balls) | `sim::step::augmentation_balls`, `field::Ball::contains` | the gathers' ball tests | `in_ball` (common.wgsl) |
 //! | 29 | `Ĉ_j` | `field::CoverageField::subdomain_sums` (CPU: incremental) | `field::cpu` | `subdomain_sums` (subdomain_sums.wgsl) |

@@ -12,7 +12,7 @@ use crate::model::automaton::{at_target, guard, small, Mode, Transition};
 use crate::model::control::{
     attitude_rates, cap, effort_rate, local_command, weighted_effort_rate, world_to_body,
 };
-use crate::model::coverage::local_terms;
+use crate::model::coverage::command_coefficients;
 use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity, Command};
 use crate::model::navigation::{contact_filter, navigation_velocity, Obstacle, CONTACT_CLEARANCE};
 use crate::model::planner::{best_orientation, choose_waypoint, orientation_candidates};
@@ -225,7 +225,7 @@ pub fn decide(
         }
         let ag = &mut st.agents[i];
         ag.e_hat = li.e_hat();
-        ag.terms = local_terms(li, ag.att);
+        ag.terms = command_coefficients(li, ag.att);
     }
 
     // Guards and entry actions (Fig. 2).

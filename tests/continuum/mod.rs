@@ -6,7 +6,7 @@
 #![allow(dead_code)]
 
 use covsim::field::Grid;
-use covsim::model::coverage::{h_prime, h_second, LocalIntegrals};
+use covsim::model::coverage::{penalty_prime, penalty_second, LocalIntegrals};
 use covsim::model::sensing::{sensing_grad, Sensor};
 
 /// `n` Gauss–Legendre nodes and weights on `[-1, 1]` (Newton on `P_n`).
@@ -137,13 +137,13 @@ pub fn continuum_terms(
                 }
                 let g = sensing_grad(sensor, x);
                 let dv = wb * wphi * w_rho * rho * rho * sp;
-                let h1 = h_prime(w) * dv;
+                let h1 = penalty_prime(w) * dv;
                 for a in 0..3 {
                     li.grad_p[a] += h1 * g.dp[a];
                 }
                 li.d_theta += h1 * g.dtheta;
                 li.d_psi += h1 * g.dpsi;
-                li.a0 += h_second(w) * g.s * g.s * dv;
+                li.a0 += penalty_second(w) * g.s * g.s * dv;
                 li.h1_s += h1 * g.s;
             }
         }

@@ -1,6 +1,6 @@
 //! Unit tests of `field::batch_kernel`.
 use super::*;
-use crate::model::coverage::{h_prime, h_second};
+use crate::model::coverage::{penalty_prime, penalty_second};
 use crate::model::sensing::{sensing, sensing_grad, Sensor};
 
 fn sample_points(s: &Sensor, n: usize) -> Vec<[f64; 3]> {
@@ -84,13 +84,13 @@ fn footprint_terms_match_the_reference_sensing() {
             let x = [s.p[0] + r[0], s.p[1] + r[1], s.p[2] + r[2]];
             let g = sensing_grad(&s, x);
             let w: f64 = pts.col(3)[k];
-            let h1 = h_prime(w);
+            let h1 = penalty_prime(w);
             for a in 0..3 {
                 want.grad_p[a] += h1 * g.dp[a];
             }
             want.d_theta += h1 * g.dtheta;
             want.d_psi += h1 * g.dpsi;
-            want.a0 += h_second(w) * g.s * g.s;
+            want.a0 += penalty_second(w) * g.s * g.s;
             want.h1_s += h1 * g.s;
             sensed += (g.s > 0.0) as usize;
         }

@@ -10,7 +10,7 @@ use crate::field::batch_kernel::{Isa, IsaKind};
 use crate::field::byparts_kernel::footprint_terms_by_parts;
 use crate::field::footprint::{for_each_ball_row, front_of, Row};
 use crate::field::{AgentView, Ball, Grid};
-use crate::model::coverage::{h_prime, LocalIntegrals};
+use crate::model::coverage::{penalty_prime, LocalIntegrals};
 use crate::model::quadrature::{by_parts_terms, central_gradient};
 use crate::model::sensing::{sensing_in, SensorFrame};
 
@@ -20,7 +20,7 @@ fn hp_at(q: &[f32], target: f64, balls: &[Ball], idx: usize, x: [f64; 3]) -> f64
     if !balls.is_empty() && balls.iter().any(|b| b.contains(x)) {
         0.0
     } else {
-        h_prime(target - q[idx] as f64)
+        penalty_prime(target - q[idx] as f64)
     }
 }
 
@@ -48,7 +48,7 @@ pub struct HpLines {
 
 const NONE: u32 = u32::MAX;
 
-/// `h'(w)` for a finite `w`, the same bits as `model::coverage::h_prime`
+/// `h'(w)` for a finite `w`, the same bits as `model::coverage::penalty_prime`
 /// (whose `max` also handles NaN, which keeps it from vectorizing).
 #[inline(always)]
 fn h_prime_finite(w: f64) -> f64 {

@@ -66,7 +66,7 @@ pub struct GpuField {
     error_full: Pass,
     sums: Pass,
     orient: Pass,
-    /// Per subdomain: `Σ h(C* − Q)`, `Σ_{Q<C*} Q`, `#{Q < C*}` (no `h³`).
+    /// Per subdomain: `Σ penalty(C* − Q)`, `Σ_{Q<C*} Q`, `#{Q < C*}` (no `h³`).
     sub_e: Vec<f64>,
     sub_uq: Vec<f64>,
     sub_un: Vec<u32>,

@@ -268,7 +268,7 @@ impl BallRec {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct SubStat {
-    /// `Σ h(C* − Q)`.
+    /// `Σ penalty(C* − Q)`.
     pub e: f32,
     /// `Σ Q` over the voxels with `Q < C*`.
     pub under_q: f32,
