@@ -1,39 +1,33 @@
 //! Global-mode navigation (eq. 33–36): two agents swapping places reach
 //! their waypoints and never come closer than `r_i + r_j`.
-#![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 use covsim::model::navigation::{navigation_velocity, Obstacle};
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
+use glam::DVec3;
 
 #[test]
 fn two_agents_swap_places_without_contact() {
     let (r, range, rz, u_max, dt) = (3.5, 10.0, 8.5, 2.0, 0.02);
-    let start = [[0.0, 0.0, 10.0], [30.0, 0.5, 10.0]];
+    let start = [DVec3::new(0.0, 0.0, 10.0), DVec3::new(30.0, 0.5, 10.0)];
     let goal = [start[1], start[0]];
     let mut p = start;
     let mut min_d = f64::INFINITY;
     let mut arrived = [None, None];
     for step in 0..20_000 {
-        let mut v = [[0.0; 3]; 2];
+        let mut v = [DVec3::ZERO; 2];
         for i in 0..2 {
             let j = 1 - i;
             let obs = [Obstacle { p: p[j], r, rz }];
             v[i] = navigation_velocity(p[i], goal[i], r, range, &obs, u_max, dt, false);
-            let speed = (v[i][0].powi(2) + v[i][1].powi(2) + v[i][2].powi(2)).sqrt();
+            let speed = v[i].length();
             assert!(speed <= u_max + 1e-9, "speed {speed} above U_max");
         }
         for i in 0..2 {
-            for a in 0..3 {
-                p[i][a] += dt * v[i][a];
-            }
-            if arrived[i].is_none() && dist(p[i], goal[i]) < 0.1 {
+            p[i] += dt * v[i];
+            if arrived[i].is_none() && p[i].distance(goal[i]) < 0.1 {
                 arrived[i] = Some(step);
             }
         }
-        min_d = min_d.min(dist(p[0], p[1]));
+        min_d = min_d.min(p[0].distance(p[1]));
         if arrived.iter().all(|a| a.is_some()) {
             break;
         }
@@ -53,17 +47,20 @@ fn two_agents_swap_places_without_contact() {
 
 #[test]
 fn lone_agent_goes_straight_and_stops_on_the_waypoint() {
-    let goal = [5.0, -3.0, 2.0];
-    let mut p = [0.0, 0.0, 0.0];
+    let goal = DVec3::new(5.0, -3.0, 2.0);
+    let mut p = DVec3::ZERO;
     for _ in 0..100 {
         let v = navigation_velocity(p, goal, 3.5, 10.0, &[], 2.0, 0.1, false);
-        for a in 0..3 {
-            p[a] += 0.1 * v[a];
+        // Straight at the waypoint.
+        let to = goal - p;
+        if to.length() > 1e-9 {
+            assert!(v.normalize().dot(to.normalize()) > 1.0 - 1e-12);
         }
+        p += 0.1 * v;
     }
     assert!(
-        dist(p, goal) < 1e-9,
+        p.distance(goal) < 1e-9,
         "ended {} m from the waypoint",
-        dist(p, goal)
+        p.distance(goal)
     );
 }

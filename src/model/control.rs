@@ -1,7 +1,9 @@
 //! Control laws: local coverage (eq. 23/27), attitude (eq. 37), and the
 //! airframe's speed and rate caps applied to every command.
 
-use super::kinematics::{mat_t_vec, mat_vec, r1, r2_inv, wrap_angle, Command};
+use glam::DVec3;
+
+use super::kinematics::{r1, r2_inv, wrap_angle, Command};
 
 /// The local coverage law (eq. 23, with the augmented terms of eq. 27):
 /// `(u, v, w, q, r, s) = (k_u a1, k_v a2, k_w a3, 0, k_r a4, k_s a5)`.
@@ -24,12 +26,12 @@ pub fn attitude_error(target: [f64; 3], att: [f64; 3]) -> [f64; 3] {
 /// Attitude control (eq. 37): body rates `(q, r, s) = R2⁻¹(Ω) (Ω* − Ω)`,
 /// with the angle errors wrapped.
 pub fn attitude_rates(target: [f64; 3], att: [f64; 3]) -> [f64; 3] {
-    mat_vec(&r2_inv(att), attitude_error(target, att))
+    (r2_inv(att) * DVec3::from(attitude_error(target, att))).to_array()
 }
 
 /// Body-frame linear velocity for a world-frame velocity: `R1ᵀ v`.
-pub fn world_to_body(att: [f64; 3], v: [f64; 3]) -> [f64; 3] {
-    mat_t_vec(&r1(att), v)
+pub fn world_to_body(att: [f64; 3], v: DVec3) -> DVec3 {
+    r1(att).transpose() * v
 }
 
 /// Caps: `‖(u, v, w)‖ ≤ max_speed` (scaled, direction kept) and

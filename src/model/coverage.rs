@@ -3,6 +3,8 @@
 //! [`Grid`](super::grid::Grid)) and its derivatives, and the combination of
 //! the backend's reductions into the command coefficients `a0..a5` (eq. 15–21).
 
+use glam::DVec3;
+
 use super::kinematics::body_axis;
 
 /// `penalty(w) = max(0, w)³` (eq. 7).
@@ -107,8 +109,7 @@ pub fn command_coefficients(li: &LocalIntegrals, att: [f64; 3]) -> [f64; 6] {
     let mut a = [0.0; 6];
     a[0] = li.a0;
     for k in 0..3 {
-        let e = body_axis(att, k);
-        a[k + 1] = li.grad_p[0] * e[0] + li.grad_p[1] * e[1] + li.grad_p[2] * e[2];
+        a[k + 1] = DVec3::from(li.grad_p).dot(body_axis(att, k));
     }
     a[4] = li.d_psi * sf / ct + li.d_theta * cf;
     a[5] = li.d_psi * cf / ct - li.d_theta * sf;

@@ -1,6 +1,8 @@
 //! Global-mode navigation: the recentered-barrier Lyapunov function with the
 //! C² bump (eq. 33–36) and the velocity it induces.
 
+use glam::DVec3;
+
 /// Lower guard on `c4` when a waypoint lies inside a neighbour's collision ball.
 pub const C4_MIN: f64 = 1e-9;
 
@@ -8,19 +10,11 @@ pub const C4_MIN: f64 = 1e-9;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Obstacle {
     /// Position `p_j`, m.
-    pub p: [f64; 3],
+    pub p: DVec3,
     /// Body radius `r_j`, m.
     pub r: f64,
     /// `R_z` for this pair, m.
     pub rz: f64,
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn norm2(a: [f64; 3]) -> f64 {
-    a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
 }
 
 /// The C² bump `σ(d)` and `dσ/dd` (eq. 35): 1 up to `R_z`, a cubic between
@@ -44,25 +38,25 @@ pub fn bump(d: f64, rz: f64, ri: f64) -> (f64, f64) {
 }
 
 /// `c4_ij = ‖p − p_j‖² − (r_i + r_j)²`, guarded below by [`C4_MIN`] (eq. 33).
-fn c4(p: [f64; 3], o: &Obstacle, ri: f64) -> f64 {
-    (norm2(sub(p, o.p)) - (ri + o.r).powi(2)).max(C4_MIN)
+fn c4(p: DVec3, o: &Obstacle, ri: f64) -> f64 {
+    ((p - o.p).length_squared() - (ri + o.r).powi(2)).max(C4_MIN)
 }
 
 /// `ν = V0 + Σ_j σ_ij q_ij²` and its gradient in `p` (eq. 33–34), for agent
 /// `i` at `p` with body radius `ri` and range `range` heading to `target`.
 pub fn nu_and_grad(
-    p: [f64; 3],
-    target: [f64; 3],
+    p: DVec3,
+    target: DVec3,
     ri: f64,
     range: f64,
     obstacles: &[Obstacle],
-) -> (f64, [f64; 3]) {
-    let e = sub(p, target);
-    let mut nu = norm2(e);
-    let mut g = [2.0 * e[0], 2.0 * e[1], 2.0 * e[2]];
+) -> (f64, DVec3) {
+    let e = p - target;
+    let mut nu = e.length_squared();
+    let mut g = 2.0 * e;
     for o in obstacles {
-        let rel = sub(p, o.p);
-        let d = norm2(rel).sqrt();
+        let rel = p - o.p;
+        let d = rel.length();
         let (sigma, dsigma) = bump(d, o.rz, range);
         if sigma == 0.0 && dsigma == 0.0 {
             continue;
@@ -71,11 +65,14 @@ pub fn nu_and_grad(
         let guarded = c_now <= C4_MIN; // inside the collision ball: b is held constant
         let q = -c_now.ln() + c4(target, o, ri).ln(); // b(p) − b(p*)
         nu += sigma * q * q;
-        for a in 0..3 {
-            let dq = if guarded { 0.0 } else { -2.0 * rel[a] / c_now }; // ∇b = −∇c4 / c4
-            let dd = if d > 0.0 { rel[a] / d } else { 0.0 };
-            g[a] += dsigma * dd * q * q + 2.0 * sigma * q * dq;
-        }
+        // ∇b = −∇c4 / c4, held at 0 inside the ball.
+        let dq = if guarded {
+            DVec3::ZERO
+        } else {
+            -2.0 * rel / c_now
+        };
+        let dd = if d > 0.0 { rel / d } else { DVec3::ZERO };
+        g += dsigma * dd * q * q + 2.0 * sigma * q * dq;
     }
     (nu, g)
 }
@@ -89,25 +86,25 @@ pub fn lyapunov(nu: f64) -> f64 {
 /// A deadlock leader follows `V0` alone (`leader = true`).
 #[allow(clippy::too_many_arguments)] // the law's inputs, each with its unit
 pub fn navigation_velocity(
-    p: [f64; 3],
-    target: [f64; 3],
+    p: DVec3,
+    target: DVec3,
     ri: f64,
     range: f64,
     obstacles: &[Obstacle],
     u_max: f64,
     dt: f64,
     leader: bool,
-) -> [f64; 3] {
-    let dist = norm2(sub(p, target)).sqrt();
+) -> DVec3 {
+    let dist = (p - target).length();
     let u = u_max.min(dist / dt);
     let obs: &[Obstacle] = if leader { &[] } else { obstacles };
     let (_, g) = nu_and_grad(p, target, ri, range, obs);
     // ∇V = ∇ν / (1 + ν)²: same direction as ∇ν.
-    let n = norm2(g).sqrt();
+    let n = g.length();
     if n == 0.0 || !n.is_finite() || u == 0.0 {
-        return [0.0; 3];
+        return DVec3::ZERO;
     }
-    [-u * g[0] / n, -u * g[1] / n, -u * g[2] / n]
+    -u * g / n
 }
 
 /// Clearance the contact filter keeps beyond `r_i + r_j`, m.
@@ -120,31 +117,23 @@ pub const CONTACT_CLEARANCE: f64 = 0.1;
 /// component towards that obstacle. Removing only radial components means no
 /// pair can close in, whatever the others do in the same step. Returns the
 /// filtered displacement and whether it changed.
-pub fn contact_filter(
-    p: [f64; 3],
-    dp: [f64; 3],
-    ri: f64,
-    obstacles: &[Obstacle],
-) -> ([f64; 3], bool) {
+pub fn contact_filter(p: DVec3, dp: DVec3, ri: f64, obstacles: &[Obstacle]) -> (DVec3, bool) {
     let mut out = dp;
     let mut changed = false;
     // A few sweeps: projecting out one neighbour may point at another.
     for _ in 0..4 {
         let mut any = false;
         for o in obstacles {
-            let x = sub(p, o.p);
-            let d = norm2(x).sqrt();
+            let x = p - o.p;
+            let d = x.length();
             if d == 0.0 {
                 continue;
             }
-            let np = [p[0] + out[0], p[1] + out[1], p[2] + out[2]];
-            let nd = norm2(sub(np, o.p)).sqrt();
+            let nd = (p + out - o.p).length();
             let limit = ri + o.r + CONTACT_CLEARANCE;
-            let radial = (out[0] * x[0] + out[1] * x[1] + out[2] * x[2]) / d;
+            let radial = out.dot(x) / d;
             if nd < limit && radial < 0.0 {
-                for a in 0..3 {
-                    out[a] -= radial * x[a] / d;
-                }
+                out -= radial * x / d;
                 any = true;
             }
         }
@@ -155,14 +144,12 @@ pub fn contact_filter(
     }
     // Still closing in on someone inside the limit: stay put.
     let closing = obstacles.iter().any(|o| {
-        let x = sub(p, o.p);
-        let d = norm2(x).sqrt();
-        let np = [p[0] + out[0], p[1] + out[1], p[2] + out[2]];
-        let nd = norm2(sub(np, o.p)).sqrt();
+        let d = (p - o.p).length();
+        let nd = (p + out - o.p).length();
         nd < ri + o.r + CONTACT_CLEARANCE && nd < d - 1e-12
     });
     if closing {
-        return ([0.0; 3], true);
+        return (DVec3::ZERO, true);
     }
     (out, changed)
 }
@@ -188,18 +175,18 @@ mod tests {
     fn nu_gradient_matches_finite_differences() {
         let obs = [
             Obstacle {
-                p: [3.0, 8.0, 1.0],
+                p: DVec3::new(3.0, 8.0, 1.0),
                 r: 3.5,
                 rz: 8.5,
             },
             Obstacle {
-                p: [-6.0, 1.0, 2.0],
+                p: DVec3::new(-6.0, 1.0, 2.0),
                 r: 3.5,
                 rz: 8.5,
             },
         ];
-        let p = [0.5, 1.2, -0.3];
-        let t = [20.0, 5.0, 3.0];
+        let p = DVec3::new(0.5, 1.2, -0.3);
+        let t = DVec3::new(20.0, 5.0, 3.0);
         let (_, g) = nu_and_grad(p, t, 3.5, 10.0, &obs);
         for a in 0..3 {
             let mut pp = p;

@@ -13,6 +13,8 @@ use crate::model::control::{
     attitude_rates, cap, effort_rate, local_command, weighted_effort_rate, world_to_body,
 };
 use crate::model::coverage::command_coefficients;
+use glam::DVec3;
+
 use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity, Command};
 use crate::model::navigation::{contact_filter, navigation_velocity, Obstacle, CONTACT_CLEARANCE};
 use crate::model::planner::{best_orientation, choose_waypoint, orientation_candidates};
@@ -55,7 +57,7 @@ impl StepContext {
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    DVec3::from(a).distance(DVec3::from(b))
 }
 
 /// Map augmentation (eq. 24–26): the balls of radius `R_i + r_i + r_j`
@@ -104,7 +106,7 @@ pub fn obstacles_of(scene: &Scene, agents: &[AgentState], i: usize) -> Vec<Obsta
     (0..agents.len())
         .filter(|&j| j != i)
         .map(|j| Obstacle {
-            p: agents[j].p,
+            p: agents[j].p.into(),
             r: scene.agents[j].body_radius,
             rz: a.rz_with(scene.agents[j].body_radius),
         })
@@ -292,8 +294,8 @@ pub fn decide(
                     let obstacles = obstacles_of(scene, &st.agents, i);
                     let u_max = scene_u_max(scene);
                     let v = navigation_velocity(
-                        ag.p,
-                        ag.p_star,
+                        ag.p.into(),
+                        ag.p_star.into(),
                         a.body_radius,
                         a.range,
                         &obstacles,
@@ -302,7 +304,7 @@ pub fn decide(
                         ag.leader,
                     );
                     Command {
-                        lin: world_to_body(ag.att, v),
+                        lin: world_to_body(ag.att, v).to_array(),
                         rates: attitude_rates(ag.att_star, ag.att),
                     }
                 }
@@ -346,8 +348,8 @@ pub fn advance(
     let scene = &*ctx.scene;
     let dt = scene.time.dt;
     field.deposit(&sensors(scene, &st.agents), dt)?;
-    let lo = ctx.grid.min;
-    let hi = ctx.grid.max();
+    let lo = DVec3::from(ctx.grid.min);
+    let hi = DVec3::from(ctx.grid.max());
     let n = st.agents.len();
     // Agents move in order, each against the others' latest positions, so the
     // contact filter bounds every pair's distance below by min(limit, before).
@@ -356,26 +358,14 @@ pub fn advance(
         let obstacles = obstacles_of(scene, &st.agents, i);
         let ag = &mut st.agents[i];
         let v = world_velocity(ag.att, &ag.cmd);
-        let p0 = ag.p;
-        let clipped = clip_to_box(
-            [p0[0] + dt * v[0], p0[1] + dt * v[1], p0[2] + dt * v[2]],
-            lo,
-            hi,
-        );
-        let dp = [clipped[0] - p0[0], clipped[1] - p0[1], clipped[2] - p0[2]];
+        let p0 = DVec3::from(ag.p);
+        let dp = clip_to_box(p0 + dt * v, lo, hi) - p0;
         let (dp, filtered) = contact_filter(p0, dp, a.body_radius, &obstacles);
-        let mut p = clip_to_box([p0[0] + dp[0], p0[1] + dp[1], p0[2] + dp[2]], lo, hi);
-        if p != [p0[0] + dp[0], p0[1] + dp[1], p0[2] + dp[2]]
-            && contact_filter(
-                p0,
-                [p[0] - p0[0], p[1] - p0[1], p[2] - p0[2]],
-                a.body_radius,
-                &obstacles,
-            )
-            .1
-        {
+        let mut p = clip_to_box(p0 + dp, lo, hi);
+        if p != p0 + dp && contact_filter(p0, p - p0, a.body_radius, &obstacles).1 {
             p = p0; // the box and a neighbour disagree: stay put
         }
+        let p = p.to_array();
         if filtered {
             st.monitors.contact_filter_steps += 1;
         }
