@@ -52,6 +52,29 @@ struct BallRec {
     r2_lo: f32,
 }
 
+// Parameters of the kernels over items (local_terms: agents; deposit: agents).
+// Keep in sync with ItemParams in src/field/gpu/layout.rs.
+struct ItemParams {
+    n_items: u32,
+    wg_per_item: u32,
+    // Time step (deposit only).
+    dt: f32,
+    // Quadrature::code() of the gradient terms (local_terms only).
+    quadrature: u32,
+}
+
+// Parameters of the kernels over subdomains (error_full, subdomain_sums).
+// Keep in sync with ListParams in src/field/gpu/layout.rs.
+struct ListParams {
+    n_list: u32,
+    // 0: the t-th workgroup takes subdomain t; 1: subdomain list[t].
+    use_list: u32,
+    // Workgroups along x of the dispatch (t = y * x_groups + x).
+    x_groups: u32,
+    // Augmentation balls (subdomain_sums only).
+    n_balls: u32,
+}
+
 // Per-subdomain sums: error, sum of Q over the voxels with Q < C*, their count.
 // Keep in sync with SubStat in src/field/gpu/layout.rs.
 struct SubStat {

@@ -6,14 +6,6 @@
 // contributions of every agent covering it in agent order, as the CPU does.
 // Dispatch (wg_per_agent, n_agents, 1).
 
-// Keep in sync with ItemParams in src/field/gpu/layout.rs.
-struct ItemParams {
-    n_items: u32,
-    wg_per_item: u32,
-    dt: f32,
-    _pad0: u32,
-}
-
 @group(0) @binding(0) var<uniform> params: ItemParams;
 @group(0) @binding(1) var<storage, read> agents: array<AgentRec>;
 

@@ -7,16 +7,6 @@
 // of them (the full recomputation). One workgroup per listed subdomain; the
 // host sums the subdomains in f64.
 
-// Keep in sync with ListParams in src/field/gpu/layout.rs.
-struct ListParams {
-    n_list: u32,
-    // 0: the t-th workgroup takes subdomain t; 1: subdomain list[t].
-    use_list: u32,
-    // Workgroups along x of the dispatch (t = y * x_groups + x).
-    x_groups: u32,
-    n_balls: u32,
-}
-
 @group(0) @binding(0) var<uniform> params: ListParams;
 @group(0) @binding(1) var<storage, read> list: array<u32>;
 @group(0) @binding(2) var<storage, read_write> stats: array<SubStat>;

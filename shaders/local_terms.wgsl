@@ -15,16 +15,9 @@
 //     grad_p = sum S g,  d_theta = sum S w_Theta . (r x g),  d_psi = sum S z . (r x g).
 // All times h^3 on the host.
 // Dispatch (wg_per_agent, n_agents, 1). Each workgroup reduces its share to one
-// partial (two vec4) in f32; the host sums the partials of an agent in f64.
-
-// Keep in sync with ItemParams in src/field/gpu/layout.rs.
-struct ItemParams {
-    n_items: u32,
-    wg_per_item: u32,
-    dt: f32,
-    // Quadrature::code() of the gradient terms.
-    quadrature: u32,
-}
+// partial (two vec4) in f32, in the packed order of LocalIntegrals::from_array
+// (src/model/coverage.rs; keep in sync): (grad_p.xyz, d_theta), (d_psi, a0,
+// h1_s, 0). The host sums the partials of an agent in f64.
 
 // Quadrature::code() values (src/model/quadrature.rs).
 const QUADRATURE_MIDPOINT: u32 = 0u;

@@ -6,14 +6,6 @@
 // full (C^_j = inf, eq. 29) when under = 0. The other subdomains are answered
 // from the host's per-subdomain sums. One workgroup per listed subdomain.
 
-// Keep in sync with ListParams in src/field/gpu/layout.rs.
-struct ListParams {
-    n_list: u32,
-    use_list: u32,
-    x_groups: u32,
-    n_balls: u32,
-}
-
 @group(0) @binding(0) var<uniform> params: ListParams;
 @group(0) @binding(1) var<storage, read> list: array<u32>;
 @group(0) @binding(2) var<storage, read> balls: array<BallRec>;

@@ -97,16 +97,7 @@ impl Trace {
     fn terms(&mut self, t: &StepTerms) {
         self.bits.push(t.error.to_bits());
         for a in &t.agents {
-            let v = [
-                a.grad_p[0],
-                a.grad_p[1],
-                a.grad_p[2],
-                a.d_theta,
-                a.d_psi,
-                a.a0,
-                a.h1_s,
-            ];
-            self.bits.extend(v.iter().map(|x| x.to_bits()));
+            self.bits.extend(a.to_array().iter().map(|x| x.to_bits()));
         }
     }
 

@@ -136,15 +136,7 @@ fn moved(rng: &mut ChaCha8Rng, ag: &mut [(Sensor, f64)], step: f64) {
 }
 
 fn comps(li: &LocalIntegrals) -> [f64; 7] {
-    [
-        li.grad_p[0],
-        li.grad_p[1],
-        li.grad_p[2],
-        li.d_theta,
-        li.d_psi,
-        li.a0,
-        li.h1_s,
-    ]
+    li.to_array()
 }
 
 /// `Σ |term|` of each of the 7 reductions of `quad` over the footprint

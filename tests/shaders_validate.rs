@@ -206,7 +206,12 @@ fn records_match_their_rust_twins() {
             &dep,
             "ItemParams",
             size_of::<ItemParams>(),
-            &[("n_items", 0), ("wg_per_item", 4), ("dt", 8)],
+            &[
+                ("n_items", 0),
+                ("wg_per_item", 4),
+                ("dt", 8),
+                ("quadrature", 12),
+            ],
         ),
         (
             &validate(&kernel_source(Kernel::ErrorFull, 1, 1), "error_full"),

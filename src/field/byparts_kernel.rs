@@ -98,13 +98,7 @@ fn terms_impl(f: &SensorFrame, pts: &Points, grads: &Grads, s_out: &mut [f32]) -
         }
         start += m;
     }
-    LocalIntegrals {
-        grad_p: [lanes_sum(&acc[0]), lanes_sum(&acc[1]), lanes_sum(&acc[2])],
-        d_theta: lanes_sum(&acc[3]),
-        d_psi: lanes_sum(&acc[4]),
-        a0: lanes_sum(&acc[5]),
-        h1_s: lanes_sum(&acc[6]),
-    }
+    LocalIntegrals::from_array(std::array::from_fn(|k| lanes_sum(&acc[k])))
 }
 
 #[cfg(target_arch = "x86_64")]

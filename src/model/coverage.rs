@@ -53,6 +53,37 @@ pub struct LocalIntegrals {
 }
 
 impl LocalIntegrals {
+    /// The number of components.
+    pub const LEN: usize = 7;
+
+    /// The components in their one packed order, `[∫h'∇_pS (x, y, z),
+    /// ∫h'∂S/∂Θ, ∫h'∂S/∂Ψ, a0, ∫h'S]`: the order of the CPU kernels' lane
+    /// sums and of the GPU's per-workgroup partials (`local_terms.wgsl`, keep
+    /// in sync).
+    pub fn from_array(v: [f64; 7]) -> LocalIntegrals {
+        LocalIntegrals {
+            grad_p: [v[0], v[1], v[2]],
+            d_theta: v[3],
+            d_psi: v[4],
+            a0: v[5],
+            h1_s: v[6],
+        }
+    }
+
+    /// The components in the order of [`LocalIntegrals::from_array`].
+    pub fn to_array(&self) -> [f64; 7] {
+        let g = self.grad_p;
+        [
+            g[0],
+            g[1],
+            g[2],
+            self.d_theta,
+            self.d_psi,
+            self.a0,
+            self.h1_s,
+        ]
+    }
+
     /// `ê_i = −∫ h'(C* − Q́_i) S dp̃` (eq. 12), never positive.
     pub fn e_hat(&self) -> f64 {
         -self.h1_s
@@ -60,13 +91,11 @@ impl LocalIntegrals {
 
     /// Component-wise sum (for partial reductions).
     pub fn add(&mut self, o: &LocalIntegrals) {
-        for a in 0..3 {
-            self.grad_p[a] += o.grad_p[a];
+        let mut v = self.to_array();
+        for (a, b) in v.iter_mut().zip(o.to_array()) {
+            *a += b;
         }
-        self.d_theta += o.d_theta;
-        self.d_psi += o.d_psi;
-        self.a0 += o.a0;
-        self.h1_s += o.h1_s;
+        *self = LocalIntegrals::from_array(v);
     }
 
     /// Add a share of the gradient terms: `grad_p += gp`, `d_theta += th`,
@@ -80,23 +109,13 @@ impl LocalIntegrals {
     }
 
     /// Scale every component (the voxel volume `h³`).
-    pub fn scaled(mut self, f: f64) -> LocalIntegrals {
-        for a in 0..3 {
-            self.grad_p[a] *= f;
-        }
-        self.d_theta *= f;
-        self.d_psi *= f;
-        self.a0 *= f;
-        self.h1_s *= f;
-        self
+    pub fn scaled(self, f: f64) -> LocalIntegrals {
+        LocalIntegrals::from_array(self.to_array().map(|x| x * f))
     }
 
     /// Whether every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.grad_p.iter().all(|x| x.is_finite())
-            && [self.d_theta, self.d_psi, self.a0, self.h1_s]
-                .iter()
-                .all(|x| x.is_finite())
+        self.to_array().iter().all(|x| x.is_finite())
     }
 }
 

@@ -279,7 +279,7 @@ pub struct SubStat {
 }
 
 /// Parameters of `local_terms` and `deposit`. Keep in sync with
-/// `struct ItemParams` in shaders/local_terms.wgsl and shaders/deposit.wgsl.
+/// `struct ItemParams` in shaders/common.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct ItemParams {
@@ -289,13 +289,13 @@ pub struct ItemParams {
     pub wg_per_item: u32,
     /// Time step, s (deposit).
     pub dt: f32,
-    /// [`Quadrature::code`] of the gradient terms (local_terms; padding to
-    /// deposit, whose WGSL twin still names it `_pad0`).
+    /// [`Quadrature::code`] of the gradient terms (local_terms; unused by
+    /// deposit).
     pub quadrature: u32,
 }
 
 /// Parameters of `error_full` and `subdomain_sums`. Keep in sync with
-/// `struct ListParams` in shaders/error_full.wgsl and shaders/subdomain_sums.wgsl.
+/// `struct ListParams` in shaders/common.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct ListParams {

@@ -129,14 +129,7 @@ impl GpuField {
                         *acc += x as f64;
                     }
                 }
-                LocalIntegrals {
-                    grad_p: [s[0], s[1], s[2]],
-                    d_theta: s[3],
-                    d_psi: s[4],
-                    a0: s[5],
-                    h1_s: s[6],
-                }
-                .scaled(v)
+                LocalIntegrals::from_array(std::array::from_fn(|k| s[k])).scaled(v)
             })
             .collect();
         Ok(StepTerms {
