@@ -1,0 +1,369 @@
+//! Many simulations on one GPU with one submission per round: each
+//! simulation runs on its own thread against a [`BatchedField`], a
+//! [`CoverageField`] that hands its queries to one server thread. The server
+//! owns the [`GpuField`]s (all on one [`GpuContext`]) and waits until every
+//! live simulation is blocked on a query; then it encodes all of them — local
+//! terms, subdomain sums, orientation scores, with the deposits recorded since
+//! — into one [`Recording`], submits it once, reads back once, and answers.
+//!
+//! Each field answers exactly what it answers alone (a recording gives every
+//! field the same dispatches as a solo query; `tests/gpu_context.rs`), so a
+//! simulation's result does not depend on how many others share the GPU, nor
+//! on the order in which their queries arrive.
+//!
+//! Deposits, quadrature changes, full re-sums and field read-backs are
+//! answered at once, without waiting for a round: the deposit is only
+//! recorded on the host, and the others are rare.
+
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+use super::context::{GpuContext, Recording};
+use super::field::{GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
+use crate::error::Error;
+use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
+use crate::model::grid::Grid;
+use crate::model::quadrature::Quadrature;
+use crate::model::sensing::Sensor;
+
+/// A query from a [`BatchedField`].
+enum Request {
+    LocalTerms(Vec<AgentView>),
+    SubdomainSums(Vec<Ball>),
+    OrientationScores(Sensor, Vec<Ball>, Vec<(f64, f64)>),
+    Deposit(Vec<Sensor>, f64),
+    SetQuadrature(Quadrature),
+    RecomputeError,
+    ReadField,
+    /// The simulation is done with its field.
+    Leave,
+}
+
+/// The server's answer.
+enum Reply {
+    Terms(Result<StepTerms, Error>),
+    Sums(Result<Vec<SubdomainSum>, Error>),
+    Scores(Result<Vec<f64>, Error>),
+    Done(Result<(), Error>),
+    Error(Result<f64, Error>),
+    Field(Result<Vec<f32>, Error>),
+}
+
+/// A message: the member, its query, and where to answer.
+struct Message {
+    member: usize,
+    request: Request,
+    reply: Sender<Reply>,
+}
+
+/// What the server did, for benchmarks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BatchStats {
+    /// Submissions made for batched queries (one per round).
+    pub rounds: u64,
+    /// Batched queries answered (local terms, sums, scores).
+    pub queries: u64,
+}
+
+impl BatchStats {
+    /// Mean batched queries per submission.
+    pub fn mean_batch(&self) -> f64 {
+        self.queries as f64 / self.rounds.max(1) as f64
+    }
+}
+
+/// The field a simulation of a batch sees: a [`CoverageField`] whose queries
+/// are answered by the batch's server. `Send`, so each simulation can run on
+/// its own thread.
+pub struct BatchedField {
+    member: usize,
+    grid: Grid,
+    info: BackendInfo,
+    quadrature: Quadrature,
+    tx: Sender<Message>,
+    reply_tx: Sender<Reply>,
+    reply_rx: Receiver<Reply>,
+}
+
+/// The server thread of a batch; [`BatchServer::join`] waits for it after
+/// every [`BatchedField`] is dropped.
+pub struct BatchServer {
+    handle: JoinHandle<BatchStats>,
+}
+
+impl BatchServer {
+    /// Wait for the server (it stops when every member has left) and return
+    /// what it did.
+    pub fn join(self) -> Result<BatchStats, Error> {
+        self.handle
+            .join()
+            .map_err(|_| Error::Gpu("the GPU batch server panicked".into()))
+    }
+}
+
+/// Serve `fields` (all on `ctx`) to one simulation each: returns the fields
+/// the simulations use, in the same order, and the server.
+///
+/// A round waits for every live member, so each returned field must be
+/// driven on its own thread (or dropped): a field parked on a thread that is
+/// busy elsewhere stalls the batch.
+pub fn serve(
+    ctx: Arc<GpuContext>,
+    fields: Vec<GpuField>,
+) -> Result<(Vec<BatchedField>, BatchServer), Error> {
+    if fields.iter().any(|f| !Arc::ptr_eq(f.context(), &ctx)) {
+        return Err(Error::Gpu(
+            "every field of a batch must be on the batch's context".into(),
+        ));
+    }
+    let (tx, rx) = channel::<Message>();
+    let proxies = fields
+        .iter()
+        .enumerate()
+        .map(|(member, f)| {
+            let (reply_tx, reply_rx) = channel();
+            BatchedField {
+                member,
+                grid: f.grid().clone(),
+                info: f.info(),
+                quadrature: f.quadrature(),
+                tx: tx.clone(),
+                reply_tx,
+                reply_rx,
+            }
+        })
+        .collect();
+    drop(tx);
+    let handle = std::thread::Builder::new()
+        .name("covsim-gpu-batch".into())
+        .spawn(move || Server::new(ctx, fields).run(rx))
+        .map_err(|e| Error::Gpu(format!("starting the GPU batch server: {e}")))?;
+    Ok((proxies, BatchServer { handle }))
+}
+
+/// A batched query waiting for its round.
+struct Waiting {
+    member: usize,
+    request: Request,
+    reply: Sender<Reply>,
+}
+
+/// A batched query encoded in the round's recording.
+enum Ticket {
+    Terms(LocalTermsTicket),
+    Sums(SubdomainSumsTicket),
+    Scores(OrientationScoresTicket),
+}
+
+struct Server {
+    ctx: Arc<GpuContext>,
+    fields: Vec<GpuField>,
+    live: Vec<bool>,
+    waiting: Vec<Waiting>,
+    stats: BatchStats,
+}
+
+impl Server {
+    fn new(ctx: Arc<GpuContext>, fields: Vec<GpuField>) -> Server {
+        let n = fields.len();
+        Server {
+            ctx,
+            fields,
+            live: vec![true; n],
+            waiting: Vec::new(),
+            stats: BatchStats::default(),
+        }
+    }
+
+    fn live_count(&self) -> usize {
+        self.live.iter().filter(|&&l| l).count()
+    }
+
+    fn run(mut self, rx: Receiver<Message>) -> BatchStats {
+        // Ends when every proxy (and so every sender) is gone.
+        while let Ok(m) = rx.recv() {
+            self.handle(m);
+            if !self.waiting.is_empty() && self.waiting.len() == self.live_count() {
+                self.round();
+            }
+        }
+        if !self.waiting.is_empty() {
+            self.round();
+        }
+        self.stats
+    }
+
+    /// Answer `m` now, or queue it for the round.
+    fn handle(&mut self, m: Message) {
+        let f = &mut self.fields[m.member];
+        let reply = match m.request {
+            Request::Deposit(sensors, dt) => Reply::Done(f.deposit(&sensors, dt)),
+            Request::SetQuadrature(q) => {
+                f.set_quadrature(q);
+                Reply::Done(Ok(()))
+            }
+            Request::RecomputeError => Reply::Error(f.recompute_error()),
+            Request::ReadField => Reply::Field(f.read_field()),
+            Request::Leave => {
+                self.live[m.member] = false;
+                return;
+            }
+            request => {
+                self.waiting.push(Waiting {
+                    member: m.member,
+                    request,
+                    reply: m.reply,
+                });
+                return;
+            }
+        };
+        let _ = m.reply.send(reply);
+    }
+
+    /// Encode every waiting query into one recording, submit, answer.
+    fn round(&mut self) {
+        let waiting = std::mem::take(&mut self.waiting);
+        let mut rec: Recording = self.ctx.recording();
+        let mut encoded = Vec::with_capacity(waiting.len());
+        for w in waiting {
+            let f = &mut self.fields[w.member];
+            let t = match &w.request {
+                Request::LocalTerms(v) => f.encode_local_terms(&mut rec, v).map(Ticket::Terms),
+                Request::SubdomainSums(b) => f.encode_subdomain_sums(&mut rec, b).map(Ticket::Sums),
+                Request::OrientationScores(s, b, c) => f
+                    .encode_orientation_scores(&mut rec, s, b, c)
+                    .map(Ticket::Scores),
+                _ => unreachable!("only batched queries wait"),
+            };
+            encoded.push((w, t));
+        }
+        self.stats.rounds += 1;
+        self.stats.queries += encoded.len() as u64;
+        let out = rec.submit();
+        for (w, t) in encoded {
+            let f = &mut self.fields[w.member];
+            let failed = match (t, &out) {
+                (Ok(t), Ok(out)) => {
+                    let reply = match t {
+                        Ticket::Terms(t) => Reply::Terms(f.collect_local_terms(out, t)),
+                        Ticket::Sums(t) => Reply::Sums(f.collect_subdomain_sums(out, t)),
+                        Ticket::Scores(t) => Reply::Scores(f.collect_orientation_scores(out, t)),
+                    };
+                    let _ = w.reply.send(reply);
+                    continue;
+                }
+                (Err(e), _) => e.to_string(),
+                (Ok(_), Err(e)) => e.to_string(),
+            };
+            // The round failed: every query in it gets the error.
+            f.leave();
+            let e = Error::Gpu(failed);
+            let _ = w.reply.send(match w.request {
+                Request::LocalTerms(_) => Reply::Terms(Err(e)),
+                Request::SubdomainSums(_) => Reply::Sums(Err(e)),
+                _ => Reply::Scores(Err(e)),
+            });
+        }
+    }
+}
+
+impl BatchedField {
+    /// Ask the server and wait for its answer.
+    fn ask(&self, request: Request) -> Result<Reply, Error> {
+        self.tx
+            .send(Message {
+                member: self.member,
+                request,
+                reply: self.reply_tx.clone(),
+            })
+            .map_err(|_| Error::Gpu("the GPU batch server has stopped".into()))?;
+        self.reply_rx
+            .recv()
+            .map_err(|_| Error::Gpu("the GPU batch server has stopped".into()))
+    }
+}
+
+fn unexpected<T>() -> Result<T, Error> {
+    Err(Error::Gpu(
+        "the GPU batch server answered another query".into(),
+    ))
+}
+
+impl CoverageField for BatchedField {
+    fn info(&self) -> BackendInfo {
+        self.info.clone()
+    }
+
+    fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    fn quadrature(&self) -> Quadrature {
+        self.quadrature
+    }
+
+    fn set_quadrature(&mut self, q: Quadrature) {
+        self.quadrature = q;
+        // Answered at once; a stopped server fails the next query instead.
+        let _ = self.ask(Request::SetQuadrature(q));
+    }
+
+    fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
+        match self.ask(Request::LocalTerms(views.to_vec()))? {
+            Reply::Terms(r) => r,
+            _ => unexpected(),
+        }
+    }
+
+    fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
+        match self.ask(Request::Deposit(sensors.to_vec(), dt))? {
+            Reply::Done(r) => r,
+            _ => unexpected(),
+        }
+    }
+
+    fn recompute_error(&mut self) -> Result<f64, Error> {
+        match self.ask(Request::RecomputeError)? {
+            Reply::Error(r) => r,
+            _ => unexpected(),
+        }
+    }
+
+    fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error> {
+        match self.ask(Request::SubdomainSums(balls.to_vec()))? {
+            Reply::Sums(r) => r,
+            _ => unexpected(),
+        }
+    }
+
+    fn orientation_scores(
+        &mut self,
+        sensor: &Sensor,
+        balls: &[Ball],
+        candidates: &[(f64, f64)],
+    ) -> Result<Vec<f64>, Error> {
+        let req = Request::OrientationScores(*sensor, balls.to_vec(), candidates.to_vec());
+        match self.ask(req)? {
+            Reply::Scores(r) => r,
+            _ => unexpected(),
+        }
+    }
+
+    fn read_field(&mut self) -> Result<Vec<f32>, Error> {
+        match self.ask(Request::ReadField)? {
+            Reply::Field(r) => r,
+            _ => unexpected(),
+        }
+    }
+}
+
+impl Drop for BatchedField {
+    fn drop(&mut self) {
+        let _ = self.tx.send(Message {
+            member: self.member,
+            request: Request::Leave,
+            reply: self.reply_tx.clone(),
+        });
+    }
+}

@@ -1,0 +1,141 @@
+//! Many simulations batched on one GPU context (`field::gpu::batch`): each
+//! member, run on its own thread against a `BatchedField`, ends bit for bit
+//! where it ends alone on a GPU field of its own, and the server put the
+//! members' queries of a step into one submission.
+//!
+//! Without an adapter the test prints why it skips; with `COVSIM_REQUIRE_GPU=1`
+//! it fails.
+
+mod trust_util;
+
+use covsim::field::gpu::batch::serve;
+use covsim::field::gpu::{test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions};
+use covsim::field::CoverageField;
+use covsim::scene::Scene;
+use covsim::sim::simulation::Simulation;
+use trust_util::scene;
+
+/// Steps each member runs (quick scene, dt = 0.1: 60 s, with waypoint
+/// selections, so sums and orientation scores go through the batch too).
+const STEPS: usize = 600;
+
+/// The members: the quick scene with the first agent started at several
+/// places, so that their fields differ.
+fn members() -> Vec<Scene> {
+    let path = scene("quick.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let base = Scene::parse(&text, &path).unwrap();
+    (0..4)
+        .map(|k| {
+            let mut s = base.clone();
+            s.agents[0].position[1] += 2.5 * k as f64;
+            s.agents[1].position[2] -= 1.5 * k as f64;
+            s
+        })
+        .collect()
+}
+
+/// Where a member ended: the field's bits and the agents' positions and
+/// attitudes as bits, and the modes it went through.
+#[derive(Debug, PartialEq)]
+struct End {
+    field: Vec<u32>,
+    agents: Vec<u64>,
+    modes: Vec<String>,
+}
+
+fn run(sc: Scene, field: Box<dyn CoverageField>) -> End {
+    let mut sim = Simulation::new(sc, field).unwrap();
+    let mut modes = Vec::new();
+    for _ in 0..STEPS {
+        assert!(sim.step().unwrap().is_none());
+        let m = format!("{:?}", sim.modes());
+        if modes.last() != Some(&m) {
+            modes.push(m);
+        }
+    }
+    let agents = sim
+        .agents()
+        .iter()
+        .flat_map(|a| a.p.iter().chain(&a.att).map(|x| x.to_bits()))
+        .collect();
+    End {
+        field: sim
+            .read_field()
+            .unwrap()
+            .iter()
+            .map(|x| x.to_bits())
+            .collect(),
+        agents,
+        modes,
+    }
+}
+
+fn solo(sc: &Scene, sel: &AdapterSelector) -> End {
+    let f = GpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None, sel).unwrap();
+    run(sc.clone(), Box::new(f))
+}
+
+#[test]
+fn batched_members_equal_their_solo_gpu_runs() {
+    let Some(sel) = test_adapter_or_skip() else {
+        return;
+    };
+    let scenes = members();
+    let alone: Vec<End> = scenes.iter().map(|s| solo(s, &sel)).collect();
+
+    let ctx = GpuContext::new(&sel).unwrap();
+    let fields = scenes
+        .iter()
+        .map(|s| {
+            GpuField::on(
+                ctx.clone(),
+                s.domain.grid(),
+                s.target,
+                s.subdomain_side(),
+                None,
+                &GpuOptions::default(),
+            )
+            .unwrap()
+        })
+        .collect();
+    let (proxies, server) = serve(ctx.clone(), fields).unwrap();
+    let batched: Vec<End> = std::thread::scope(|scope| {
+        let handles: Vec<_> = proxies
+            .into_iter()
+            .zip(scenes.clone())
+            .map(|(p, s)| scope.spawn(move || run(s, Box::new(p))))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let stats = server.join().unwrap();
+    eprintln!(
+        "{} members, {STEPS} steps: {} submissions, {:.2} queries each",
+        scenes.len(),
+        stats.rounds,
+        stats.mean_batch()
+    );
+    for (k, a) in alone.iter().enumerate() {
+        eprintln!("member {k}: modes {:?}", a.modes);
+    }
+    // Some member selected waypoints (sums and scores went through the batch).
+    assert!(
+        alone.iter().any(|a| a.modes.len() > 2),
+        "no member left local mode: {:?}",
+        alone.iter().map(|a| &a.modes).collect::<Vec<_>>()
+    );
+    for (k, (a, b)) in alone.iter().zip(&batched).enumerate() {
+        assert_eq!(a.modes, b.modes, "member {k}: modes differ");
+        assert_eq!(a.agents, b.agents, "member {k}: agents differ");
+        assert!(a.field == b.field, "member {k}: field differs");
+    }
+    assert_ne!(alone[0].field, alone[1].field, "the members were the same");
+    // One submission per step for all members (plus the start and the
+    // rounds where some member selects a waypoint while another waits).
+    assert!(
+        stats.mean_batch() > 0.9 * scenes.len() as f64,
+        "mean batch {:.2} of {} members",
+        stats.mean_batch(),
+        scenes.len()
+    );
+}
