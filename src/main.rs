@@ -72,6 +72,14 @@ enum Command {
         /// Wall seconds of stepping per scene and backend.
         #[arg(long, default_value_t = 3.0)]
         seconds: f64,
+        /// Instead of the matrix: step this many copies of the (first) scene
+        /// together on one GPU context, one submission per round, for each
+        /// size given (comma-separated), against one member on one CPU thread.
+        #[arg(long, value_delimiter = ',')]
+        batch: Vec<usize>,
+        /// Steps each member makes in a `--batch` measurement.
+        #[arg(long, default_value_t = 200)]
+        batch_steps: usize,
     },
     /// Grid-convergence study of a scene: runs it at several voxel sizes, time
     /// steps and quadratures and writes a report with t_90, t_99, chatter and
@@ -442,6 +450,36 @@ fn cmd_bench(
     Ok(ExitCode::SUCCESS)
 }
 
+/// `covsim bench --batch`: B members on one GPU context against one CPU thread.
+fn cmd_bench_batch(
+    sizes: &[usize],
+    steps: usize,
+    json: Option<PathBuf>,
+    scenes: Vec<String>,
+    scenes_dir: PathBuf,
+) -> Result<ExitCode, Error> {
+    if sizes.contains(&0) || steps == 0 {
+        return Err(Error::Argument {
+            arg: "--batch".into(),
+            msg: "give positive member counts and --batch-steps".into(),
+        });
+    }
+    let name = scenes
+        .first()
+        .map(|s| s.trim_end_matches(".toml").to_string())
+        .unwrap_or_else(|| "paper-control".into());
+    let path = scenes_dir.join(format!("{name}.toml"));
+    let scene = covsim::scene::Scene::load(&path)?;
+    let rows =
+        covsim::bench::batch::run_batch_bench(&format!("{name}.toml"), &scene, sizes, steps)?;
+    print!("{}", covsim::bench::batch::markdown(&rows));
+    if let Some(p) = json {
+        let text = serde_json::to_string_pretty(&rows).map_err(|e| Error::Other(e.to_string()))?;
+        covsim::atomic::write_atomic(&p, |w| std::io::Write::write_all(w, text.as_bytes()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Without `XDG_RUNTIME_DIR`, probing adapters makes the Vulkan/EGL loaders
 /// print `error: XDG_RUNTIME_DIR is invalid or not set in the environment.`
 /// (twice), which reads as a failure of covsim: give the process a private
@@ -505,7 +543,15 @@ fn main() -> ExitCode {
             scenes,
             scenes_dir,
             seconds,
-        } => cmd_bench(backends, quadratures, json, scenes, scenes_dir, seconds),
+            batch,
+            batch_steps,
+        } => {
+            if batch.is_empty() {
+                cmd_bench(backends, quadratures, json, scenes, scenes_dir, seconds)
+            } else {
+                cmd_bench_batch(&batch, batch_steps, json, scenes, scenes_dir)
+            }
+        }
         Command::Study {
             scene,
             voxels,

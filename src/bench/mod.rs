@@ -3,6 +3,8 @@
 //! orientation search, simulated seconds per wall second, and GPU/CPU ratios
 //! measured in the same run. Markdown on stdout, JSON on request.
 
+pub mod batch;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
