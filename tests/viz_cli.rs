@@ -146,3 +146,64 @@ fn bad_run_directories_exit_2() {
     let o = covsim(&["render", r, "--axis", "w", "--at", "1"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn corrupt_summary_json_is_one_line_naming_file_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let r = run.to_str().unwrap();
+    let file = run.join("summary.json");
+    let good = summary_json();
+    let cases: Vec<(String, String)> = vec![
+        // Truncated anywhere: at a quarter, half, three quarters, one byte short.
+        (
+            good[..good.len() / 4].into(),
+            "summary.json: -: not valid JSON".into(),
+        ),
+        (
+            good[..good.len() / 2].into(),
+            "summary.json: -: not valid JSON".into(),
+        ),
+        (
+            good[..3 * good.len() / 4].into(),
+            "summary.json: -: not valid JSON".into(),
+        ),
+        (
+            good.trim_end()[..good.trim_end().len() - 1].into(),
+            "not valid JSON: EOF".into(),
+        ),
+        // Malformed: a key of the wrong type, deep inside.
+        (
+            good.replacen("\"mode_switches\": 10", "\"mode_switches\": \"ten\"", 1),
+            "summary.json: agents[0].mode_switches: invalid type".into(),
+        ),
+        (
+            good.replace("\"voxel\": 2", "\"voxel\": -2"),
+            "summary.json: grid.voxel: must be positive".into(),
+        ),
+        (
+            "[1, 2, 3]".into(),
+            "summary.json: -: expected a JSON object".into(),
+        ),
+        (
+            "\u{0}\u{1}binary".into(),
+            "summary.json: -: not valid JSON".into(),
+        ),
+    ];
+    for (text, needle) in &cases {
+        write_run(&run);
+        std::fs::write(&file, text).unwrap();
+        let o = covsim(&["plot", r]);
+        assert_exit2(&o, needle);
+        assert!(
+            stderr(&o).contains(file.to_str().unwrap()),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!run.join("plots").exists(), "no figure from a bad summary");
+    }
+    // Not UTF-8 at all.
+    write_run(&run);
+    std::fs::write(&file, [0xff, 0xfe, 0x7b]).unwrap();
+    assert_exit2(&covsim(&["plot", r]), "summary.json: -: not UTF-8 text");
+}

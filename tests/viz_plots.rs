@@ -20,9 +20,9 @@ fn run_directory_is_read_back() {
         (Some(t90), Some(t99), Some(t999), None)
     );
     assert_eq!(s.agents.len(), N);
-    assert_eq!(s.grid().unwrap().shape, SHAPE);
-    assert_eq!(s.target().unwrap(), TARGET);
-    assert_eq!(s.agents_params().unwrap()[2].range, RANGE);
+    assert_eq!(s.grid.shape, SHAPE);
+    assert_eq!(s.target, TARGET);
+    assert_eq!(s.agents_params[2].range, RANGE);
     let fr = s.effort_fractions();
     assert!((fr[0] - 1.0 / 1.5).abs() < 1e-12 && fr[2] == 1.0, "{fr:?}");
 

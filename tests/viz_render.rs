@@ -6,13 +6,13 @@ mod viz_common;
 use covsim::viz::cli::{render_files, AxisArg, RenderArgs};
 use covsim::viz::colormap::{scaled, viridis};
 use covsim::viz::draw::OVERLAY_PALETTE;
-use covsim::viz::rundir::{read_summary, read_trajectory, GridInfo};
+use covsim::viz::rundir::{read_summary, read_trajectory, GridSummary};
 use covsim::viz::slice::{extract_slice, layout, render_slice, Axis, RenderOptions, SliceAgent};
 use covsim::viz::{write_npy, write_snapshot};
 use viz_common::*;
 
-fn grid() -> GridInfo {
-    GridInfo {
+fn grid() -> GridSummary {
+    GridSummary {
         min: MIN,
         voxel: VOXEL,
         shape: SHAPE,

@@ -64,7 +64,7 @@ pub struct StepTerms {
 }
 
 /// Which backend a field is (`summary.json`'s `backend`: `"cpu"`, `"gpu"`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// The CPU backend.

@@ -1,8 +1,24 @@
-//! `summary.json`: the run's result in one file.
+//! `summary.json`: the run's result in one file, and the one type for it.
+//!
+//! [`Summary`] is written by `covsim run` ([`Summary::write`]) and read back
+//! by `plot`, `compare`, `render`, `report` and `study` ([`Summary::read`]).
+//!
+//! - **Writing** is serde's pretty JSON of the struct, in field order, plus a
+//!   newline; the spelling of every key and value is part of the file format
+//!   (docs/model.md §10) and does not change.
+//! - **Reading** accepts every summary covsim has written. Keys added during
+//!   0.1 (`contact_filter_steps`, `waypoint_reselections`) and in 0.2
+//!   (`quadrature`) take a default when absent; every other key must be
+//!   present, `null` where the writer puts `null`. Unknown keys are ignored.
+//!   The values are then checked ([`Summary::check`]): a positive voxel, shape
+//!   and `C*`, one `agents_params` entry per agent, and so on.
+//! - **Errors** are [`Error::Input`] naming the file, the key as a path
+//!   (`agents[1].time_in_mode.scan`, `grid.voxel`) or `-`, and the problem:
+//!   one line, never a panic.
 
 use std::path::Path;
 
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::atomic::write_atomic;
 use crate::error::Error;
@@ -10,7 +26,7 @@ use crate::scene::Scene;
 use crate::sim::state::SimState;
 
 /// Seconds in each mode.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TimeInMode {
     /// ζ0.
     pub local: f64,
@@ -22,8 +38,16 @@ pub struct TimeInMode {
     pub hold: f64,
 }
 
+impl TimeInMode {
+    /// The seconds in mode index order (local, global, scan, hold: that of
+    /// [`crate::model::automaton::Mode::ALL`]).
+    pub fn seconds(&self) -> [f64; 4] {
+        [self.local, self.global, self.scan, self.hold]
+    }
+}
+
 /// One agent's totals.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentSummary {
     /// `∫ |u|+|v|+|w|+|r|+|s| dt`.
     pub effort: f64,
@@ -36,7 +60,7 @@ pub struct AgentSummary {
 }
 
 /// Grid description, for readers of `field.npy`.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GridSummary {
     /// Lower corner, m.
     pub min: [f64; 3],
@@ -46,8 +70,24 @@ pub struct GridSummary {
     pub shape: [usize; 3],
 }
 
+impl GridSummary {
+    /// Upper corner of the domain, m.
+    pub fn max(&self) -> [f64; 3] {
+        [
+            self.min[0] + self.shape[2] as f64 * self.voxel,
+            self.min[1] + self.shape[1] as f64 * self.voxel,
+            self.min[2] + self.shape[0] as f64 * self.voxel,
+        ]
+    }
+
+    /// Voxel count along world axis `a` (0 = x, 1 = y, 2 = z).
+    pub fn n(&self, a: usize) -> usize {
+        self.shape[2 - a]
+    }
+}
+
 /// Per-agent sensor and body parameters, for renderers.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentParamsSummary {
     /// `R`, m.
     pub range: f64,
@@ -58,7 +98,7 @@ pub struct AgentParamsSummary {
 }
 
 /// How a run ended (`summary.json`'s `stop_reason`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopStatus {
     /// `E/E0 ≤ time.stop_error`.
@@ -94,8 +134,9 @@ impl From<crate::sim::simulation::StopReason> for StopStatus {
     }
 }
 
-/// The whole `summary.json`.
-#[derive(Clone, Debug, Serialize)]
+/// The whole `summary.json` (see the module documentation for how it is
+/// read and written).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// `"cpu"` or `"gpu"`.
     pub backend: crate::field::Backend,
@@ -114,32 +155,46 @@ pub struct Summary {
     /// `E/E0` at the end.
     pub error_norm_final: f64,
     /// First time `E/E0 ≤ 0.1`.
+    #[serde(deserialize_with = "present")]
     pub t_90: Option<f64>,
     /// First time `E/E0 ≤ 0.01`.
+    #[serde(deserialize_with = "present")]
     pub t_99: Option<f64>,
     /// First time `E/E0 ≤ 0.001`.
+    #[serde(deserialize_with = "present")]
     pub t_999: Option<f64>,
     /// First time `E/E0 ≤ 1e-10`.
+    #[serde(deserialize_with = "present")]
     pub t_full: Option<f64>,
     /// `min d_ij − r_i − r_j` over time and pairs (`null` with one agent).
+    #[serde(deserialize_with = "present")]
     pub min_separation_margin: Option<f64>,
     /// Collision events.
     pub collisions: u64,
     /// First collision: `{t, pair}`.
+    #[serde(deserialize_with = "present")]
     pub first_collision: Option<serde_json::Value>,
-    /// Agent-steps in which the contact filter changed a displacement.
+    /// Agent-steps in which the contact filter changed a displacement
+    /// (0 when read from a summary written before the key existed).
+    #[serde(default)]
     pub contact_filter_steps: u64,
-    /// Waypoints given up because a neighbour sat on them.
+    /// Waypoints given up because a neighbour sat on them (0 when read from a
+    /// summary written before the key existed).
+    #[serde(default)]
     pub waypoint_reselections: u64,
     /// Rises of `E` beyond float tolerance.
     pub error_rises: u64,
     /// First rise: `{t, amount}`.
+    #[serde(deserialize_with = "present")]
     pub first_error_rise: Option<serde_json::Value>,
     /// Why the run stopped: `"full_coverage"`, `"t_max"`, `"interrupted"`, `"error"`.
     pub stop_reason: StopStatus,
     /// `C*`.
     pub target: f64,
-    /// Quadrature of the gradient terms (`"byparts"`, `"midpoint"`).
+    /// Quadrature of the gradient terms (`"byparts"`, `"midpoint"`); empty
+    /// when read from a summary written before 0.2, whose runs all used the
+    /// midpoint rule.
+    #[serde(default)]
     pub quadrature: String,
     /// The grid of `field.npy`.
     pub grid: GridSummary,
@@ -249,5 +304,355 @@ impl Summary {
             w.write_all(text.as_bytes())?;
             w.write_all(b"\n")
         })
+    }
+
+    /// Read a `summary.json` file (see the module documentation).
+    pub fn read(path: &Path) -> Result<Summary, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| match e.kind() {
+            std::io::ErrorKind::InvalidData => Error::input(path, "-", "not UTF-8 text"),
+            _ => Error::io(path, e),
+        })?;
+        Summary::parse(path, &text)
+    }
+
+    /// Parse the text of a `summary.json`; `path` names it in errors.
+    pub fn parse(path: &Path, text: &str) -> Result<Summary, Error> {
+        if !text.trim_start().starts_with('{') {
+            // serde would take a list for the struct's fields in order.
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(text) {
+                let found = match v {
+                    serde_json::Value::Array(_) => "a list",
+                    serde_json::Value::String(_) => "a string",
+                    serde_json::Value::Number(_) => "a number",
+                    serde_json::Value::Bool(_) => "a boolean",
+                    _ => "null",
+                };
+                return Err(Error::input(
+                    path,
+                    "-",
+                    format!("expected a JSON object at the top level, found {found}"),
+                ));
+            }
+        }
+        let mut de = serde_json::Deserializer::from_str(text);
+        let s: Summary =
+            serde_path_to_error::deserialize(&mut de).map_err(|e| json_error(path, e))?;
+        de.end()
+            .map_err(|e| Error::input(path, "-", format!("not valid JSON: {e}")))?;
+        s.check(path)?;
+        Ok(s)
+    }
+
+    /// Check what the types alone do not: at least one agent, a positive
+    /// voxel edge, shape and `C*`, and one non-negative `agents_params` entry
+    /// per agent. The error names `path` and the key.
+    pub fn check(&self, path: &Path) -> Result<(), Error> {
+        let err = |key: &str, msg: String| Err(Error::input(path, key, msg));
+        if self.agents.is_empty() {
+            return err("agents", "empty list".into());
+        }
+        if self.grid.voxel <= 0.0 {
+            return err(
+                "grid.voxel",
+                format!("must be positive, found {}", self.grid.voxel),
+            );
+        }
+        if let Some(k) = self.grid.shape.iter().position(|&n| n == 0) {
+            return err(&format!("grid.shape[{k}]"), "must be positive".into());
+        }
+        if self.target <= 0.0 {
+            return err("target", format!("must be positive, found {}", self.target));
+        }
+        if self.agents_params.len() != self.agents.len() {
+            return err(
+                "agents_params",
+                format!(
+                    "expected {} entries (one per agent), found {}",
+                    self.agents.len(),
+                    self.agents_params.len()
+                ),
+            );
+        }
+        for (i, p) in self.agents_params.iter().enumerate() {
+            for (name, x) in [
+                ("range", p.range),
+                ("body_radius", p.body_radius),
+                ("half_angle_deg", p.half_angle_deg),
+            ] {
+                if x < 0.0 {
+                    return err(
+                        &format!("agents_params[{i}].{name}"),
+                        format!("must not be negative, found {x}"),
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The milestone times `[t_90, t_99, t_999, t_full]`, in the order of
+    /// [`crate::sim::state::MILESTONE_LEVELS`].
+    pub fn milestones(&self) -> [Option<f64>; 4] {
+        [self.t_90, self.t_99, self.t_999, self.t_full]
+    }
+
+    /// Each agent's effort as a fraction of the largest (all 0 when the
+    /// largest is not positive).
+    pub fn effort_fractions(&self) -> Vec<f64> {
+        let peak = self.agents.iter().map(|a| a.effort).fold(0.0_f64, f64::max);
+        self.agents
+            .iter()
+            .map(|a| if peak > 0.0 { a.effort / peak } else { 0.0 })
+            .collect()
+    }
+}
+
+/// A key that must be there but may be `null` (serde takes a missing
+/// `Option` for `None` unless told otherwise).
+fn present<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    Option::<T>::deserialize(d)
+}
+
+/// The input error for a `summary.json` serde could not read: bad JSON, or
+/// a key missing or of the wrong type, named by its path.
+fn json_error(path: &Path, e: serde_path_to_error::Error<serde_json::Error>) -> Error {
+    let inner = e.inner();
+    if inner.is_syntax() || inner.is_eof() || inner.is_io() {
+        return Error::input(path, "-", format!("not valid JSON: {inner}"));
+    }
+    let at = e.path().to_string();
+    let at = if at == "." { String::new() } else { at };
+    let msg = inner.to_string();
+    // serde reports a missing key at its parent's path, naming it in the text.
+    if let Some(name) = msg
+        .strip_prefix("missing field `")
+        .and_then(|m| m.split('`').next())
+    {
+        let key = if at.is_empty() {
+            name.to_string()
+        } else {
+            format!("{at}.{name}")
+        };
+        return Error::input(path, key, "missing");
+    }
+    let key = if at.is_empty() { "-".to_string() } else { at };
+    Error::input(path, key, msg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A summary as `covsim run` writes it, with every optional value set.
+    const WRITTEN: &str = r#"{
+  "backend": "cpu",
+  "adapter": "Intel(R) Xeon(R) Processor (2 threads)",
+  "scene": "scenes/quick.toml",
+  "version": "0.2.0",
+  "steps": 6319,
+  "sim_time": 631.9000000000001,
+  "wall_seconds": 0.21392009,
+  "error_norm_final": 2.1018319721606586e-11,
+  "t_90": 164.5,
+  "t_99": 286.90000000000003,
+  "t_999": 490.3,
+  "t_full": 631.9000000000001,
+  "min_separation_margin": -0.25,
+  "collisions": 2,
+  "first_collision": {
+    "pair": [
+      1,
+      2
+    ],
+    "t": 12.300000000000002
+  },
+  "contact_filter_steps": 3,
+  "waypoint_reselections": 1,
+  "error_rises": 1,
+  "first_error_rise": {
+    "amount": 1.5e-9,
+    "t": 0.1
+  },
+  "stop_reason": "full_coverage",
+  "target": 0.5,
+  "quadrature": "byparts",
+  "grid": {
+    "min": [
+      0.0,
+      -2.5,
+      0.0
+    ],
+    "voxel": 1.0,
+    "shape": [
+      20,
+      40,
+      40
+    ]
+  },
+  "agents_params": [
+    {
+      "range": 6.0,
+      "body_radius": 1.0,
+      "half_angle_deg": 90.0
+    },
+    {
+      "range": 6.0,
+      "body_radius": 1.0,
+      "half_angle_deg": 45.00000000000001
+    }
+  ],
+  "agents": [
+    {
+      "effort": 1282.7215107695865,
+      "weighted_effort": 0.0,
+      "time_in_mode": {
+        "local": 151.69999999999567,
+        "global": 305.00000000000085,
+        "scan": 174.1999999999944,
+        "hold": 0.9999999999999999
+      },
+      "mode_switches": 91
+    },
+    {
+      "effort": 641.0,
+      "weighted_effort": 0.125,
+      "time_in_mode": {
+        "local": 150.9999999999957,
+        "global": 303.60000000000053,
+        "scan": 176.29999999999427,
+        "hold": 0.9999999999999999
+      },
+      "mode_switches": 85
+    }
+  ]
+}
+"#;
+
+    fn parse(text: &str) -> Result<Summary, Error> {
+        Summary::parse(Path::new("run/summary.json"), text)
+    }
+
+    fn err(text: &str) -> String {
+        let e = parse(text).unwrap_err();
+        assert!(e.is_input(), "{e}");
+        let m = e.to_string();
+        assert!(m.starts_with("run/summary.json: "), "{m}");
+        assert!(!m.contains('\n'), "{m}");
+        m
+    }
+
+    #[test]
+    fn read_back_and_written_again_byte_for_byte() {
+        let s = parse(WRITTEN).unwrap();
+        assert_eq!(s.backend, crate::field::Backend::Cpu);
+        assert_eq!(s.stop_reason, StopStatus::FullCoverage);
+        assert_eq!(s.milestones()[1], Some(286.90000000000003));
+        assert_eq!(s.effort_fractions()[1], 641.0 / 1282.7215107695865);
+        assert_eq!(s.grid.max(), [40.0, 37.5, 20.0]);
+        assert_eq!(s.agents[0].time_in_mode.seconds()[3], 0.9999999999999999);
+        let again = serde_json::to_string_pretty(&s).unwrap() + "\n";
+        assert_eq!(again, WRITTEN);
+    }
+
+    #[test]
+    fn summaries_of_early_versions_load() {
+        // Before the contact filter, waypoint reselection and the quadrature key.
+        let mut v: serde_json::Value = serde_json::from_str(WRITTEN).unwrap();
+        let o = v.as_object_mut().unwrap();
+        for k in [
+            "contact_filter_steps",
+            "waypoint_reselections",
+            "quadrature",
+        ] {
+            o.remove(k).unwrap();
+        }
+        o.insert("version".into(), "0.1.0".into());
+        o.insert("stop_reason".into(), "t_max".into());
+        let s = parse(&v.to_string()).unwrap();
+        assert_eq!(
+            (
+                s.contact_filter_steps,
+                s.waypoint_reselections,
+                s.quadrature.as_str()
+            ),
+            (0, 0, "")
+        );
+        assert_eq!(s.stop_reason, StopStatus::TMax);
+        // Unknown keys (a later version's) are ignored.
+        let later = WRITTEN.replacen("{\n", "{\n  \"new_key\": [1, 2],\n", 1);
+        assert_eq!(parse(&later).unwrap(), parse(WRITTEN).unwrap());
+    }
+
+    #[test]
+    fn errors_name_the_file_and_the_key() {
+        let m = err(&WRITTEN.replace("\"t_99\"", "\"t_99x\""));
+        assert!(m.ends_with(": t_99: missing"), "{m}");
+        let m = err(&WRITTEN.replace("\"t_full\": 631.9000000000001", "\"t_full\": \"soon\""));
+        assert!(m.contains(": t_full: invalid type"), "{m}");
+        let m = err(&WRITTEN.replacen("\"scan\": 176.29999999999427", "\"scan\": -", 1));
+        assert!(m.contains(": -: not valid JSON"), "{m}");
+        let m = err(&WRITTEN.replacen("\"scan\": 176.29999999999427", "\"scan\": null", 1));
+        assert!(
+            m.contains(": agents[1].time_in_mode.scan: invalid type: null"),
+            "{m}"
+        );
+        let m = err(&WRITTEN.replacen("\"mode_switches\": 85", "\"mode_switches\": -1", 1));
+        assert!(
+            m.contains(": agents[1].mode_switches: invalid value"),
+            "{m}"
+        );
+        let m = err(&WRITTEN.replacen("      \"range\": 6.0,\n", "", 1));
+        assert!(m.contains(": agents_params[0].range: missing"), "{m}");
+        let m = err(&WRITTEN.replace("\"full_coverage\"", "\"bored\""));
+        assert!(m.contains(": stop_reason: unknown variant `bored`"), "{m}");
+        let m = err(&WRITTEN[..WRITTEN.len() / 2]);
+        assert!(m.contains(": -: not valid JSON: EOF while parsing"), "{m}");
+        let m = err(&format!("{WRITTEN} {{}}"));
+        assert!(
+            m.contains(": -: not valid JSON: trailing characters"),
+            "{m}"
+        );
+        for top in ["[1, 2]", "7", "null", "\"summary\""] {
+            let m = err(top);
+            assert!(
+                m.contains(": -: expected a JSON object at the top level"),
+                "{m}"
+            );
+        }
+        let m = err("");
+        assert!(m.contains(": -: not valid JSON"), "{m}");
+        let m = err("{}");
+        assert!(m.ends_with(": backend: missing"), "{m}");
+        let m = err(&WRITTEN.replacen("\"t_90\": 164.5,", "\"t_90\": 1e999,", 1));
+        assert!(
+            m.contains(": -: not valid JSON: number out of range"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn values_are_checked() {
+        let m = err(&WRITTEN.replace("\"voxel\": 1.0", "\"voxel\": 0.0"));
+        assert!(m.contains(": grid.voxel: must be positive"), "{m}");
+        let m = err(&WRITTEN.replacen("      20,\n", "      0,\n", 1));
+        assert!(m.contains(": grid.shape[0]: must be positive"), "{m}");
+        let m = err(&WRITTEN.replace("\"target\": 0.5", "\"target\": -0.5"));
+        assert!(m.contains(": target: must be positive"), "{m}");
+        let m = err(&WRITTEN.replacen("\"body_radius\": 1.0", "\"body_radius\": -1.0", 1));
+        assert!(
+            m.contains(": agents_params[0].body_radius: must not be negative"),
+            "{m}"
+        );
+        let mut v: serde_json::Value = serde_json::from_str(WRITTEN).unwrap();
+        v["agents_params"].as_array_mut().unwrap().pop();
+        let m = err(&v.to_string());
+        assert!(m.contains(": agents_params: expected 2 entries"), "{m}");
+        v["agents"] = serde_json::json!([]);
+        let m = err(&v.to_string());
+        assert!(m.contains(": agents: empty list"), "{m}");
     }
 }

@@ -9,7 +9,8 @@ use crate::viz::draw::save_rgba;
 use crate::viz::plots::plot_run_to;
 use crate::viz::report::write_report;
 use crate::viz::rundir::{
-    list_snapshots, read_field, read_npy_field, read_summary, read_trajectory, Summary, Trajectory,
+    check_agent_count, list_snapshots, read_field, read_npy_field, read_summary, read_trajectory,
+    Summary, Trajectory,
 };
 use crate::viz::slice::{extract_slice, render_slice, Axis, RenderOptions, SliceAgent};
 use std::path::{Path, PathBuf};
@@ -132,22 +133,20 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), Error> {
 }
 
 /// The agents' poses at the record nearest `t` (the last record when `None`).
+/// `trajectory.csv` must have a track for each agent of `summary` (see
+/// [`check_agent_count`]); an error otherwise.
 pub fn agents_at(
     summary: &Summary,
     traj: &Trajectory,
     t: Option<f64>,
 ) -> Result<Vec<SliceAgent>, Error> {
-    let params = summary.agents_params()?;
+    let params = &summary.agents_params;
     if params.len() != traj.tracks.len() {
-        return Err(Error::input(
-            &summary.path,
-            "agents_params",
-            format!(
-                "lists {} agents, trajectory.csv has {}",
-                params.len(),
-                traj.tracks.len()
-            ),
-        ));
+        return Err(Error::Other(format!(
+            "summary.json lists {} agents, trajectory.csv has {}",
+            params.len(),
+            traj.tracks.len()
+        )));
     }
     let mut out = Vec::new();
     for (i, (tr, p)) in traj.tracks.iter().zip(params).enumerate() {
@@ -189,10 +188,11 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
     let (width, height) = parse_size(&args.size)?;
     let axis: Axis = args.axis.into();
     let summary = read_summary(dir)?;
-    let grid = summary.grid()?.clone();
-    let target = summary.target()?;
+    let grid = summary.grid.clone();
+    let target = summary.target;
     let vmax = args.vmax.unwrap_or(2.0 * target);
     let traj = read_trajectory(dir)?;
+    check_agent_count(dir, &summary, &traj)?;
     let mut opts = RenderOptions {
         width,
         height,
@@ -204,13 +204,7 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
         let field = read_field(dir, Some(&grid))?;
         let slice = extract_slice(&field, &grid, axis, args.at)?;
         let agents = agents_at(&summary, &traj, None)?;
-        opts.time = summary.sim_time.or_else(|| {
-            traj.tracks
-                .iter()
-                .filter_map(|t| t.t.last())
-                .cloned()
-                .reduce(f64::max)
-        });
+        opts.time = Some(summary.sim_time);
         let img = render_slice(&slice, &agents, &opts)?;
         let out = args
             .out

@@ -22,8 +22,8 @@ use crate::viz::draw::{
 };
 use crate::viz::font::ensure_font;
 use crate::viz::rundir::{
-    read_metrics, read_summary, read_trajectory, AgentParams, GridInfo, Metrics, Mode, Summary,
-    Trajectory,
+    read_metrics, read_summary, read_trajectory, AgentParamsSummary, GridSummary, Metrics, Mode,
+    Summary, Trajectory,
 };
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -118,8 +118,8 @@ pub fn plot_run(run_dir: &Path) -> Result<Vec<PathBuf>, Error> {
 /// Like [`plot_run`] but into `out_dir`.
 pub fn plot_run_to(run_dir: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error> {
     let run = RunData::load(run_dir)?;
-    let params = run.summary.agents_params()?.to_vec();
-    let grid = run.summary.grid()?.clone();
+    let params = &run.summary.agents_params;
+    let grid = &run.summary.grid;
     std::fs::create_dir_all(out_dir).map_err(|e| Error::io(out_dir, e))?;
     let mut files = Vec::new();
     for name in FIGURES {
@@ -127,9 +127,9 @@ pub fn plot_run_to(run_dir: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, Error
         match name {
             "error" => error_figure(&run, &path)?,
             "effort" => effort_figure(&run, &path)?,
-            "separation" => separation_figure(&run, &params, &path)?,
+            "separation" => separation_figure(&run, params, &path)?,
             "modes" => modes_figure(&run, &path)?,
-            _ => trajectories_figure(&run, &grid, &path)?,
+            _ => trajectories_figure(&run, grid, &path)?,
         }
         files.push(path);
     }
@@ -265,11 +265,7 @@ pub fn error_figure(run: &RunData, path: &Path) -> Result<(), Error> {
     let sub = format!(
         "{} · final E/E₀ = {}",
         run.name,
-        fmt_error(
-            run.summary
-                .error_norm_final
-                .or(m.error_norm.last().copied())
-        )
+        fmt_error(Some(run.summary.error_norm_final))
     );
     render_png(path, WIDTH, HEIGHT, |root| {
         let area = titled(root, "Normalized coverage error E(t)/E(0)", Some(&sub))?;
@@ -419,7 +415,11 @@ pub fn effort_figure(run: &RunData, path: &Path) -> Result<(), Error> {
 }
 
 /// `separation.png`.
-pub fn separation_figure(run: &RunData, params: &[AgentParams], path: &Path) -> Result<(), Error> {
+pub fn separation_figure(
+    run: &RunData,
+    params: &[AgentParamsSummary],
+    path: &Path,
+) -> Result<(), Error> {
     let (times, pairs, d) = run.trajectory.pairwise_distances();
     let t_end = run.t_end();
     // Closest approach relative to the collision distance.
@@ -582,22 +582,14 @@ pub fn mode_color(m: Mode) -> RGBColor {
     }
 }
 
-/// Fraction of the recorded time each agent spent in each mode (from the
-/// record intervals of `metrics.csv`; the summary's totals when present).
+/// Fraction of the run's time each agent spent in each mode, in
+/// [`Mode::ALL`] order (the summary's `time_in_mode`).
 pub fn mode_shares(run: &RunData) -> Vec<[f64; 4]> {
-    let m = &run.metrics;
-    (0..m.n_agents())
-        .map(|i| {
-            let mut s = match run.summary.agents.get(i).and_then(|a| a.time_in_mode) {
-                Some(t) => t,
-                None => {
-                    let mut acc = [0.0; 4];
-                    for k in 0..m.t.len().saturating_sub(1) {
-                        acc[m.modes[i][k].index()] += m.t[k + 1] - m.t[k];
-                    }
-                    acc
-                }
-            };
+    run.summary
+        .agents
+        .iter()
+        .map(|a| {
+            let mut s = a.time_in_mode.seconds();
             let total: f64 = s.iter().sum();
             if total > 0.0 {
                 s.iter_mut().for_each(|x| *x /= total);
@@ -749,7 +741,7 @@ pub fn equal_aspect(u: (f64, f64), v: (f64, f64), pw: f64, ph: f64) -> ((f64, f6
 fn projection_panel(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     run: &RunData,
-    grid: &GridInfo,
+    grid: &GridSummary,
     (ua, va): (usize, usize),
     caption: &str,
 ) -> Result<(), Error> {
@@ -896,7 +888,7 @@ fn legend_row(
 
 /// `trajectories.png`: top view (x–y) on the left, side views (x–z, y–z) on
 /// the right, all at equal scale within each panel.
-pub fn trajectories_figure(run: &RunData, grid: &GridInfo, path: &Path) -> Result<(), Error> {
+pub fn trajectories_figure(run: &RunData, grid: &GridSummary, path: &Path) -> Result<(), Error> {
     let t_end = run.t_end();
     render_png(path, WIDTH, HEIGHT, |root| {
         let w = root.dim_in_pixel().0 as i32;

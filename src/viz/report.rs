@@ -257,12 +257,9 @@ fn render_markdown(
     let quads: Vec<String> = runs
         .iter()
         .flatten()
-        .map(|r| {
-            std::fs::read_to_string(r.dir.join("summary.json"))
-                .ok()
-                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-                .and_then(|v| v["quadrature"].as_str().map(String::from))
-                .unwrap_or_else(|| "midpoint (no quadrature in summary.json)".into())
+        .map(|r| match r.summary.quadrature.as_str() {
+            "" => "midpoint (no quadrature in summary.json)".into(),
+            q => q.to_string(),
         })
         .collect();
     if let Some(q) = quads.first() {
@@ -404,39 +401,33 @@ fn render_markdown(
             None => {
                 let _ = writeln!(
                     s,
-                    "- *Full coverage (E/E0 ≤ 1e-10) at 27,398 s* (control): not reached by ours; final E/E0 = {}.",
-                    c.summary
-                        .error_norm_final
-                        .map(|e| format!("{e:.3e}"))
-                        .unwrap_or_else(|| "—".into())
+                    "- *Full coverage (E/E0 ≤ 1e-10) at 27,398 s* (control): not reached by ours; final E/E0 = {:.3e}.",
+                    c.summary.error_norm_final
                 );
             }
         }
-        if let (Ok(grid), Ok(target), Ok(params)) = (
-            c.summary.grid(),
-            c.summary.target(),
-            c.summary.agents_params(),
-        ) {
-            let vd = grid.shape.iter().product::<usize>() as f64 * grid.voxel.powi(3);
-            let total_s: f64 = params
-                .iter()
-                .map(|p| footprint_integral(p.range, p.half_angle_deg.to_radians(), grid.voxel))
-                .sum();
-            if total_s > 0.0 {
-                let bound = 0.9 * vd * target / total_s;
-                let ours = c
-                    .summary
-                    .t_90
-                    .map(|t| format!("ours is {:.1}× the bound", t / bound))
-                    .unwrap_or_default();
-                let _ = writeln!(
-                    s,
-                    "- Perfect-efficiency bound t_90 ≥ 0.9 · V_D · C* / Σ_i ∫S_i dV = {} for this grid; \
-                     the paper's 1,402 s is {:.1}× it; {ours}.",
-                    fmt_seconds(bound),
-                    1402.0 / bound
-                );
-            }
+        let (grid, target) = (&c.summary.grid, c.summary.target);
+        let vd = grid.shape.iter().product::<usize>() as f64 * grid.voxel.powi(3);
+        let total_s: f64 = c
+            .summary
+            .agents_params
+            .iter()
+            .map(|p| footprint_integral(p.range, p.half_angle_deg.to_radians(), grid.voxel))
+            .sum();
+        if total_s > 0.0 {
+            let bound = 0.9 * vd * target / total_s;
+            let ours = c
+                .summary
+                .t_90
+                .map(|t| format!("ours is {:.1}× the bound", t / bound))
+                .unwrap_or_default();
+            let _ = writeln!(
+                s,
+                "- Perfect-efficiency bound t_90 ≥ 0.9 · V_D · C* / Σ_i ∫S_i dV = {} for this grid; \
+                 the paper's 1,402 s is {:.1}× it; {ours}.",
+                fmt_seconds(bound),
+                1402.0 / bound
+            );
         }
     }
     for (trial, run) in PAPER.iter().zip(runs) {
@@ -446,11 +437,7 @@ fn render_markdown(
                 .min_separation_margin
                 .map(|m| format!("{} m", fmt_num(m)))
                 .unwrap_or_else(|| "—".into());
-            let col = r
-                .summary
-                .collisions
-                .map(|c| c.to_string())
-                .unwrap_or_else(|| "—".into());
+            let col = r.summary.collisions;
             let _ = writeln!(
                 s,
                 "- *Pairwise distances stay above 2r* ({}): min over time and pairs of d_ij − (r_i + r_j) = {margin}; collisions: {col}.",

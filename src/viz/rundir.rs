@@ -4,152 +4,20 @@
 //! or key as [`Error::Input`] naming the file, the key (or `line N, column C`)
 //! and what is wrong, so that the CLI exits 2 with one line and never panics.
 //!
-//! - [`read_summary`]: `summary.json` → [`Summary`] (the `grid`, `target` and
-//!   `agents_params` extras are optional here; [`Summary::grid`] etc. demand them).
+//! - [`read_summary`]: `summary.json` → [`Summary`], the type `covsim run`
+//!   writes (`output::summary`), read with serde.
 //! - [`read_metrics`]: `metrics.csv` → [`Metrics`] (columns by name, any order).
 //! - [`read_trajectory`]: `trajectory.csv` → [`Trajectory`], one track per agent.
 //! - [`read_npy_field`] / [`read_field`]: a `(nz, ny, nx)` float32 `.npy`.
 //! - [`list_snapshots`]: `snapshots/field_t*.npy`, sorted by time.
 
 use crate::error::Error;
-use serde_json::Value;
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
 pub use crate::model::automaton::Mode;
-
-/// The voxel grid as recorded in `summary.json` (`"grid"`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct GridInfo {
-    /// Lower corner of the domain, m.
-    pub min: [f64; 3],
-    /// Voxel edge `h`, m.
-    pub voxel: f64,
-    /// `(nz, ny, nx)`, the layout of `field.npy`.
-    pub shape: [usize; 3],
-}
-
-impl GridInfo {
-    /// Upper corner of the domain, m.
-    pub fn max(&self) -> [f64; 3] {
-        [
-            self.min[0] + self.shape[2] as f64 * self.voxel,
-            self.min[1] + self.shape[1] as f64 * self.voxel,
-            self.min[2] + self.shape[0] as f64 * self.voxel,
-        ]
-    }
-
-    /// Voxel count along world axis `a` (0 = x, 1 = y, 2 = z).
-    pub fn n(&self, a: usize) -> usize {
-        self.shape[2 - a]
-    }
-}
-
-/// One agent's sensing and body parameters (`"agents_params"`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AgentParams {
-    /// Sensing range `R`, m.
-    pub range: f64,
-    /// Body radius `r`, m.
-    pub body_radius: f64,
-    /// Half-angle `α`, degrees.
-    pub half_angle_deg: f64,
-}
-
-/// One agent's totals from `summary.json` (`"agents"`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct AgentSummary {
-    /// `∫ |u|+|v|+|w|+|r|+|s| dt`.
-    pub effort: f64,
-    /// `Γ_i` (weighted effort), if recorded.
-    pub weighted_effort: Option<f64>,
-    /// Seconds spent in each mode, in [`Mode::ALL`] order, if recorded.
-    pub time_in_mode: Option<[f64; 4]>,
-    /// Number of mode switches, if recorded.
-    pub mode_switches: Option<u64>,
-}
-
-/// What the viz module uses of `summary.json`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Summary {
-    /// The file it came from (for error messages).
-    pub path: PathBuf,
-    /// `backend` (`cpu`/`gpu`), if recorded.
-    pub backend: Option<String>,
-    /// Simulated time, s, if recorded.
-    pub sim_time: Option<f64>,
-    /// Wall-clock seconds of the run.
-    pub wall_seconds: f64,
-    /// Final `E/E0`, if recorded.
-    pub error_norm_final: Option<f64>,
-    /// First time `E/E0 ≤ 0.1`.
-    pub t_90: Option<f64>,
-    /// First time `E/E0 ≤ 0.01`.
-    pub t_99: Option<f64>,
-    /// First time `E/E0 ≤ 0.001`.
-    pub t_999: Option<f64>,
-    /// First time `E/E0 ≤ 1e-10`.
-    pub t_full: Option<f64>,
-    /// Min over time and pairs of `d_ij − r_i − r_j`, if recorded.
-    pub min_separation_margin: Option<f64>,
-    /// Number of collisions, if recorded.
-    pub collisions: Option<u64>,
-    /// Per-agent totals.
-    pub agents: Vec<AgentSummary>,
-    grid: Option<GridInfo>,
-    target: Option<f64>,
-    agents_params: Option<Vec<AgentParams>>,
-}
-
-impl Summary {
-    /// The grid; an input error naming `summary.json` and `grid` when absent.
-    pub fn grid(&self) -> Result<&GridInfo, Error> {
-        self.grid.as_ref().ok_or_else(|| {
-            Error::input(
-                &self.path,
-                "grid",
-                "missing (expected {\"min\": [x, y, z], \"voxel\": h, \"shape\": [nz, ny, nx]})",
-            )
-        })
-    }
-
-    /// `C*`; an input error when absent.
-    pub fn target(&self) -> Result<f64, Error> {
-        self.target
-            .ok_or_else(|| Error::input(&self.path, "target", "missing (expected the C* number)"))
-    }
-
-    /// Per-agent parameters; an input error when absent.
-    pub fn agents_params(&self) -> Result<&[AgentParams], Error> {
-        self.agents_params.as_deref().ok_or_else(|| {
-            Error::input(
-                &self.path,
-                "agents_params",
-                "missing (expected a list of {\"range\", \"body_radius\", \"half_angle_deg\"})",
-            )
-        })
-    }
-
-    /// The milestone times `[t_90, t_99, t_999, t_full]`.
-    pub fn milestones(&self) -> [Option<f64>; 4] {
-        [self.t_90, self.t_99, self.t_999, self.t_full]
-    }
-
-    /// Each agent's effort as a fraction of the largest (0 when all are 0).
-    pub fn effort_fractions(&self) -> Vec<f64> {
-        fractions(self.agents.iter().map(|a| a.effort))
-    }
-}
-
-/// Each value over the largest (all 0 when the largest is not positive).
-pub fn fractions(values: impl IntoIterator<Item = f64>) -> Vec<f64> {
-    let v: Vec<f64> = values.into_iter().collect();
-    let peak = v.iter().cloned().fold(0.0_f64, f64::max);
-    v.iter()
-        .map(|x| if peak > 0.0 { x / peak } else { 0.0 })
-        .collect()
-}
+pub use crate::output::summary::{AgentParamsSummary, AgentSummary, GridSummary, Summary};
 
 /// `metrics.csv`: one row per record.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -301,201 +169,23 @@ fn required_file(dir: &Path, name: &str) -> Result<PathBuf, Error> {
     }
 }
 
-fn read_text(path: &Path) -> Result<String, Error> {
-    std::fs::read_to_string(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::InvalidData => Error::input(path, "-", "not UTF-8 text"),
-        _ => Error::io(path, e),
-    })
-}
-
-// ---------------------------------------------------------------- summary.json
-
-struct Json<'a> {
-    path: &'a Path,
-}
-
-impl<'a> Json<'a> {
-    fn err(&self, key: &str, msg: impl Into<String>) -> Error {
-        Error::input(self.path, key, msg)
-    }
-    fn field<'v>(&self, v: &'v Value, key: &str, name: &str) -> Result<&'v Value, Error> {
-        v.get(name).ok_or_else(|| self.err(key, "missing"))
-    }
-    fn num(&self, v: &Value, key: &str) -> Result<f64, Error> {
-        match v.as_f64() {
-            Some(x) if x.is_finite() => Ok(x),
-            _ => Err(self.err(key, format!("expected a finite number, found {v}"))),
-        }
-    }
-    fn opt_num(&self, v: &Value, key: &str) -> Result<Option<f64>, Error> {
-        if v.is_null() {
-            Ok(None)
-        } else {
-            self.num(v, key).map(Some)
-        }
-    }
-    fn uint(&self, v: &Value, key: &str) -> Result<u64, Error> {
-        v.as_u64()
-            .ok_or_else(|| self.err(key, format!("expected a non-negative integer, found {v}")))
-    }
-    fn array<'v>(&self, v: &'v Value, key: &str, len: Option<usize>) -> Result<&'v [Value], Error> {
-        let a = v
-            .as_array()
-            .ok_or_else(|| self.err(key, format!("expected a list, found {v}")))?;
-        if let Some(n) = len {
-            if a.len() != n {
-                return Err(self.err(key, format!("expected {n} entries, found {}", a.len())));
-            }
-        }
-        Ok(a)
-    }
-    /// An optional member: absent or null → None.
-    fn member<'v>(&self, v: &'v Value, name: &str) -> Option<&'v Value> {
-        v.get(name).filter(|x| !x.is_null())
-    }
-}
-
-/// Read `DIR/summary.json`.
+/// Read `DIR/summary.json` ([`Summary::read`]).
 pub fn read_summary(dir: &Path) -> Result<Summary, Error> {
-    let path = required_file(dir, "summary.json")?;
-    let text = read_text(&path)?;
-    parse_summary(&path, &text)
+    Summary::read(&required_file(dir, "summary.json")?)
 }
 
-/// Parse the text of a `summary.json` (`path` names it in errors).
-pub fn parse_summary(path: &Path, text: &str) -> Result<Summary, Error> {
-    let j = Json { path };
-    let v: Value = serde_json::from_str(text)
-        .map_err(|e| Error::input(path, "-", format!("not valid JSON: {e}")))?;
-    if !v.is_object() {
-        return Err(j.err("-", "expected a JSON object at the top level"));
+/// Check that `DIR/trajectory.csv` has as many agents as `DIR/summary.json`
+/// lists (an input error naming `summary.json` and `agents_params` otherwise).
+pub fn check_agent_count(dir: &Path, summary: &Summary, traj: &Trajectory) -> Result<(), Error> {
+    let n = summary.agents_params.len();
+    if n == traj.tracks.len() {
+        return Ok(());
     }
-    let mut t = [None; 4];
-    for (slot, key) in t.iter_mut().zip(["t_90", "t_99", "t_999", "t_full"]) {
-        *slot = j.opt_num(j.field(&v, key, key)?, key)?;
-    }
-    let wall_seconds = j.num(j.field(&v, "wall_seconds", "wall_seconds")?, "wall_seconds")?;
-    let agents_v = j.array(j.field(&v, "agents", "agents")?, "agents", None)?;
-    if agents_v.is_empty() {
-        return Err(j.err("agents", "empty list"));
-    }
-    let mut agents = Vec::with_capacity(agents_v.len());
-    for (i, a) in agents_v.iter().enumerate() {
-        let key = |k: &str| format!("agents[{i}].{k}");
-        let effort = j.num(j.field(a, &key("effort"), "effort")?, &key("effort"))?;
-        let weighted_effort = match j.member(a, "weighted_effort") {
-            Some(x) => Some(j.num(x, &key("weighted_effort"))?),
-            None => None,
-        };
-        let time_in_mode = match j.member(a, "time_in_mode") {
-            Some(x) => {
-                let mut m = [0.0; 4];
-                for mode in Mode::ALL {
-                    let k = format!("{}.{}", key("time_in_mode"), mode);
-                    m[mode.index()] = match x.get(mode.as_str()) {
-                        Some(y) => j.num(y, &k)?,
-                        None => 0.0,
-                    };
-                }
-                Some(m)
-            }
-            None => None,
-        };
-        let mode_switches = match j.member(a, "mode_switches") {
-            Some(x) => Some(j.uint(x, &key("mode_switches"))?),
-            None => None,
-        };
-        agents.push(AgentSummary {
-            effort,
-            weighted_effort,
-            time_in_mode,
-            mode_switches,
-        });
-    }
-    let grid = match j.member(&v, "grid") {
-        Some(g) => {
-            let min_v = j.array(j.field(g, "grid.min", "min")?, "grid.min", Some(3))?;
-            let mut min = [0.0; 3];
-            for (k, x) in min_v.iter().enumerate() {
-                min[k] = j.num(x, &format!("grid.min[{k}]"))?;
-            }
-            let voxel = j.num(j.field(g, "grid.voxel", "voxel")?, "grid.voxel")?;
-            if voxel <= 0.0 {
-                return Err(j.err("grid.voxel", format!("must be positive, found {voxel}")));
-            }
-            let shape_v = j.array(j.field(g, "grid.shape", "shape")?, "grid.shape", Some(3))?;
-            let mut shape = [0usize; 3];
-            for (k, x) in shape_v.iter().enumerate() {
-                let key = format!("grid.shape[{k}]");
-                let n = j.uint(x, &key)?;
-                if n == 0 {
-                    return Err(j.err(&key, "must be positive"));
-                }
-                shape[k] = n as usize;
-            }
-            Some(GridInfo { min, voxel, shape })
-        }
-        None => None,
-    };
-    let target = match j.member(&v, "target") {
-        Some(x) => {
-            let c = j.num(x, "target")?;
-            if c <= 0.0 {
-                return Err(j.err("target", format!("must be positive, found {c}")));
-            }
-            Some(c)
-        }
-        None => None,
-    };
-    let agents_params = match j.member(&v, "agents_params") {
-        Some(x) => {
-            let list = j.array(x, "agents_params", Some(agents.len()))?;
-            let mut out = Vec::with_capacity(list.len());
-            for (i, p) in list.iter().enumerate() {
-                let get = |name: &str| -> Result<f64, Error> {
-                    let key = format!("agents_params[{i}].{name}");
-                    let x = j.num(j.field(p, &key, name)?, &key)?;
-                    if x < 0.0 {
-                        return Err(j.err(&key, format!("must not be negative, found {x}")));
-                    }
-                    Ok(x)
-                };
-                out.push(AgentParams {
-                    range: get("range")?,
-                    body_radius: get("body_radius")?,
-                    half_angle_deg: get("half_angle_deg")?,
-                });
-            }
-            Some(out)
-        }
-        None => None,
-    };
-    let opt = |name: &str| -> Result<Option<f64>, Error> {
-        match j.member(&v, name) {
-            Some(x) => j.num(x, name).map(Some),
-            None => Ok(None),
-        }
-    };
-    Ok(Summary {
-        path: path.to_path_buf(),
-        backend: v.get("backend").and_then(|b| b.as_str()).map(str::to_owned),
-        sim_time: opt("sim_time")?,
-        wall_seconds,
-        error_norm_final: opt("error_norm_final")?,
-        t_90: t[0],
-        t_99: t[1],
-        t_999: t[2],
-        t_full: t[3],
-        min_separation_margin: opt("min_separation_margin")?,
-        collisions: match j.member(&v, "collisions") {
-            Some(x) => Some(j.uint(x, "collisions")?),
-            None => None,
-        },
-        agents,
-        grid,
-        target,
-        agents_params,
-    })
+    Err(Error::input(
+        dir.join("summary.json"),
+        "agents_params",
+        format!("lists {n} agents, trajectory.csv has {}", traj.tracks.len()),
+    ))
 }
 
 // ------------------------------------------------------------------------ CSV
@@ -815,7 +505,7 @@ pub fn read_npy_field(path: &Path) -> Result<(Vec<f32>, [usize; 3]), Error> {
 }
 
 /// Read `DIR/field.npy`, checking its shape against `grid` when given.
-pub fn read_field(dir: &Path, grid: Option<&GridInfo>) -> Result<Vec<f32>, Error> {
+pub fn read_field(dir: &Path, grid: Option<&GridSummary>) -> Result<Vec<f32>, Error> {
     let path = required_file(dir, "field.npy")?;
     let (values, shape) = read_npy_field(&path)?;
     if let Some(g) = grid {
@@ -880,23 +570,6 @@ mod tests {
         assert_eq!(snapshot_name(12.5), "field_t00000012.5.npy");
         assert_eq!(snapshot_name(0.0), "field_t00000000.0.npy");
         assert_eq!(snapshot_name(27398.0), "field_t00027398.0.npy");
-    }
-
-    #[test]
-    fn summary_errors_name_the_key() {
-        let p = Path::new("summary.json");
-        let e = parse_summary(p, "{\"t_90\": 1}").unwrap_err().to_string();
-        assert!(e.contains("t_99"), "{e}");
-        let e = parse_summary(p, "nope").unwrap_err().to_string();
-        assert!(e.contains("JSON"), "{e}");
-        let ok = r#"{"t_90": 1.5, "t_99": null, "t_999": null, "t_full": null,
-            "wall_seconds": 2, "agents": [{"effort": 3}, {"effort": 6}],
-            "grid": {"min": [0,0,0], "voxel": 1, "shape": [2, 3, 4]}}"#;
-        let s = parse_summary(p, ok).unwrap();
-        assert_eq!(s.t_90, Some(1.5));
-        assert_eq!(s.effort_fractions(), vec![0.5, 1.0]);
-        assert_eq!(s.grid().unwrap().max(), [4.0, 3.0, 2.0]);
-        assert!(s.target().unwrap_err().to_string().contains("target"));
     }
 
     #[test]

@@ -22,7 +22,7 @@ use crate::model::sensing::{sensing, Sensor};
 use crate::viz::colormap::scaled;
 use crate::viz::draw::{draw_err, fmt_num, fmt_seconds, nice_ticks, text, OVERLAY_PALETTE};
 use crate::viz::font::ensure_font;
-use crate::viz::rundir::{GridInfo, Mode};
+use crate::viz::rundir::{GridSummary, Mode};
 use image::RgbaImage;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
@@ -120,7 +120,12 @@ impl Slice {
 /// Cut the voxel layer whose centres are nearest `at` (m) along `axis` out of
 /// `field` (`grid.shape = (nz, ny, nx)`, C order). `at` must lie within the
 /// domain (else an [`Error::Argument`] for `--at`).
-pub fn extract_slice(field: &[f32], grid: &GridInfo, axis: Axis, at: f64) -> Result<Slice, Error> {
+pub fn extract_slice(
+    field: &[f32],
+    grid: &GridSummary,
+    axis: Axis,
+    at: f64,
+) -> Result<Slice, Error> {
     let [nz, ny, nx] = grid.shape;
     if field.len() != nx * ny * nz {
         return Err(Error::Other(format!(

@@ -15,8 +15,10 @@ use std::sync::atomic::AtomicBool;
 use crate::error::Error;
 use crate::field::open_backend;
 use crate::field::BackendKind;
+use crate::model::automaton::Mode;
 use crate::model::quadrature::Quadrature;
 use crate::output::run::{run, RunOptions};
+use crate::output::summary::Summary;
 use crate::scene::Scene;
 use crate::viz::compare::{compare_figure, load_runs};
 
@@ -116,7 +118,7 @@ pub fn read_commands(path: &Path) -> Result<Vec<Vec<CommandRow>>, Error> {
         }
         out[agent - 1].push(CommandRow {
             t: num(0)?,
-            local: f.get(c[2]) == Some(&"local"),
+            local: f.get(c[2]).and_then(|m| Mode::parse(m)) == Some(Mode::Local),
             vel: [num(3)?, num(4)?, num(5)?],
             rates: [num(6)?, num(7)?, num(8)?],
         });
@@ -245,23 +247,17 @@ pub fn run_study(o: &StudyOptions) -> Result<Vec<StudyRow>, Error> {
                 let mut ro = RunOptions::new(&long);
                 (ro.record_every, ro.quiet, ro.checkpoint_every) = (10.0, true, f64::INFINITY);
                 run_member(&sc, &ro)?;
-                let s: serde_json::Value = serde_json::from_str(
-                    &std::fs::read_to_string(long.join("summary.json"))
-                        .map_err(|e| Error::io(&long, e))?,
-                )
-                .map_err(|e| Error::Other(e.to_string()))?;
-                let steps = s["steps"].as_f64().unwrap_or(0.0);
-                let wall = s["wall_seconds"].as_f64().unwrap_or(f64::NAN);
+                let s = Summary::read(&long.join("summary.json"))?;
                 rows.push(StudyRow {
                     voxel: h,
                     dt,
                     quadrature: q,
-                    t_90: s["t_90"].as_f64(),
-                    t_99: s["t_99"].as_f64(),
+                    t_90: s.t_90,
+                    t_99: s.t_99,
                     chatter,
                     bias_speed,
                     bias_rate,
-                    steps_per_second: steps / wall,
+                    steps_per_second: s.steps as f64 / s.wall_seconds,
                     dir: long,
                 });
             }

@@ -89,7 +89,7 @@ pub fn milestones() -> [f64; 3] {
     [10.0 * 10f64.ln(), 10.0 * 100f64.ln(), 10.0 * 1000f64.ln()]
 }
 
-/// The summary.json text.
+/// The summary.json text: every key `covsim run` writes.
 pub fn summary_json() -> String {
     let [t90, t99, t999] = milestones();
     let agents: Vec<String> = (0..N)
@@ -108,8 +108,10 @@ pub fn summary_json() -> String {
   "backend": "cpu", "adapter": "test", "scene": "synthetic.toml", "version": "0",
   "steps": 1000, "sim_time": {T_END}.0, "wall_seconds": 1.5, "error_norm_final": {},
   "t_90": {t90}, "t_99": {t99}, "t_999": {t999}, "t_full": null,
-  "min_separation_margin": 3.5, "collisions": 0, "stop_reason": "t_max",
-  "target": {TARGET},
+  "min_separation_margin": 3.5, "collisions": 0, "first_collision": null,
+  "contact_filter_steps": 0, "waypoint_reselections": 0, "error_rises": 0,
+  "first_error_rise": null, "stop_reason": "t_max",
+  "target": {TARGET}, "quadrature": "byparts",
   "grid": {{"min": [0.0, 0.0, 0.0], "voxel": {VOXEL}, "shape": [{}, {}, {}]}},
   "agents_params": [{}],
   "agents": [{}]
