@@ -8,10 +8,12 @@
 //!   writes (`output::summary`), read with serde.
 //! - [`read_metrics`]: `metrics.csv` → [`Metrics`] (columns by name, any order).
 //! - [`read_trajectory`]: `trajectory.csv` → [`Trajectory`], one track per agent.
-//! - [`read_npy_field`] / [`read_field`]: a `(nz, ny, nx)` float32 `.npy`.
+//! - [`read_npy_field`] / [`read_field`]: a `(nz, ny, nx)` float32 `.npy`,
+//!   read by [`crate::scene::npy`], the one npy reader.
 //! - [`list_snapshots`]: `snapshots/field_t*.npy`, sorted by time.
 
 use crate::error::Error;
+use crate::scene::npy::read_f32;
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -448,60 +450,22 @@ pub fn read_trajectory_file(path: &Path) -> Result<Trajectory, Error> {
 
 // ------------------------------------------------------------------------ npy
 
-/// Read a `(nz, ny, nx)` float32 (or float64, converted) `.npy` in C order.
-/// Returns the values and the shape `(nz, ny, nx)`.
+/// Read a `(nz, ny, nx)` float32 `.npy` in C order with the project's one
+/// npy reader ([`crate::scene::npy::read_f32`]): the values and the shape.
+/// Anything else is an input error naming the file.
 pub fn read_npy_field(path: &Path) -> Result<(Vec<f32>, [usize; 3]), Error> {
-    if !path.is_file() {
+    if !path.exists() {
         return Err(Error::input(path, "-", "missing"));
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let npy = npyz::NpyFile::new(&bytes[..])
-        .map_err(|e| Error::input(path, "-", format!("not a valid .npy file: {e}")))?;
-    let shape: Vec<u64> = npy.shape().to_vec();
-    if shape.len() != 3 || shape.contains(&0) {
-        return Err(Error::input(
+    let (shape, values) = read_f32(path).map_err(|m| Error::input(path, "-", m))?;
+    match shape[..] {
+        [nz, ny, nx] if nz > 0 && ny > 0 && nx > 0 => Ok((values, [nz, ny, nx])),
+        _ => Err(Error::input(
             path,
             "shape",
             format!("expected a non-empty 3-D array (nz, ny, nx), found shape {shape:?}"),
-        ));
+        )),
     }
-    if npy.order() != npyz::Order::C {
-        return Err(Error::input(
-            path,
-            "fortran_order",
-            "expected C order (fortran_order: False)",
-        ));
-    }
-    let dims = [shape[0] as usize, shape[1] as usize, shape[2] as usize];
-    let dtype = npy.dtype();
-    let type_str = match &dtype {
-        npyz::DType::Plain(ts) => ts.to_string(),
-        other => format!("{other:?}"),
-    };
-    let values: Vec<f32> = if type_str.ends_with("f4") {
-        npy.into_vec::<f32>()
-            .map_err(|e| Error::input(path, "-", format!("truncated or unreadable data: {e}")))?
-    } else if type_str.ends_with("f8") {
-        npy.into_vec::<f64>()
-            .map_err(|e| Error::input(path, "-", format!("truncated or unreadable data: {e}")))?
-            .into_iter()
-            .map(|x| x as f32)
-            .collect()
-    } else {
-        return Err(Error::input(
-            path,
-            "descr",
-            format!("expected float32 ('<f4'), found {type_str}"),
-        ));
-    };
-    if values.len() != dims[0] * dims[1] * dims[2] {
-        return Err(Error::input(
-            path,
-            "-",
-            "data length does not match the shape",
-        ));
-    }
-    Ok((values, dims))
 }
 
 /// Read `DIR/field.npy`, checking its shape against `grid` when given.
@@ -570,6 +534,43 @@ mod tests {
         assert_eq!(snapshot_name(12.5), "field_t00000012.5.npy");
         assert_eq!(snapshot_name(0.0), "field_t00000000.0.npy");
         assert_eq!(snapshot_name(27398.0), "field_t00027398.0.npy");
+    }
+
+    #[test]
+    fn fields_go_through_the_one_npy_reader() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.npy");
+        crate::output::npy::write_f32(&p, &[2, 3, 4], &[0.5; 24]).unwrap();
+        assert_eq!(read_npy_field(&p).unwrap(), (vec![0.5; 24], [2, 3, 4]));
+        let msg = |p: &Path| read_npy_field(p).unwrap_err().to_string();
+        crate::output::npy::write_f32(&p, &[6, 4], &[0.5; 24]).unwrap();
+        assert!(msg(&p).contains("f.npy: shape: expected a non-empty 3-D array"));
+        crate::output::npy::write_f32(&p, &[0, 3, 4], &[]).unwrap();
+        assert!(msg(&p).contains("f.npy: shape:"));
+        // The reader's own refusals: float64, a header the data cannot fill.
+        let mut f64_npy = Vec::new();
+        {
+            use npyz::WriterBuilder;
+            let mut w = npyz::WriteOptions::new()
+                .default_dtype()
+                .shape(&[2, 3, 4])
+                .writer(&mut f64_npy)
+                .begin_nd()
+                .unwrap();
+            w.extend([0.5f64; 24]).unwrap();
+            w.finish().unwrap();
+        }
+        std::fs::write(&p, &f64_npy).unwrap();
+        assert!(msg(&p).contains("float32"), "{}", msg(&p));
+        crate::output::npy::write_f32(&p, &[2, 3, 4], &[0.5; 24]).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        std::fs::write(&p, &bytes[..bytes.len() - 8]).unwrap();
+        assert!(
+            msg(&p).starts_with(&format!("{}: -: ", p.display())),
+            "{}",
+            msg(&p)
+        );
+        assert!(msg(&dir.path().join("nope.npy")).ends_with("nope.npy: -: missing"));
     }
 
     #[test]
