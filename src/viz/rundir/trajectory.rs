@@ -1,0 +1,184 @@
+//! `trajectory.csv`: each agent's recorded track (time, mode, position,
+//! attitude, `ê_i`), and the pairwise distances over time.
+
+use super::csv::{for_each_row, open_csv};
+use super::required_file;
+use crate::error::Error;
+use crate::model::automaton::Mode;
+use std::path::Path;
+
+/// One agent's recorded track from `trajectory.csv`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Track {
+    /// Times, s (non-decreasing).
+    pub t: Vec<f64>,
+    /// Mode at each time.
+    pub mode: Vec<Mode>,
+    /// Position `(x, y, z)`, m.
+    pub pos: Vec<[f64; 3]>,
+    /// Attitude `(Φ, Θ, Ψ)`, rad.
+    pub att: Vec<[f64; 3]>,
+    /// `ê_i`.
+    pub e_hat: Vec<f64>,
+}
+
+impl Track {
+    /// Index of the record nearest in time to `t` (`None` for an empty track).
+    pub fn nearest(&self, t: f64) -> Option<usize> {
+        if self.t.is_empty() {
+            return None;
+        }
+        let k = self.t.partition_point(|&x| x < t);
+        if k == 0 {
+            return Some(0);
+        }
+        if k >= self.t.len() {
+            return Some(self.t.len() - 1);
+        }
+        Some(if (self.t[k] - t).abs() < (t - self.t[k - 1]).abs() {
+            k
+        } else {
+            k - 1
+        })
+    }
+}
+
+/// `(times, pairs, d)` of [`Trajectory::pairwise_distances`].
+pub type PairDistances = (Vec<f64>, Vec<(usize, usize)>, Vec<Vec<f64>>);
+
+/// `trajectory.csv`: `tracks[i]` is agent `i + 1`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Trajectory {
+    /// One track per agent, numbered from 1 in the file.
+    pub tracks: Vec<Track>,
+}
+
+impl Trajectory {
+    /// Pairwise distances over time: `(times, pairs, d)` with `d[p][k]` the
+    /// distance of pair `pairs[p] = (i, j)` (0-based, `i < j`) at `times[k]`.
+    /// Uses the times at which every agent has a record (matched within 1 µs).
+    pub fn pairwise_distances(&self) -> PairDistances {
+        let n = self.tracks.len();
+        let mut pairs = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                pairs.push((i, j));
+            }
+        }
+        let mut times = Vec::new();
+        let mut d = vec![Vec::new(); pairs.len()];
+        if n < 2 {
+            return (times, pairs, d);
+        }
+        let mut cursor = vec![0usize; n];
+        'rows: for k0 in 0..self.tracks[0].t.len() {
+            let t = self.tracks[0].t[k0];
+            let mut idx = vec![k0; n];
+            for a in 1..n {
+                let tr = &self.tracks[a];
+                while cursor[a] < tr.t.len() && tr.t[cursor[a]] < t - 1e-6 {
+                    cursor[a] += 1;
+                }
+                if cursor[a] >= tr.t.len() || (tr.t[cursor[a]] - t).abs() > 1e-6 {
+                    continue 'rows;
+                }
+                idx[a] = cursor[a];
+            }
+            times.push(t);
+            for (p, &(i, j)) in pairs.iter().enumerate() {
+                let a = self.tracks[i].pos[idx[i]];
+                let b = self.tracks[j].pos[idx[j]];
+                d[p].push(
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt(),
+                );
+            }
+        }
+        (times, pairs, d)
+    }
+}
+
+/// Read `DIR/trajectory.csv`.
+pub fn read_trajectory(dir: &Path) -> Result<Trajectory, Error> {
+    let path = required_file(dir, "trajectory.csv")?;
+    read_trajectory_file(&path)
+}
+
+/// Read a `trajectory.csv` file.
+pub fn read_trajectory_file(path: &Path) -> Result<Trajectory, Error> {
+    const NUM: [&str; 7] = ["t", "x", "y", "z", "phi", "theta", "psi"];
+    let reader = open_csv(path)?;
+    let csv = &reader.csv;
+    let mut c = [0usize; 7];
+    for (slot, name) in c.iter_mut().zip(NUM) {
+        *slot = csv.col(name)?;
+    }
+    let c_agent = csv.col("agent")?;
+    let c_mode = csv.col("mode")?;
+    let c_e = csv.columns.get("e_hat").copied();
+    let mut tracks: Vec<Track> = Vec::new();
+    for_each_row(reader, |csv, line, f| {
+        let s = f[c_agent].trim();
+        let agent: usize = match s.parse() {
+            Ok(a) if a >= 1 => a,
+            _ => {
+                return Err(csv.err(
+                    line,
+                    c_agent,
+                    format!("expected an agent number from 1, found {s:?}"),
+                ))
+            }
+        };
+        if agent > tracks.len() + 1 {
+            return Err(csv.err(
+                line,
+                c_agent,
+                format!(
+                    "agent {agent} appears before agent {} (agents must be numbered 1, 2, …)",
+                    tracks.len() + 1
+                ),
+            ));
+        }
+        if agent > tracks.len() {
+            tracks.push(Track::default());
+        }
+        let mut v = [0.0; 7];
+        for (k, &col) in c.iter().enumerate() {
+            v[k] = csv.num(f, line, col)?;
+        }
+        let tr = &mut tracks[agent - 1];
+        if let Some(&last) = tr.t.last() {
+            if v[0] < last {
+                return Err(csv.err(
+                    line,
+                    c[0],
+                    format!("time of agent {agent} goes backwards ({} < {last})", v[0]),
+                ));
+            }
+        }
+        tr.t.push(v[0]);
+        tr.mode.push(csv.mode(f, line, c_mode)?);
+        tr.pos.push([v[1], v[2], v[3]]);
+        tr.att.push([v[4], v[5], v[6]]);
+        tr.e_hat
+            .push(c_e.map(|ce| csv.lenient(f, ce)).unwrap_or(f64::NAN));
+        Ok(())
+    })?;
+    Ok(Trajectory { tracks })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_record() {
+        let tr = Track {
+            t: vec![0.0, 1.0, 2.0],
+            ..Default::default()
+        };
+        assert_eq!(tr.nearest(-1.0), Some(0));
+        assert_eq!(tr.nearest(0.4), Some(0));
+        assert_eq!(tr.nearest(0.6), Some(1));
+        assert_eq!(tr.nearest(9.0), Some(2));
+    }
+}
