@@ -11,7 +11,7 @@ use crate::viz::draw::{
     color, draw_err, fmt_num, fmt_seconds, legend_entry, line_mark, series_legend, time_chart,
     time_mesh,
 };
-use crate::viz::plots::{pow10_label, render_png, run_name, segments, titled, RunData};
+use crate::viz::plots::{log_floor, pow10_label, render_png, segments, titled, RunData};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -142,14 +142,10 @@ fn legend_segments(k: usize) -> ([(i32, i32); 4], u32) {
 /// The overlay figure of several runs.
 pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
     let t_end = runs.iter().map(|r| r.t_end()).fold(1.0_f64, f64::max);
-    let y_lo = runs
-        .iter()
-        .flat_map(|r| r.metrics.error_norm.iter().cloned())
-        .filter(|v| *v > 0.0)
-        .fold(1.0_f64, f64::min)
-        .min(1e-3)
-        / 3.0;
-    let y_lo = y_lo.max(1e-12);
+    let y_lo = log_floor(
+        runs.iter()
+            .flat_map(|r| r.metrics.error_norm.iter().cloned()),
+    );
     let e_max = runs
         .iter()
         .flat_map(|r| r.metrics.effort.iter().filter_map(|e| e.last().copied()))
@@ -246,9 +242,4 @@ pub fn compare_figure(runs: &[RunData], path: &Path) -> Result<(), Error> {
         }
         series_legend(&mut chart, SeriesLabelPosition::UpperLeft, 16.0, None)
     })
-}
-
-/// The display name of a run directory (its last component).
-pub fn name_of(dir: &Path) -> String {
-    run_name(dir)
 }

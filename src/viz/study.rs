@@ -15,7 +15,6 @@ use std::sync::atomic::AtomicBool;
 use crate::error::Error;
 use crate::field::open_backend;
 use crate::field::BackendKind;
-use crate::model::automaton::Mode;
 use crate::model::quadrature::Quadrature;
 use crate::output::run::{run, RunOptions};
 use crate::output::summary::Summary;
@@ -73,58 +72,10 @@ pub struct StudyRow {
     pub dir: PathBuf,
 }
 
-/// One row of `trajectory.csv`: what the chatter count and the bias need.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CommandRow {
-    /// Time, s.
-    pub t: f64,
-    /// Whether the agent was in local mode.
-    pub local: bool,
-    /// `(u, v, w)`, m/s.
-    pub vel: [f64; 3],
-    /// `(q, r, s)`, rad/s.
-    pub rates: [f64; 3],
-}
-
-/// The commands of `trajectory.csv` at `path`, per agent (in file order).
-pub fn read_commands(path: &Path) -> Result<Vec<Vec<CommandRow>>, Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let mut lines = text.lines();
-    let head: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let col = |name: &str| {
-        head.iter()
-            .position(|h| *h == name)
-            .ok_or_else(|| Error::input(path, name, "missing column"))
-    };
-    let cols = ["t", "agent", "mode", "u", "v", "w", "q", "r", "s"].map(col);
-    let mut c = [0usize; 9];
-    for (k, v) in cols.into_iter().enumerate() {
-        c[k] = v?;
-    }
-    let mut out: Vec<Vec<CommandRow>> = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        let num = |k: usize| -> Result<f64, Error> {
-            f.get(c[k])
-                .and_then(|v| v.parse().ok())
-                .ok_or_else(|| Error::input(path, format!("line {}", n + 2), "bad number"))
-        };
-        let agent = num(1)? as usize;
-        if agent == 0 {
-            return Err(Error::input(path, format!("line {}", n + 2), "agent 0"));
-        }
-        if out.len() < agent {
-            out.resize(agent, Vec::new());
-        }
-        out[agent - 1].push(CommandRow {
-            t: num(0)?,
-            local: f.get(c[2]).and_then(|m| Mode::parse(m)) == Some(Mode::Local),
-            vel: [num(3)?, num(4)?, num(5)?],
-            rates: [num(6)?, num(7)?, num(8)?],
-        });
-    }
-    Ok(out)
-}
+/// The commands of `trajectory.csv` at `path`, per agent (in file order);
+/// read with the run directory's CSV reader.
+pub use crate::viz::rundir::read_commands_file as read_commands;
+pub use crate::viz::rundir::CommandRow;
 
 /// The share of steps of `agents` (recorded at every step) up to `t_end` whose
 /// command flips the sign of a velocity component larger than `threshold`

@@ -5,7 +5,7 @@ use super::{legend, pow10_label, render_png, segments, titled, RunData, HEIGHT, 
 use crate::error::Error;
 use crate::sim::state::MILESTONE_LEVELS;
 use crate::viz::draw::{
-    draw_err, fmt_seconds, legend_entry, line_mark, text, time_chart, time_mesh,
+    draw_err, fmt_seconds, legend_entry, line_mark, text, time_chart, time_mesh, PALETTE,
 };
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
@@ -14,15 +14,12 @@ use std::path::Path;
 /// The milestones' names in the legend, in the order of [`MILESTONE_LEVELS`].
 const MILESTONE_NAMES: [&str; 4] = ["t₉₀", "t₉₉", "t₉₉.₉", "t_full"];
 /// The colour of each milestone's mark.
-const MILESTONE_COLORS: [RGBColor; 4] = [
-    RGBColor(214, 39, 40),
-    RGBColor(255, 127, 14),
-    RGBColor(148, 103, 189),
-    RGBColor(44, 160, 44),
-];
+const MILESTONE_COLORS: [RGBColor; 4] = [PALETTE[3], PALETTE[1], PALETTE[4], PALETTE[2]];
 
-/// Lower end of a log axis showing `values` (and the milestone levels reached).
-fn log_floor(values: impl Iterator<Item = f64>) -> f64 {
+/// Lower end of a log axis of `E/E0` showing `values` (and the milestone
+/// levels reached): a third of the smallest positive value or of 10⁻³,
+/// whichever is lower, but not below 10⁻¹².
+pub fn log_floor(values: impl Iterator<Item = f64>) -> f64 {
     let min_pos = values.filter(|v| *v > 0.0).fold(1.0_f64, f64::min);
     (min_pos.min(1e-3) / 3.0).max(1e-12)
 }
@@ -136,5 +133,5 @@ pub fn fmt_error(e: Option<f64>) -> String {
     }
 }
 
-/// The colour of the `E/E0` curve.
-const PALETTE_MAIN: RGBColor = RGBColor(31, 119, 180);
+/// The colour of the `E/E0` curve: the first of the palette.
+const PALETTE_MAIN: RGBColor = PALETTE[0];

@@ -38,7 +38,7 @@ mod separation;
 mod trajectories;
 
 pub use effort::effort_figure;
-pub use error::{error_figure, fmt_error};
+pub use error::{error_figure, fmt_error, log_floor};
 pub use modes::{mode_color, mode_shares, modes_figure};
 pub use separation::{separation_figure, MAX_LABELLED_PAIRS};
 pub use trajectories::{equal_aspect, trajectories_figure};

@@ -28,7 +28,10 @@ pub use crate::model::automaton::Mode;
 pub use crate::output::summary::{AgentParamsSummary, AgentSummary, GridSummary, Summary};
 pub use fields::{list_snapshots, read_field, read_npy_field, snapshot_name, Snapshot};
 pub use metrics::{read_metrics, read_metrics_file, Metrics};
-pub use trajectory::{read_trajectory, read_trajectory_file, PairDistances, Track, Trajectory};
+pub use trajectory::{
+    read_commands_file, read_trajectory, read_trajectory_file, CommandRow, PairDistances, Track,
+    Trajectory,
+};
 
 /// Check that `dir` is a directory (input error otherwise).
 pub fn check_dir(dir: &Path) -> Result<(), Error> {

@@ -1,7 +1,8 @@
 //! `trajectory.csv`: each agent's recorded track (time, mode, position,
-//! attitude, `ê_i`), and the pairwise distances over time.
+//! attitude, `ê_i`) and the pairwise distances over time; or, for the
+//! convergence study, each agent's commands ([`read_commands_file`]).
 
-use super::csv::{for_each_row, open_csv};
+use super::csv::{for_each_row, open_csv, Csv};
 use super::required_file;
 use crate::error::Error;
 use crate::model::automaton::Mode;
@@ -117,27 +118,7 @@ pub fn read_trajectory_file(path: &Path) -> Result<Trajectory, Error> {
     let c_e = csv.columns.get("e_hat").copied();
     let mut tracks: Vec<Track> = Vec::new();
     for_each_row(reader, |csv, line, f| {
-        let s = f[c_agent].trim();
-        let agent: usize = match s.parse() {
-            Ok(a) if a >= 1 => a,
-            _ => {
-                return Err(csv.err(
-                    line,
-                    c_agent,
-                    format!("expected an agent number from 1, found {s:?}"),
-                ))
-            }
-        };
-        if agent > tracks.len() + 1 {
-            return Err(csv.err(
-                line,
-                c_agent,
-                format!(
-                    "agent {agent} appears before agent {} (agents must be numbered 1, 2, …)",
-                    tracks.len() + 1
-                ),
-            ));
-        }
+        let agent = agent_number(csv, f, line, c_agent, tracks.len())?;
         if agent > tracks.len() {
             tracks.push(Track::default());
         }
@@ -166,6 +147,87 @@ pub fn read_trajectory_file(path: &Path) -> Result<Trajectory, Error> {
     Ok(Trajectory { tracks })
 }
 
+/// The agent number (from 1) in column `col` of a row, when `known` agents
+/// have appeared so far: at most `known + 1` (agents are numbered 1, 2, … in
+/// order of first appearance).
+fn agent_number(
+    csv: &Csv,
+    f: &[&str],
+    line: usize,
+    col: usize,
+    known: usize,
+) -> Result<usize, Error> {
+    let s = f[col].trim();
+    let agent: usize = match s.parse() {
+        Ok(a) if a >= 1 => a,
+        _ => {
+            return Err(csv.err(
+                line,
+                col,
+                format!("expected an agent number from 1, found {s:?}"),
+            ))
+        }
+    };
+    if agent > known + 1 {
+        return Err(csv.err(
+            line,
+            col,
+            format!(
+                "agent {agent} appears before agent {} (agents must be numbered 1, 2, …)",
+                known + 1
+            ),
+        ));
+    }
+    Ok(agent)
+}
+
+/// One row of `trajectory.csv` as the convergence study needs it (chatter
+/// and first-step bias): time, local mode or not, and the commands.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CommandRow {
+    /// Time, s.
+    pub t: f64,
+    /// Whether the agent was in local mode.
+    pub local: bool,
+    /// `(u, v, w)`, m/s.
+    pub vel: [f64; 3],
+    /// `(q, r, s)`, rad/s.
+    pub rates: [f64; 3],
+}
+
+/// The commands of a `trajectory.csv` file, per agent (in file order), with
+/// the same checks and errors as [`read_trajectory_file`].
+pub fn read_commands_file(path: &Path) -> Result<Vec<Vec<CommandRow>>, Error> {
+    const NUM: [&str; 7] = ["t", "u", "v", "w", "q", "r", "s"];
+    let reader = open_csv(path)?;
+    let csv = &reader.csv;
+    let mut c = [0usize; 7];
+    for (slot, name) in c.iter_mut().zip(NUM) {
+        *slot = csv.col(name)?;
+    }
+    let c_agent = csv.col("agent")?;
+    let c_mode = csv.col("mode")?;
+    let mut out: Vec<Vec<CommandRow>> = Vec::new();
+    for_each_row(reader, |csv, line, f| {
+        let agent = agent_number(csv, f, line, c_agent, out.len())?;
+        if agent > out.len() {
+            out.push(Vec::new());
+        }
+        let mut v = [0.0; 7];
+        for (k, &col) in c.iter().enumerate() {
+            v[k] = csv.num(f, line, col)?;
+        }
+        out[agent - 1].push(CommandRow {
+            t: v[0],
+            local: csv.mode(f, line, c_mode)? == Mode::Local,
+            vel: [v[1], v[2], v[3]],
+            rates: [v[4], v[5], v[6]],
+        });
+        Ok(())
+    })?;
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -180,5 +242,47 @@ mod tests {
         assert_eq!(tr.nearest(0.4), Some(0));
         assert_eq!(tr.nearest(0.6), Some(1));
         assert_eq!(tr.nearest(9.0), Some(2));
+    }
+
+    #[test]
+    fn commands_are_read_with_the_same_checks() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("trajectory.csv");
+        let head = "t,agent,mode,x,y,z,phi,theta,psi,u,v,w,q,r,s,e_hat\n";
+        let row = |t: f64, a: usize, m: &str, u: f64| {
+            format!("{t},{a},{m},1,2,3,0,0,0,{u},0,0,0,0.5,0,-1\n")
+        };
+        let text = [
+            head.to_string(),
+            row(0.0, 1, "local", 0.25),
+            row(0.0, 2, "scan", -1.0),
+            row(0.1, 1, "global", 0.5),
+        ]
+        .concat();
+        std::fs::write(&p, &text).unwrap();
+        let c = read_commands_file(&p).unwrap();
+        assert_eq!(c.len(), 2);
+        assert_eq!(
+            c[0][0],
+            CommandRow {
+                t: 0.0,
+                local: true,
+                vel: [0.25, 0.0, 0.0],
+                rates: [0.0, 0.5, 0.0]
+            }
+        );
+        assert!(!c[0][1].local && !c[1][0].local);
+        std::fs::write(&p, [head.to_string(), row(0.0, 2, "local", 0.0)].concat()).unwrap();
+        let e = read_commands_file(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("line 2, column agent: agent 2 appears before agent 1"),
+            "{e}"
+        );
+        std::fs::write(&p, [head.to_string(), row(0.0, 1, "idle", 0.0)].concat()).unwrap();
+        let e = read_commands_file(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("line 2, column mode: expected local, global, scan or hold"),
+            "{e}"
+        );
     }
 }
