@@ -150,3 +150,101 @@ fn the_readme_library_example_runs() {
     }
     example().unwrap();
 }
+
+#[test]
+fn an_overridden_command_is_the_one_applied_and_capped() {
+    use covsim::model::kinematics::Command;
+    let sc = Scene::load(&scene("quick.toml")).unwrap();
+    let mut paper = Simulation::new(sc.clone(), cpu_field(&sc, None)).unwrap();
+    let mut held = Simulation::new(sc.clone(), cpu_field(&sc, None)).unwrap();
+    // Not before a decision.
+    assert!(held.override_command(0, Command::default()).is_err());
+    let start = held.agents()[0].p;
+    // 10 steps: agent 2 covers 10 m of the 16 between them, short of contact.
+    for _ in 0..10 {
+        paper.decide().unwrap();
+        paper.advance().unwrap();
+        held.decide().unwrap();
+        // Agent 1 hovers; agent 2 flies +x at 100 m/s, capped to max_speed.
+        held.override_command(0, Command::default()).unwrap();
+        held.override_command(
+            1,
+            Command {
+                lin: [100.0, 0.0, 0.0],
+                rates: [0.0; 3],
+            },
+        )
+        .unwrap();
+        assert_eq!(held.agents()[1].cmd.lin, [sc.agents[1].max_speed, 0.0, 0.0]);
+        held.advance().unwrap();
+        // Not twice per decision, not after the advance.
+        assert!(held.override_command(0, Command::default()).is_err());
+    }
+    assert_eq!(held.agents()[0].p, start, "a zero command holds the agent");
+    assert_eq!(held.agents()[0].effort, 0.0);
+    // Agent 2's yaw is 180°: +x in its body frame is −x in the world.
+    let moved = held.agents()[1].p[0] - sc.agents[1].position[0];
+    let want = -10.0 * 0.1 * sc.agents[1].max_speed;
+    assert!((moved - want).abs() < 1e-9, "moved {moved} m, want {want}");
+    let e = held.agents()[1].effort;
+    assert!((e + want).abs() < 1e-9, "effort {e}");
+    // The paper's run moved agent 1 and is unaffected by the other's overrides.
+    assert_ne!(paper.agents()[0].p, start);
+    // No such agent; non-finite commands.
+    held.decide().unwrap();
+    assert!(held.override_command(2, Command::default()).is_err());
+    let nan = Command {
+        lin: [f64::NAN, 0.0, 0.0],
+        rates: [0.0; 3],
+    };
+    assert!(held.override_command(0, nan).is_err());
+}
+
+#[test]
+fn metrics_columns_hold_the_rows_of_metrics_csv_and_samples_read_the_field() {
+    use covsim::output::columns::MetricsColumns;
+    let path = scene("quick.toml");
+    let sc = Scene::load(&path).unwrap();
+    let mut sim = Simulation::new(sc.clone(), cpu_field(&sc, None)).unwrap();
+    sim.set_t_max(5.0);
+    let mut cols = MetricsColumns::new(2);
+    // Record every 1 s (10 steps) and the last decision, as covsim run does.
+    loop {
+        let r = sim.decide().unwrap();
+        if sim.steps().is_multiple_of(10) || r.is_some() {
+            cols.record(sim.state(), sim.separation_margin());
+        }
+        if r.is_some() {
+            break;
+        }
+        sim.advance().unwrap();
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    run_ok(&path, &out, &["--t-max", "5"]);
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let rows: Vec<Vec<String>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    assert_eq!(rows.len(), cols.len());
+    assert_eq!(cols.len(), 6);
+    for (r, row) in rows.iter().enumerate() {
+        assert_eq!(row[0], format!("{}", cols.t[r]));
+        assert_eq!(row[1], format!("{}", cols.error_norm[r]));
+        assert_eq!(row[2], format!("{}", cols.min_separation_margin[r]));
+        for i in 0..2 {
+            let m = covsim::model::automaton::Mode::ALL[cols.mode[r * 2 + i] as usize];
+            assert_eq!(row[3 + 2 * i], m.name());
+            assert_eq!(row[4 + 2 * i], format!("{}", cols.effort[r * 2 + i]));
+        }
+    }
+    // Samples are the field's values; an index outside is an error.
+    let q = sim.read_field().unwrap();
+    let idx = [0, 17, q.len() / 2, q.len() - 1];
+    let s = sim.sample_field(&idx).unwrap();
+    assert_eq!(s, idx.map(|i| q[i]).to_vec());
+    assert!(q[q.len() / 2] >= 0.0);
+    assert!(sim.sample_field(&[q.len()]).is_err());
+}

@@ -656,6 +656,10 @@ impl CoverageField for CpuField {
         Ok(self.q.clone())
     }
 
+    fn sample(&mut self, idx: &[usize]) -> Result<Vec<f32>, Error> {
+        super::sample_from(&self.q, idx)
+    }
+
     fn export_sums(&self) -> Option<super::IncrementalSums> {
         Some(self.export_incremental())
     }

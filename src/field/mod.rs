@@ -115,6 +115,17 @@ pub struct IncrementalSums {
     pub covered: Vec<f64>,
 }
 
+/// `q[i]` for every `i` of `idx`, or an error naming the first index outside `q`.
+pub fn sample_from(q: &[f32], idx: &[usize]) -> Result<Vec<f32>, Error> {
+    match idx.iter().find(|&&i| i >= q.len()) {
+        Some(i) => Err(Error::Other(format!(
+            "voxel index {i} is outside the field of {} voxels",
+            q.len()
+        ))),
+        None => Ok(idx.iter().map(|&i| q[i]).collect()),
+    }
+}
+
 /// The voxel coverage field and the reductions the automaton needs.
 ///
 /// Every query reads the field as left by the last [`CoverageField::deposit`];
@@ -173,6 +184,14 @@ pub trait CoverageField {
 
     /// A copy of `Q`, `(nz, ny, nx)` C order.
     fn read_field(&mut self) -> Result<Vec<f32>, Error>;
+
+    /// `Q` at the flat voxel indices `idx` (`(k·ny + j)·nx + i`), in order;
+    /// an error for an index outside the grid. The default reads the whole
+    /// field; a backend holding `Q` in memory reads just those voxels.
+    fn sample(&mut self, idx: &[usize]) -> Result<Vec<f32>, Error> {
+        let q = self.read_field()?;
+        sample_from(&q, idx)
+    }
 
     /// The incremental sums a checkpoint must carry to continue bit for bit;
     /// `None` (the default) when the backend keeps none or does not promise

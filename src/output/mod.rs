@@ -2,6 +2,7 @@
 //! `field.npy`, written into the run directory.
 
 pub use crate::atomic;
+pub mod columns;
 pub mod npy;
 pub mod records;
 pub mod run;

@@ -18,6 +18,8 @@ use super::step::{advance, augmentation_balls, decide, monitor_separation, StepC
 use crate::error::Error;
 use crate::field::{AgentView, BackendInfo, CoverageField};
 use crate::model::automaton::Mode;
+use crate::model::control::cap;
+use crate::model::kinematics::Command;
 use crate::scene::Scene;
 
 /// Why a run stopped (`summary.json`'s `stop_reason`).
@@ -191,6 +193,45 @@ impl<'f> Simulation<'f> {
         Ok(reason)
     }
 
+    /// Between [`Simulation::decide`] and [`Simulation::advance`]: replace
+    /// agent `i`'s command over `[t, t + dt)` by `cmd`, capped to the agent's
+    /// `max_speed` and `max_rate` as the automaton's commands are. This is
+    /// the hook of external controllers (a learned policy, a residual on the
+    /// paper's command, which [`Simulation::agents`] shows after the
+    /// decision); a run that never calls it is the paper's, bit for bit.
+    /// The automaton's state (mode, waypoint, clocks) is left alone, and the
+    /// effort counts the command applied. Errors: no such agent, a
+    /// non-finite command, or no decision to override (before the first
+    /// [`Simulation::decide`], after an advance, or once the run stopped).
+    pub fn override_command(&mut self, i: usize, cmd: Command) -> Result<(), Error> {
+        let n = self.state.agents.len();
+        let decided = self
+            .pre
+            .as_ref()
+            .is_some_and(|p| p.steps == self.state.steps);
+        if i >= n {
+            return Err(Error::Other(format!(
+                "override_command: no agent {i} (the scene has {n}, indices from 0)"
+            )));
+        }
+        if !decided || self.stopped.is_some() {
+            return Err(Error::Other(
+                "override_command: only between decide() and advance() of a running simulation"
+                    .into(),
+            ));
+        }
+        if !cmd.is_finite() {
+            return Err(Error::NonFinite {
+                quantity: "overridden command".into(),
+                agent: i + 1,
+                time: self.state.t,
+            });
+        }
+        let a = &self.ctx.scene.agents[i];
+        self.state.agents[i].cmd = cap(cmd, a.max_speed, a.max_rate);
+        Ok(())
+    }
+
     /// The integration phase: deposit and kinematics to `t + dt`.
     pub fn advance(&mut self) -> Result<(), Error> {
         advance(&self.ctx, &mut self.state, self.field.get())
@@ -289,6 +330,11 @@ impl<'f> Simulation<'f> {
     /// A copy of `Q`, `(nz, ny, nx)` C order.
     pub fn read_field(&mut self) -> Result<Vec<f32>, Error> {
         self.field.get().read_field()
+    }
+
+    /// `Q` at flat voxel indices (see [`CoverageField::sample`]).
+    pub fn sample_field(&mut self, idx: &[usize]) -> Result<Vec<f32>, Error> {
+        self.field.get().sample(idx)
     }
 }
 
