@@ -1,0 +1,650 @@
+//! `covsim.Simulation`: a scene on a field backend, stepped from Python.
+//!
+//! Stepping releases the GIL (`Python::detach`) and checks for Ctrl-C
+//! between slices of about 50 ms. A step is the core's two phases, decide
+//! then advance; `decide()`, `override_commands()` and `advance()` expose
+//! them for external controllers (the PettingZoo environment), and
+//! `step()`/`run()` do both, so that a scene stepped here is bit for bit the
+//! run of `covsim run --t-max` on the CPU backend. Rows of `metrics.csv`
+//! are kept in memory at the CLI's default rate (every `record_every`
+//! simulated seconds and at the last decision).
+
+use std::time::{Duration, Instant};
+
+use covsim::field::cpu::CpuField;
+use covsim::field::gpu::GpuField;
+use covsim::field::{open_backend, BackendKind};
+use covsim::model::kinematics::{r1, Command};
+use covsim::output::columns::MetricsColumns;
+use covsim::output::summary::{StopStatus, Summary};
+use covsim::sim::simulation::{steps_for, Simulation, StopReason};
+use covsim::viz::slice::{extract_slice, render_slice, Axis};
+use covsim::Error;
+use numpy::ndarray::{Array1, Array2, Array3, Array4};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{bad_arg, json_to_py, to_py};
+use crate::scene::{scene_arg, PyScene};
+use crate::views;
+
+// The field behind `Simulation`'s `Box<dyn CoverageField>` is one of these
+// two (`open_backend` makes nothing else); both are `Send + Sync`, which the
+// trait object does not say. Checked here, so that a change to either type
+// breaks the build instead of the argument for `Stepper` below.
+const _: () = {
+    const fn send_sync<T: Send + Sync>() {}
+    send_sync::<CpuField>();
+    send_sync::<GpuField>();
+};
+
+/// Where a simulation is between its two phases.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Phase {
+    /// Ready to decide at the current time.
+    Ready,
+    /// Decided at the current time; `Some` when a stop rule held.
+    Decided(Option<StopReason>),
+}
+
+/// The simulation and what the Python object adds: the phase, the metrics
+/// rows, the wall time.
+struct Stepper {
+    sim: Simulation<'static>,
+    phase: Phase,
+    record_stride: u64,
+    metrics: MetricsColumns,
+    wall: f64,
+}
+
+// SAFETY: `Simulation<'static>` owns its field as `Box<dyn CoverageField>`,
+// whose concrete type is `CpuField` or `GpuField` (made by `open_backend`),
+// both `Send + Sync` (asserted above); every other part of `Simulation`
+// (`Arc<Scene>`, plain state, a ChaCha RNG) is `Send + Sync` by itself. Only
+// the trait object hides it. PyO3 serializes `&mut` access to the object.
+unsafe impl Send for Stepper {}
+// SAFETY: as above; `&Stepper` only reads.
+unsafe impl Sync for Stepper {}
+
+impl Stepper {
+    fn decide(&mut self) -> Result<Option<StopReason>, Error> {
+        let r = self.sim.decide()?;
+        if self.sim.steps().is_multiple_of(self.record_stride) || r.is_some() {
+            self.metrics
+                .record(self.sim.state(), self.sim.separation_margin());
+        }
+        self.phase = Phase::Decided(r);
+        Ok(r)
+    }
+
+    fn advance(&mut self) -> Result<(), Error> {
+        self.sim.advance()?;
+        self.phase = Phase::Ready;
+        Ok(())
+    }
+
+    /// Whether the run may go on from a decision that stopped it: only one
+    /// stopped by the horizon, once the horizon has moved.
+    fn may_continue(&self, r: StopReason) -> bool {
+        r == StopReason::TMax
+            && self.sim.steps() < steps_for(self.sim.t_max(), self.sim.scene().time.dt)
+    }
+
+    /// One step: decide (unless decided), then advance unless a stop rule
+    /// holds. `Some(reason)` once the run has stopped.
+    fn step(&mut self) -> Result<Option<StopReason>, Error> {
+        match self.phase {
+            Phase::Decided(Some(r)) if !self.may_continue(r) => return Ok(Some(r)),
+            Phase::Decided(_) => self.advance()?,
+            Phase::Ready => {}
+        }
+        if let Some(r) = self.decide()? {
+            return Ok(Some(r));
+        }
+        self.advance()?;
+        Ok(None)
+    }
+
+    /// Up to `n` steps, for at most `budget` of wall time.
+    fn steps(&mut self, n: u64, budget: Duration) -> (u64, Result<Option<StopReason>, Error>) {
+        let t0 = Instant::now();
+        let mut done = 0;
+        let out = loop {
+            if done == n || t0.elapsed() >= budget {
+                break Ok(None);
+            }
+            match self.step() {
+                Ok(None) => done += 1,
+                other => break other,
+            }
+        };
+        self.wall += t0.elapsed().as_secs_f64();
+        (done, out)
+    }
+
+    fn read_field(&mut self) -> Result<Vec<f32>, Error> {
+        self.sim.read_field()
+    }
+
+    fn sample(&mut self, idx: &[usize]) -> Result<Vec<f32>, Error> {
+        self.sim.sample_field(idx)
+    }
+
+    fn stop_reason(&self) -> Option<StopReason> {
+        match self.phase {
+            Phase::Decided(Some(r)) if !self.may_continue(r) => Some(r),
+            _ => None,
+        }
+    }
+}
+
+/// Wall time per slice of stepping without the GIL, between checks for Ctrl-C.
+const SLICE: Duration = Duration::from_millis(50);
+
+fn reason_str(r: Option<StopReason>) -> Option<&'static str> {
+    r.map(StopReason::as_str)
+}
+
+/// A scene on a field backend, stepped from Python.
+///
+/// ``Simulation(scene, backend="cpu", record_every=1.0)``: ``scene`` is a
+/// ``Scene`` or a path; ``backend`` is ``"cpu"`` (the reference, bit for bit
+/// ``covsim run``), ``"gpu"`` (any wgpu adapter) or ``"auto"`` (a hardware
+/// GPU, else the CPU). ``metrics()`` keeps a row every ``record_every``
+/// simulated seconds and at the last decision, as ``metrics.csv`` does.
+#[pyclass(name = "Simulation", module = "covsim")]
+pub struct PySimulation {
+    inner: Stepper,
+    scene: PyScene,
+}
+
+fn backend_kind(py: Python<'_>, name: &str) -> PyResult<BackendKind> {
+    match name {
+        "cpu" => Ok(BackendKind::Cpu),
+        "gpu" => Ok(BackendKind::Gpu),
+        "auto" => Ok(BackendKind::Auto),
+        other => Err(bad_arg(
+            py,
+            "backend",
+            format!("unknown backend {other:?}; expected \"cpu\", \"gpu\" or \"auto\""),
+        )),
+    }
+}
+
+impl PySimulation {
+    /// Run `n` steps (all, when `None`) with the GIL released, checking for
+    /// signals between slices.
+    fn run_steps(&mut self, py: Python<'_>, n: Option<u64>) -> PyResult<Option<&'static str>> {
+        let mut left = n.unwrap_or(u64::MAX);
+        loop {
+            let st = &mut self.inner;
+            let (done, out) = py.detach(|| st.steps(left, SLICE));
+            left -= done;
+            match out {
+                Err(e) => return Err(to_py(py, e)),
+                Ok(Some(r)) => return Ok(Some(r.as_str())),
+                Ok(None) if left == 0 => return Ok(None),
+                Ok(None) => py.check_signals()?,
+            }
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.inner.sim.agents().len()
+    }
+}
+
+#[pymethods]
+impl PySimulation {
+    #[new]
+    #[pyo3(signature = (scene, backend = "cpu", record_every = 1.0))]
+    fn new(
+        py: Python<'_>,
+        scene: &Bound<'_, PyAny>,
+        backend: &str,
+        record_every: f64,
+    ) -> PyResult<PySimulation> {
+        let ps = scene_arg(scene)?;
+        let kind = backend_kind(py, backend)?;
+        if !(record_every > 0.0 && record_every.is_finite()) {
+            return Err(bad_arg(
+                py,
+                "record_every",
+                format!("must be a positive number of seconds, got {record_every}"),
+            ));
+        }
+        let sc = ps.scene.clone();
+        let sim = py
+            .detach(|| {
+                let field = open_backend(
+                    kind,
+                    sc.domain.grid(),
+                    sc.target,
+                    sc.subdomain_side(),
+                    sc.load_initial()?,
+                )?;
+                let sim = Simulation::new(sc, field)?;
+                Ok::<_, Error>(SendSim(sim))
+            })
+            .map_err(|e| to_py(py, e))?
+            .0;
+        let n = sim.agents().len();
+        let dt = sim.scene().time.dt;
+        Ok(PySimulation {
+            inner: Stepper {
+                sim,
+                phase: Phase::Ready,
+                record_stride: ((record_every / dt).round() as u64).max(1),
+                metrics: MetricsColumns::new(n),
+                wall: 0.0,
+            },
+            scene: ps,
+        })
+    }
+
+    /// Take ``n`` steps (fewer if the run stops), with the GIL released.
+    /// Returns the stop reason (``"full_coverage"``, ``"t_max"``) once the
+    /// run has stopped, else ``None``. Stepping a stopped run does nothing.
+    #[pyo3(signature = (n = 1))]
+    fn step(&mut self, py: Python<'_>, n: u64) -> PyResult<Option<&'static str>> {
+        if n == 0 {
+            return Ok(reason_str(self.inner.stop_reason()));
+        }
+        self.run_steps(py, Some(n))
+    }
+
+    /// Step until a stop rule holds: full coverage or the horizon, which
+    /// ``t_max`` (s) moves (as ``covsim run --t-max``; a run stopped at its
+    /// horizon goes on when it is raised). The GIL is released; Ctrl-C
+    /// raises ``KeyboardInterrupt`` between steps and leaves the simulation
+    /// usable. Returns the stop reason.
+    #[pyo3(signature = (t_max = None))]
+    fn run(&mut self, py: Python<'_>, t_max: Option<f64>) -> PyResult<&'static str> {
+        if let Some(t) = t_max {
+            self.set_t_max(py, t)?;
+        }
+        Ok(self.run_steps(py, None)?.unwrap_or("t_max"))
+    }
+
+    /// The decision phase alone at the current time (terms on ``Q(t)``,
+    /// guards, the paper's commands, stop rules); returns the stop reason or
+    /// ``None``. Then ``override_commands`` may replace commands, and
+    /// ``advance()`` integrates to ``t + dt``. Raises ``SimulationError`` if
+    /// this instant is already decided.
+    fn decide(&mut self, py: Python<'_>) -> PyResult<Option<&'static str>> {
+        if self.inner.phase != Phase::Ready {
+            return Err(to_py(
+                py,
+                Error::Other("decide(): this instant is already decided; advance() first".into()),
+            ));
+        }
+        let st = &mut self.inner;
+        let r = py.detach(|| st.decide()).map_err(|e| to_py(py, e))?;
+        Ok(reason_str(r))
+    }
+
+    /// The integration phase alone (deposit and kinematics to ``t + dt``)
+    /// after ``decide()``. Raises ``SimulationError`` without a decision, or
+    /// after one that stopped the run (unless ``t_max`` was raised since).
+    fn advance(&mut self, py: Python<'_>) -> PyResult<()> {
+        match self.inner.phase {
+            Phase::Decided(Some(r)) if !self.inner.may_continue(r) => Err(to_py(
+                py,
+                Error::Other(format!("advance(): the run stopped ({})", r.as_str())),
+            )),
+            Phase::Decided(_) => {
+                let st = &mut self.inner;
+                py.detach(|| st.advance()).map_err(|e| to_py(py, e))
+            }
+            Phase::Ready => Err(to_py(py, Error::Other("advance(): decide() first".into()))),
+        }
+    }
+
+    /// Between ``decide()`` and ``advance()``: replace agents' commands by
+    /// the rows of ``commands`` (``(N, 6)``: ``u v w`` in m/s and ``q r s``
+    /// in rad/s, body frame), each capped to the agent's ``max_speed`` and
+    /// ``max_rate``. Rows with a NaN in the first column are left alone.
+    fn override_commands(
+        &mut self,
+        py: Python<'_>,
+        commands: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<()> {
+        let n = self.n();
+        let a = commands.as_array();
+        if a.shape() != [n, 6] {
+            return Err(bad_arg(
+                py,
+                "commands",
+                format!("expected shape ({n}, 6), got {:?}", a.shape()),
+            ));
+        }
+        for i in 0..n {
+            if a[[i, 0]].is_nan() {
+                continue;
+            }
+            let cmd = Command {
+                lin: [a[[i, 0]], a[[i, 1]], a[[i, 2]]],
+                rates: [a[[i, 3]], a[[i, 4]], a[[i, 5]]],
+            };
+            self.inner
+                .sim
+                .override_command(i, cmd)
+                .map_err(|e| to_py(py, e))?;
+        }
+        Ok(())
+    }
+
+    /// The scene.
+    #[getter]
+    fn scene(&self) -> PyScene {
+        self.scene.clone()
+    }
+
+    /// Simulated time, s.
+    #[getter]
+    fn t(&self) -> f64 {
+        self.inner.sim.time()
+    }
+
+    /// Steps taken.
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.inner.sim.steps()
+    }
+
+    /// The horizon, s: the scene's ``time.t_max`` until set here or by
+    /// ``run(t_max=…)`` (``covsim run --t-max``).
+    #[getter]
+    fn t_max(&self) -> f64 {
+        self.inner.sim.t_max()
+    }
+
+    #[setter(t_max)]
+    fn set_t_max(&mut self, py: Python<'_>, t: f64) -> PyResult<()> {
+        if !(t.is_finite() && t >= self.inner.sim.time()) {
+            return Err(bad_arg(
+                py,
+                "t_max",
+                format!(
+                    "must be a finite time not before the current {} s, got {t}",
+                    self.inner.sim.time()
+                ),
+            ));
+        }
+        self.inner.sim.set_t_max(t);
+        Ok(())
+    }
+
+    /// ``E/E0`` at the last decision (1.0 before the first).
+    #[getter]
+    fn error_norm(&self) -> f64 {
+        self.inner.sim.error_norm()
+    }
+
+    /// ``E(0)``, the error of the start field.
+    #[getter]
+    fn e0(&self) -> f64 {
+        self.inner.sim.state().e0
+    }
+
+    /// ``E`` at the last decision.
+    #[getter]
+    fn error(&self) -> f64 {
+        self.inner.sim.state().error
+    }
+
+    /// Why the run stopped (``"full_coverage"``, ``"t_max"``), or ``None``.
+    #[getter]
+    fn stop_reason(&self) -> Option<&'static str> {
+        reason_str(self.inner.stop_reason())
+    }
+
+    /// Whether the current instant is decided and not yet advanced.
+    #[getter]
+    fn decided(&self) -> bool {
+        matches!(self.inner.phase, Phase::Decided(_))
+    }
+
+    /// ``"cpu"`` or ``"gpu"``.
+    #[getter]
+    fn backend(&self) -> &'static str {
+        self.inner.sim.backend().backend.as_str()
+    }
+
+    /// The adapter (or CPU) name.
+    #[getter]
+    fn adapter(&self) -> String {
+        self.inner.sim.backend().adapter
+    }
+
+    /// Number of agents.
+    #[getter]
+    fn n_agents(&self) -> usize {
+        self.n()
+    }
+
+    /// A copy of the coverage field ``Q``: float32, ``(nz, ny, nx)``, C
+    /// order, read-only (``field.npy`` of ``covsim run``).
+    #[getter]
+    fn field<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
+        let g = self.inner.sim.scene().domain.grid();
+        let st = &mut self.inner;
+        let q = py.detach(|| st.read_field()).map_err(|e| to_py(py, e))?;
+        let a = Array3::from_shape_vec((g.n[2], g.n[1], g.n[0]), q)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?
+            .into_pyarray(py);
+        a.call_method1("setflags", (false,))?;
+        Ok(a)
+    }
+
+    /// The agents as numpy arrays: ``position`` ``(N, 3)`` m, ``attitude``
+    /// ``(N, 3)`` (Φ, Θ, Ψ) rad, ``mode`` ``(N,)`` uint8 codes into
+    /// ``covsim.MODES`` (0 local, 1 global, 2 scan, 3 hold), ``effort``
+    /// ``(N,)`` (∫ |u|+|v|+|w|+|r|+|s| dt), ``weighted_effort`` ``(N,)``
+    /// (Γ_i), ``command`` ``(N, 6)`` (u v w q r s over ``[t, t + dt)``),
+    /// ``e_hat`` ``(N,)``, ``waypoint`` ``(N, 3)`` (``p*``, m).
+    #[getter]
+    fn agents<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let ag = self.inner.sim.agents();
+        let n = ag.len();
+        let rows3 = |f: &dyn Fn(usize) -> [f64; 3]| {
+            Array2::from_shape_fn((n, 3), |(i, k)| f(i)[k]).into_pyarray(py)
+        };
+        let d = PyDict::new(py);
+        d.set_item("position", rows3(&|i| ag[i].p))?;
+        d.set_item("attitude", rows3(&|i| ag[i].att))?;
+        d.set_item(
+            "mode",
+            Array1::from_iter(ag.iter().map(|a| a.mode.index() as u8)).into_pyarray(py),
+        )?;
+        d.set_item(
+            "effort",
+            Array1::from_iter(ag.iter().map(|a| a.effort)).into_pyarray(py),
+        )?;
+        d.set_item(
+            "weighted_effort",
+            Array1::from_iter(ag.iter().map(|a| a.gamma_acc)).into_pyarray(py),
+        )?;
+        d.set_item(
+            "command",
+            Array2::from_shape_fn((n, 6), |(i, k)| {
+                let c = &ag[i].cmd;
+                if k < 3 {
+                    c.lin[k]
+                } else {
+                    c.rates[k - 3]
+                }
+            })
+            .into_pyarray(py),
+        )?;
+        d.set_item(
+            "e_hat",
+            Array1::from_iter(ag.iter().map(|a| a.e_hat)).into_pyarray(py),
+        )?;
+        d.set_item("waypoint", rows3(&|i| ag[i].p_star))?;
+        Ok(d)
+    }
+
+    /// ``(N, 3, 3)``: each agent's rotation ``R1(Ω)`` from body to world
+    /// frame (eq. 1); a body vector ``b`` is ``R @ b`` in the world.
+    fn rotations<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f64>> {
+        let ag = self.inner.sim.agents();
+        let r: Vec<[[f64; 3]; 3]> = ag.iter().map(|a| r1(a.att)).collect();
+        Array3::from_shape_fn((ag.len(), 3, 3), |(i, j, k)| r[i][j][k]).into_pyarray(py)
+    }
+
+    /// ``(N, 7)``: ``ê, a0, a1 … a5`` of every agent at the last decision
+    /// (eq. 12, 15–21). ``a1..a5`` are zero for agents that did not need
+    /// them (outside local mode and away from their target).
+    fn local_terms<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let ag = self.inner.sim.agents();
+        Array2::from_shape_fn((ag.len(), 7), |(i, k)| {
+            if k == 0 {
+                ag[i].e_hat
+            } else {
+                ag[i].terms[k - 1]
+            }
+        })
+        .into_pyarray(py)
+    }
+
+    /// The dict of ``summary.json`` for the run so far (``wall_seconds``:
+    /// time spent stepping). ``stop_reason`` is ``None`` while the run goes on.
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let stopped = self.inner.stop_reason();
+        let status = stopped.map_or(StopStatus::Interrupted, StopStatus::from);
+        let s = Summary::of(&self.inner.sim, self.inner.wall, status);
+        let mut v = serde_json::to_value(&s)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        if stopped.is_none() {
+            v["stop_reason"] = serde_json::Value::Null;
+        }
+        Ok(json_to_py(py, &v)?.cast_into::<PyDict>()?)
+    }
+
+    /// The rows of ``metrics.csv`` so far as columns: ``t``,
+    /// ``error_norm``, ``min_separation_margin`` ``(rows,)`` (``inf`` with
+    /// one agent), and ``mode`` (uint8 codes), ``effort`` ``(rows, N)``.
+    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let m = &self.inner.metrics;
+        let (rows, n) = (m.len(), m.agents);
+        let d = PyDict::new(py);
+        d.set_item("t", m.t.clone().into_pyarray(py))?;
+        d.set_item("error_norm", m.error_norm.clone().into_pyarray(py))?;
+        d.set_item(
+            "min_separation_margin",
+            m.min_separation_margin.clone().into_pyarray(py),
+        )?;
+        let table = |e: numpy::ndarray::ShapeError| {
+            pyo3::exceptions::PyRuntimeError::new_err(e.to_string())
+        };
+        d.set_item(
+            "mode",
+            Array2::from_shape_vec((rows, n), m.mode.clone())
+                .map_err(table)?
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "effort",
+            Array2::from_shape_vec((rows, n), m.effort.clone())
+                .map_err(table)?
+                .into_pyarray(py),
+        )?;
+        Ok(d)
+    }
+
+    /// ``(N, k, k, k)`` float32: ``min(Q, C*)/C*`` sampled at ``k³`` points
+    /// of a cube of half-side ``extent`` (m; default each agent's range
+    /// ``R``) centred on each agent and aligned with its body frame
+    /// (index order: body x forward, y, z; cell centres at ``(2a + 1 − k)/k
+    /// · extent``). A point outside the domain reads 1 (nothing to cover).
+    #[pyo3(signature = (k = 5, extent = None))]
+    fn patches<'py>(
+        &mut self,
+        py: Python<'py>,
+        k: usize,
+        extent: Option<f64>,
+    ) -> PyResult<Bound<'py, numpy::PyArray4<f32>>> {
+        if !(1..=64).contains(&k) {
+            return Err(bad_arg(py, "k", format!("must be in 1..=64, got {k}")));
+        }
+        if let Some(e) = extent {
+            if !(e > 0.0 && e.is_finite()) {
+                return Err(bad_arg(py, "extent", format!("must be positive, got {e}")));
+            }
+        }
+        let n = self.n();
+        let idx = views::patch_indices(&self.inner.sim, k, extent);
+        let flat: Vec<usize> = idx.iter().flatten().copied().collect();
+        let st = &mut self.inner;
+        let vals = py.detach(|| st.sample(&flat)).map_err(|e| to_py(py, e))?;
+        let out = views::patch_values(&idx, vals, self.inner.sim.scene().target);
+        let arr = Array4::from_shape_vec((n, k, k, k), out)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(arr.into_pyarray(py))
+    }
+
+    /// A slice render of ``Q`` (as ``covsim render``): the voxel layer
+    /// nearest ``at`` (m; default the agents' mean coordinate) along ``axis``
+    /// (``"x"``, ``"y"``, ``"z"``), viridis up to ``vmax`` (default ``2 C*``),
+    /// with the agents within range of the plane and their footprints.
+    /// Returns an RGB uint8 array ``(height, width, 3)``.
+    #[pyo3(signature = (axis = "z", at = None, width = 800, height = 600, vmax = None))]
+    fn render_slice<'py>(
+        &mut self,
+        py: Python<'py>,
+        axis: &str,
+        at: Option<f64>,
+        width: u32,
+        height: u32,
+        vmax: Option<f64>,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let ax = Axis::parse(axis).ok_or_else(|| {
+            bad_arg(
+                py,
+                "axis",
+                format!("expected \"x\", \"y\" or \"z\", got {axis:?}"),
+            )
+        })?;
+        let (grid, agents, opts) = views::slice_inputs(&self.inner.sim, width, height, vmax);
+        let n = self.n();
+        let at = at.unwrap_or_else(|| {
+            self.inner
+                .sim
+                .agents()
+                .iter()
+                .map(|a| a.p[ax.index()])
+                .sum::<f64>()
+                / n as f64
+        });
+        let st = &mut self.inner;
+        let img = py
+            .detach(|| {
+                let q = st.read_field()?;
+                let slice = extract_slice(&q, &grid, ax, at)?;
+                render_slice(&slice, &agents, &opts)
+            })
+            .map_err(|e| to_py(py, e))?;
+        let (w, h) = (img.image.width() as usize, img.image.height() as usize);
+        let rgb = views::rgb(img.image.as_raw());
+        let arr = Array3::from_shape_vec((h, w, 3), rgb)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Ok(arr.into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Simulation({:?}, backend={:?}, t={}, error_norm={:.4e})",
+            self.scene.scene.source.display().to_string(),
+            self.backend(),
+            self.t(),
+            self.error_norm()
+        )
+    }
+}
+
+/// A simulation on its way out of `detach` (see the SAFETY note of [`Stepper`]).
+struct SendSim(Simulation<'static>);
+// SAFETY: as for `Stepper`: the field is a `CpuField` or `GpuField`.
+unsafe impl Send for SendSim {}

@@ -1,0 +1,31 @@
+"""Shared fixtures: the repository, the covsim binary, scene paths."""
+
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENES = ROOT / "scenes"
+
+
+@pytest.fixture(scope="session")
+def covsim_bin() -> Path:
+    """The CLI built from this checkout (``COVSIM_BIN``, else target/release/covsim, built if missing)."""
+    env = os.environ.get("COVSIM_BIN")
+    if env:
+        return Path(env)
+    exe = ROOT / "target" / "release" / "covsim"
+    if not exe.exists():
+        subprocess.run(["cargo", "build", "--release", "--bin", "covsim"], cwd=ROOT, check=True)
+    return exe
+
+
+def run_cli(exe, *args, cwd=ROOT, check=True):
+    """Run the covsim CLI; returns the CompletedProcess (text output)."""
+    env = dict(os.environ, XDG_RUNTIME_DIR=os.environ.get("XDG_RUNTIME_DIR", "/tmp"))
+    p = subprocess.run([str(exe), *map(str, args)], cwd=cwd, capture_output=True, text=True, env=env)
+    if check and p.returncode != 0:
+        raise AssertionError(f"covsim {' '.join(map(str, args))} exited {p.returncode}:\n{p.stderr}")
+    return p
