@@ -3,7 +3,6 @@
 //! (degrees only in the file, in keys ending in `_deg`).
 
 pub mod npy;
-pub mod overrides;
 pub mod schema;
 mod validate;
 
@@ -13,7 +12,6 @@ use crate::error::Error;
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 
-pub use overrides::SceneDoc;
 pub use validate::{parse_scene, MAX_FIELD_BYTES};
 
 /// The domain `D` and its voxel grid.
