@@ -3,6 +3,7 @@
 //! (degrees only in the file, in keys ending in `_deg`).
 
 pub mod npy;
+pub mod overrides;
 pub mod schema;
 mod validate;
 
@@ -12,7 +13,7 @@ use crate::error::Error;
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 
-pub use validate::{parse_scene, MAX_FIELD_BYTES};
+pub use validate::{parse_scene, parse_toml, MAX_FIELD_BYTES};
 
 /// The domain `D` and its voxel grid.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -106,8 +107,10 @@ impl AgentParams {
     }
 }
 
-/// A validated scene.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+/// A validated scene. Two scenes are equal when their resolved values are;
+/// the TOML document they were parsed from (kept for
+/// [`Scene::with_overrides`] and [`Scene::to_toml`]) is not compared.
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct Scene {
     /// The file it came from.
     pub source: PathBuf,
@@ -127,6 +130,23 @@ pub struct Scene {
     pub planner: Planner,
     /// Agents, in file order.
     pub agents: Vec<AgentParams>,
+    /// The TOML document as parsed, before defaults: what overrides edit.
+    #[serde(skip)]
+    document: toml::Table,
+}
+
+impl PartialEq for Scene {
+    fn eq(&self, o: &Scene) -> bool {
+        self.source == o.source
+            && self.seed == o.seed
+            && self.domain == o.domain
+            && self.target == o.target
+            && self.initial == o.initial
+            && self.quadrature == o.quadrature
+            && self.time == o.time
+            && self.planner == o.planner
+            && self.agents == o.agents
+    }
 }
 
 impl Scene {
@@ -142,6 +162,33 @@ impl Scene {
     /// path is taken relative to `origin`'s folder.
     pub fn parse(text: &str, origin: &Path) -> Result<Scene, Error> {
         parse_scene(text, origin)
+    }
+
+    /// The TOML document the scene was parsed from (comments dropped,
+    /// defaults not filled in).
+    pub fn document(&self) -> &toml::Table {
+        &self.document
+    }
+
+    /// The scene as TOML text: its document, which parses back to this
+    /// scene when read from the same folder (`coverage.initial` is relative
+    /// to it). Floats are written in the shortest form that reads back to
+    /// the same bits.
+    pub fn to_toml(&self) -> String {
+        // A table of TOML values always serializes.
+        toml::to_string(&self.document).unwrap_or_default()
+    }
+
+    /// This scene with the dotted keys of `overrides` set (`planner.u_max`,
+    /// `agent_defaults.gamma`, `agents.1.gamma`: agents and array elements
+    /// count from 1), then validated again as a whole. An error names the
+    /// scene and the key that does not exist or whose value is invalid; see
+    /// [`overrides`].
+    pub fn with_overrides<K: AsRef<str>>(
+        &self,
+        overrides: &[(K, toml::Value)],
+    ) -> Result<Scene, Error> {
+        overrides::apply(self, overrides)
     }
 
     /// Subdomain edge in voxels.

@@ -100,15 +100,28 @@ fn toml_error(file: &Path, text: &str, e: &toml::de::Error, key: &str) -> Error 
     Error::input(file, if key.is_empty() { "-" } else { key }, msg)
 }
 
-/// Parse and validate scene text read from `file`.
-pub fn parse_scene(text: &str, file: &Path) -> Result<Scene, Error> {
+/// Deserialize TOML `text` read from `file` into `T` (a schema with
+/// `deny_unknown_fields`): an error names the file, the dotted key and the
+/// line. Scene files and sweep files are read this way.
+pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &Path) -> Result<T, Error> {
     let de = toml::de::Deserializer::parse(text).map_err(|e| toml_error(file, text, &e, ""))?;
-    let raw: SceneFile = serde_path_to_error::deserialize(de).map_err(|e| {
+    serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
         let key = if key == "." { String::new() } else { key };
         toml_error(file, text, e.inner(), &key)
-    })?;
-    resolve(raw, file)
+    })
+}
+
+/// Parse and validate scene text read from `file`.
+pub fn parse_scene(text: &str, file: &Path) -> Result<Scene, Error> {
+    let raw: SceneFile = parse_toml(text, file)?;
+    let mut scene = resolve(raw, file)?;
+    // The same text read as plain TOML; it parsed above, so this cannot fail
+    // but for a message.
+    scene.document = text
+        .parse::<toml::Table>()
+        .map_err(|e| toml_error(file, text, &e, ""))?;
+    Ok(scene)
 }
 
 fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
@@ -342,6 +355,7 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         time,
         planner,
         agents,
+        document: toml::Table::new(),
     })
 }
 
