@@ -33,13 +33,14 @@ class Scene:
     def from_toml(text: str, origin: str = "<string>") -> Scene:
         """Parse and validate scene TOML text; ``origin`` names it in errors."""
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scene:
-        """A new scene with dotted-key overrides (``"planner.u_max"``,
-        ``"agents.1.gamma"`` with indices from 0, ``"agent_defaults.range"``);
-        ``None`` removes a key. Validated again; ``InputError`` names the key."""
+        """A new scene with the dotted-key overrides of sweep files
+        (``"planner.u_max"``, ``"agent_defaults.range"``, ``"agents.1.gamma"``:
+        agents and elements number from 1, so ``agents.1`` is ``uav_0``).
+        Validated again; ``InputError`` names the override's key."""
     def to_toml(self) -> str:
-        """The scene as TOML text (the file's own while unchanged)."""
+        """The scene's document as TOML text (comments dropped, numbers exact)."""
     def get(self, key: str) -> Any:
-        """The value the document sets at a dotted key, or ``None``."""
+        """The value the document sets at a dotted key (numbers from 1), or ``None``."""
     def to_dict(self) -> Dict[str, Any]:
         """The resolved scene (defaults applied, angles in radians)."""
     @property

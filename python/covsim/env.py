@@ -282,7 +282,7 @@ class CoverageEnv(ParallelEnv):
             order = np.argsort(dist, axis=1, kind="stable")[:, :k]
             rows = np.arange(n)[:, None]
             near = d[rows, order]  # (n, k, 3), world frame
-            body = np.einsum("nji,nkj->nki", rot, near) / self._range[:, None, None]
+            body = np.matmul(near, rot) / self._range[:, None, None]  # R^T d, row-wise
             flag = (dist[rows, order] <= self._range[:, None]).astype(np.float64)
             obs[:, sl["neighbours"]] = np.concatenate([body, flag[:, :, None]], axis=2).reshape(n, 4 * k)
         obs[:, sl["patch"]] = sim.patches(self.patch).reshape(n, -1)
@@ -308,7 +308,7 @@ class CoverageEnv(ParallelEnv):
         n = len(base)
         # Degrees as the file writes them (no round trip through radians).
         atts = [
-            [float(x) for x in (self.base_scene.get(f"agents.{i}.attitude_deg") or [0.0, 0.0, 0.0])]
+            [float(x) for x in (self.base_scene.get(f"agents.{i + 1}.attitude_deg") or [0.0, 0.0, 0.0])]
             for i in range(n)
         ]
         yaw = np.array([a[2] for a in atts])
@@ -335,6 +335,7 @@ class CoverageEnv(ParallelEnv):
         new_yaw = (yaw + rng.normal(0.0, self.yaw_sigma_deg, n) + 180.0) % 360.0 - 180.0
         overrides: Dict[str, Any] = {}
         for i in range(n):
-            overrides[f"agents.{i}.position"] = [float(x) for x in pos[i]]
-            overrides[f"agents.{i}.attitude_deg"] = [atts[i][0], atts[i][1], float(new_yaw[i])]
+            # Dotted keys number agents from 1 (uav_0 is agents.1).
+            overrides[f"agents.{i + 1}.position"] = [float(x) for x in pos[i]]
+            overrides[f"agents.{i + 1}.attitude_deg"] = [atts[i][0], atts[i][1], float(new_yaw[i])]
         return self.base_scene.with_overrides(overrides)

@@ -110,7 +110,7 @@ pub fn to_toml(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         let mut a = Vec::new();
         for (i, x) in v.try_iter()?.enumerate() {
             let x = x?;
-            let sub = format!("{key}[{i}]");
+            let sub = format!("{key}.{}", i + 1);
             if x.is_none() {
                 return Err(bad_arg(py, &sub, "None is not a TOML value"));
             }

@@ -1,11 +1,11 @@
-//! `covsim.Scene`: a scene as written (its TOML document) and its validated
-//! form. Overrides edit the document with the dotted keys of the sweep
-//! files (`covsim::scene::overrides`) and validate it again, so a scene
-//! from Python is always one that `covsim check` accepts.
+//! `covsim.Scene`: a validated scene, which keeps the TOML document it was
+//! read from. Overrides edit that document with the dotted keys of the
+//! sweep files (`covsim::scene::overrides`) and validate it again, so a
+//! scene from Python is always one that `covsim check` accepts.
 
 use std::path::{Path, PathBuf};
 
-use covsim::scene::{Scene, SceneDoc};
+use covsim::scene::Scene;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping};
 
@@ -19,15 +19,25 @@ use crate::convert::{bad_arg, json_to_py, to_py, to_toml, toml_to_py};
 #[pyclass(name = "Scene", module = "covsim", frozen)]
 #[derive(Clone)]
 pub struct PyScene {
-    pub doc: SceneDoc,
     pub scene: Scene,
 }
 
-impl PyScene {
-    fn from_doc(py: Python<'_>, doc: SceneDoc) -> PyResult<PyScene> {
-        let scene = doc.scene().map_err(|e| to_py(py, e))?;
-        Ok(PyScene { doc, scene })
+/// The value at dotted `key` of a TOML document (numbers select array
+/// elements from 1, as in `covsim::scene::overrides`).
+fn lookup<'a>(doc: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let mut segs = key.split('.');
+    let mut cur = doc.get(segs.next()?)?;
+    for seg in segs {
+        cur = match cur {
+            toml::Value::Table(t) => t.get(seg)?,
+            toml::Value::Array(a) => {
+                let n: usize = seg.parse().ok()?;
+                a.get(n.checked_sub(1)?)?
+            }
+            _ => return None,
+        };
     }
+    Some(cur)
 }
 
 #[pymethods]
@@ -37,8 +47,8 @@ impl PyScene {
     /// naming the file and the key, as ``covsim check`` does.
     #[staticmethod]
     fn from_file(py: Python<'_>, path: PathBuf) -> PyResult<PyScene> {
-        let doc = SceneDoc::load(&path).map_err(|e| to_py(py, e))?;
-        PyScene::from_doc(py, doc)
+        let scene = Scene::load(&path).map_err(|e| to_py(py, e))?;
+        Ok(PyScene { scene })
     }
 
     /// Parse and validate scene TOML text. ``origin`` names the text in
@@ -46,17 +56,18 @@ impl PyScene {
     #[staticmethod]
     #[pyo3(signature = (text, origin = "<string>"))]
     fn from_toml(py: Python<'_>, text: &str, origin: &str) -> PyResult<PyScene> {
-        let doc = SceneDoc::parse(text, Path::new(origin)).map_err(|e| to_py(py, e))?;
-        PyScene::from_doc(py, doc)
+        let scene = Scene::parse(text, Path::new(origin)).map_err(|e| to_py(py, e))?;
+        Ok(PyScene { scene })
     }
 
-    /// A new scene with ``overrides`` applied in order: a mapping from
-    /// dotted keys (``"planner.u_max"``, ``"agents.1.gamma"`` — indices from
-    /// 0 —, ``"agent_defaults.range"``) to values (numbers, strings, lists,
-    /// numpy arrays, dicts for whole tables). ``None`` removes a key, so that
-    /// its default (or ``agent_defaults``) applies. Keys ending in ``_deg``
+    /// A new scene with ``overrides`` applied in order: a mapping from the
+    /// dotted keys of sweep files (``"planner.u_max"``,
+    /// ``"agent_defaults.range"``, ``"agents.1.gamma"``; numbers select
+    /// agents and array elements from 1, as the paper numbers agents and
+    /// ``γ1..γ5``: ``agents.1`` is ``uav_0``) to values (numbers, strings,
+    /// lists, numpy arrays, dicts for whole tables). Keys ending in ``_deg``
     /// take degrees, as in the file. The result is validated again; an
-    /// invalid key or value raises ``InputError`` naming the key.
+    /// invalid key or value raises ``InputError`` naming the override's key.
     fn with_overrides(&self, overrides: &Bound<'_, PyAny>) -> PyResult<PyScene> {
         let py = overrides.py();
         let map = overrides.cast::<PyMapping>().map_err(|_| {
@@ -71,28 +82,31 @@ impl PyScene {
             let (k, v): (String, Bound<'_, PyAny>) = item?.extract().map_err(|_| {
                 bad_arg(py, "overrides", "keys must be strings (dotted scene keys)")
             })?;
-            let val = if v.is_none() {
-                None
-            } else {
-                Some(to_toml(&k, &v)?)
-            };
+            if v.is_none() {
+                return Err(bad_arg(
+                    py,
+                    &k,
+                    "None is not a TOML value (an override sets a value; a key cannot be removed)",
+                ));
+            }
+            let val = to_toml(&k, &v)?;
             list.push((k, val));
         }
-        let (doc, scene) = self.doc.with_overrides(&list).map_err(|e| to_py(py, e))?;
-        Ok(PyScene { doc, scene })
+        let scene = self.scene.with_overrides(&list).map_err(|e| to_py(py, e))?;
+        Ok(PyScene { scene })
     }
 
-    /// The scene as TOML text: the file's own text while no override changed
-    /// it, else the document with the overrides (comments dropped, numbers
-    /// exact). ``Scene.from_toml(s.to_toml(), origin)`` gives the same scene.
+    /// The scene as TOML text: its document with any overrides (comments
+    /// dropped, every number exact). ``Scene.from_toml(s.to_toml(), origin)``
+    /// gives the same scene, and ``covsim run`` of that text the same run.
     fn to_toml(&self) -> String {
-        self.doc.to_toml()
+        self.scene.to_toml()
     }
 
-    /// The value the document sets at a dotted key (``None`` where the file
-    /// leaves it to its default).
+    /// The value the document sets at a dotted key (numbers from 1), or
+    /// ``None`` where the file leaves it to its default.
     fn get<'py>(&self, py: Python<'py>, key: &str) -> PyResult<Bound<'py, PyAny>> {
-        match self.doc.get(key) {
+        match lookup(self.scene.document(), key) {
             Some(v) => toml_to_py(py, v),
             None => Ok(py.None().into_bound(py)),
         }

@@ -35,9 +35,10 @@ def test_overrides_change_exactly_the_keys_named():
     s = base.with_overrides(
         {
             "planner.u_max": 1.0,
-            "agents.1.gamma": [1e-4, 0, 0, 0, 0],
+            "agents.2.gamma": [1e-4, 0, 0, 0, 0],  # agents number from 1
             "time.t_max": 2000,  # an int where the schema wants a float
-            "agents.2.attitude_deg": np.array([0.0, 10.0, 45.0]),
+            "agents.3.attitude_deg": np.array([0.0, 10.0, 45.0]),
+            "agents.1.position.3": 40.0,  # and so do elements: z
         }
     )
     d = changed(base, s)
@@ -47,34 +48,36 @@ def test_overrides_change_exactly_the_keys_named():
         "time.t_max": (30000.0, 2000.0),
         "agents.2.attitude.1": (0.0, math.radians(10.0)),
         "agents.2.attitude.2": (0.0, math.radians(45.0)),
+        "agents.0.position.2": (50.0, 40.0),
     }
     assert s.t_max == 2000.0
-    assert s.get("agents.1.gamma") == [1e-4, 0, 0, 0, 0]
+    assert s.get("agents.2.gamma") == [1e-4, 0, 0, 0, 0]
+    assert s.get("agents.1.position.3") == 40.0 and s.get("agents.9") is None
     assert base.get("planner.u_max") == 2.0  # scenes are values: base unchanged
     # The overridden scene written out and read back is the same scene.
     again = covsim.Scene.from_toml(s.to_toml(), origin=str(SCENES / "paper-control.toml"))
     assert again == s and changed(s, again) == {}
-    # Unchanged, to_toml is the file itself, comments and all.
-    assert base.to_toml() == (SCENES / "paper-control.toml").read_text()
+    # Unchanged, to_toml reads back as the file's scene.
+    assert covsim.Scene.from_toml(base.to_toml(), origin=base.source) == base
 
 
-def test_agent_defaults_and_removal():
+def test_agent_defaults_reach_the_agents_that_do_not_set_the_key():
     base = covsim.Scene.from_file(SCENES / "quick.toml")
     s = base.with_overrides({"agent_defaults.range": 6.5})
     assert changed(base, s) == {"agents.0.range": (6.0, 6.5), "agents.1.range": (6.0, 6.5)}
-    # An agent's own key wins over the default; None removes it again.
-    t = s.with_overrides({"agents.1.range": 7.0})
+    # An agent's own key wins over the default.
+    t = s.with_overrides({"agents.2.range": 7.0})
     assert changed(s, t) == {"agents.1.range": (6.5, 7.0)}
-    u = t.with_overrides({"agents.1.range": None})
-    assert u == s
-    # A table created on the way: quick.toml sets no [time] stall key.
+    t2 = base.with_overrides({"agents.2.range": 7.0, "agent_defaults.range": 6.5})
+    assert t2 == t
+    # A key the file leaves to its default.
     v = base.with_overrides({"planner.stall_time": 12.0})
     assert changed(base, v) == {"planner.stall_time": (10.0, 12.0)}
 
 
 def test_an_overridden_scene_runs_as_its_file_does(covsim_bin, tmp_path):
     s = covsim.Scene.from_file(SCENES / "quick.toml").with_overrides(
-        {"agents.0.gamma": [1e-3, 0, 0, 0, 0], "planner.u_max": 1.5}
+        {"agents.1.gamma": [1e-3, 0, 0, 0, 0], "planner.u_max": 1.5}
     )
     path = tmp_path / "over.toml"
     path.write_text(s.to_toml())
@@ -136,8 +139,12 @@ def test_an_override_error_is_the_cli_s_message_for_that_file(covsim_bin, tmp_pa
     path.write_text(QUICK)
     with pytest.raises(ValueError) as e:
         covsim.Scene.from_file(path).with_overrides({"planner.u_max": -1.0})
-    assert "error: " + str(e.value) == want
+    # The file's message, blamed on the override (as sweep files are).
+    assert "error: " + str(e.value) == want + " (set to -1.0)"
     assert e.value.key == "planner.u_max"
+    with pytest.raises(ValueError) as e:
+        covsim.Scene.from_file(path).with_overrides({"agents.2.gains": [0.1]})
+    assert str(e.value) == f"{path}: agents.2.gains: expected 5 numbers, got 1 (set to [0.1])"
 
 
 OVERRIDE_ERRORS = [
@@ -145,18 +152,20 @@ OVERRIDE_ERRORS = [
     ({"planner.u_max": float("nan")}, "planner.u_max"),
     ({"planner.u_max": -2}, "planner.u_max"),
     ({"planner.u_maxx": 1.0}, "planner.u_maxx"),
-    ({"agents.0.position": [1.0, 2.0]}, "agents[0].position"),
-    ({"agents.0.position": [1e6, 0.0, 0.0]}, "agents[0].position"),
-    ({"agents.0.position": None}, "agents[0].position"),
+    ({"agents.1.position": [1.0, 2.0]}, "agents.1.position"),
+    ({"agents.1.position": [1e6, 0.0, 0.0]}, "agents.1.position"),
+    ({"agents.1.position.3": 1e6}, "agents.1.position.3"),
+    ({"agents.1.position": None}, "agents.1.position"),
     ({"agents.9.range": 1.0}, "agents.9.range"),
+    ({"agents.0.range": 1.0}, "agents.0.range"),
     ({"agents.x.range": 1.0}, "agents.x.range"),
     ({"seed.x": 1}, "seed.x"),
     ({"seed": 2**70}, "seed"),
     ({"seed": -1}, "seed"),
-    ({"time": {"dt": -1.0}}, "time.dt"),
+    ({"time": {"dt": -1.0}}, "time"),
     ({"planner..u_max": 1.0}, "planner..u_max"),
     ({"": 1.0}, ""),
-    ({"agents.0.gamma": [1.0, None, 0, 0, 0]}, "agents.0.gamma[1]"),
+    ({"agents.1.gamma": [1.0, None, 0, 0, 0]}, "agents.1.gamma.2"),
     ({3: 1.0}, "overrides"),
 ]
 

@@ -85,7 +85,7 @@ def test_a_run_to_full_coverage_and_its_summary(covsim_bin, tmp_path):
 def test_weighted_effort_and_local_terms_are_the_model_s():
     # gamma on agent 0 only: its weighted effort is gamma . |command| integrated.
     g = [1e-3, 2e-3, 3e-3, 4e-3, 5e-3]
-    sc = covsim.Scene.from_file(SCENES / "quick.toml").with_overrides({"agents.0.gamma": g})
+    sc = covsim.Scene.from_file(SCENES / "quick.toml").with_overrides({"agents.1.gamma": g})
     sim = covsim.Simulation(sc)
     dt = sc.dt
     want = np.zeros(2)
