@@ -490,8 +490,9 @@ impl PySimulation {
     /// frame (eq. 1); a body vector ``b`` is ``R @ b`` in the world.
     fn rotations<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f64>> {
         let ag = self.inner.sim.agents();
-        let r: Vec<[[f64; 3]; 3]> = ag.iter().map(|a| r1(a.att)).collect();
-        Array3::from_shape_fn((ag.len(), 3, 3), |(i, j, k)| r[i][j][k]).into_pyarray(py)
+        let r: Vec<glam::DMat3> = ag.iter().map(|a| r1(a.att)).collect();
+        // Row j, column k of agent i's matrix.
+        Array3::from_shape_fn((ag.len(), 3, 3), |(i, j, k)| r[i].col(k)[j]).into_pyarray(py)
     }
 
     /// ``(N, 7)``: ``ê, a0, a1 … a5`` of every agent at the last decision

@@ -1,10 +1,11 @@
 //! What `Simulation.patches` and `Simulation.render_slice` compute from a
 //! simulation's state, apart from the Python wrapping.
 
-use covsim::model::kinematics::{mat_vec, r1};
+use covsim::model::kinematics::r1;
 use covsim::sim::simulation::Simulation;
 use covsim::viz::rundir::GridInfo;
 use covsim::viz::slice::{RenderOptions, SliceAgent};
+use glam::DVec3;
 
 /// The flat voxel index of every patch sample, agent by agent, body axes
 /// x, y, z nested in that order (`None` outside the domain): `k³` cell
@@ -21,7 +22,7 @@ pub fn patch_indices(sim: &Simulation, k: usize, extent: Option<f64>) -> Vec<Opt
         for ix in 0..k {
             for iy in 0..k {
                 for iz in 0..k {
-                    let o = mat_vec(&rot, [c(ix), c(iy), c(iz)]);
+                    let o = rot * DVec3::new(c(ix), c(iy), c(iz));
                     let w = [a.p[0] + o[0], a.p[1] + o[1], a.p[2] + o[2]];
                     let mut v = [0usize; 3];
                     let mut inside = true;
