@@ -4,7 +4,9 @@
    identical simulations step the same instants, one with ``step(n)`` (the
    loop in Rust: the step's Rust time) and one with ``n`` calls of
    ``step()`` from Python; chunks alternate between them, and the overhead
-   is the extra time of the calls over the Rust time.
+   is the extra time of the calls over the Rust time. On a shared machine
+   that difference is within the noise, so the cost of a call that does no
+   work (a stopped run) is measured too.
 2. ``CoverageEnv`` steps per second for 3 agents (``paper-control``) and 64
    agents (``swarm-64``), with random actions (``controller="none"``) and with
    the paper's automaton (``controller="paper"``), next to the bare
@@ -54,6 +56,19 @@ def overhead(chunks: int, n: int) -> dict:
     }
 
 
+def call_cost(calls: int = 200_000) -> float:
+    """Seconds per ``step()`` call that does no simulation work: a run already
+    stopped at its horizon still crosses the boundary, releases and re-takes
+    the GIL and returns its stop reason."""
+    sim = covsim.Simulation(SCENES / "quick.toml")
+    sim.run(t_max=0.1)
+    step = sim.step
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        step()
+    return (time.perf_counter() - t0) / calls
+
+
 def env_rate(scene: str, controller: str, steps: int, seed: int = 0) -> float:
     env = CoverageEnv(SCENES / scene, controller=controller)
     env.reset(seed=seed)
@@ -87,6 +102,11 @@ def main() -> None:
     print(
         f"  Python overhead per step():    {100 * o['overhead_total']:+.2f} % of the Rust time"
         f" (median over chunks {100 * o['overhead_median_chunk']:+.2f} %)"
+    )
+    c = call_cost()
+    print(
+        f"  cost of one step() call alone: {1e6 * c:8.2f} us"
+        f" = {100 * c / (1e-6 * o['rust_us_per_step']):.2f} % of the Rust step"
     )
     n3, n64 = (int(x) for x in args.env_steps.split(","))
     print()
