@@ -2,8 +2,8 @@
 //! simulation's state, apart from the Python wrapping.
 
 use covsim::model::kinematics::r1;
+use covsim::output::summary::GridSummary;
 use covsim::sim::simulation::Simulation;
-use covsim::viz::rundir::GridInfo;
 use covsim::viz::slice::{RenderOptions, SliceAgent};
 use glam::DVec3;
 
@@ -63,10 +63,10 @@ pub fn slice_inputs(
     width: u32,
     height: u32,
     vmax: Option<f64>,
-) -> (GridInfo, Vec<SliceAgent>, RenderOptions) {
+) -> (GridSummary, Vec<SliceAgent>, RenderOptions) {
     let sc = sim.scene();
     let g = sc.domain.grid();
-    let grid = GridInfo {
+    let grid = GridSummary {
         min: g.min,
         voxel: g.h,
         shape: [g.n[2], g.n[1], g.n[0]],
