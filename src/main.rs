@@ -113,6 +113,8 @@ enum Command {
         #[arg(long, default_value = "docs/convergence.md")]
         out: PathBuf,
     },
+    /// Animate a run's snapshots (a slice, or --view 3d) into a GIF, or an MP4 through ffmpeg.
+    Animate(covsim::viz::cli_render::AnimateArgs),
     /// Plot a run: RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png.
     Plot(covsim::viz::cli::PlotArgs),
     /// Overlay the error and effort curves of several runs; print a table.
@@ -617,6 +619,7 @@ fn main() -> ExitCode {
         Command::Plot(a) => covsim::viz::cli::plot(&a).map(|_| ExitCode::SUCCESS),
         Command::Compare(a) => covsim::viz::cli::compare(&a).map(|_| ExitCode::SUCCESS),
         Command::Render(a) => covsim::viz::cli::render(&a).map(|_| ExitCode::SUCCESS),
+        Command::Animate(a) => covsim::viz::cli_render::animate(&a).map(|_| ExitCode::SUCCESS),
         Command::Report(a) => covsim::viz::cli::report(&a).map(|_| ExitCode::SUCCESS),
     };
     match res {

@@ -1,7 +1,9 @@
 //! Every kernel source (sensing.wgsl and common.wgsl prepended, field bindings
 //! generated for 1, 3 and 8 chunks) parses and validates with naga; the WGSL
 //! records have the sizes and member offsets of their `#[repr(C)]` twins in
-//! `src/field/gpu/layout.rs`. No GPU needed.
+//! `src/field/gpu/layout.rs`. The render shaders (`render3d.wgsl`,
+//! `slice.wgsl`) likewise, against `src/viz/render3d/gpu.rs` and
+//! `src/viz/gpu_slice.rs`. No GPU needed.
 
 use std::mem::size_of;
 
@@ -255,4 +257,77 @@ fn records_match_their_rust_twins() {
     assert_eq!(std::mem::offset_of!(AgentRec, frac), 80);
     assert_eq!(std::mem::offset_of!(OrientParams, n_balls), 140);
     assert_eq!(std::mem::offset_of!(GridUniform, c_up), 44);
+}
+
+#[test]
+fn render_shaders_validate_and_match_their_records() {
+    use covsim::viz::gpu_slice::{SliceParams, SLICE_WGSL};
+    use covsim::viz::render3d::gpu::{SphereRec, ViewUniform, RENDER3D_WGSL};
+    use std::mem::offset_of;
+    let r3 = validate(RENDER3D_WGSL, "render3d.wgsl");
+    let sl = validate(SLICE_WGSL, "slice.wgsl");
+    for (m, entry) in [(&r3, "render3d"), (&sl, "slice")] {
+        let ep = m
+            .entry_points
+            .iter()
+            .find(|e| e.name == entry)
+            .unwrap_or_else(|| panic!("no entry point {entry}"));
+        assert_eq!(ep.stage, naga::ShaderStage::Compute);
+        assert_eq!(ep.workgroup_size, [8, 8, 1], "{entry}");
+    }
+    let view: Vec<(&str, usize)> = vec![
+        ("eye", offset_of!(ViewUniform, eye)),
+        ("f", offset_of!(ViewUniform, f)),
+        ("right", offset_of!(ViewUniform, right)),
+        ("cx", offset_of!(ViewUniform, cx)),
+        ("up", offset_of!(ViewUniform, up)),
+        ("cy", offset_of!(ViewUniform, cy)),
+        ("fwd", offset_of!(ViewUniform, fwd)),
+        ("density", offset_of!(ViewUniform, density)),
+        ("box_min", offset_of!(ViewUniform, box_min)),
+        ("surface_alpha", offset_of!(ViewUniform, surface_alpha)),
+        ("voxel", offset_of!(ViewUniform, voxel)),
+        ("n_spheres", offset_of!(ViewUniform, n_spheres)),
+        ("n", offset_of!(ViewUniform, n)),
+        ("width", offset_of!(ViewUniform, width)),
+        ("bricks", offset_of!(ViewUniform, bricks)),
+        ("height", offset_of!(ViewUniform, height)),
+        ("light", offset_of!(ViewUniform, light)),
+        ("vmax_frac", offset_of!(ViewUniform, vmax_frac)),
+        ("background", offset_of!(ViewUniform, background)),
+    ];
+    let sphere: Vec<(&str, usize)> = vec![
+        ("centre", offset_of!(SphereRec, centre)),
+        ("radius", offset_of!(SphereRec, radius)),
+        ("colour", offset_of!(SphereRec, colour)),
+    ];
+    let params: Vec<(&str, usize)> = vec![
+        ("pw", offset_of!(SliceParams, pw)),
+        ("ph", offset_of!(SliceParams, ph)),
+        ("nu", offset_of!(SliceParams, nu)),
+        ("vmax", offset_of!(SliceParams, vmax)),
+    ];
+    let cases: [Case; 3] = [
+        (&r3, "View", size_of::<ViewUniform>(), &view),
+        (&r3, "Sphere", size_of::<SphereRec>(), &sphere),
+        (&sl, "SliceParams", size_of::<SliceParams>(), &params),
+    ];
+    for (m, name, rust_size, offsets) in cases {
+        let (size, members) = wgsl_layout(m, name);
+        assert_eq!(size as usize, rust_size, "size of {name}");
+        assert_eq!(members.len(), offsets.len(), "members of {name}");
+        for &(field, off) in offsets {
+            let got = members
+                .iter()
+                .find(|(n, _)| n == field)
+                .unwrap_or_else(|| panic!("{name} has no member {field}"));
+            assert_eq!(got.1 as usize, off, "offset of {name}.{field}");
+        }
+    }
+    // The sizes the shaders see, written out.
+    assert_eq!(size_of::<ViewUniform>(), 160);
+    assert_eq!(size_of::<SphereRec>(), 32);
+    assert_eq!(size_of::<SliceParams>(), 16);
+    assert_eq!(covsim::viz::render3d::volume::BRICK, 8);
+    assert!(RENDER3D_WGSL.contains("const BRICK: u32 = 8u;"));
 }

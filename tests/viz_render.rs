@@ -21,13 +21,9 @@ fn grid() -> GridSummary {
 
 fn args(dir: &std::path::Path, axis: AxisArg, at: f64) -> RenderArgs {
     RenderArgs {
-        run_dir: dir.to_path_buf(),
-        axis,
-        at,
-        out: None,
-        frames: false,
-        vmax: None,
-        size: "1200x800".into(),
+        axis: Some(axis),
+        at: Some(at),
+        ..RenderArgs::new(dir)
     }
 }
 

@@ -57,19 +57,20 @@ impl From<AxisArg> for Axis {
     }
 }
 
-/// `covsim render RUN_DIR --axis x|y|z --at METRES`: a slice of Q.
+/// `covsim render RUN_DIR --axis x|y|z --at METRES`: a slice of Q;
+/// `--view 3d`: the 3-D view.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RenderArgs {
     /// Run directory written by `covsim run`.
     pub run_dir: PathBuf,
-    /// Normal of the slice plane.
+    /// Normal of the slice plane (slices).
     #[arg(long, value_enum)]
-    pub axis: AxisArg,
+    pub axis: Option<AxisArg>,
     /// Coordinate of the plane along --axis, m (the nearest voxel layer is shown).
     #[arg(long, allow_negative_numbers = true)]
-    pub at: f64,
-    /// Output PNG (default RUN_DIR/slice_AXIS_AT.png); with --frames, the
-    /// frames folder (default RUN_DIR/frames).
+    pub at: Option<f64>,
+    /// Output PNG (default RUN_DIR/slice_AXIS_AT.png or RUN_DIR/view3d.png);
+    /// with --frames, the frames folder (default RUN_DIR/frames or RUN_DIR/frames3d).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Render every snapshot in RUN_DIR/snapshots/ as frames/frame_0000.png, …
@@ -81,6 +82,68 @@ pub struct RenderArgs {
     /// Picture size WIDTHxHEIGHT in pixels.
     #[arg(long, default_value = "1200x800")]
     pub size: String,
+    /// What to draw: a 2-D slice (needs --axis and --at) or the 3-D view (needs a GPU adapter).
+    #[arg(long, value_enum, default_value_t = ViewArg::Slice)]
+    pub view: ViewArg,
+    /// 3-D camera: azimuth and elevation in degrees, distance from the domain's
+    /// centre in metres (default: a 3/4 view that shows the whole domain).
+    #[arg(long, value_name = "AZ,EL[,DIST]", allow_hyphen_values = true)]
+    pub camera: Option<String>,
+    /// Show the snapshot (or final field) nearest this time, s.
+    #[arg(long, value_name = "T")]
+    pub at_time: Option<f64>,
+    /// Draw the slice's field area on the GPU (the rest stays on the CPU).
+    #[arg(long)]
+    pub gpu: bool,
+    /// Length of the agents' trails in the 3-D view, s.
+    #[arg(long, default_value_t = 300.0)]
+    pub trail: f64,
+    /// Rays of the 3-D view: one per pixel, or one per 2 × 2 pixels
+    /// (default: full for one picture, half with --frames).
+    #[arg(long, value_enum)]
+    pub rays: Option<crate::viz::cli_render::RaysArg>,
+}
+
+/// What `render` and `animate` draw.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ViewArg {
+    /// A 2-D slice of Q.
+    Slice,
+    /// The 3-D view of the uncovered region.
+    #[value(name = "3d")]
+    ThreeD,
+}
+
+impl RenderArgs {
+    /// The arguments of `covsim render RUN_DIR` with every default (no plane yet).
+    pub fn new(run_dir: impl Into<PathBuf>) -> RenderArgs {
+        RenderArgs {
+            run_dir: run_dir.into(),
+            axis: None,
+            at: None,
+            out: None,
+            frames: false,
+            vmax: None,
+            size: "1200x800".into(),
+            view: ViewArg::Slice,
+            camera: None,
+            at_time: None,
+            gpu: false,
+            trail: 300.0,
+            rays: None,
+        }
+    }
+
+    /// The plane of a slice: `--axis` and `--at`, both required.
+    pub fn plane(&self) -> Result<(Axis, f64), Error> {
+        match (self.axis, self.at) {
+            (Some(a), Some(at)) => Ok((a.into(), at)),
+            _ => Err(Error::Argument {
+                arg: "--axis/--at".into(),
+                msg: "a slice needs both --axis x|y|z and --at METRES (or use --view 3d)".into(),
+            }),
+        }
+    }
 }
 
 /// `covsim report`: regenerate docs/reproduction.md from the paper trials.
@@ -169,7 +232,8 @@ pub fn agents_at(
     Ok(out)
 }
 
-fn default_slice_name(axis: Axis, at: f64) -> String {
+/// `slice_AXIS_AT.png`, the default name of a slice.
+pub fn default_slice_name(axis: Axis, at: f64) -> String {
     format!("slice_{}_{}.png", axis.name(), at)
 }
 
@@ -184,9 +248,12 @@ pub fn render(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
 
 /// [`render`] without printing.
 pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
+    if args.view == ViewArg::ThreeD || args.gpu || args.at_time.is_some() {
+        return crate::viz::cli_render::render_view_files(args);
+    }
     let dir = &args.run_dir;
     let (width, height) = parse_size(&args.size)?;
-    let axis: Axis = args.axis.into();
+    let (axis, at) = args.plane()?;
     let summary = read_summary(dir)?;
     let grid = summary.grid.clone();
     let target = summary.target;
@@ -202,14 +269,14 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
     };
     if !args.frames {
         let field = read_field(dir, Some(&grid))?;
-        let slice = extract_slice(&field, &grid, axis, args.at)?;
+        let slice = extract_slice(&field, &grid, axis, at)?;
         let agents = agents_at(&summary, &traj, None)?;
         opts.time = Some(summary.sim_time);
         let img = render_slice(&slice, &agents, &opts)?;
         let out = args
             .out
             .clone()
-            .unwrap_or_else(|| dir.join(default_slice_name(axis, args.at)));
+            .unwrap_or_else(|| dir.join(default_slice_name(axis, at)));
         save_rgba(&out, &img.image)?;
         return Ok(vec![out]);
     }
@@ -236,7 +303,7 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
                 ),
             ));
         }
-        let slice = extract_slice(&field, &grid, axis, args.at)?;
+        let slice = extract_slice(&field, &grid, axis, at)?;
         let agents = agents_at(&summary, &traj, Some(snap.t))?;
         opts.time = Some(snap.t);
         let img = render_slice(&slice, &agents, &opts)?;

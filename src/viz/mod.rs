@@ -11,16 +11,27 @@
 //! - [`report`]: `covsim report` → `docs/reproduction.md` next to the paper's table.
 //! - [`cli`]: the clap arguments and entry points of the four subcommands.
 //! - [`font`]: the embedded DejaVu Sans; [`draw`]: shared drawing helpers.
+//! - [`render3d`]: the 3-D view, ray-marched on the GPU (`render --view 3d`);
+//!   [`gpu_slice`]: slices with the field area drawn on the GPU (`--gpu`);
+//!   [`gpu`]: the wgpu plumbing both share; [`frames`]: which field a picture
+//!   shows and how it is drawn; [`animate`]: GIF/MP4 (`covsim animate`);
+//!   [`cli_render`]: their command-line entry points.
 //!
 //! Called by the simulation: [`write_snapshot`] (`--snapshot-every`) and
 //! [`write_vti`] (`--export vti`).
 
+pub mod animate;
 pub mod cli;
+pub mod cli_render;
 pub mod colormap;
 pub mod compare;
 pub mod draw;
 pub mod font;
+pub mod frames;
+pub mod gpu;
+pub mod gpu_slice;
 pub mod plots;
+pub mod render3d;
 pub mod report;
 pub mod rundir;
 pub mod slice;

@@ -137,6 +137,16 @@ impl GpuContext {
         &self.limits
     }
 
+    /// The device, for GPU work outside the fields (the renders of `viz`).
+    pub fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    /// The queue, for GPU work outside the fields (the renders of `viz`).
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+
     /// How many kernel sets (one per chunk plan) this context has compiled.
     pub fn kernel_sets(&self) -> usize {
         self.kernels.lock().map_or(0, |k| k.len())

@@ -64,6 +64,16 @@ const BAR_GAP: u32 = 30;
 const BAR_W: u32 = 28;
 const BAR_RIGHT: u32 = 130;
 
+/// The voxel `(iu, iv)` of `slice` shown at plot pixel `(px, py)` of `lay`:
+/// the one under the pixel's centre. The column index depends on `px` only,
+/// the row index on `py` only (the GPU slice uploads them as two tables).
+pub fn voxel_of_pixel(slice: &Slice, lay: &SliceLayout, px: u32, py: u32) -> (usize, usize) {
+    let (u, v) = lay.world_of(px, py);
+    let iu = (((u - slice.min_uv[0]) / slice.h).floor().max(0.0) as usize).min(slice.nu - 1);
+    let iv = (((v - slice.min_uv[1]) / slice.h).floor().max(0.0) as usize).min(slice.nv - 1);
+    (iu, iv)
+}
+
 /// The layout for a slice of `(width_m, height_m)` in a picture of `w × h` px.
 pub fn layout(slice: &Slice, w: u32, h: u32) -> SliceLayout {
     let [u0, v0] = slice.min_uv;

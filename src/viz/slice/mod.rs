@@ -28,8 +28,8 @@ use crate::error::Error;
 use crate::model::sensing::Sensor;
 use crate::viz::rundir::{GridSummary, Mode};
 
-pub use layout::{layout, SliceLayout};
-pub use render::{render_slice, SliceImage};
+pub use layout::{layout, voxel_of_pixel, SliceLayout};
+pub use render::{render_slice, render_slice_with, SliceImage};
 
 /// The axis normal to the slice plane.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

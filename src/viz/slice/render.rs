@@ -3,7 +3,7 @@
 //! frames, ticks, labels, titles and agent markers are drawn over it with
 //! plotters, in that order.
 
-use super::layout::{footprint_boundary, layout, SliceLayout};
+use super::layout::{footprint_boundary, layout, voxel_of_pixel, SliceLayout};
 use super::{RenderOptions, Slice, SliceAgent};
 use crate::error::Error;
 use crate::viz::colormap::scaled;
@@ -54,6 +54,19 @@ pub fn render_slice(
     agents: &[SliceAgent],
     opts: &RenderOptions,
 ) -> Result<SliceImage, Error> {
+    render_slice_with(slice, agents, opts, None)
+}
+
+/// [`render_slice`] with the plot area's pixels given (`field`: RGB, row by
+/// row, `plot[2] × plot[3]` of [`layout`]), as the GPU slice
+/// (`viz::gpu_slice`) draws them; `None` paints them here. Everything else
+/// is drawn over them here.
+pub fn render_slice_with(
+    slice: &Slice,
+    agents: &[SliceAgent],
+    opts: &RenderOptions,
+    field: Option<&[u8]>,
+) -> Result<SliceImage, Error> {
     let (w, h) = (opts.width, opts.height);
     if w < 400 || h < 300 {
         return Err(Error::Argument {
@@ -81,7 +94,10 @@ pub fn render_slice(
         w,
         h,
     };
-    paint_field(&mut canvas, slice, &lay, opts.vmax);
+    match field {
+        Some(rgb) => copy_field(&mut canvas, &lay, rgb)?,
+        None => paint_field(&mut canvas, slice, &lay, opts.vmax),
+    }
     paint_colorbar(&mut canvas, &lay, opts.vmax);
     paint_outlines(&mut canvas, slice, &lay, &near);
     {
@@ -110,14 +126,27 @@ fn paint_field(canvas: &mut Canvas, slice: &Slice, lay: &SliceLayout, vmax: f64)
     let [px0, py0, pw, ph] = lay.plot;
     for py in py0..py0 + ph {
         for px in px0..px0 + pw {
-            let (u, v) = lay.world_of(px, py);
-            let iu =
-                (((u - slice.min_uv[0]) / slice.h).floor().max(0.0) as usize).min(slice.nu - 1);
-            let iv =
-                (((v - slice.min_uv[1]) / slice.h).floor().max(0.0) as usize).min(slice.nv - 1);
+            let (iu, iv) = voxel_of_pixel(slice, lay, px, py);
             canvas.put(px as i64, py as i64, scaled(slice.at(iu, iv) as f64, vmax));
         }
     }
+}
+
+/// The plot area drawn elsewhere (RGB, row by row).
+fn copy_field(canvas: &mut Canvas, lay: &SliceLayout, rgb: &[u8]) -> Result<(), Error> {
+    let [px0, py0, pw, ph] = lay.plot;
+    if rgb.len() != 3 * (pw * ph) as usize {
+        return Err(Error::Other(format!(
+            "the field area has {} bytes, the plot {pw}x{ph} needs {}",
+            rgb.len(),
+            3 * pw * ph
+        )));
+    }
+    for (row, line) in rgb.chunks(3 * pw as usize).enumerate() {
+        let i = 3 * ((py0 as usize + row) * canvas.w as usize + px0 as usize);
+        canvas.buf[i..i + line.len()].copy_from_slice(line);
+    }
+    Ok(())
 }
 
 /// The colour bar, top = `vmax`.
