@@ -15,7 +15,8 @@
 //!   [`gpu_slice`]: slices with the field area drawn on the GPU (`--gpu`);
 //!   [`gpu`]: the wgpu plumbing both share; [`frames`]: which field a picture
 //!   shows and how it is drawn; [`animate`]: GIF/MP4 (`covsim animate`);
-//!   [`cli_render`]: their command-line entry points.
+//!   [`cli_render`]: their command-line entry points; [`report3d`]: the
+//!   report's 3-D views of the control trial.
 //!
 //! Called by the simulation: [`write_snapshot`] (`--snapshot-every`) and
 //! [`write_vti`] (`--export vti`).
@@ -33,6 +34,7 @@ pub mod gpu_slice;
 pub mod plots;
 pub mod render3d;
 pub mod report;
+pub mod report3d;
 pub mod rundir;
 pub mod slice;
 pub mod study;

@@ -87,8 +87,14 @@ fn rel_change(ours: f64, paper: f64) -> String {
 
 /// The command that makes a trial's run directory.
 pub fn make_command(runs_dir: &Path, key: &str) -> String {
+    // The control trial keeps snapshots for its 3-D views (report3d).
+    let snaps = if key == PAPER[0].key {
+        format!(" --snapshot-every {}", crate::viz::report3d::SNAPSHOT_EVERY)
+    } else {
+        String::new()
+    };
     format!(
-        "covsim run scenes/{key}.toml --out {}",
+        "covsim run scenes/{key}.toml --out {}{snaps}",
         runs_dir.join(key).display()
     )
 }
@@ -207,7 +213,28 @@ pub fn write_report(runs_dir: &Path, out: &Path) -> Result<ReportOutcome, Error>
         outcome.images.push(compare_png.clone());
     }
 
-    let md = render_markdown(runs_dir, out, &runs, &outcome.missing);
+    let views = match runs.first() {
+        Some(Some(_)) => {
+            let key = PAPER[0].key;
+            let v = crate::viz::report3d::write_views(&runs_dir.join(key), key, &img_dir)?;
+            if let crate::viz::report3d::Views3d::Drawn(list) = &v {
+                outcome
+                    .images
+                    .extend(list.iter().map(|(_, _, name)| img_dir.join(name)));
+            }
+            Some(v)
+        }
+        _ => None,
+    };
+    let mut md = render_markdown(runs_dir, out, &runs, &outcome.missing);
+    if let Some(v) = &views {
+        // Before the list of missing runs and the commands that regenerate.
+        let at = md
+            .find("## Missing runs")
+            .or_else(|| md.find("## Regenerate"))
+            .unwrap_or(md.len());
+        md.insert_str(at, &crate::viz::report3d::markdown(v, PAPER[0].label));
+    }
     std::fs::write(out, md).map_err(|e| Error::io(out, e))?;
     Ok(outcome)
 }
