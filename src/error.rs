@@ -24,6 +24,14 @@ pub enum Error {
         /// What is wrong.
         msg: String,
     },
+    /// A run directory is locked by another live process (`output::lock`).
+    #[error("{}: locked by {holder}; another run is writing there (wait for it to end, or choose another directory)", dir.display())]
+    Locked {
+        /// The run directory.
+        dir: PathBuf,
+        /// Who holds it: pid, host, how long, command line.
+        holder: String,
+    },
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
     Io {
@@ -53,7 +61,10 @@ pub enum Error {
 impl Error {
     /// Whether this error is the user's input (exit status 2).
     pub fn is_input(&self) -> bool {
-        matches!(self, Error::Input { .. } | Error::Argument { .. })
+        matches!(
+            self,
+            Error::Input { .. } | Error::Argument { .. } | Error::Locked { .. }
+        )
     }
 
     /// Shorthand for an [`Error::Input`].

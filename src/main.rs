@@ -206,10 +206,9 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
             .map_err(|e| Error::Other(e.to_string()))?;
     }
     let (out, res) = if let Some(dir) = a.resume {
-        let r = covsim::output::run::load_resumable(&dir, a.scene.as_deref())?;
-        let mut ck = r.checkpoint;
-        let sc = r.scene;
-        let initial = Some(std::mem::take(&mut ck.field));
+        let mut r = covsim::output::run::load_resumable(&dir, a.scene.as_deref())?;
+        let initial = Some(std::mem::take(&mut r.checkpoint.field));
+        let sc = &r.scene;
         let mut field = covsim::field::open_backend(
             backend_kind(a.backend),
             sc.domain.grid(),
@@ -220,13 +219,13 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
         let opts = RunOptions {
             out_dir: dir.clone(),
             t_max: a.t_max,
-            record_every: a.record_every.unwrap_or(ck.record_every),
+            record_every: a.record_every.unwrap_or(r.checkpoint.record_every),
             quiet: a.quiet,
             checkpoint_every: a.checkpoint_every,
             snapshot_every: a.snapshot_every,
             export_vti: a.export == Some(ExportArg::Vti),
         };
-        let res = covsim::output::run::resume(&sc, field.as_mut(), &opts, &stop, ck, &r.path)?;
+        let res = covsim::output::run::resume(r, field.as_mut(), &opts, &stop)?;
         (dir, res)
     } else {
         let scene = a.scene.unwrap_or_default();

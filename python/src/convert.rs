@@ -54,6 +54,15 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
             let _ = v.setattr("msg", msg);
             err
         }
+        // A run directory another live run writes (exit 2 in the CLI).
+        Error::Locked { dir, holder } => {
+            let err = InputError::new_err(text);
+            let v = err.value(py);
+            let _ = v.setattr("file", dir.display().to_string());
+            let _ = v.setattr("key", "-");
+            let _ = v.setattr("msg", format!("locked by {holder}"));
+            err
+        }
         Error::Io { .. } => PyOSError::new_err(text),
         Error::Gpu(_) => GpuError::new_err(text),
         Error::NonFinite { .. } | Error::Other(_) => SimulationError::new_err(text),

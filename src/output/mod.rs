@@ -3,6 +3,7 @@
 
 pub use crate::atomic;
 pub mod columns;
+pub mod lock;
 pub mod npy;
 pub mod records;
 pub mod run;

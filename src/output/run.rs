@@ -9,6 +9,7 @@
 //! checkpoint and every output, and reports `stop_reason = "interrupted"`.
 //! [`resume`] continues from a checkpoint; on the CPU backend the outputs are
 //! then byte for byte those of the run done in one go (but `wall_seconds`).
+//! A run holds its directory's lock ([`super::lock`]) from start to end.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,6 +17,7 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::lock::RunLock;
 use super::npy::write_f32;
 use super::records::Records;
 use super::summary::{StopStatus, Summary};
@@ -114,8 +116,10 @@ fn available_memory() -> Option<u64> {
     Some(kb.saturating_mul(1024))
 }
 
-/// Run `scene` on `field`, writing into `opts.out_dir`. `stop` ends the run
-/// early (after the current step, with a checkpoint and every output written).
+/// Run `scene` on `field`, writing into `opts.out_dir`, which this process
+/// locks for the run ([`RunLock`]; a directory another live run holds is
+/// refused with [`Error::Locked`]). `stop` ends the run early (after the
+/// current step, with a checkpoint and every output written).
 pub fn run(
     scene: &Scene,
     field: &mut dyn CoverageField,
@@ -124,6 +128,21 @@ pub fn run(
 ) -> Result<RunOutcome, Error> {
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let lock = RunLock::acquire(out)?;
+    run_locked(scene, field, opts, stop, &lock)
+}
+
+/// [`run`] into a directory whose lock the caller holds (`lock` is that of
+/// `opts.out_dir`): a sweep locks a member before it decides how to run it.
+pub fn run_locked(
+    scene: &Scene,
+    field: &mut dyn CoverageField,
+    opts: &RunOptions,
+    stop: &AtomicBool,
+    lock: &RunLock,
+) -> Result<RunOutcome, Error> {
+    let out = &opts.out_dir;
+    debug_assert_eq!(lock.dir(), out.as_path());
     // A checkpoint of an earlier run here would not match the new outputs.
     let stale = out.join(checkpoint::FILE_NAME);
     match std::fs::remove_file(&stale) {
@@ -139,7 +158,8 @@ pub fn run(
 }
 
 /// A run directory ready to resume: the scene and its checkpoint, checked
-/// against each other.
+/// against each other, and the directory's lock, held until the resumed run
+/// ends.
 pub struct Resumable {
     /// The scene (the directory's `scene.toml` or the one given).
     pub scene: Scene,
@@ -147,10 +167,14 @@ pub struct Resumable {
     pub checkpoint: Checkpoint,
     /// Where the checkpoint was read.
     pub path: PathBuf,
+    /// The run directory's lock.
+    pub lock: RunLock,
 }
 
-/// Read `dir/checkpoint` and the scene (`scene`, else `dir/scene.toml`), and
-/// check that they belong together. Every problem is an [`Error::Input`].
+/// Lock `dir`, read `dir/checkpoint` and the scene (`scene`, else
+/// `dir/scene.toml`), and check that they belong together. A directory
+/// another live run holds is [`Error::Locked`]; every other problem is an
+/// [`Error::Input`].
 pub fn load_resumable(dir: &Path, scene: Option<&Path>) -> Result<Resumable, Error> {
     let path = dir.join(checkpoint::FILE_NAME);
     if !path.exists() {
@@ -164,6 +188,13 @@ pub fn load_resumable(dir: &Path, scene: Option<&Path>) -> Result<Resumable, Err
             },
         ));
     }
+    load_resumable_locked(RunLock::acquire(dir)?, scene)
+}
+
+/// [`load_resumable`] of the directory `lock` holds.
+pub fn load_resumable_locked(lock: RunLock, scene: Option<&Path>) -> Result<Resumable, Error> {
+    let dir = lock.dir();
+    let path = dir.join(checkpoint::FILE_NAME);
     let scene_path = scene
         .map(Path::to_path_buf)
         .unwrap_or_else(|| dir.join("scene.toml"));
@@ -175,22 +206,29 @@ pub fn load_resumable(dir: &Path, scene: Option<&Path>) -> Result<Resumable, Err
         scene: sc,
         checkpoint: ck,
         path,
+        lock,
     })
 }
 
-/// Continue the run of `ck` (read from `ck_path` in `opts.out_dir`) on
-/// `field`, which the caller created from the checkpoint's field (moved out
-/// of `ck.field`). Cuts `metrics.csv` and `trajectory.csv` back to the
-/// checkpoint's lengths, appends to them, and rewrites `summary.json`,
-/// `field.npy` and the checkpoint. `opts.t_max` defaults to the checkpoint's.
+/// Continue the run of `r` in `opts.out_dir` (its directory) on `field`,
+/// which the caller created from the checkpoint's field (moved out of
+/// `r.checkpoint.field`). Cuts `metrics.csv` and `trajectory.csv` back to
+/// the checkpoint's lengths, appends to them, and rewrites `summary.json`,
+/// `field.npy` and the checkpoint. `opts.t_max` defaults to the
+/// checkpoint's. The directory stays locked until the run ends.
 pub fn resume(
-    scene: &Scene,
+    r: Resumable,
     field: &mut dyn CoverageField,
     opts: &RunOptions,
     stop: &AtomicBool,
-    ck: Checkpoint,
-    ck_path: &Path,
 ) -> Result<RunOutcome, Error> {
+    let Resumable {
+        scene,
+        checkpoint: ck,
+        path: ck_path,
+        lock,
+    } = r;
+    debug_assert_eq!(lock.dir(), opts.out_dir.as_path());
     let info = field.info();
     if info.backend.as_str() != ck.backend {
         eprintln!(
@@ -205,11 +243,13 @@ pub fn resume(
             msg: format!("{t_max} s is before the checkpoint's time {} s", ck.state.t),
         });
     }
-    let mut sim = Simulation::resume(scene.clone(), field, &ck, ck_path)?;
+    let mut sim = Simulation::resume(scene.clone(), field, &ck, &ck_path)?;
     sim.set_t_max(t_max);
-    let rec = Records::resume(&opts.out_dir, ck.csv_bytes, ck_path)?;
+    let rec = Records::resume(&opts.out_dir, ck.csv_bytes, &ck_path)?;
     let files = RunFiles::new(&sim, opts, rec, ck.wall_seconds, ck.scene_source);
-    drive(sim, opts, stop, files)
+    let out = drive(sim, opts, stop, files);
+    drop(lock);
+    out
 }
 
 /// Every recorded number must be finite: a non-finite one stops the run
