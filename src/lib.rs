@@ -9,7 +9,10 @@
 //!   penalty, control laws, navigation, waypoint and orientation choice, guards.
 //! - [`sim`]: plain agent state and the stepping loop that runs the hybrid automaton.
 //! - [`field`]: the [`field::CoverageField`] trait and its CPU and GPU backends.
-//! - [`output`]: `summary.json`, `metrics.csv`, `trajectory.csv`, `field.npy`.
+//! - [`output`]: `summary.json`, `metrics.csv`, `trajectory.csv`, `field.npy`,
+//!   the run loop and the run-directory lock.
+//! - [`sweep`]: ensembles and parameter sweeps (`covsim sweep`, `covsim
+//!   collect`): members, their execution and their statistics.
 //! - [`bench`]: the benchmark matrix of `covsim bench`.
 //! - [`viz`]: plots, slice renders, VTK export and the reproduction report.
 
@@ -22,5 +25,6 @@ pub mod model;
 pub mod output;
 pub mod scene;
 pub mod sim;
+pub mod sweep;
 pub mod viz;
 pub use error::Error;

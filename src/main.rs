@@ -123,6 +123,16 @@ enum Command {
     Render(covsim::viz::cli::RenderArgs),
     /// Regenerate docs/reproduction.md from the paper trials' run directories.
     Report(covsim::viz::cli::ReportArgs),
+    /// Run a sweep file: replicates with perturbed starts and varied scene keys,
+    /// members in parallel (one thread each), each in OUT/runs/<config>-<replicate>/;
+    /// then collect. A rerun skips finished members and resumes interrupted ones.
+    Sweep(covsim::sweep::cli::SweepArgs),
+    /// Collect a sweep directory: DIR/members.csv, DIR/sweep.json and a table of
+    /// per-configuration statistics.
+    Collect {
+        /// The sweep directory (`covsim sweep --out`).
+        dir: PathBuf,
+    },
 }
 
 /// Arguments of `covsim run`.
@@ -188,23 +198,29 @@ fn backend_kind(b: BackendArg) -> covsim::field::BackendKind {
     }
 }
 
-fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
-    positive_arg("--t-max", a.t_max)?;
-    positive_arg("--record-every", a.record_every)?;
-    positive_arg("--checkpoint-every", Some(a.checkpoint_every))?;
-    positive_arg("--snapshot-every", a.snapshot_every)?;
+/// A flag raised by SIGINT, SIGTERM or SIGHUP. A second signal while the
+/// first is being handled ends at once (exit 130, without outputs; the last
+/// checkpoint stays).
+fn stop_flag() -> Result<Arc<AtomicBool>, Error> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [
         signal_hook::consts::SIGINT,
         signal_hook::consts::SIGTERM,
         signal_hook::consts::SIGHUP,
     ] {
-        // A second signal while the first is being handled ends at once (exit
-        // 130, without outputs; the last checkpoint stays).
         signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&stop))
             .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&stop)))
             .map_err(|e| Error::Other(e.to_string()))?;
     }
+    Ok(stop)
+}
+
+fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
+    positive_arg("--t-max", a.t_max)?;
+    positive_arg("--record-every", a.record_every)?;
+    positive_arg("--checkpoint-every", Some(a.checkpoint_every))?;
+    positive_arg("--snapshot-every", a.snapshot_every)?;
+    let stop = stop_flag()?;
     let (out, res) = if let Some(dir) = a.resume {
         let mut r = covsim::output::run::load_resumable(&dir, a.scene.as_deref())?;
         let initial = Some(std::mem::take(&mut r.checkpoint.field));
@@ -620,6 +636,10 @@ fn main() -> ExitCode {
         Command::Render(a) => covsim::viz::cli::render(&a).map(|_| ExitCode::SUCCESS),
         Command::Animate(a) => covsim::viz::cli_render::animate(&a).map(|_| ExitCode::SUCCESS),
         Command::Report(a) => covsim::viz::cli::report(&a).map(|_| ExitCode::SUCCESS),
+        Command::Sweep(a) => stop_flag()
+            .and_then(|stop| covsim::sweep::cli::sweep(&a, &stop))
+            .map(ExitCode::from),
+        Command::Collect { dir } => covsim::sweep::cli::collect(&dir).map(|_| ExitCode::SUCCESS),
     };
     match res {
         Ok(code) => code,

@@ -1,11 +1,13 @@
 //! The layers only point down (ARCHITECTURE.md): model ← scene ← field ←
-//! sim ← output ← viz ← bench, cli. No module of `src/` names a module of a
+//! sim ← output ← sweep ← viz ← bench, cli. No module of `src/` names a module of a
 //! layer above its own through a `crate::` path in code (comments may point
 //! anywhere); `error` and `atomic` are shared utilities below every layer.
 
 use std::path::Path;
 
-const ORDER: [&str; 7] = ["model", "scene", "field", "sim", "output", "viz", "bench"];
+const ORDER: [&str; 8] = [
+    "model", "scene", "field", "sim", "output", "sweep", "viz", "bench",
+];
 
 fn rank(m: &str) -> Option<usize> {
     ORDER.iter().position(|&o| o == m)

@@ -296,6 +296,15 @@ impl Summary {
         )
     }
 
+    /// Whether the run ended by its own rules (full coverage or the
+    /// horizon), not by a signal or an error.
+    pub fn finished(&self) -> bool {
+        matches!(
+            self.stop_reason,
+            StopStatus::FullCoverage | StopStatus::TMax
+        )
+    }
+
     /// Write `summary.json` atomically.
     pub fn write(&self, path: &Path) -> Result<(), Error> {
         let text = serde_json::to_string_pretty(self).map_err(|e| Error::Other(e.to_string()))?;

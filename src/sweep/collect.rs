@@ -1,0 +1,371 @@
+//! `covsim collect DIR`: the members' summaries of a sweep directory as
+//! `DIR/members.csv` (one row per finished member) and their statistics as
+//! `DIR/sweep.json`, also printed as a table.
+//!
+//! Per configuration: n, mean, standard deviation, median and a seeded
+//! bootstrap 95 % interval of the mean of `t_90`, `t_99`, `t_999` and each
+//! agent's effort; for every pair of configurations, the difference of the
+//! mean `t_90` with its interval. A member that never reached a level has
+//! an empty cell and is counted as missing for it, never averaged in.
+//! Members not finished (interrupted, failed, not run yet) are listed and
+//! left out. The result depends only on the members' summaries: sharded
+//! and unsharded sweeps collect to the same `sweep.json`.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::stats::{bootstrap_diff_ci, describe, mean, Description, RESAMPLES};
+use super::Plan;
+use crate::error::Error;
+use crate::output::summary::Summary;
+
+/// Seed of every bootstrap interval (combined with the configuration and
+/// the quantity), so that a collect always prints the same numbers.
+pub const BOOTSTRAP_SEED: u64 = 0x5eed_c0c5;
+
+/// One finished member's row of `members.csv`.
+#[derive(Clone, Debug)]
+pub struct MemberRow {
+    /// Configuration number.
+    pub config: usize,
+    /// Replicate number.
+    pub replicate: usize,
+    /// Its summary.
+    pub summary: Summary,
+}
+
+/// One quantity's statistics in one configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MetricStats {
+    /// `t_90`, `t_99`, `t_999`, `effort_1`, …
+    pub metric: String,
+    /// The numbers.
+    #[serde(flatten)]
+    pub stats: Description,
+}
+
+/// One configuration's statistics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConfigStats {
+    /// Its number.
+    pub config: usize,
+    /// `key = value` of every varied key.
+    pub values: Vec<String>,
+    /// Finished members.
+    pub members: usize,
+    /// Per quantity.
+    pub metrics: Vec<MetricStats>,
+}
+
+/// The difference of mean `t_90` between two configurations.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Difference {
+    /// The first configuration.
+    pub a: usize,
+    /// The second.
+    pub b: usize,
+    /// `mean t_90(b) − mean t_90(a)`, s.
+    pub mean_b_minus_a: Option<f64>,
+    /// Its 95 % bootstrap interval.
+    pub ci95: Option<[f64; 2]>,
+}
+
+/// `sweep.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepReport {
+    /// Members the plan has.
+    pub planned: usize,
+    /// Members with a finished run.
+    pub finished: usize,
+    /// Names of the members without one.
+    pub unfinished: Vec<String>,
+    /// Varied keys.
+    pub keys: Vec<String>,
+    /// Bootstrap resamples per interval.
+    pub bootstrap_resamples: usize,
+    /// Per configuration.
+    pub configs: Vec<ConfigStats>,
+    /// Every pair `a < b`.
+    pub t_90_differences: Vec<Difference>,
+}
+
+/// What a collect found and wrote.
+#[derive(Clone, Debug)]
+pub struct Collected {
+    /// The sweep directory's plan.
+    pub plan: Plan,
+    /// Finished members, in order.
+    pub rows: Vec<MemberRow>,
+    /// The statistics.
+    pub report: SweepReport,
+}
+
+/// Read every member of `dir`'s plan, write `members.csv` and `sweep.json`.
+pub fn collect(dir: &Path) -> Result<Collected, Error> {
+    let plan = Plan::read(dir)?;
+    let mut rows = Vec::new();
+    let mut unfinished = Vec::new();
+    let r = plan.replicates.max(1);
+    for (k, name) in plan.members.iter().enumerate() {
+        let p = dir.join("runs").join(name).join("summary.json");
+        let s = if p.exists() {
+            Some(Summary::read(&p)?)
+        } else {
+            None
+        };
+        match s {
+            Some(s) if s.finished() => rows.push(MemberRow {
+                config: k / r,
+                replicate: k % r,
+                summary: s,
+            }),
+            _ => unfinished.push(name.clone()),
+        }
+    }
+    let report = report(&plan, &rows, unfinished);
+    let csv = members_csv(&plan, &rows);
+    crate::atomic::write_atomic(&dir.join("members.csv"), |w| {
+        std::io::Write::write_all(w, csv.as_bytes())
+    })?;
+    let json = serde_json::to_string_pretty(&report).map_err(|e| Error::Other(e.to_string()))?;
+    crate::atomic::write_atomic(&dir.join("sweep.json"), |w| {
+        std::io::Write::write_all(w, json.as_bytes())?;
+        std::io::Write::write_all(w, b"\n")
+    })?;
+    Ok(Collected { plan, rows, report })
+}
+
+/// A quantity read from a member's summary (`None`: not reached).
+type Quantity = (String, Box<dyn Fn(&Summary) -> Option<f64>>);
+
+/// The quantities summarized per configuration, with their values per row.
+fn quantities(agents: usize) -> Vec<Quantity> {
+    let mut q: Vec<Quantity> = vec![
+        ("t_90".into(), Box::new(|s: &Summary| s.t_90)),
+        ("t_99".into(), Box::new(|s: &Summary| s.t_99)),
+        ("t_999".into(), Box::new(|s: &Summary| s.t_999)),
+    ];
+    for i in 0..agents {
+        q.push((
+            format!("effort_{}", i + 1),
+            Box::new(move |s: &Summary| s.agents.get(i).map(|a| a.effort)),
+        ));
+    }
+    q
+}
+
+/// The statistics of `rows` under `plan`.
+pub fn report(plan: &Plan, rows: &[MemberRow], unfinished: Vec<String>) -> SweepReport {
+    let qs = quantities(plan.agents);
+    let mut configs = Vec::new();
+    for (c, values) in plan.configs.iter().enumerate() {
+        let mine: Vec<&MemberRow> = rows.iter().filter(|r| r.config == c).collect();
+        let metrics = qs
+            .iter()
+            .enumerate()
+            .map(|(j, (name, get))| {
+                let v: Vec<Option<f64>> = mine.iter().map(|r| get(&r.summary)).collect();
+                MetricStats {
+                    metric: name.clone(),
+                    stats: describe(&v, seed(c, j)),
+                }
+            })
+            .collect();
+        configs.push(ConfigStats {
+            config: c,
+            values: plan
+                .keys
+                .iter()
+                .zip(values)
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect(),
+            members: mine.len(),
+            metrics,
+        });
+    }
+    let t90 = |c: usize| -> Vec<f64> {
+        rows.iter()
+            .filter(|r| r.config == c)
+            .filter_map(|r| r.summary.t_90)
+            .collect()
+    };
+    let mut diffs = Vec::new();
+    for a in 0..plan.configs.len() {
+        for b in a + 1..plan.configs.len() {
+            let (xa, xb) = (t90(a), t90(b));
+            diffs.push(Difference {
+                a,
+                b,
+                mean_b_minus_a: mean(&xb).zip(mean(&xa)).map(|(y, x)| y - x),
+                ci95: bootstrap_diff_ci(&xa, &xb, RESAMPLES, 0.95, seed(a, 1000 + b))
+                    .map(|(l, h)| [l, h]),
+            });
+        }
+    }
+    SweepReport {
+        planned: plan.members.len(),
+        finished: rows.len(),
+        unfinished,
+        keys: plan.keys.clone(),
+        bootstrap_resamples: RESAMPLES,
+        configs,
+        t_90_differences: diffs,
+    }
+}
+
+fn seed(config: usize, quantity: usize) -> u64 {
+    BOOTSTRAP_SEED ^ ((config as u64) << 32) ^ quantity as u64
+}
+
+/// A CSV cell: quoted when it holds a comma, a quote or a line break.
+fn cell(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn num(v: Option<f64>) -> String {
+    v.map_or(String::new(), |x| x.to_string())
+}
+
+/// The text of `members.csv`: `config, replicate`, the varied keys, `t_90,
+/// t_99, t_999, t_full`, `effort_1..N`, `weighted_effort_1..N`,
+/// `min_separation_margin, collisions, wall_seconds`; empty cells for
+/// levels not reached. Numbers in their shortest exact form.
+pub fn members_csv(plan: &Plan, rows: &[MemberRow]) -> String {
+    let n = plan.agents;
+    let mut head: Vec<String> = vec!["config".into(), "replicate".into()];
+    head.extend(plan.keys.iter().map(|k| cell(k)));
+    head.extend(["t_90", "t_99", "t_999", "t_full"].map(String::from));
+    head.extend((1..=n).map(|i| format!("effort_{i}")));
+    head.extend((1..=n).map(|i| format!("weighted_effort_{i}")));
+    head.extend(["min_separation_margin", "collisions", "wall_seconds"].map(String::from));
+    let mut out = head.join(",");
+    out.push('\n');
+    for r in rows {
+        let s = &r.summary;
+        let mut c: Vec<String> = vec![r.config.to_string(), r.replicate.to_string()];
+        if let Some(vals) = plan.configs.get(r.config) {
+            c.extend(vals.iter().map(|v| cell(v)));
+        }
+        c.extend([s.t_90, s.t_99, s.t_999, s.t_full].map(num));
+        c.extend((0..n).map(|i| num(s.agents.get(i).map(|a| a.effort))));
+        c.extend((0..n).map(|i| num(s.agents.get(i).map(|a| a.weighted_effort))));
+        c.push(num(s.min_separation_margin));
+        c.push(s.collisions.to_string());
+        c.push(s.wall_seconds.to_string());
+        out.push_str(&c.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+fn fmt(v: Option<f64>) -> String {
+    match v {
+        None => "—".into(),
+        Some(x) if x.abs() >= 1e5 || (x != 0.0 && x.abs() < 1e-2) => format!("{x:.3e}"),
+        Some(x) => format!("{x:.1}"),
+    }
+}
+
+/// `sweep.json` as a table for the terminal.
+pub fn table(r: &SweepReport) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "{} of {} members finished{}",
+        r.finished,
+        r.planned,
+        if r.unfinished.is_empty() {
+            String::new()
+        } else {
+            format!(" (not: {})", abbreviate(&r.unfinished))
+        }
+    );
+    for c in &r.configs {
+        let vals = if c.values.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", c.values.join(", "))
+        };
+        let _ = writeln!(
+            o,
+            "\nconfiguration {}{vals} ({} members)",
+            c.config, c.members
+        );
+        let _ = writeln!(
+            o,
+            "  {:<10} {:>4} {:>7} {:>11} {:>10} {:>11}  95% CI of the mean",
+            "", "n", "missing", "mean", "sd", "median"
+        );
+        for m in &c.metrics {
+            let s = &m.stats;
+            let ci = s.ci95.map_or("—".into(), |[l, h]| {
+                format!("[{}, {}]", fmt(Some(l)), fmt(Some(h)))
+            });
+            let _ = writeln!(
+                o,
+                "  {:<10} {:>4} {:>7} {:>11} {:>10} {:>11}  {ci}",
+                m.metric,
+                s.n,
+                s.missing,
+                fmt(s.mean),
+                fmt(s.sd),
+                fmt(s.median)
+            );
+        }
+    }
+    if !r.t_90_differences.is_empty() {
+        let _ = writeln!(
+            o,
+            "\nmean t_90 of b − mean t_90 of a, s (95% bootstrap CI):"
+        );
+        for d in &r.t_90_differences {
+            let ci = d.ci95.map_or("—".into(), |[l, h]| {
+                format!("[{}, {}]", fmt(Some(l)), fmt(Some(h)))
+            });
+            let _ = writeln!(
+                o,
+                "  {} − {}: {:>10}  {ci}",
+                d.b,
+                d.a,
+                fmt(d.mean_b_minus_a)
+            );
+        }
+    }
+    o
+}
+
+fn abbreviate(names: &[String]) -> String {
+    if names.len() <= 6 {
+        names.join(", ")
+    } else {
+        format!("{}, … {} more", names[..5].join(", "), names.len() - 5)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cells_are_quoted_only_when_needed() {
+        assert_eq!(cell("[1.0, 2.0]"), "\"[1.0, 2.0]\"");
+        assert_eq!(cell("\"midpoint\""), "\"\"\"midpoint\"\"\"");
+        assert_eq!(cell("2.5"), "2.5");
+        assert_eq!(num(None), "");
+        assert_eq!(num(Some(0.1)), "0.1");
+        assert_eq!(num(Some(2113.0)), "2113");
+    }
+
+    #[test]
+    fn seeds_differ_per_configuration_and_quantity() {
+        assert_ne!(seed(0, 1), seed(1, 0));
+        assert_ne!(seed(0, 0), seed(0, 1));
+        assert_eq!(seed(2, 3), seed(2, 3));
+    }
+}

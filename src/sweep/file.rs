@@ -1,0 +1,370 @@
+//! The sweep file: TOML, validated like a scene (unknown keys refused, every
+//! error one line naming the file and the key).
+//!
+//! ```toml
+//! base = "../paper-control.toml"  # a scene, relative to this file
+//! replicates = 32                  # members per configuration (default 1)
+//! combine = "grid"                 # or "zip" (default "grid")
+//! [perturb]                        # replicates 1.. only; replicate 0 is the scene as written
+//! position_sigma = 1.0             # m, per axis (default 0)
+//! yaw_sigma_deg = 10.0             # degrees (default 0)
+//! seed = 7                         # (default 1)
+//! [time]                           # overrides of the base scene's [time]
+//! t_max = 20000.0
+//! stop_error = 1e-3
+//! [[vary]]                         # one list of values per dotted scene key
+//! key = "agents.1.gamma"
+//! values = [[0, 0, 0, 0, 0], [1e-4, 0, 0, 0, 0]]
+//! ```
+//!
+//! `grid` runs every combination of the `[[vary]]` lists (the first list
+//! varies slowest); `zip` runs their elements side by side (the lists must
+//! have one length). Keys are those of [`crate::scene::overrides`].
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::Error;
+use crate::scene::overrides::inline;
+use crate::scene::{parse_toml, Scene};
+
+/// The file as written.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepFile {
+    base: Option<String>,
+    replicates: Option<i64>,
+    combine: Option<String>,
+    perturb: Option<PerturbKeys>,
+    time: Option<TimeKeys>,
+    vary: Option<Vec<VaryKeys>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PerturbKeys {
+    position_sigma: Option<f64>,
+    yaw_sigma_deg: Option<f64>,
+    seed: Option<i64>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TimeKeys {
+    t_max: Option<f64>,
+    stop_error: Option<f64>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VaryKeys {
+    key: Option<String>,
+    values: Option<Vec<toml::Value>>,
+}
+
+/// How the `[[vary]]` lists combine into configurations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Combine {
+    /// Every combination (the first list slowest).
+    Grid,
+    /// Element `i` of every list together.
+    Zip,
+}
+
+/// The perturbation of replicates 1.. (docs: [`super::perturb`]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Perturb {
+    /// Standard deviation of each position coordinate, m.
+    pub position_sigma: f64,
+    /// Standard deviation of the yaw Ψ, degrees.
+    pub yaw_sigma_deg: f64,
+    /// Seed of the perturbations.
+    pub seed: u64,
+}
+
+/// One configuration: one value of every varied key, and the scene they give.
+#[derive(Clone, Debug)]
+pub struct Config {
+    /// Its number, from 0.
+    pub index: usize,
+    /// The value of each varied key, in the order of [`Sweep::keys`].
+    pub values: Vec<toml::Value>,
+    /// The base scene with the `[time]` overrides and these values.
+    pub scene: Scene,
+}
+
+impl Config {
+    /// The values on one line each, as TOML (`[0.0001, 0.0]`).
+    pub fn labels(&self) -> Vec<String> {
+        self.values.iter().map(inline).collect()
+    }
+}
+
+/// A validated sweep.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    /// The sweep file.
+    pub file: PathBuf,
+    /// The base scene's file (relative to the sweep file's folder).
+    pub base: PathBuf,
+    /// Members per configuration.
+    pub replicates: usize,
+    /// How the lists combine.
+    pub combine: Combine,
+    /// The perturbation of replicates 1.. .
+    pub perturb: Perturb,
+    /// The varied keys, in file order.
+    pub keys: Vec<String>,
+    /// The configurations, in order.
+    pub configs: Vec<Config>,
+}
+
+/// At most this many members (a typo such as `replicates = 100000` is an
+/// error, not a full disk).
+pub const MAX_MEMBERS: usize = 100_000;
+
+impl Sweep {
+    /// Read and validate a sweep file; every configuration's scene is
+    /// resolved and validated here, before anything runs.
+    pub fn load(path: &Path) -> Result<Sweep, Error> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| Error::input(path, "-", e.to_string()))?;
+        Sweep::parse(&text, path)
+    }
+
+    /// [`Sweep::load`] from text; `file` names it in errors and `base` is
+    /// relative to its folder.
+    pub fn parse(text: &str, file: &Path) -> Result<Sweep, Error> {
+        let raw: SweepFile = parse_toml(text, file)?;
+        let err = |key: &str, msg: String| Error::input(file, key, msg);
+        let base_rel = raw.base.ok_or_else(|| {
+            err(
+                "base",
+                "is required (a scene file, relative to this file)".into(),
+            )
+        })?;
+        let base = file
+            .parent()
+            .unwrap_or_else(|| Path::new("."))
+            .join(&base_rel);
+        let base_text = std::fs::read_to_string(&base)
+            .map_err(|e| err("base", format!("{}: {e}", base.display())))?;
+        let base_scene = Scene::parse(&base_text, &base)?;
+
+        let replicates = raw.replicates.unwrap_or(1);
+        if replicates < 1 {
+            return Err(err(
+                "replicates",
+                format!("must be at least 1, got {replicates}"),
+            ));
+        }
+        let combine = match raw.combine.as_deref() {
+            None | Some("grid") => Combine::Grid,
+            Some("zip") => Combine::Zip,
+            Some(o) => {
+                return Err(err(
+                    "combine",
+                    format!("expected \"grid\" or \"zip\", got {o:?}"),
+                ))
+            }
+        };
+        let p = raw.perturb.unwrap_or_default();
+        let sigma = |key: &str, v: Option<f64>| match v.unwrap_or(0.0) {
+            x if x.is_finite() && x >= 0.0 => Ok(x),
+            x => Err(err(key, format!("must be a finite number ≥ 0, got {x}"))),
+        };
+        let seed = p.seed.unwrap_or(1);
+        if seed < 0 {
+            return Err(err(
+                "perturb.seed",
+                format!("must not be negative, got {seed}"),
+            ));
+        }
+        let perturb = Perturb {
+            position_sigma: sigma("perturb.position_sigma", p.position_sigma)?,
+            yaw_sigma_deg: sigma("perturb.yaw_sigma_deg", p.yaw_sigma_deg)?,
+            seed: seed as u64,
+        };
+
+        // [time] overrides, applied to every configuration first.
+        let mut fixed: Vec<(String, toml::Value)> = Vec::new();
+        let t = raw.time.unwrap_or_default();
+        for (k, v) in [("t_max", t.t_max), ("stop_error", t.stop_error)] {
+            if let Some(v) = v {
+                fixed.push((format!("time.{k}"), toml::Value::Float(v)));
+            }
+        }
+
+        let vary = raw.vary.unwrap_or_default();
+        let mut keys = Vec::new();
+        let mut lists = Vec::new();
+        for (i, v) in vary.iter().enumerate() {
+            let key = v.key.clone().ok_or_else(|| {
+                err(
+                    &format!("vary[{i}].key"),
+                    "is required (a dotted scene key)".into(),
+                )
+            })?;
+            if keys.contains(&key) {
+                return Err(err(
+                    &format!("vary[{i}].key"),
+                    format!("`{key}` is varied twice"),
+                ));
+            }
+            let values = v.values.clone().unwrap_or_default();
+            if values.is_empty() {
+                return Err(err(
+                    &format!("vary[{i}].values"),
+                    "needs at least one value".into(),
+                ));
+            }
+            keys.push(key);
+            lists.push(values);
+        }
+        let picks = combinations(&lists, combine)
+            .map_err(|(i, msg)| err(&format!("vary[{i}].values"), msg))?;
+        let members = picks.len().saturating_mul(replicates as usize);
+        if members > MAX_MEMBERS {
+            return Err(err(
+                "replicates",
+                format!("{} configurations × {replicates} replicates = {members} members, more than {MAX_MEMBERS}", picks.len()),
+            ));
+        }
+
+        // Resolve every configuration now: a bad value fails before any run.
+        let fixed_scene = base_scene.with_overrides(&fixed).map_err(|e| {
+            let key = match &e {
+                Error::Input { key, .. } if key.starts_with("time.") => key.clone(),
+                _ => "time".into(),
+            };
+            err(&key, e.to_string())
+        })?;
+        let mut configs = Vec::with_capacity(picks.len());
+        for (index, pick) in picks.iter().enumerate() {
+            let ov: Vec<(String, toml::Value)> = pick
+                .iter()
+                .enumerate()
+                .map(|(k, &j)| (keys[k].clone(), lists[k][j].clone()))
+                .collect();
+            let scene = fixed_scene.with_overrides(&ov).map_err(|e| {
+                // Name the value in the sweep file whose override failed.
+                let k = match &e {
+                    Error::Input { key, .. } => keys.iter().position(|x| x == key),
+                    _ => None,
+                };
+                match k {
+                    Some(k) => err(&format!("vary[{k}].values[{}]", pick[k]), e.to_string()),
+                    None => err("vary", format!("configuration {index}: {e}")),
+                }
+            })?;
+            configs.push(Config {
+                index,
+                values: ov.into_iter().map(|(_, v)| v).collect(),
+                scene,
+            });
+        }
+        Ok(Sweep {
+            file: file.to_path_buf(),
+            base: PathBuf::from(base_rel),
+            replicates: replicates as usize,
+            combine,
+            perturb,
+            keys,
+            configs,
+        })
+    }
+
+    /// Number of members (configurations × replicates).
+    pub fn len(&self) -> usize {
+        self.configs.len() * self.replicates
+    }
+
+    /// Whether the sweep has no members (never, for a validated one).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The index into each list of every configuration, in order. An error
+/// names the list whose length does not fit (`zip`).
+fn combinations(
+    lists: &[Vec<toml::Value>],
+    combine: Combine,
+) -> Result<Vec<Vec<usize>>, (usize, String)> {
+    match combine {
+        Combine::Grid => {
+            let mut out: Vec<Vec<usize>> = vec![vec![]];
+            for (i, l) in lists.iter().enumerate() {
+                if out.len().saturating_mul(l.len()) > MAX_MEMBERS {
+                    return Err((
+                        i,
+                        format!("the grid has more than {MAX_MEMBERS} configurations"),
+                    ));
+                }
+                out = out
+                    .into_iter()
+                    .flat_map(|p| {
+                        (0..l.len()).map(move |j| {
+                            let mut q = p.clone();
+                            q.push(j);
+                            q
+                        })
+                    })
+                    .collect();
+            }
+            Ok(out)
+        }
+        Combine::Zip => {
+            let n = lists.first().map_or(1, Vec::len);
+            if let Some(i) = lists.iter().position(|l| l.len() != n) {
+                return Err((
+                    i,
+                    format!(
+                        "has {} values, vary[0].values has {n}: combine = \"zip\" needs lists of one length",
+                        lists[i].len()
+                    ),
+                ));
+            }
+            Ok((0..n).map(|j| vec![j; lists.len()]).collect())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(n: usize) -> Vec<toml::Value> {
+        (0..n).map(|i| toml::Value::Integer(i as i64)).collect()
+    }
+
+    #[test]
+    fn grid_and_zip_enumerate_in_order() {
+        let g = combinations(&[v(2), v(3)], Combine::Grid).unwrap();
+        assert_eq!(
+            g,
+            vec![
+                vec![0, 0],
+                vec![0, 1],
+                vec![0, 2],
+                vec![1, 0],
+                vec![1, 1],
+                vec![1, 2]
+            ]
+        );
+        let z = combinations(&[v(3), v(3)], Combine::Zip).unwrap();
+        assert_eq!(z, vec![vec![0, 0], vec![1, 1], vec![2, 2]]);
+        assert_eq!(
+            combinations(&[], Combine::Grid).unwrap(),
+            vec![Vec::<usize>::new()]
+        );
+        assert_eq!(
+            combinations(&[], Combine::Zip).unwrap(),
+            vec![Vec::<usize>::new()]
+        );
+        let e = combinations(&[v(3), v(2)], Combine::Zip).unwrap_err();
+        assert_eq!(e.0, 1);
+    }
+}
