@@ -242,21 +242,32 @@ impl Plan {
     }
 
     /// Write `dir/plan.json`, or check that the one there is this plan.
+    /// Shards starting at once race to create it: the file is created
+    /// whole or not at all (a hard link of a complete temporary file), and
+    /// the losers check the winner's.
     pub fn write_or_check(&self, dir: &Path) -> Result<(), Error> {
         let p = dir.join(Plan::FILE_NAME);
-        if p.exists() {
-            let old = Plan::read(dir)?;
-            if &old != self {
-                return Err(Error::input(
-                    &p,
-                    "-",
-                    "was written by another sweep (keys, values, replicates or perturbation differ); use another --out",
-                ));
+        if !p.exists() {
+            let text =
+                serde_json::to_string_pretty(self).map_err(|e| Error::Other(e.to_string()))?;
+            let tmp = dir.join(format!(".plan.json.{}.tmp", std::process::id()));
+            std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
+            let linked = std::fs::hard_link(&tmp, &p);
+            let _ = std::fs::remove_file(&tmp);
+            match linked {
+                Ok(()) => return Ok(()),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+                Err(e) => return Err(Error::io(&p, e)),
             }
-            return Ok(());
         }
-        let text = serde_json::to_string_pretty(self).map_err(|e| Error::Other(e.to_string()))?;
-        crate::atomic::write_atomic(&p, |w| std::io::Write::write_all(w, text.as_bytes()))
+        if &Plan::read(dir)? != self {
+            return Err(Error::input(
+                &p,
+                "-",
+                "was written by another sweep (keys, values, replicates or perturbation differ); use another --out",
+            ));
+        }
+        Ok(())
     }
 }
 
