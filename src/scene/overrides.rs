@@ -19,6 +19,9 @@
 
 use std::path::Path;
 
+/// The values overrides take (TOML's), re-exported for callers.
+pub use toml::Value;
+
 use super::Scene;
 use crate::error::Error;
 
