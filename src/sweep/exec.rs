@@ -7,19 +7,26 @@
 //! submission on one shared GPU context, can take its place without
 //! changing the rest of the sweep.
 //!
-//! Every executor treats a member the same way, through [`prepare`]: lock
-//! its run directory (`output::lock`; a member that another live process
-//! runs is an error for this one), check or write its `scene.toml`, and
-//! then skip it (finished), resume it (a checkpoint) or start it. A
-//! member's outputs are those of `covsim run` of its `scene.toml` with the
-//! same `--record-every`, and do not depend on the executor or on `jobs`.
+//! Every executor treats a member the same way: [`prepare`] locks its run
+//! directory (`output::lock`; a member that another live process runs is an
+//! error for this one), checks or writes its `scene.toml`, and says whether
+//! to skip it (finished), resume it (a checkpoint) or start it;
+//! [`Prepared::take_start_field`] gives the field to open the member's
+//! backend with, and [`run_prepared`] runs it on that field. A member's
+//! outputs are those of `covsim run` of its `scene.toml` with the same
+//! `--record-every`, and do not depend on the executor or on `jobs`.
+//!
+//! A batched GPU executor fits here as `field::gpu::batch` is built: take
+//! members B at a time, [`prepare`] each, open one `GpuField` per member on
+//! one shared `GpuContext` from its start field, `serve` them, and run each
+//! member's [`run_prepared`] on its own thread against its `BatchedField`.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use super::MemberTask;
 use crate::error::Error;
-use crate::field::{open_backend, BackendKind};
+use crate::field::{open_backend, BackendKind, CoverageField};
 use crate::output::lock::RunLock;
 use crate::output::run::{load_resumable_locked, resume, run_locked, Resumable, RunOptions};
 use crate::output::summary::Summary;
@@ -128,51 +135,76 @@ fn run_options(dir: &Path, record_every: f64, checkpoint_every: f64) -> RunOptio
     o
 }
 
-/// Run one member on its own field: [`prepare`], then skip, resume or start.
-pub fn run_member(
+impl Prepared {
+    /// The field a member starts from (for a backend the executor opens):
+    /// the scene's initial field when fresh, the checkpoint's when resuming
+    /// (moved out of it); `None` when finished or the scene has none.
+    pub fn take_start_field(&mut self, task: &MemberTask) -> Result<Option<Vec<f32>>, Error> {
+        match self {
+            Prepared::Finished(_) => Ok(None),
+            Prepared::Fresh(_) => task.scene.load_initial(),
+            Prepared::Resume(r) => Ok(Some(std::mem::take(&mut r.checkpoint.field))),
+        }
+    }
+}
+
+/// Run a prepared member on `field`, which holds its start field
+/// ([`Prepared::take_start_field`]); any backend, e.g. a batched one.
+pub fn run_prepared(
     task: &MemberTask,
+    prepared: Prepared,
+    field: &mut dyn CoverageField,
     o: &MemberRunOptions,
     stop: &AtomicBool,
 ) -> Result<MemberOutcome, Error> {
-    let sc = &task.scene;
-    match prepare(task)? {
+    match prepared {
         Prepared::Finished(summary) => Ok(MemberOutcome {
             status: MemberStatus::Skipped,
             summary: *summary,
         }),
         Prepared::Fresh(lock) => {
-            let mut field = open_backend(
-                o.backend,
-                sc.domain.grid(),
-                sc.target,
-                sc.subdomain_side(),
-                sc.load_initial()?,
-            )?;
             let opts = run_options(&task.dir, o.record_every, o.checkpoint_every);
-            let res = run_locked(sc, field.as_mut(), &opts, stop, &lock)?;
+            let res = run_locked(&task.scene, field, &opts, stop, &lock)?;
             Ok(MemberOutcome {
                 status: MemberStatus::Ran,
                 summary: res.summary,
             })
         }
         Prepared::Resume(r) => {
-            let mut r = *r;
-            let initial = Some(std::mem::take(&mut r.checkpoint.field));
-            let mut field = open_backend(
-                o.backend,
-                sc.domain.grid(),
-                sc.target,
-                sc.subdomain_side(),
-                initial,
-            )?;
             let opts = run_options(&task.dir, r.checkpoint.record_every, o.checkpoint_every);
-            let res = resume(r, field.as_mut(), &opts, stop)?;
+            let res = resume(*r, field, &opts, stop)?;
             Ok(MemberOutcome {
                 status: MemberStatus::Resumed,
                 summary: res.summary,
             })
         }
     }
+}
+
+/// Run one member on its own field of `o.backend`: [`prepare`], then skip,
+/// resume or start ([`run_prepared`]).
+pub fn run_member(
+    task: &MemberTask,
+    o: &MemberRunOptions,
+    stop: &AtomicBool,
+) -> Result<MemberOutcome, Error> {
+    let mut prepared = prepare(task)?;
+    if let Prepared::Finished(summary) = prepared {
+        return Ok(MemberOutcome {
+            status: MemberStatus::Skipped,
+            summary: *summary,
+        });
+    }
+    let start = prepared.take_start_field(task)?;
+    let sc = &task.scene;
+    let mut field = open_backend(
+        o.backend,
+        sc.domain.grid(),
+        sc.target,
+        sc.subdomain_side(),
+        start,
+    )?;
+    run_prepared(task, prepared, field.as_mut(), o, stop)
 }
 
 /// Members on `jobs` threads, one member per thread at a time, taken in
