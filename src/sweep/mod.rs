@@ -327,13 +327,11 @@ pub fn run_sweep(
         );
         b
     };
-    let say = |line: String| {
-        if o.quiet {
-        } else if bar.is_hidden() {
-            eprintln!("{line}");
-        } else {
-            bar.println(line);
-        }
+    // A line per member: above the bar on a terminal, plain lines in a log.
+    let say = |line: String| match (o.quiet, bar.is_hidden()) {
+        (true, _) => {}
+        (false, true) => eprintln!("{line}"),
+        (false, false) => bar.println(line),
     };
     let outcome = Mutex::new(SweepOutcome {
         members: tasks.len(),
