@@ -1,14 +1,15 @@
-//! `covsim sweep --backend gpu` (issue 12, before batching): each member runs
-//! on its own GPU field, and equals `covsim run --backend gpu` of its
-//! `scene.toml` bit for bit on the same adapter. Skips without an adapter
-//! (unless `COVSIM_REQUIRE_GPU=1`).
+//! `covsim sweep --backend gpu`: members batched on one GPU context
+//! (`--gpu-batch`, one submission per round for all of them) each equal
+//! `covsim run --backend gpu` of their `scene.toml` bit for bit on the same
+//! adapter, and the batch really shared its submissions. Skips without an
+//! adapter (unless `COVSIM_REQUIRE_GPU=1`).
 
 mod trust_util;
 
 use trust_util::*;
 
 #[test]
-fn gpu_members_equal_their_solo_gpu_runs() {
+fn batched_gpu_members_equal_their_solo_gpu_runs() {
     if covsim::field::gpu::test_adapter_or_skip().is_none() {
         return;
     }
@@ -17,7 +18,7 @@ fn gpu_members_equal_their_solo_gpu_runs() {
     std::fs::write(
         &sw,
         format!(
-            "base = {:?}\nreplicates = 2\n[perturb]\nposition_sigma = 1.0\n[time]\nt_max = 20.0\n",
+            "base = {:?}\nreplicates = 3\n[perturb]\nposition_sigma = 1.0\n[time]\nt_max = 20.0\n",
             scene("quick.toml").display().to_string()
         ),
     )
@@ -30,25 +31,39 @@ fn gpu_members_equal_their_solo_gpu_runs() {
         out.to_str().unwrap(),
         "--backend",
         "gpu",
-        "--jobs",
-        "2",
-        "--quiet",
+        "--gpu-batch",
+        "3",
     ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let member = out.join("runs/0-1");
-    assert_eq!(summary(&member)["backend"], "gpu");
-    let solo = tmp.path().join("solo");
-    let o = covsim(&[
-        "run",
-        member.join("scene.toml").to_str().unwrap(),
-        "--backend",
-        "gpu",
-        "--quiet",
-        "--out",
-        solo.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert_same_outputs(&member, &solo);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    // "gpu batch: 3 members, S submissions (Q queries each)"
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("gpu batch: 3 members"))
+        .unwrap_or_else(|| panic!("no batch line in {err}"));
+    let q: f64 = line
+        .split('(')
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!(q > 2.5, "the members did not share submissions: {line}");
+    for r in 0..3 {
+        let member = out.join(format!("runs/0-{r}"));
+        assert_eq!(summary(&member)["backend"], "gpu");
+        let solo = tmp.path().join(format!("solo-{r}"));
+        let o = covsim(&[
+            "run",
+            member.join("scene.toml").to_str().unwrap(),
+            "--backend",
+            "gpu",
+            "--quiet",
+            "--out",
+            solo.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_same_outputs(&member, &solo);
+    }
     let rows = std::fs::read_to_string(out.join("members.csv")).unwrap();
-    assert_eq!(rows.lines().count(), 1 + 2, "{rows}");
+    assert_eq!(rows.lines().count(), 1 + 3, "{rows}");
 }

@@ -5,8 +5,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::collect::{collect as collect_dir, table};
-use super::{run_sweep, MemberRunOptions, PoolExecutor, Shard, Sweep, SweepOptions};
+use super::{
+    run_sweep, GpuBatchExecutor, MemberRunOptions, PoolExecutor, Shard, Sweep, SweepExecutor,
+    SweepOptions,
+};
 use crate::error::Error;
+use crate::field::gpu::AdapterSelector;
 use crate::field::BackendKind;
 
 /// The field backend of every member.
@@ -14,7 +18,7 @@ use crate::field::BackendKind;
 pub enum BackendArg {
     /// The CPU reference backend, one thread per member.
     Cpu,
-    /// A wgpu adapter; for now each member opens its own device.
+    /// A wgpu adapter; `--gpu-batch` members share it, one submission per round.
     Gpu,
     /// A hardware GPU if there is one, else the CPU (decided once).
     Auto,
@@ -31,9 +35,13 @@ pub struct SweepArgs {
     /// Field backend of every member.
     #[arg(long, value_enum, default_value = "cpu")]
     pub backend: BackendArg,
-    /// Members run at once, one thread each [default: the number of cores].
+    /// Members run at once on the CPU, one thread each [default: the number of cores].
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// On the GPU: members stepped together on one device, their queries of
+    /// a round in one submission (each member still equals its solo GPU run).
+    #[arg(long, default_value_t = 32)]
+    pub gpu_batch: usize,
     /// Run only shard I of N (0 ≤ I < N): the members k with k mod N = I.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
@@ -90,6 +98,12 @@ fn resolve_backend(b: BackendArg) -> BackendKind {
 pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
     positive("--record-every", a.record_every)?;
     positive("--checkpoint-every", a.checkpoint_every)?;
+    if a.gpu_batch == 0 {
+        return Err(Error::Argument {
+            arg: "--gpu-batch".into(),
+            msg: "must be at least 1".into(),
+        });
+    }
     if a.jobs == Some(0) {
         return Err(Error::Argument {
             arg: "--jobs".into(),
@@ -111,13 +125,26 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let exec = PoolExecutor {
-        jobs,
-        member: MemberRunOptions {
-            backend: resolve_backend(a.backend),
-            record_every: a.record_every,
-            checkpoint_every: a.checkpoint_every,
-        },
+    let member = MemberRunOptions {
+        backend: resolve_backend(a.backend),
+        record_every: a.record_every,
+        checkpoint_every: a.checkpoint_every,
+    };
+    let pool = PoolExecutor { jobs, member };
+    let batched = |selector| GpuBatchExecutor {
+        batch: a.gpu_batch,
+        selector,
+        member,
+        quiet: a.quiet,
+    };
+    let how = match member.backend {
+        BackendKind::Cpu => format!("{jobs} job(s)"),
+        _ => format!("GPU batches of up to {}", a.gpu_batch),
+    };
+    let exec: Box<dyn SweepExecutor> = match member.backend {
+        BackendKind::Cpu => Box::new(pool),
+        BackendKind::Gpu => Box::new(batched(AdapterSelector::any())),
+        BackendKind::Auto => Box::new(batched(AdapterSelector::hardware_only())),
     };
     let opts = SweepOptions {
         out: out.clone(),
@@ -125,14 +152,14 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         quiet: a.quiet,
     };
     let started = std::time::Instant::now();
-    let res = run_sweep(&sw, &opts, &exec, stop)?;
+    let res = run_sweep(&sw, &opts, exec.as_ref(), stop)?;
     let of = if shard.count > 1 {
         format!(" (shard {}/{})", shard.index, shard.count)
     } else {
         String::new()
     };
     eprintln!(
-        "{}: {} members{of}: {} ran, {} resumed, {} already done, {} interrupted, {} failed; {:.1} s with {jobs} job(s)",
+        "{}: {} members{of}: {} ran, {} resumed, {} already done, {} interrupted, {} failed; {:.1} s with {how}",
         out.display(),
         res.members,
         res.ran,

@@ -20,6 +20,7 @@
 //!
 //! Layer: above `output` (members are `output::run` runs), below `viz`.
 
+pub mod batch;
 pub mod cli;
 pub mod collect;
 pub mod exec;
@@ -37,6 +38,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::output::summary::StopStatus;
 use crate::scene::Scene;
+pub use batch::GpuBatchExecutor;
 pub use exec::{MemberOutcome, MemberRunOptions, MemberStatus, PoolExecutor, SweepExecutor};
 pub use file::{Combine, Config, Perturb, Sweep};
 
