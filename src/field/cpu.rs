@@ -9,10 +9,17 @@
 //! `local_terms` call are reused by `deposit`; the error and the subdomain
 //! sums are kept incrementally per subdomain; the orientation search runs
 //! over the still-uncovered voxels only.
+//!
+//! Files: the gather of one agent's footprint under each quadrature
+//! (`cpu/gather.rs` midpoint, `cpu/byparts.rs` by parts), the deposit
+//! (`cpu/deposit.rs`), the bit-for-bit resumption of the incremental sums
+//! (`cpu/resume.rs`); this file holds the field, the trait and the other
+//! kernels.
 
 use rayon::prelude::*;
 
 mod byparts;
+mod deposit;
 mod gather;
 mod resume;
 
@@ -20,14 +27,14 @@ pub use gather::local_terms_one;
 
 use super::batch_kernel::{direction_scores, CoveredPoints, Directions, Isa, Points};
 use super::byparts_kernel::Grads;
-use super::footprint::{ball_slabs, for_each_ball_row, for_each_in_ball, front_of, Row};
+use super::footprint::{ball_slabs, for_each_in_ball, Row};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
 use crate::error::Error;
 use crate::model::coverage::{penalty, penalty_prime, LocalIntegrals};
 use crate::model::quadrature::Quadrature;
-use crate::model::sensing::{sensing_in, Sensor, SensorFrame};
+use crate::model::sensing::{Sensor, SensorFrame};
 
 /// Working arrays of one `local_terms_one` call, reused from call to call
 /// on each thread: they stay in the core's cache however many agents there
@@ -142,9 +149,6 @@ pub struct CpuField {
 
 /// How many rows ahead the footprint gather prefetches the field.
 const PREFETCH_ROWS: usize = 4;
-
-/// How many voxels ahead the deposit prefetches the field.
-const PREFETCH_VOXELS: usize = 32;
 
 /// Hint that `x`'s cache line will be read soon (no effect on results).
 #[inline(always)]
@@ -280,74 +284,6 @@ impl CpuField {
         let j = (idx / g.n[0]) % g.n[1];
         let k = idx / (g.n[0] * g.n[1]);
         self.subs.of_voxel(i, j, k)
-    }
-}
-
-/// The deposit `Q += dt·S` of the entries `ru` (uncovered at sensing) and
-/// `rc` (covered) of `fp`, on a part of the field: `q` holds the voxels from
-/// `offs.0` on, the per-subdomain `sums` (error, covered, under) the
-/// subdomains from `offs.1` on. Uncovered voxels also update the sums, each
-/// subdomain's changes summed in registers while consecutive voxels share it.
-#[allow(clippy::too_many_arguments)]
-fn deposit_entries(
-    fp: &Footprint,
-    ru: std::ops::Range<usize>,
-    rc: std::ops::Range<usize>,
-    q: &mut [f32],
-    sums: (&mut [f64], &mut [f64], &mut [u32]),
-    offs: (u32, u32),
-    c: f64,
-    dtf: f32,
-) {
-    let (sub_error, sub_covered, sub_under) = sums;
-    let (q0, s0) = offs;
-    let mut flush = |sub: u32, de: f64, dc: f64, du: u32| {
-        if sub == u32::MAX {
-            return;
-        }
-        let sub = (sub - s0) as usize;
-        sub_error[sub] += de;
-        sub_covered[sub] += dc;
-        sub_under[sub] -= du;
-        if du > 0 && sub_under[sub] == 0 {
-            // Every voxel covered: the sums are exact.
-            sub_error[sub] = 0.0;
-        }
-    };
-    let (iu, subs, su) = (&fp.idx_u[ru.clone()], &fp.sub_u[ru.clone()], &fp.s_u[ru]);
-    let (mut cur, mut de, mut dc, mut du) = (u32::MAX, 0.0, 0.0, 0u32);
-    for (k, ((&idx, &sub), &sv)) in iu.iter().zip(subs).zip(su).enumerate() {
-        if let Some(&ahead) = iu.get(k + PREFETCH_VOXELS) {
-            prefetch(&q[(ahead - q0) as usize]);
-        }
-        // S ≥ 0; where S = 0 every change below is exactly 0. A voxel
-        // another agent covered this step has Q ≥ C* now.
-        let v = &mut q[(idx - q0) as usize];
-        let old = *v;
-        let new = old + dtf * sv;
-        *v = new;
-        if sub != cur {
-            flush(cur, de, dc, du);
-            (cur, de, dc, du) = (sub, 0.0, 0.0, 0);
-        }
-        let (o, n) = (old as f64, new as f64);
-        let under = o < c;
-        de += if under {
-            penalty(c - n) - penalty(c - o)
-        } else {
-            0.0
-        };
-        dc += if under { c.min(n) - o } else { 0.0 };
-        du += (under && n >= c) as u32;
-    }
-    flush(cur, de, dc, du);
-    // Covered voxels (Q ≥ C* already): only Q moves.
-    let (ic, sc) = (&fp.idx_c[rc.clone()], &fp.s_c[rc]);
-    for (k, (&idx, &sv)) in ic.iter().zip(sc).enumerate() {
-        if let Some(&ahead) = ic.get(k + PREFETCH_VOXELS) {
-            prefetch(&q[(ahead - q0) as usize]);
-        }
-        q[(idx - q0) as usize] += dtf * sv;
     }
 }
 
@@ -511,94 +447,7 @@ impl CoverageField for CpuField {
     }
 
     fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
-        let slabs = self.slabs;
-        let fresh = self.cache.len() == sensors.len() * slabs
-            && sensors.iter().enumerate().all(|(a, s)| {
-                self.cache[a * slabs..(a + 1) * slabs]
-                    .iter()
-                    .all(|fp| fp.sensor == Some(*s))
-            });
-        if !fresh {
-            // Not the poses of the last local_terms: sense again, one slab each.
-            self.slabs = 1;
-            self.cache.resize_with(sensors.len(), Footprint::default);
-            for (a, s) in sensors.iter().enumerate() {
-                let fp = &mut self.cache[a];
-                let (g, lookup) = (&self.grid, &self.lookup);
-                let fr = SensorFrame::new(s);
-                let Footprint {
-                    idx_u, sub_u, s_u, ..
-                } = fp;
-                idx_u.clear();
-                sub_u.clear();
-                s_u.clear();
-                for_each_ball_row(
-                    g,
-                    s.p,
-                    s.range,
-                    front_of(fr.axis, s.half_angle),
-                    (0, usize::MAX),
-                    |row| {
-                        for i in row.i0..=row.i1 {
-                            let x = [g.min[0] + (i as f64 + 0.5) * g.h, row.y, row.z];
-                            idx_u.push((row.base + i) as u32);
-                            sub_u.push(lookup.of(i, row.j, row.k));
-                            s_u.push(sensing_in(&fr, x) as f32);
-                        }
-                    },
-                );
-                // Every voxel on the bookkept list: it checks Q < C* itself.
-                (fp.n_u, fp.n_c) = (fp.idx_u.len(), 0);
-                fp.sensor = Some(*s);
-            }
-        }
-        let (c, dtf) = (self.target, dt as f32);
-        if self.parallel && self.cache.len() > 1 && self.big_team {
-            // Big teams: z-layers of subdomains in parallel. A layer owns
-            // its voxels and its subdomains, and within it the footprints
-            // go in order, so every voxel and every subdomain sees exactly
-            // the sequence of changes of the sequential loop: same bits.
-            let g = &self.grid;
-            let side = self.subs.side;
-            let layer_voxels = g.n[0] * g.n[1] * side;
-            let layer_subs = self.subs.m[0] * self.subs.m[1];
-            let cache = &self.cache;
-            self.q
-                .par_chunks_mut(layer_voxels)
-                .zip(self.sub_error.par_chunks_mut(layer_subs))
-                .zip(self.sub_covered.par_chunks_mut(layer_subs))
-                .zip(self.sub_under.par_chunks_mut(layer_subs))
-                .enumerate()
-                .for_each(|(l, (((q, se), sc), su))| {
-                    let end = ((l + 1) * layer_voxels).min(u32::MAX as usize);
-                    let (lo, hi) = ((l * layer_voxels) as u32, end as u32);
-                    for fp in cache {
-                        // Entries are in row order, so sorted by z.
-                        let range = |v: &[u32]| {
-                            v.partition_point(|&i| i < lo)..v.partition_point(|&i| i < hi)
-                        };
-                        let ru = range(&fp.idx_u[..fp.n_u]);
-                        let rc = range(&fp.idx_c[..fp.n_c]);
-                        let sums = (&mut *se, &mut *sc, &mut *su);
-                        let offs = (lo, (l * layer_subs) as u32);
-                        deposit_entries(fp, ru, rc, q, sums, offs, c, dtf);
-                    }
-                });
-        } else {
-            for fp in &self.cache {
-                let sums = (
-                    &mut self.sub_error[..],
-                    &mut self.sub_covered[..],
-                    &mut self.sub_under[..],
-                );
-                deposit_entries(fp, 0..fp.n_u, 0..fp.n_c, &mut self.q, sums, (0, 0), c, dtf);
-            }
-        }
-        // The cached values stay valid only for unchanged poses: forget them.
-        for fp in &mut self.cache {
-            fp.sensor = None;
-        }
-        Ok(())
+        self.deposit_now(sensors, dt)
     }
 
     fn recompute_error(&mut self) -> Result<f64, Error> {
