@@ -80,6 +80,11 @@ enum Command {
         /// Steps each member makes in a `--batch` measurement.
         #[arg(long, default_value_t = 200)]
         batch_steps: usize,
+        /// Instead of the matrix: the sweep rows (quick × 64, paper-control ×
+        /// 16 members) on each backend, sequential against parallel (CPU) or
+        /// batched (GPU), and the GPU adapter's round trip.
+        #[arg(long)]
+        members: bool,
     },
     /// Grid-convergence study of a scene: runs it at several voxel sizes, time
     /// steps and quadratures and writes a report with t_90, t_99, chatter and
@@ -562,8 +567,22 @@ fn main() -> ExitCode {
             seconds,
             batch,
             batch_steps,
+            members,
         } => {
-            if batch.is_empty() {
+            if members {
+                (|| {
+                    let (rows, rt) = covsim::bench::members::run_members_bench(&scenes_dir)?;
+                    print!("{}", covsim::bench::members::markdown(&rows, &rt));
+                    if let Some(p) = json {
+                        let text = serde_json::to_string_pretty(&rows)
+                            .map_err(|e| Error::Other(e.to_string()))?;
+                        covsim::atomic::write_atomic(&p, |w| {
+                            std::io::Write::write_all(w, text.as_bytes())
+                        })?;
+                    }
+                    Ok(ExitCode::SUCCESS)
+                })()
+            } else if batch.is_empty() {
                 cmd_bench(backends, quadratures, json, scenes, scenes_dir, seconds)
             } else {
                 cmd_bench_batch(&batch, batch_steps, json, scenes, scenes_dir)

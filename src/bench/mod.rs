@@ -4,6 +4,7 @@
 //! measured in the same run. Markdown on stdout, JSON on request.
 
 pub mod batch;
+pub mod members;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -327,6 +327,28 @@ impl GpuContext {
     }
 }
 
+impl GpuContext {
+    /// The adapter's round trip, `n` times: an empty submission that copies
+    /// 4 bytes back, from `submit` to the bytes on the host, in seconds.
+    pub fn round_trips(self: &Arc<Self>, n: usize) -> Result<Vec<f64>, Error> {
+        let buf = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("covsim round trip"),
+            size: 4,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        (0..n)
+            .map(|_| {
+                let mut rec = self.recording();
+                rec.read(&buf, 4);
+                let t0 = std::time::Instant::now();
+                rec.submit()?;
+                Ok(t0.elapsed().as_secs_f64())
+            })
+            .collect()
+    }
+}
+
 /// A request for bytes back from a [`Recording`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) struct ReadId(usize);
