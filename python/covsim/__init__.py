@@ -46,7 +46,54 @@ from ._covsim import (  # noqa: E402
     Simulation,
     SimulationError,
     __version__,
+    run_sweep as _run_sweep,
 )
+
+
+def members_table(out):
+    """The per-member table of the sweep directory ``out`` (its
+    ``members.csv``) as a dict of numpy arrays: numeric columns as float64
+    (``nan`` for empty cells: a level not reached), ``replicate`` and
+    ``collisions`` as int64, the rest (``config``, varied keys) as str."""
+    import csv
+
+    import numpy as np
+
+    path = _os.path.join(_os.fspath(out), "members.csv")
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+        names = [] if not rows else list(rows[0].keys())
+    table = {}
+    for name in names:
+        col = [r[name] for r in rows]
+        try:
+            vals = np.array([float(v) if v != "" else np.nan for v in col], dtype=np.float64)
+        except ValueError:
+            table[name] = np.array(col, dtype=str)
+            continue
+        if name in ("replicate", "collisions") and not np.isnan(vals).any():
+            vals = vals.astype(np.int64)
+        table[name] = vals
+    return table
+
+
+def sweep(path, out, backend="cpu", jobs=None, gpu_batch=32, quiet=True):
+    """Run the sweep file ``path`` into the directory ``out``, exactly as
+    ``covsim sweep PATH --out OUT --backend BACKEND [--jobs JOBS]`` does
+    (finished members are skipped, interrupted ones resumed), with the GIL
+    released, and return the per-member table (:func:`members_table`).
+
+    Bad input raises ``InputError`` (a ``ValueError``) naming the file and the
+    key; members that failed raise ``SimulationError``.
+    """
+    code = _run_sweep(_os.fspath(path), _os.fspath(out), backend, jobs, gpu_batch, quiet)
+    if code == 130:
+        raise KeyboardInterrupt("the sweep was interrupted; running members were checkpointed")
+    if code != 0:
+        raise SimulationError(
+            f"{_os.fspath(out)}: some members failed (covsim sweep exit status {code})"
+        )
+    return members_table(out)
 
 __all__ = [
     "MODES",
@@ -56,4 +103,6 @@ __all__ = [
     "Simulation",
     "SimulationError",
     "__version__",
+    "members_table",
+    "sweep",
 ]

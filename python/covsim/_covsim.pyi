@@ -143,3 +143,16 @@ class Simulation:
         vmax: Optional[float] = None,
     ) -> npt.NDArray[np.uint8]:
         """The slice render of ``covsim render`` as RGB ``(height, width, 3)``."""
+
+def run_sweep(
+    path: str,
+    out: str,
+    backend: str = "cpu",
+    jobs: Optional[int] = None,
+    gpu_batch: int = 32,
+    quiet: bool = True,
+) -> int:
+    """Run a sweep file into ``out`` as ``covsim sweep`` does (GIL released);
+    returns its exit status (0 done, 1 members failed, 130 interrupted).
+    Bad input raises ``InputError``. Use ``covsim.sweep`` for the table."""
+    ...

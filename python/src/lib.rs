@@ -6,6 +6,7 @@
 //!   dotted-key overrides).
 //! - [`simulation`]: `Simulation` (stepping with the GIL released, numpy
 //!   read-outs, the command hook of external controllers, slice renders).
+//! - [`sweep`]: `run_sweep` (`covsim sweep` with the GIL released).
 //! - [`convert`]: Python ↔ TOML/JSON values, and covsim errors as Python
 //!   exceptions.
 //!
@@ -14,6 +15,7 @@
 mod convert;
 mod scene;
 mod simulation;
+mod sweep;
 mod views;
 
 use pyo3::prelude::*;
@@ -26,6 +28,7 @@ fn _covsim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<scene::PyScene>()?;
     m.add_class::<simulation::PySimulation>()?;
+    m.add_function(wrap_pyfunction!(sweep::run_sweep, m)?)?;
     m.add("InputError", py.get_type::<InputError>())?;
     m.add("GpuError", py.get_type::<GpuError>())?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;

@@ -1,0 +1,61 @@
+//! `covsim._covsim.run_sweep`: `covsim sweep` from Python (the same library
+//! function the CLI calls), with the GIL released while the members run. The
+//! Python wrapper `covsim.sweep` reads the resulting `members.csv` into numpy
+//! arrays.
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+use covsim::sweep::cli::{sweep, BackendArg, SweepArgs};
+use pyo3::prelude::*;
+
+use crate::convert::{to_py, SimulationError};
+
+/// Run the sweep file `path` into `out` (as `covsim sweep PATH --out OUT`);
+/// returns the sweep's exit status (0 done; 1 some members failed; 130
+/// interrupted). Bad input raises `InputError`.
+#[pyfunction]
+#[pyo3(signature = (path, out, backend = "cpu", jobs = None, gpu_batch = 32, quiet = true))]
+pub fn run_sweep(
+    py: Python<'_>,
+    path: PathBuf,
+    out: PathBuf,
+    backend: &str,
+    jobs: Option<usize>,
+    gpu_batch: usize,
+    quiet: bool,
+) -> PyResult<u8> {
+    let backend = match backend {
+        "cpu" => BackendArg::Cpu,
+        "gpu" => BackendArg::Gpu,
+        "auto" => BackendArg::Auto,
+        other => {
+            return Err(to_py(
+                py,
+                covsim::Error::Argument {
+                    arg: "backend".into(),
+                    msg: format!("unknown backend `{other}` (cpu, gpu, auto)"),
+                },
+            ))
+        }
+    };
+    let args = SweepArgs {
+        sweep: path,
+        out: Some(out),
+        backend,
+        jobs,
+        gpu_batch,
+        shard: None,
+        record_every: 1.0,
+        checkpoint_every: covsim::output::run::DEFAULT_CHECKPOINT_EVERY,
+        no_collect: false,
+        quiet,
+    };
+    let stop = AtomicBool::new(false);
+    let r = py.detach(|| std::panic::catch_unwind(|| sweep(&args, &stop)));
+    match r {
+        Ok(Ok(code)) => Ok(code),
+        Ok(Err(e)) => Err(to_py(py, e)),
+        Err(_) => Err(SimulationError::new_err("the sweep panicked")),
+    }
+}

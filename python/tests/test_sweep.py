@@ -1,0 +1,55 @@
+"""covsim.sweep: the same sweep as the CLI, returned as numpy columns."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import covsim
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def write_sweep(tmp_path, extra=""):
+    base = os.path.join(ROOT, "scenes", "quick.toml")
+    p = tmp_path / "s.toml"
+    p.write_text(
+        f'base = "{base}"\nreplicates = 2\n[perturb]\nposition_sigma = 1.0\n'
+        f"[time]\nt_max = 20.0\n{extra}"
+    )
+    return p
+
+
+def test_sweep_returns_the_members_table(tmp_path):
+    p = write_sweep(
+        tmp_path,
+        '[[vary]]\nkey = "agents.1.gamma"\nvalues = [[0, 0, 0, 0, 0], [1e-4, 0, 0, 0, 0]]\n',
+    )
+    out = tmp_path / "o"
+    t = covsim.sweep(p, out, jobs=2)
+    assert list(t["replicate"]) == [0, 1, 0, 1]
+    assert list(t["config"]) == ["0", "0", "1", "1"] or len(set(t["config"])) == 2
+    assert "agents.1.gamma" in t
+    # Each row is its member's summary.json.
+    runs = sorted(os.listdir(out / "runs"))
+    assert len(runs) == 4
+    for k in range(4):
+        member = f"{int(k // 2)}-{k % 2}"
+        with open(out / "runs" / member / "summary.json") as f:
+            s = json.load(f)
+        assert t["effort_1"][k] == pytest.approx(s["agents"][0]["effort"], rel=1e-12)
+        assert t["min_separation_margin"][k] == pytest.approx(s["min_separation_margin"], rel=1e-12)
+        # 20 s is too short for 90 %: an empty cell, read as nan.
+        assert (s["t_90"] is None) == bool(np.isnan(t["t_90"][k]))
+    # The same table as `covsim collect` wrote, read again.
+    again = covsim.members_table(out)
+    assert np.array_equal(again["effort_2"], t["effort_2"])
+
+
+def test_sweep_bad_key_is_a_value_error(tmp_path):
+    p = write_sweep(tmp_path, '[[vary]]\nkey = "agents.1.no_such_key"\nvalues = [1, 2]\n')
+    with pytest.raises(ValueError, match="no_such_key"):
+        covsim.sweep(p, tmp_path / "o")
+    with pytest.raises(ValueError, match="backend"):
+        covsim.sweep(write_sweep(tmp_path), tmp_path / "o2", backend="tpu")
