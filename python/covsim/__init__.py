@@ -53,8 +53,9 @@ from ._covsim import (  # noqa: E402
 def members_table(out):
     """The per-member table of the sweep directory ``out`` (its
     ``members.csv``) as a dict of numpy arrays: numeric columns as float64
-    (``nan`` for empty cells: a level not reached), ``replicate`` and
-    ``collisions`` as int64, the rest (``config``, varied keys) as str."""
+    (``nan`` for empty cells: a level not reached), ``config``,
+    ``replicate`` and ``collisions`` as int64, other columns (varied keys
+    whose values are not numbers) as str."""
     import csv
 
     import numpy as np
@@ -71,7 +72,7 @@ def members_table(out):
         except ValueError:
             table[name] = np.array(col, dtype=str)
             continue
-        if name in ("replicate", "collisions") and not np.isnan(vals).any():
+        if name in ("config", "replicate", "collisions") and not np.isnan(vals).any():
             vals = vals.astype(np.int64)
         table[name] = vals
     return table

@@ -29,7 +29,7 @@ def test_sweep_returns_the_members_table(tmp_path):
     out = tmp_path / "o"
     t = covsim.sweep(p, out, jobs=2)
     assert list(t["replicate"]) == [0, 1, 0, 1]
-    assert list(t["config"]) == ["0", "0", "1", "1"] or len(set(t["config"])) == 2
+    assert list(t["config"]) == [0, 0, 1, 1] and t["config"].dtype == np.int64
     assert "agents.1.gamma" in t
     # Each row is its member's summary.json.
     runs = sorted(os.listdir(out / "runs"))
