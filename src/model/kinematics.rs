@@ -48,6 +48,12 @@ pub fn r2_inv(att: [f64; 3]) -> DMat3 {
     )
 }
 
+/// Euclidean distance between two points, m (the one home of it: scene
+/// checks, perturbed starts, neighbours and separation all use it).
+pub fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    DVec3::from(a).distance(DVec3::from(b))
+}
+
 /// Wrap an angle to `(−π, π]`.
 pub fn wrap_angle(a: f64) -> f64 {
     let mut w = (a + PI).rem_euclid(2.0 * PI) - PI;

@@ -1,6 +1,7 @@
 //! Scene validation: every invalid value gets a one-line [`Error::Input`]
 //! naming the file, the key and what is wrong.
 
+use crate::model::kinematics::distance as dist;
 use crate::model::quadrature::Quadrature;
 use std::path::Path;
 
@@ -357,10 +358,6 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         agents,
         document: toml::Table::new(),
     })
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 fn resolve_agent(

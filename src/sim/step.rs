@@ -13,6 +13,7 @@ use crate::model::control::{
     attitude_rates, cap, effort_rate, local_command, weighted_effort_rate, world_to_body,
 };
 use crate::model::coverage::command_coefficients;
+use crate::model::kinematics::distance as dist;
 use glam::DVec3;
 
 use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity, Command};
@@ -54,10 +55,6 @@ impl StepContext {
             candidates,
         }
     }
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    DVec3::from(a).distance(DVec3::from(b))
 }
 
 /// Map augmentation (eq. 24–26): the balls of radius `R_i + r_i + r_j`

@@ -13,6 +13,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::file::Perturb;
+use crate::model::kinematics::distance as dist;
 use crate::scene::Scene;
 
 /// Draws per agent before a perturbation gives up.
@@ -109,10 +110,6 @@ pub fn overrides(
         ));
     }
     Ok(out)
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 #[cfg(test)]
