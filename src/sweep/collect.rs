@@ -16,7 +16,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::stats::{bootstrap_diff_ci, describe, mean, Description, RESAMPLES};
+use super::stats::{bootstrap_diff_ci, bootstrap_mean_ci, describe, mean, Description, RESAMPLES};
 use super::Plan;
 use crate::error::Error;
 use crate::output::summary::Summary;
@@ -51,6 +51,9 @@ pub struct MetricStats {
 pub struct ConfigStats {
     /// Its number.
     pub config: usize,
+    /// Its name (`names = [...]` in the sweep file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
     /// `key = value` of every varied key.
     pub values: Vec<String>,
     /// Finished members.
@@ -70,6 +73,15 @@ pub struct Difference {
     pub mean_b_minus_a: Option<f64>,
     /// Its 95 % bootstrap interval.
     pub ci95: Option<[f64; 2]>,
+    /// Whether replicates were paired (common random numbers): then the
+    /// difference is the mean of `t_90(b, r) − t_90(a, r)` over the
+    /// replicates `r` that reached 90 % in both, and its interval resamples
+    /// those replicates.
+    #[serde(default)]
+    pub paired: bool,
+    /// Values behind it: pairs when paired, else the smaller group's size.
+    #[serde(default)]
+    pub n: usize,
 }
 
 /// `sweep.json`.
@@ -104,6 +116,22 @@ pub struct Collected {
 
 /// Read every member of `dir`'s plan, write `members.csv` and `sweep.json`.
 pub fn collect(dir: &Path) -> Result<Collected, Error> {
+    let c = gather(dir)?;
+    let csv = members_csv(&c.plan, &c.rows);
+    crate::atomic::write_atomic(&dir.join("members.csv"), |w| {
+        std::io::Write::write_all(w, csv.as_bytes())
+    })?;
+    let json = serde_json::to_string_pretty(&c.report).map_err(|e| Error::Other(e.to_string()))?;
+    crate::atomic::write_atomic(&dir.join("sweep.json"), |w| {
+        std::io::Write::write_all(w, json.as_bytes())?;
+        std::io::Write::write_all(w, b"\n")
+    })?;
+    Ok(c)
+}
+
+/// [`collect`] without writing: the plan, the finished members' rows and
+/// their statistics.
+pub fn gather(dir: &Path) -> Result<Collected, Error> {
     let plan = Plan::read(dir)?;
     let mut rows = Vec::new();
     let mut unfinished = Vec::new();
@@ -125,15 +153,6 @@ pub fn collect(dir: &Path) -> Result<Collected, Error> {
         }
     }
     let report = report(&plan, &rows, unfinished);
-    let csv = members_csv(&plan, &rows);
-    crate::atomic::write_atomic(&dir.join("members.csv"), |w| {
-        std::io::Write::write_all(w, csv.as_bytes())
-    })?;
-    let json = serde_json::to_string_pretty(&report).map_err(|e| Error::Other(e.to_string()))?;
-    crate::atomic::write_atomic(&dir.join("sweep.json"), |w| {
-        std::io::Write::write_all(w, json.as_bytes())?;
-        std::io::Write::write_all(w, b"\n")
-    })?;
     Ok(Collected { plan, rows, report })
 }
 
@@ -175,6 +194,7 @@ pub fn report(plan: &Plan, rows: &[MemberRow], unfinished: Vec<String>) -> Sweep
             .collect();
         configs.push(ConfigStats {
             config: c,
+            name: plan.names.get(c).cloned(),
             values: plan
                 .keys
                 .iter()
@@ -185,6 +205,7 @@ pub fn report(plan: &Plan, rows: &[MemberRow], unfinished: Vec<String>) -> Sweep
             metrics,
         });
     }
+    let paired = plan.perturb.common;
     let t90 = |c: usize| -> Vec<f64> {
         rows.iter()
             .filter(|r| r.config == c)
@@ -194,13 +215,27 @@ pub fn report(plan: &Plan, rows: &[MemberRow], unfinished: Vec<String>) -> Sweep
     let mut diffs = Vec::new();
     for a in 0..plan.configs.len() {
         for b in a + 1..plan.configs.len() {
-            let (xa, xb) = (t90(a), t90(b));
-            diffs.push(Difference {
-                a,
-                b,
-                mean_b_minus_a: mean(&xb).zip(mean(&xa)).map(|(y, x)| y - x),
-                ci95: bootstrap_diff_ci(&xa, &xb, RESAMPLES, 0.95, seed(a, 1000 + b))
-                    .map(|(l, h)| [l, h]),
+            let s = seed(a, 1000 + b);
+            diffs.push(if paired {
+                let d = paired_differences(rows, a, b, |s| s.t_90);
+                Difference {
+                    a,
+                    b,
+                    mean_b_minus_a: mean(&d),
+                    ci95: bootstrap_mean_ci(&d, RESAMPLES, 0.95, s).map(|(l, h)| [l, h]),
+                    paired,
+                    n: d.len(),
+                }
+            } else {
+                let (xa, xb) = (t90(a), t90(b));
+                Difference {
+                    a,
+                    b,
+                    mean_b_minus_a: mean(&xb).zip(mean(&xa)).map(|(y, x)| y - x),
+                    ci95: bootstrap_diff_ci(&xa, &xb, RESAMPLES, 0.95, s).map(|(l, h)| [l, h]),
+                    paired,
+                    n: xa.len().min(xb.len()),
+                }
             });
         }
     }
@@ -213,6 +248,25 @@ pub fn report(plan: &Plan, rows: &[MemberRow], unfinished: Vec<String>) -> Sweep
         configs,
         t_90_differences: diffs,
     }
+}
+
+/// `get(b, r) − get(a, r)` for every replicate `r` with a value in both
+/// configurations, in replicate order.
+pub fn paired_differences(
+    rows: &[MemberRow],
+    a: usize,
+    b: usize,
+    get: impl Fn(&Summary) -> Option<f64>,
+) -> Vec<f64> {
+    rows.iter()
+        .filter(|ra| ra.config == a)
+        .filter_map(|ra| {
+            let rb = rows
+                .iter()
+                .find(|rb| rb.config == b && rb.replicate == ra.replicate)?;
+            Some(get(&rb.summary)? - get(&ra.summary)?)
+        })
+        .collect()
 }
 
 fn seed(config: usize, quantity: usize) -> u64 {
@@ -292,9 +346,13 @@ pub fn table(r: &SweepReport) -> String {
         } else {
             format!(": {}", c.values.join(", "))
         };
+        let name = c
+            .name
+            .as_ref()
+            .map_or(String::new(), |n| format!(" \"{n}\""));
         let _ = writeln!(
             o,
-            "\nconfiguration {}{vals} ({} members)",
+            "\nconfiguration {}{name}{vals} ({} members)",
             c.config, c.members
         );
         let _ = writeln!(
@@ -320,9 +378,15 @@ pub fn table(r: &SweepReport) -> String {
         }
     }
     if !r.t_90_differences.is_empty() {
+        let paired = r.t_90_differences.iter().any(|d| d.paired);
         let _ = writeln!(
             o,
-            "\nmean t_90 of b − mean t_90 of a, s (95% bootstrap CI):"
+            "\nmean t_90 of b − mean t_90 of a, s (95% bootstrap CI{}):",
+            if paired {
+                "; paired by replicate, common random numbers"
+            } else {
+                ""
+            }
         );
         for d in &r.t_90_differences {
             let ci = d.ci95.map_or("—".into(), |[l, h]| {

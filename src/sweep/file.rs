@@ -5,10 +5,12 @@
 //! base = "../paper-control.toml"  # a scene, relative to this file
 //! replicates = 32                  # members per configuration (default 1)
 //! combine = "grid"                 # or "zip" (default "grid")
+//! names = ["control", "γ1 = 1e-4"] # optional, one per configuration (plots, tables)
 //! [perturb]                        # replicates 1.. only; replicate 0 is the scene as written
 //! position_sigma = 1.0             # m, per axis (default 0)
 //! yaw_sigma_deg = 10.0             # degrees (default 0)
 //! seed = 7                         # (default 1)
+//! common = true                    # replicate r starts alike in every configuration
 //! [time]                           # overrides of the base scene's [time]
 //! t_max = 20000.0
 //! stop_error = 1e-3
@@ -36,6 +38,7 @@ struct SweepFile {
     base: Option<String>,
     replicates: Option<i64>,
     combine: Option<String>,
+    names: Option<Vec<String>>,
     perturb: Option<PerturbKeys>,
     time: Option<TimeKeys>,
     vary: Option<Vec<VaryKeys>>,
@@ -47,6 +50,7 @@ struct PerturbKeys {
     position_sigma: Option<f64>,
     yaw_sigma_deg: Option<f64>,
     seed: Option<i64>,
+    common: Option<bool>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -82,6 +86,11 @@ pub struct Perturb {
     pub yaw_sigma_deg: f64,
     /// Seed of the perturbations.
     pub seed: u64,
+    /// Common random numbers: replicate `r` draws the same perturbation in
+    /// every configuration (the generator is keyed by `(seed, r)`), so that
+    /// configurations can be compared replicate by replicate (paired).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub common: bool,
 }
 
 /// One configuration: one value of every varied key, and the scene they give.
@@ -93,6 +102,16 @@ pub struct Config {
     pub values: Vec<toml::Value>,
     /// The base scene with the `[time]` overrides and these values.
     pub scene: Scene,
+}
+
+impl Sweep {
+    /// Configuration `c`'s name: its `names` entry, or `configuration c`.
+    pub fn name(&self, c: usize) -> String {
+        self.names
+            .get(c)
+            .cloned()
+            .unwrap_or_else(|| format!("configuration {c}"))
+    }
 }
 
 impl Config {
@@ -117,6 +136,8 @@ pub struct Sweep {
     pub perturb: Perturb,
     /// The varied keys, in file order.
     pub keys: Vec<String>,
+    /// A name per configuration (`names = [...]`), or none.
+    pub names: Vec<String>,
     /// The configurations, in order.
     pub configs: Vec<Config>,
 }
@@ -186,6 +207,7 @@ impl Sweep {
             position_sigma: sigma("perturb.position_sigma", p.position_sigma)?,
             yaw_sigma_deg: sigma("perturb.yaw_sigma_deg", p.yaw_sigma_deg)?,
             seed: seed as u64,
+            common: p.common.unwrap_or(false),
         };
 
         // [time] overrides, applied to every configuration first.
@@ -233,6 +255,21 @@ impl Sweep {
             ));
         }
 
+        let names = raw.names.unwrap_or_default();
+        if !names.is_empty() && names.len() != picks.len() {
+            return Err(err(
+                "names",
+                format!(
+                    "has {} names for {} configurations: give one per configuration or none",
+                    names.len(),
+                    picks.len()
+                ),
+            ));
+        }
+        if let Some(i) = names.iter().position(|n| n.trim().is_empty()) {
+            return Err(err(&format!("names[{i}]"), "is empty".into()));
+        }
+
         // Resolve every configuration now: a bad value fails before any run.
         let fixed_scene = base_scene.with_overrides(&fixed).map_err(|e| {
             let key = match &e {
@@ -272,6 +309,7 @@ impl Sweep {
             combine,
             perturb,
             keys,
+            names,
             configs,
         })
     }

@@ -162,7 +162,15 @@ impl Sweep {
             m.config,
             m.replicate,
             if ov.iter().any(|(k, _)| k.starts_with("agents.")) {
-                format!("start perturbed, seed {}", self.perturb.seed)
+                format!(
+                    "start perturbed, seed {}{}",
+                    self.perturb.seed,
+                    if self.perturb.common {
+                        ", common random numbers"
+                    } else {
+                        ""
+                    }
+                )
             } else {
                 "start as written".into()
             }
@@ -190,6 +198,7 @@ impl Sweep {
             combine: self.combine,
             perturb: self.perturb,
             keys: self.keys.clone(),
+            names: self.names.clone(),
             configs: self.configs.iter().map(Config::labels).collect(),
             members: self.members().into_iter().map(|m| m.name).collect(),
             agents: self
@@ -218,6 +227,9 @@ pub struct Plan {
     pub perturb: Perturb,
     /// Varied keys.
     pub keys: Vec<String>,
+    /// Configuration names (`names = [...]`), or none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub names: Vec<String>,
     /// Per configuration, the value of each key (inline TOML).
     pub configs: Vec<Vec<String>>,
     /// Member names, in order.
@@ -227,6 +239,14 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// Configuration `c`'s name: its `names` entry, or `configuration c`.
+    pub fn name(&self, c: usize) -> String {
+        self.names
+            .get(c)
+            .cloned()
+            .unwrap_or_else(|| format!("configuration {c}"))
+    }
+
     /// The file in a sweep directory.
     pub const FILE_NAME: &'static str = "plan.json";
 

@@ -4,8 +4,10 @@
 //! `r ≥ 1` of configuration `c` moves every agent's start position by a
 //! normal draw of standard deviation `position_sigma` per axis and its yaw Ψ
 //! by one of `yaw_sigma_deg` (wrapped into [−180°, 180°]), from a ChaCha8
-//! generator keyed by `(seed, c, r)` alone: any shard, in any order,
-//! regenerates the same member. Agents are placed in file order; a draw
+//! generator keyed by `(seed, c, r)` alone (by `(seed, r)` with
+//! `common = true`: common random numbers, the same draw for replicate `r`
+//! of every configuration): any shard, in any order, regenerates the same
+//! member. Agents are placed in file order; a draw
 //! that leaves `D` or comes within `r_i + r_j` of an agent already placed
 //! (the scene's own start rules) is drawn again, up to [`MAX_TRIES`] times.
 
@@ -65,7 +67,8 @@ pub fn overrides(
     if replicate == 0 || (p.position_sigma == 0.0 && p.yaw_sigma_deg == 0.0) {
         return Ok(Vec::new());
     }
-    let mut rng = member_rng(p.seed, config, replicate);
+    let key = if p.common { 0 } else { config };
+    let mut rng = member_rng(p.seed, key, replicate);
     let d = &scene.domain;
     let mut placed: Vec<([f64; 3], f64)> = Vec::with_capacity(scene.agents.len());
     let mut out = Vec::new();
@@ -142,6 +145,7 @@ position = [3.5, 20.0, 10.0]
             position_sigma: sigma,
             yaw_sigma_deg: yaw,
             seed: 7,
+            common: false,
         }
     }
 
@@ -176,6 +180,14 @@ position = [3.5, 20.0, 10.0]
         let mut other = p(1.0, 10.0);
         other.seed = 8;
         assert_ne!(a, overrides(&s, &other, 0, 1).unwrap());
+        // Common random numbers: one draw per replicate, whatever the configuration.
+        let mut crn = p(1.0, 10.0);
+        crn.common = true;
+        assert_eq!(overrides(&s, &crn, 3, 1).unwrap(), a);
+        assert_eq!(
+            overrides(&s, &crn, 0, 2).unwrap(),
+            overrides(&s, &crn, 5, 2).unwrap()
+        );
         // Roll and pitch as written; only yaw moves; keys of both agents.
         assert_eq!(a[0].0, "agents.1.position");
         assert_eq!(a[1].0, "agents.1.attitude_deg");

@@ -107,6 +107,79 @@ pub fn bootstrap_diff_ci(
     Some(percentile_interval(diffs, level))
 }
 
+/// The means of `groups` in each of `resamples` bootstrap resamples. With
+/// `paired`, the groups are columns of one table (equal lengths: value `r`
+/// of every group belongs to replicate `r`) and one draw of row indices
+/// resamples them all; else each group is resampled on its own. `None`
+/// unless every group has 2 values or more (and, paired, one length).
+pub fn bootstrap_means(
+    groups: &[&[f64]],
+    paired: bool,
+    resamples: usize,
+    seed: u64,
+) -> Option<Vec<Vec<f64>>> {
+    if groups.is_empty() || groups.iter().any(|g| g.len() < 2) || resamples == 0 {
+        return None;
+    }
+    let n = groups[0].len();
+    if paired && groups.iter().any(|g| g.len() != n) {
+        return None;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::with_capacity(resamples);
+    let mut rows = vec![0usize; n];
+    for _ in 0..resamples {
+        if paired {
+            for r in rows.iter_mut() {
+                *r = rng.random_range(0..n);
+            }
+            out.push(
+                groups
+                    .iter()
+                    .map(|g| rows.iter().map(|&r| g[r]).sum::<f64>() / n as f64)
+                    .collect(),
+            );
+        } else {
+            out.push(groups.iter().map(|g| resample_mean(g, &mut rng)).collect());
+        }
+    }
+    Some(out)
+}
+
+/// Percentile-bootstrap interval at `level` of `mean(b) / mean(a)`,
+/// resampled as [`bootstrap_means`] does.
+pub fn bootstrap_ratio_ci(
+    a: &[f64],
+    b: &[f64],
+    paired: bool,
+    resamples: usize,
+    level: f64,
+    seed: u64,
+) -> Option<(f64, f64)> {
+    let means = bootstrap_means(&[a, b], paired, resamples, seed)?;
+    Some(percentile_interval(
+        means.iter().map(|m| m[1] / m[0]).collect(),
+        level,
+    ))
+}
+
+/// The share of bootstrap resamples (as [`bootstrap_means`]) in which the
+/// means of `groups` increase strictly in the order given: the bootstrap
+/// confidence that `mean(g₀) < mean(g₁) < …`.
+pub fn order_confidence(
+    groups: &[&[f64]],
+    paired: bool,
+    resamples: usize,
+    seed: u64,
+) -> Option<f64> {
+    let means = bootstrap_means(groups, paired, resamples, seed)?;
+    let hits = means
+        .iter()
+        .filter(|m| m.windows(2).all(|w| w[0] < w[1]))
+        .count();
+    Some(hits as f64 / means.len() as f64)
+}
+
 /// One quantity over the members of a configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Description {
@@ -199,6 +272,34 @@ mod tests {
         let (lo, hi) = bootstrap_diff_ci(&a, &sample(64, 4), RESAMPLES, 0.95, 9).unwrap();
         assert!(lo < 0.0 && 0.0 < hi, "{lo} {hi}");
         assert_eq!(bootstrap_diff_ci(&a, &[1.0], 100, 0.95, 9), None);
+    }
+
+    #[test]
+    fn pairing_removes_the_shared_noise() {
+        // b = a + 1 exactly, a spread widely: paired resampling sees the
+        // shift in every resample; unpaired, the spread hides it often.
+        let a = sample(32, 5).iter().map(|x| 10.0 * x).collect::<Vec<_>>();
+        let b: Vec<f64> = a.iter().map(|x| x + 1.0).collect();
+        assert_eq!(order_confidence(&[&a, &b], true, 2000, 1), Some(1.0));
+        let un = order_confidence(&[&a, &b], false, 2000, 1).unwrap();
+        assert!((0.45..0.75).contains(&un), "{un}");
+        // The reverse order never holds paired.
+        assert_eq!(order_confidence(&[&b, &a], true, 2000, 1), Some(0.0));
+        // Three groups: a < b < c holds in every paired resample.
+        let c: Vec<f64> = a.iter().map(|x| x + 2.0).collect();
+        assert_eq!(order_confidence(&[&a, &b, &c], true, 500, 2), Some(1.0));
+        assert_eq!(order_confidence(&[&a, &c, &b], true, 500, 2), Some(0.0));
+        // Paired needs one length.
+        assert_eq!(bootstrap_means(&[&a, &b[..5]], true, 10, 1), None);
+        assert!(bootstrap_means(&[&a, &b[..5]], false, 10, 1).is_some());
+        // A ratio of exactly 2: a point, paired; unpaired, an interval about 2.
+        let d: Vec<f64> = a.iter().map(|x| 2.0 * x).collect();
+        assert_eq!(
+            bootstrap_ratio_ci(&a, &d, true, 500, 0.95, 3),
+            Some((2.0, 2.0))
+        );
+        let (lo, hi) = bootstrap_ratio_ci(&a, &d, false, 2000, 0.95, 3).unwrap();
+        assert!(lo < 2.0 && 2.0 < hi && lo > 1.2 && hi < 3.3, "{lo} {hi}");
     }
 
     #[test]

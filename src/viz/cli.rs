@@ -15,12 +15,14 @@ use crate::viz::rundir::{
 use crate::viz::slice::{extract_slice, render_slice, Axis, RenderOptions, SliceAgent};
 use std::path::{Path, PathBuf};
 
-/// `covsim plot RUN_DIR`: the paper's figures of one run.
+/// `covsim plot DIR`: the paper's figures of one run, or an ensemble's
+/// figures of a sweep directory.
 #[derive(clap::Args, Debug, Clone)]
 pub struct PlotArgs {
-    /// Run directory written by `covsim run`.
+    /// Run directory written by `covsim run`, or sweep directory written by
+    /// `covsim sweep` (one with plan.json).
     pub run_dir: PathBuf,
-    /// Output folder (default RUN_DIR/plots).
+    /// Output folder (default DIR/plots).
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -146,15 +148,22 @@ impl RenderArgs {
     }
 }
 
-/// `covsim report`: regenerate docs/reproduction.md from the paper trials.
+/// `covsim report`: regenerate docs/reproduction.md from the paper trials,
+/// or docs/ensembles.md from a sweep of them (`--sweep`).
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReportArgs {
     /// Folder holding paper-control/, paper-trial1/, paper-trial2/.
-    #[arg(long, default_value = "runs")]
+    #[arg(long, default_value = "runs", conflicts_with = "sweep")]
     pub runs: PathBuf,
-    /// The report to write (images go to its folder's img/).
-    #[arg(long, default_value = "docs/reproduction.md")]
-    pub out: PathBuf,
+    /// A sweep directory (e.g. of scenes/sweeps/paper-ensemble.toml): write
+    /// the ensemble report instead, its figures in the report's folder's
+    /// img/ensembles/.
+    #[arg(long)]
+    pub sweep: Option<PathBuf>,
+    /// The report to write (images go to its folder's img/); default
+    /// docs/reproduction.md, or docs/ensembles.md with --sweep.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Run `covsim plot`.
@@ -163,7 +172,13 @@ pub fn plot(args: &PlotArgs) -> Result<(), Error> {
         .out
         .clone()
         .unwrap_or_else(|| args.run_dir.join("plots"));
-    for f in plot_run_to(&args.run_dir, &out)? {
+    let files = if args.run_dir.join(crate::sweep::Plan::FILE_NAME).is_file() {
+        let data = crate::viz::ensemble::EnsembleData::load(&args.run_dir)?;
+        crate::viz::ensemble::plot_sweep(&data, &out, &[], "")?
+    } else {
+        plot_run_to(&args.run_dir, &out)?
+    };
+    for f in files {
         println!("{}", f.display());
     }
     Ok(())
@@ -316,7 +331,20 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
 
 /// Run `covsim report`.
 pub fn report(args: &ReportArgs) -> Result<(), Error> {
-    let outcome = write_report(&args.runs, &args.out)?;
+    if let Some(dir) = &args.sweep {
+        let out = args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("docs/ensembles.md"));
+        let r = crate::viz::ensemble::report::write_ensemble_report(dir, &out)?;
+        println!("{}", r.report.display());
+        return Ok(());
+    }
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("docs/reproduction.md"));
+    let outcome = write_report(&args.runs, &out)?;
     println!("{}", outcome.report.display());
     for (key, why) in &outcome.missing {
         eprintln!(

@@ -4,6 +4,8 @@
 //! - [`rundir`]: reading a run directory (docs/model.md §10) with input errors that name
 //!   the file and key.
 //! - [`plots`]: `covsim plot RUN_DIR` → `RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png`.
+//! - [`ensemble`]: `covsim plot SWEEP_DIR` → box-and-strip times, effort and
+//!   the E/E0 band per configuration; `covsim report --sweep` → docs/ensembles.md.
 //! - [`compare`]: `covsim compare RUN_DIR...` → one overlay figure and a markdown table.
 //! - [`slice`](mod@slice) + [`colormap`]: `covsim render` → a slice of `Q` (a pure
 //!   function of plain inputs, so a GPU twin can be compared with it).
@@ -27,6 +29,7 @@ pub mod cli_render;
 pub mod colormap;
 pub mod compare;
 pub mod draw;
+pub mod ensemble;
 pub mod font;
 pub mod frames;
 pub mod gpu;
