@@ -85,6 +85,11 @@ enum Command {
         /// batched (GPU), and the GPU adapter's round trip.
         #[arg(long)]
         members: bool,
+        /// Steps each member makes in a `--members` measurement (default:
+        /// 50). Few steps weigh each member's setup (field allocation, E0) in;
+        /// a sweep member makes tens of thousands.
+        #[arg(long)]
+        member_steps: Option<usize>,
     },
     /// Grid-convergence study of a scene: runs it at several voxel sizes, time
     /// steps and quadratures and writes a report with t_90, t_99, chatter and
@@ -568,10 +573,13 @@ fn main() -> ExitCode {
             batch,
             batch_steps,
             members,
+            member_steps,
         } => {
             if members {
                 (|| {
-                    let (rows, rt) = covsim::bench::members::run_members_bench(&scenes_dir)?;
+                    let gpu = backends.iter().any(|b| b != "cpu");
+                    let (rows, rt) =
+                        covsim::bench::members::run_members_bench(&scenes_dir, member_steps, gpu)?;
                     print!("{}", covsim::bench::members::markdown(&rows, &rt));
                     if let Some(p) = json {
                         let text = serde_json::to_string_pretty(&rows)

@@ -191,20 +191,28 @@ fn row(
 /// The adapter measured and its round trip in ms, when there is one.
 pub type RoundTrip = Option<(String, f64)>;
 
-/// The rows of [`ROWS`] on the CPU and, when wgpu sees an adapter, the GPU,
-/// and that adapter's round trip in ms (median of 100).
+/// The rows of [`ROWS`] (each member making `steps` steps when given) on
+/// the CPU and, with `gpu` and when wgpu sees an adapter, the GPU, and that
+/// adapter's round trip in ms (median of 100).
 pub fn run_members_bench(
     scenes_dir: &std::path::Path,
+    steps: Option<usize>,
+    gpu: bool,
 ) -> Result<(Vec<MemberRow>, RoundTrip), Error> {
-    let ctx = match GpuContext::new(&AdapterSelector::any()) {
-        Ok(c) => Some(c),
-        Err(e) => {
-            eprintln!("bench --members: no GPU rows: {e}");
-            None
+    let ctx = if gpu {
+        match GpuContext::new(&AdapterSelector::any()) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                eprintln!("bench --members: no GPU rows: {e}");
+                None
+            }
         }
+    } else {
+        None
     };
     let mut rows = Vec::new();
-    for (name, m, steps) in ROWS {
+    for (name, m, default_steps) in ROWS {
+        let steps = steps.unwrap_or(default_steps).max(1);
         let scene = Scene::load(&scenes_dir.join(name))?;
         eprintln!("bench --members: {name} × {m}, {steps} steps each …");
         let seq = cpu_sequential(&scene, m, steps)?;
