@@ -268,3 +268,40 @@ fn names_must_fit_the_configurations() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("plan.json"), "{}", stderr(&o));
 }
+
+#[test]
+fn the_paper_ensemble_holds_the_papers_three_trials() {
+    use covsim::scene::Scene;
+    let sw = covsim::sweep::Sweep::load(&scene("paper-ensemble.toml")).unwrap();
+    assert_eq!((sw.replicates, sw.len()), (32, 96));
+    assert!(sw.perturb.common);
+    assert_eq!(sw.perturb.position_sigma, 1.0);
+    assert_eq!(sw.perturb.yaw_sigma_deg, 10.0);
+    assert_eq!(sw.names, ["control", "trial 1", "trial 2"]);
+    // Each configuration is its trial's scene, stopped at 99.9 % or 20,000 s:
+    // replicate 0 of each is the single run of docs/reproduction.md.
+    let time = [
+        ("time.t_max", toml::Value::Float(20000.0)),
+        ("time.stop_error", toml::Value::Float(1e-3)),
+    ];
+    for (c, file) in [
+        "paper-control.toml",
+        "paper-trial1.toml",
+        "paper-trial2.toml",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let want = Scene::load(&scene(file))
+            .unwrap()
+            .with_overrides(&time)
+            .unwrap();
+        let got = &sw.configs[c].scene;
+        assert_eq!(got.agents, want.agents, "{file}");
+        assert_eq!(got.time, want.time, "{file}");
+        assert_eq!(got.planner, want.planner, "{file}");
+        assert_eq!(got.domain, want.domain, "{file}");
+        assert_eq!((got.seed, got.target), (want.seed, want.target), "{file}");
+        assert_eq!(got.quadrature, want.quadrature, "{file}");
+    }
+}

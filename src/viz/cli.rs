@@ -155,7 +155,7 @@ pub struct ReportArgs {
     /// Folder holding paper-control/, paper-trial1/, paper-trial2/.
     #[arg(long, default_value = "runs", conflicts_with = "sweep")]
     pub runs: PathBuf,
-    /// A sweep directory (e.g. of scenes/sweeps/paper-ensemble.toml): write
+    /// A sweep directory (e.g. of scenes/paper-ensemble.toml): write
     /// the ensemble report instead, its figures in the report's folder's
     /// img/ensembles/.
     #[arg(long)]

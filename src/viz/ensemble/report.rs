@@ -1,6 +1,6 @@
 //! `covsim report --sweep DIR --out docs/ensembles.md`: the paper's table
 //! answered with statistics. A configuration named like one of the paper's
-//! trials (`control`, `trial 1`, `trial 2`, as `scenes/sweeps/paper-ensemble.toml`
+//! trials (`control`, `trial 1`, `trial 2`, as `scenes/paper-ensemble.toml`
 //! names them) is set beside the paper's values of that trial.
 //!
 //! The report gives per configuration `t_90` and `t_999` with their 95 %
@@ -236,7 +236,7 @@ pub fn markdown(data: &EnsembleData, sweep_dir: &Path, out: &Path) -> String {
     let _ = writeln!(s, "## Regenerate\n");
     let _ = writeln!(
         s,
-        "```sh\ncovsim sweep scenes/sweeps/paper-ensemble.toml --out {dir}\ncovsim report --sweep {dir} --out {}\n```",
+        "```sh\ncovsim sweep scenes/paper-ensemble.toml --out {dir}\ncovsim report --sweep {dir} --out {}\n```",
         out.display(),
         dir = sweep_dir.display()
     );
