@@ -234,9 +234,16 @@ pub fn markdown(data: &EnsembleData, sweep_dir: &Path, out: &Path) -> String {
          - error: median E/E₀ with the band of 10–90 % of the members.\n"
     );
     let _ = writeln!(s, "## Regenerate\n");
+    // The sweep file is not in the directory: name the shipped one when
+    // this is a sweep of the paper's trials.
+    let file = if paper_configs(data).is_some() {
+        "scenes/paper-ensemble.toml"
+    } else {
+        "SWEEP.toml"
+    };
     let _ = writeln!(
         s,
-        "```sh\ncovsim sweep scenes/paper-ensemble.toml --out {dir}\ncovsim report --sweep {dir} --out {}\n```",
+        "```sh\ncovsim sweep {file} --out {dir}\ncovsim report --sweep {dir} --out {}\n```",
         out.display(),
         dir = sweep_dir.display()
     );
