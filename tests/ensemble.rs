@@ -305,3 +305,41 @@ fn the_paper_ensemble_holds_the_papers_three_trials() {
         assert_eq!(got.quadrature, want.quadrature, "{file}");
     }
 }
+
+#[test]
+fn a_sweep_of_other_configurations_gets_a_report_without_the_paper() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = run_sweep(
+        tmp.path(),
+        "replicates = 3\n[perturb]\nposition_sigma = 1.0\n[time]\nt_max = 300.0\n[[vary]]\nkey = \"planner.u_max\"\nvalues = [1.0, 2.0]\n",
+    );
+    let md_path = tmp.path().join("r.md");
+    let o = covsim(&[
+        "report",
+        "--sweep",
+        out.to_str().unwrap(),
+        "--out",
+        md_path.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "report: {}", stderr(&o));
+    let md = std::fs::read_to_string(&md_path).unwrap();
+    assert!(md.starts_with("# Ensemble report: out"), "{md}");
+    assert!(!md.contains("paper"), "{md}");
+    assert!(md.contains("## Ordering of the configurations"));
+    assert!(md.contains("| t_90 | 1.0 | 2.0 |"), "{md}");
+    assert!(md.contains("covsim sweep SWEEP.toml"));
+    // The report's mean t_90 of each configuration is sweep.json's.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    for c in 0..2 {
+        let m = json["configs"][c]["metrics"][0]["mean"].as_f64().unwrap();
+        let want = if m < 100.0 {
+            format!("{m:.1}")
+        } else {
+            format!("{}", m.round())
+        };
+        let row = format!("| {} | t_90 |", ["1.0", "2.0"][c]);
+        let line = md.lines().find(|l| l.starts_with(&row)).unwrap();
+        assert!(line.contains(&format!("| {want} [")), "{line} vs {want}");
+    }
+}
