@@ -9,6 +9,7 @@
 //! over time; it is a pure function, tested on hand-made series.
 
 pub mod figures;
+mod ordering;
 pub mod report;
 
 use std::path::{Path, PathBuf};
