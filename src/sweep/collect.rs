@@ -21,6 +21,10 @@ use super::Plan;
 use crate::error::Error;
 use crate::output::summary::Summary;
 
+/// Pairwise `t_90` differences are given up to this many configurations
+/// (2,016 pairs); a larger grid leaves them out.
+pub const MAX_DIFFERENCES: usize = 64;
+
 /// Seed of every bootstrap interval (combined with the configuration and
 /// the quantity), so that a collect always prints the same numbers.
 pub const BOOTSTRAP_SEED: u64 = 0x5eed_c0c5;
@@ -206,18 +210,29 @@ pub fn report(plan: &Plan, rows: &[MemberRow], unfinished: Vec<String>) -> Sweep
         });
     }
     let paired = plan.perturb.common;
-    let t90 = |c: usize| -> Vec<f64> {
-        rows.iter()
-            .filter(|r| r.config == c)
-            .filter_map(|r| r.summary.t_90)
-            .collect()
-    };
+    // Each configuration's t_90 by replicate, read once.
+    let mut by = vec![vec![None; plan.replicates.max(1)]; plan.configs.len()];
+    for r in rows {
+        if let Some(slot) = by.get_mut(r.config).and_then(|v| v.get_mut(r.replicate)) {
+            *slot = r.summary.t_90;
+        }
+    }
+    let t90 = |c: usize| -> Vec<f64> { by[c].iter().flatten().copied().collect() };
     let mut diffs = Vec::new();
-    for a in 0..plan.configs.len() {
-        for b in a + 1..plan.configs.len() {
+    let pairs = if plan.configs.len() <= MAX_DIFFERENCES {
+        plan.configs.len()
+    } else {
+        0 // too many pairs: left out, and the table says so
+    };
+    for a in 0..pairs {
+        for b in a + 1..pairs {
             let s = seed(a, 1000 + b);
             diffs.push(if paired {
-                let d = paired_differences(rows, a, b, |s| s.t_90);
+                let d: Vec<f64> = by[a]
+                    .iter()
+                    .zip(&by[b])
+                    .filter_map(|(x, y)| Some((*y)? - (*x)?))
+                    .collect();
                 Difference {
                     a,
                     b,
@@ -248,25 +263,6 @@ pub fn report(plan: &Plan, rows: &[MemberRow], unfinished: Vec<String>) -> Sweep
         configs,
         t_90_differences: diffs,
     }
-}
-
-/// `get(b, r) − get(a, r)` for every replicate `r` with a value in both
-/// configurations, in replicate order.
-pub fn paired_differences(
-    rows: &[MemberRow],
-    a: usize,
-    b: usize,
-    get: impl Fn(&Summary) -> Option<f64>,
-) -> Vec<f64> {
-    rows.iter()
-        .filter(|ra| ra.config == a)
-        .filter_map(|ra| {
-            let rb = rows
-                .iter()
-                .find(|rb| rb.config == b && rb.replicate == ra.replicate)?;
-            Some(get(&rb.summary)? - get(&ra.summary)?)
-        })
-        .collect()
 }
 
 fn seed(config: usize, quantity: usize) -> u64 {
@@ -377,6 +373,13 @@ pub fn table(r: &SweepReport) -> String {
             );
         }
     }
+    if r.configs.len() > MAX_DIFFERENCES {
+        let _ = writeln!(
+            o,
+            "\npairwise t_90 differences left out: {} configurations, more than {MAX_DIFFERENCES}",
+            r.configs.len()
+        );
+    }
     if !r.t_90_differences.is_empty() {
         let paired = r.t_90_differences.iter().any(|d| d.paired);
         let _ = writeln!(
@@ -424,6 +427,40 @@ mod tests {
         assert_eq!(num(None), "");
         assert_eq!(num(Some(0.1)), "0.1");
         assert_eq!(num(Some(2113.0)), "2113");
+    }
+
+    fn plan(configs: usize) -> Plan {
+        Plan {
+            format: 1,
+            base: "s.toml".into(),
+            replicates: 2,
+            combine: crate::sweep::Combine::Grid,
+            perturb: crate::sweep::Perturb {
+                position_sigma: 0.0,
+                yaw_sigma_deg: 0.0,
+                seed: 1,
+                common: false,
+            },
+            keys: vec!["planner.u_max".into()],
+            names: vec![],
+            configs: (0..configs).map(|c| vec![c.to_string()]).collect(),
+            members: (0..2 * configs).map(|k| format!("m{k}")).collect(),
+            agents: 1,
+        }
+    }
+
+    #[test]
+    fn pairwise_differences_stop_at_a_large_grid() {
+        let r = report(&plan(3), &[], vec![]);
+        assert_eq!(r.t_90_differences.len(), 3);
+        let r = report(&plan(MAX_DIFFERENCES), &[], vec![]);
+        assert_eq!(
+            r.t_90_differences.len(),
+            MAX_DIFFERENCES * (MAX_DIFFERENCES - 1) / 2
+        );
+        let r = report(&plan(MAX_DIFFERENCES + 1), &[], vec![]);
+        assert!(r.t_90_differences.is_empty());
+        assert!(table(&r).contains("pairwise t_90 differences left out: 65 configurations"));
     }
 
     #[test]

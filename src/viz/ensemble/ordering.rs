@@ -8,6 +8,7 @@ use std::fmt::Write as _;
 
 use super::report::{columns, paper_configs, pct, sec, t90, t999, Get, SEED};
 use super::EnsembleData;
+use crate::sweep::collect::MAX_DIFFERENCES;
 use crate::sweep::stats::{bootstrap_means, order_confidence, RESAMPLES};
 
 /// Every ordering of `items` (up to 5 of them), in lexicographic order.
@@ -134,6 +135,14 @@ pub(super) fn ordering_section(s: &mut String, data: &EnsembleData, paired: bool
         verdicts.push((level, conf, best_text, best_conf));
     }
     s.push('\n');
+    if order.len() > MAX_DIFFERENCES {
+        let _ = writeln!(
+            s,
+            "Pairwise differences left out: {} configurations, more than {MAX_DIFFERENCES}.\n",
+            order.len()
+        );
+        return;
+    }
     let _ = writeln!(
         s,
         "Pairwise, mean of b − mean of a{}:\n",
