@@ -46,6 +46,8 @@ from ._covsim import (  # noqa: E402
     Simulation,
     SimulationError,
     __version__,
+    plot,
+    report_sweep,
     run_sweep as _run_sweep,
 )
 
@@ -78,6 +80,17 @@ def members_table(out):
     return table
 
 
+def sweep_stats(out):
+    """The statistics of the sweep directory ``out`` (its ``sweep.json``, as
+    ``covsim collect`` writes it): per configuration n, missing, mean, sd,
+    median and the bootstrap 95 % interval of t_90, t_99, t_999 and each
+    agent's effort, and the pairwise t_90 differences."""
+    import json
+
+    with open(_os.path.join(_os.fspath(out), "sweep.json")) as f:
+        return json.load(f)
+
+
 def sweep(path, out, backend="cpu", jobs=None, gpu_batch=32, quiet=True):
     """Run the sweep file ``path`` into the directory ``out``, exactly as
     ``covsim sweep PATH --out OUT --backend BACKEND [--jobs JOBS]`` does
@@ -105,5 +118,8 @@ __all__ = [
     "SimulationError",
     "__version__",
     "members_table",
+    "plot",
+    "report_sweep",
     "sweep",
+    "sweep_stats",
 ]

@@ -1,7 +1,7 @@
 """Type stubs of covsim's extension module (re-exported by ``covsim``)."""
 
 from os import PathLike
-from typing import Any, Dict, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -155,4 +155,15 @@ def run_sweep(
     """Run a sweep file into ``out`` as ``covsim sweep`` does (GIL released);
     returns its exit status (0 done, 1 members failed, 130 interrupted).
     Bad input raises ``InputError``. Use ``covsim.sweep`` for the table."""
+    ...
+
+def plot(dir: str, out: Optional[str] = None) -> List[str]:
+    """The figures of a run or sweep directory, as ``covsim plot DIR``
+    (default into ``dir/plots``); returns the files written."""
+    ...
+
+def report_sweep(dir: str, out: str) -> str:
+    """The ensemble report of a sweep directory, as ``covsim report --sweep
+    DIR --out OUT`` (figures in ``OUT``'s folder ``img/ensembles/``);
+    returns the report's path."""
     ...

@@ -6,7 +6,8 @@
 //!   dotted-key overrides).
 //! - [`simulation`]: `Simulation` (stepping with the GIL released, numpy
 //!   read-outs, the command hook of external controllers, slice renders).
-//! - [`sweep`]: `run_sweep` (`covsim sweep` with the GIL released).
+//! - [`sweep`]: `run_sweep` (`covsim sweep` with the GIL released), `plot`
+//!   (`covsim plot`) and `report_sweep` (`covsim report --sweep`).
 //! - [`convert`]: Python ↔ TOML/JSON values, and covsim errors as Python
 //!   exceptions.
 //!
@@ -29,6 +30,8 @@ fn _covsim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<scene::PyScene>()?;
     m.add_class::<simulation::PySimulation>()?;
     m.add_function(wrap_pyfunction!(sweep::run_sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::plot, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::report_sweep, m)?)?;
     m.add("InputError", py.get_type::<InputError>())?;
     m.add("GpuError", py.get_type::<GpuError>())?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;

@@ -59,3 +59,31 @@ pub fn run_sweep(
         Err(_) => Err(SimulationError::new_err("the sweep panicked")),
     }
 }
+
+/// Draw the figures of a run or sweep directory `dir` into `out` (default
+/// `dir/plots`), as `covsim plot DIR` does; returns the files written.
+#[pyfunction]
+#[pyo3(signature = (dir, out = None))]
+pub fn plot(py: Python<'_>, dir: PathBuf, out: Option<PathBuf>) -> PyResult<Vec<String>> {
+    let r = py.detach(|| -> Result<Vec<PathBuf>, covsim::Error> {
+        let out = out.unwrap_or_else(|| dir.join("plots"));
+        if dir.join(covsim::sweep::Plan::FILE_NAME).is_file() {
+            let data = covsim::viz::ensemble::EnsembleData::load(&dir)?;
+            covsim::viz::ensemble::plot_sweep(&data, &out, &[], "")
+        } else {
+            covsim::viz::plots::plot_run_to(&dir, &out)
+        }
+    });
+    r.map(|v| v.into_iter().map(|p| p.display().to_string()).collect())
+        .map_err(|e| to_py(py, e))
+}
+
+/// Write the ensemble report of the sweep directory `dir` to `out`, its
+/// figures to `out`'s folder `img/ensembles/`, as `covsim report --sweep`
+/// does; returns the report's path.
+#[pyfunction]
+pub fn report_sweep(py: Python<'_>, dir: PathBuf, out: PathBuf) -> PyResult<String> {
+    py.detach(|| covsim::viz::ensemble::report::write_ensemble_report(&dir, &out))
+        .map(|r| r.report.display().to_string())
+        .map_err(|e| to_py(py, e))
+}

@@ -53,3 +53,33 @@ def test_sweep_bad_key_is_a_value_error(tmp_path):
         covsim.sweep(p, tmp_path / "o")
     with pytest.raises(ValueError, match="backend"):
         covsim.sweep(write_sweep(tmp_path), tmp_path / "o2", backend="tpu")
+
+
+def test_a_paired_sweep_plots_and_reports_from_python(tmp_path):
+    p = write_sweep(tmp_path, '[[vary]]\nkey = "planner.u_max"\nvalues = [1.0, 2.0]\n')
+    text = 'names = ["slow", "fast"]\n' + p.read_text()
+    text = text.replace("position_sigma = 1.0\n", "position_sigma = 1.0\ncommon = true\n")
+    text = text.replace("t_max = 20.0", "t_max = 250.0")  # past t_90 (~150 s)
+    p.write_text(text)
+    out = tmp_path / "o"
+    t = covsim.sweep(p, out)
+    stats = covsim.sweep_stats(out)
+    assert [c["name"] for c in stats["configs"]] == ["slow", "fast"]
+    d = stats["t_90_differences"][0]
+    assert d["paired"] is True
+    # Paired: the mean of the per-replicate differences of the table.
+    t90 = {(int(c), int(r)): v for c, r, v in zip(t["config"], t["replicate"], t["t_90"])}
+    diffs = [t90[(1, r)] - t90[(0, r)] for r in range(2) if not np.isnan(t90[(1, r)] - t90[(0, r)])]
+    assert len(diffs) == 2
+    if diffs:
+        assert d["mean_b_minus_a"] == pytest.approx(np.mean(diffs), rel=1e-12)
+    files = covsim.plot(out)
+    assert [os.path.basename(f) for f in files] == ["times.png", "effort.png", "error.png"]
+    assert all(os.path.getsize(f) > 10_000 for f in files)
+    md = covsim.report_sweep(out, tmp_path / "doc" / "ens.md")
+    text = open(md).read()
+    assert text.startswith("# Ensemble report: o")
+    assert "| slow | t_90 |" in text and "| fast | t_90 |" in text
+    assert (tmp_path / "doc" / "img" / "ensembles" / "times.png").is_file()
+    with pytest.raises(covsim.InputError, match="plan.json"):
+        covsim.report_sweep(tmp_path, tmp_path / "x.md")
