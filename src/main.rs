@@ -125,13 +125,15 @@ enum Command {
     },
     /// Animate a run's snapshots (a slice, or --view 3d) into a GIF, or an MP4 through ffmpeg.
     Animate(covsim::viz::cli_render::AnimateArgs),
-    /// Plot a run: RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png.
+    /// Plot a run: RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png;
+    /// or a sweep directory: DIR/plots/{times,effort,error}.png.
     Plot(covsim::viz::cli::PlotArgs),
     /// Overlay the error and effort curves of several runs; print a table.
     Compare(covsim::viz::cli::CompareArgs),
     /// Render a slice of the coverage field Q (or every snapshot with --frames).
     Render(covsim::viz::cli::RenderArgs),
-    /// Regenerate docs/reproduction.md from the paper trials' run directories.
+    /// Regenerate docs/reproduction.md from the paper trials' run directories, or
+    /// docs/ensembles.md from a sweep of them (--sweep).
     Report(covsim::viz::cli::ReportArgs),
     /// Run a sweep file: replicates with perturbed starts and varied scene keys,
     /// members in parallel (one thread each), each in OUT/runs/<config>-<replicate>/;
