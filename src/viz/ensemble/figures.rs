@@ -434,13 +434,13 @@ pub fn error_band_figure(data: &EnsembleData, path: &Path) -> Result<(), Error> 
                 .collect();
             poly.extend(grid.iter().zip(band).rev().map(|(t, q)| (*t, clamp(q[0]))));
             chart
-                .draw_series(std::iter::once(Polygon::new(poly, col.mix(0.18).filled())))
+                .draw_series(std::iter::once(Polygon::new(poly, col.mix(0.3).filled())))
                 .map_err(draw_err)?;
             let members = data.members_of(c).count();
             chart
                 .draw_series(LineSeries::new(
                     grid.iter().zip(band).map(|(t, q)| (*t, clamp(q[1]))),
-                    col.stroke_width(3),
+                    col.stroke_width(2),
                 ))
                 .map_err(draw_err)?
                 .label(format!("{} (n = {members})", config_label(data, c)))
