@@ -10,17 +10,6 @@ use std::path::{Path, PathBuf};
 
 use trust_util::*;
 
-fn sweep_file(dir: &Path, body: &str) -> PathBuf {
-    let p = dir.join("sweep.toml");
-    let base = scene("quick.toml");
-    std::fs::write(
-        &p,
-        format!("base = {:?}\n{body}", base.display().to_string()),
-    )
-    .unwrap();
-    p
-}
-
 /// Three configurations named as the paper's trials, paired.
 const TRIALS: &str = r#"
 replicates = 4

@@ -7,22 +7,10 @@
 
 mod trust_util;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use trust_util::*;
-
-/// Write a sweep file whose base is the shipped `quick.toml`.
-fn sweep_file(dir: &Path, body: &str) -> PathBuf {
-    let p = dir.join("sweep.toml");
-    let base = scene("quick.toml");
-    std::fs::write(
-        &p,
-        format!("base = {:?}\n{body}", base.display().to_string()),
-    )
-    .unwrap();
-    p
-}
 
 fn sweep(args: &[&str]) -> std::process::Output {
     let mut a = vec!["sweep"];

@@ -65,15 +65,8 @@ pub fn run_sweep(
 #[pyfunction]
 #[pyo3(signature = (dir, out = None))]
 pub fn plot(py: Python<'_>, dir: PathBuf, out: Option<PathBuf>) -> PyResult<Vec<String>> {
-    let r = py.detach(|| -> Result<Vec<PathBuf>, covsim::Error> {
-        let out = out.unwrap_or_else(|| dir.join("plots"));
-        if dir.join(covsim::sweep::Plan::FILE_NAME).is_file() {
-            let data = covsim::viz::ensemble::EnsembleData::load(&dir)?;
-            covsim::viz::ensemble::plot_sweep(&data, &out, &[], "")
-        } else {
-            covsim::viz::plots::plot_run_to(&dir, &out)
-        }
-    });
+    let out = out.unwrap_or_else(|| dir.join("plots"));
+    let r = py.detach(|| covsim::viz::cli::plot_dir(&dir, &out));
     r.map(|v| v.into_iter().map(|p| p.display().to_string()).collect())
         .map_err(|e| to_py(py, e))
 }

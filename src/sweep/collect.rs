@@ -407,7 +407,8 @@ pub fn table(r: &SweepReport) -> String {
     o
 }
 
-fn abbreviate(names: &[String]) -> String {
+/// At most six names; more as the first five and a count.
+pub fn abbreviate(names: &[String]) -> String {
     if names.len() <= 6 {
         names.join(", ")
     } else {

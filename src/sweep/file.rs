@@ -104,16 +104,6 @@ pub struct Config {
     pub scene: Scene,
 }
 
-impl Sweep {
-    /// Configuration `c`'s name: its `names` entry, or `configuration c`.
-    pub fn name(&self, c: usize) -> String {
-        self.names
-            .get(c)
-            .cloned()
-            .unwrap_or_else(|| format!("configuration {c}"))
-    }
-}
-
 impl Config {
     /// The values on one line each, as TOML (`[0.0001, 0.0]`).
     pub fn labels(&self) -> Vec<String> {

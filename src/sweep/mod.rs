@@ -239,14 +239,6 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// Configuration `c`'s name: its `names` entry, or `configuration c`.
-    pub fn name(&self, c: usize) -> String {
-        self.names
-            .get(c)
-            .cloned()
-            .unwrap_or_else(|| format!("configuration {c}"))
-    }
-
     /// The file in a sweep directory.
     pub const FILE_NAME: &'static str = "plan.json";
 

@@ -166,19 +166,24 @@ pub struct ReportArgs {
     pub out: Option<PathBuf>,
 }
 
+/// The figures of `dir` into `out`: a sweep directory's (one with
+/// `plan.json`) or a run directory's; returns the files written.
+pub fn plot_dir(dir: &Path, out: &Path) -> Result<Vec<PathBuf>, Error> {
+    if dir.join(crate::sweep::Plan::FILE_NAME).is_file() {
+        let data = crate::viz::ensemble::EnsembleData::load(dir)?;
+        crate::viz::ensemble::plot_sweep(&data, out, &[], "")
+    } else {
+        plot_run_to(dir, out)
+    }
+}
+
 /// Run `covsim plot`.
 pub fn plot(args: &PlotArgs) -> Result<(), Error> {
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| args.run_dir.join("plots"));
-    let files = if args.run_dir.join(crate::sweep::Plan::FILE_NAME).is_file() {
-        let data = crate::viz::ensemble::EnsembleData::load(&args.run_dir)?;
-        crate::viz::ensemble::plot_sweep(&data, &out, &[], "")?
-    } else {
-        plot_run_to(&args.run_dir, &out)?
-    };
-    for f in files {
+    for f in plot_dir(&args.run_dir, &out)? {
         println!("{}", f.display());
     }
     Ok(())

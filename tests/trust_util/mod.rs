@@ -17,6 +17,18 @@ pub fn scene(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// Write `dir/sweep.toml`: `body` under a `base` naming the shipped `quick.toml`.
+pub fn sweep_file(dir: &Path, body: &str) -> PathBuf {
+    let p = dir.join("sweep.toml");
+    let base = scene("quick.toml");
+    std::fs::write(
+        &p,
+        format!("base = {:?}\n{body}", base.display().to_string()),
+    )
+    .unwrap();
+    p
+}
+
 /// Run `covsim` with `args`; the output.
 pub fn covsim<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
     bin().args(args).output().expect("start covsim")

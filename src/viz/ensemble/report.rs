@@ -191,7 +191,10 @@ pub fn markdown(data: &EnsembleData, sweep_dir: &Path, out: &Path) -> String {
         if rep.unfinished.is_empty() {
             String::new()
         } else {
-            format!(" (not finished, left out: {})", rep.unfinished.join(", "))
+            format!(
+                " (not finished, left out: {})",
+                crate::sweep::collect::abbreviate(&rep.unfinished)
+            )
         }
     );
     let _ = writeln!(s, "| configuration | varied keys |\n|---|---|");
@@ -421,41 +424,31 @@ fn effort_section(s: &mut String, data: &EnsembleData, paired: bool) {
             PAPER[1].effort_pct[0] / PAPER[0].effort_pct[0],
             sec(PAPER[0].t_full),
         );
-        let mut lines = Vec::new();
-        for (other, name) in [(t1, "trial 1"), (find("trial 2").unwrap_or(t1), "trial 2")] {
-            if name == "trial 2" && other == t1 {
-                continue;
-            }
+        let paper_ratio = PAPER[1].effort_pct[0] / PAPER[0].effort_pct[0];
+        let _ = writeln!(
+            s,
+            "| agent 1's effort | members | ratio of means | 95 % CI | paper's {paper_ratio:.3} inside |\n|---|---:|---:|---:|---|"
+        );
+        for (other, name) in [(Some(t1), "trial 1"), (find("trial 2"), "trial 2")] {
+            let Some(other) = other else { continue };
             let cols = columns(data, &[ctl, other], effort1, paired);
             let (a, b) = (&cols[0], &cols[1]);
             let ratio = crate::sweep::stats::mean(b)
                 .zip(crate::sweep::stats::mean(a))
                 .map(|(y, x)| y / x);
             let int = bootstrap_ratio_ci(a, b, paired, RESAMPLES, 0.95, SEED ^ 7);
-            lines.push(format!(
-                "| {name} / control | {} | {} | {} | {} |",
+            let inside = match (name, int) {
+                ("trial 1", Some((l, h))) if (l..=h).contains(&paper_ratio) => "yes",
+                ("trial 1", Some(_)) => "no",
+                _ => "—",
+            };
+            let _ = writeln!(
+                s,
+                "| {name} / control | {} | {} | {} | {inside} |",
                 a.len().min(b.len()),
                 ratio.map_or("—".into(), |r| format!("{r:.3}")),
                 int.map_or("—".into(), |(l, h)| format!("[{l:.3}, {h:.3}]")),
-                match (name, int) {
-                    ("trial 1", Some((l, h))) => {
-                        let p = PAPER[1].effort_pct[0] / PAPER[0].effort_pct[0];
-                        if p >= l && p <= h {
-                            "yes".into()
-                        } else {
-                            "no".into()
-                        }
-                    }
-                    _ => "—".to_string(),
-                }
-            ));
-        }
-        let _ = writeln!(
-            s,
-            "| agent 1's effort | members | ratio of means | 95 % CI | paper's 0.911 inside |\n|---|---:|---:|---:|---|"
-        );
-        for l in lines {
-            let _ = writeln!(s, "{l}");
+            );
         }
         s.push('\n');
     }
