@@ -124,10 +124,42 @@ fn offset_to(anchor: vec3<i32>, frac: vec3<f32>, g: vec3<u32>) -> Offset {
     return Offset(l - frac, dot(l, l), dot(frac, 2.0 * l - frac));
 }
 
-// The v-th voxel of the box [b0, b0 + bn), x fastest.
-fn box_voxel(b0: vec3<u32>, bn: vec3<u32>, v: u32) -> vec3<u32> {
+// The coordinates of the v-th voxel of a box of extent bn, x fastest.
+fn box_coords(bn: vec3<u32>, v: u32) -> vec3<u32> {
     let t = v / bn.x;
-    return b0 + vec3<u32>(v - t * bn.x, t % bn.y, t / bn.y);
+    return vec3<u32>(v - t * bn.x, t % bn.y, t / bn.y);
+}
+
+// A walk through a box of extent bn from its v-th voxel in steps of `stride`
+// voxels: it visits box_coords(bn, v), box_coords(bn, v + stride), ... in that
+// order. It keeps the coordinates of the voxel and of the stride, so a step
+// costs two carries instead of box_coords' three integer divisions, which CPU
+// adapters (lavapipe) run lane by lane.
+struct BoxWalk {
+    at: vec3<u32>,
+    step: vec3<u32>,
+    n: vec3<u32>,
+}
+
+fn box_walk(bn: vec3<u32>, v: u32, stride: u32) -> BoxWalk {
+    return BoxWalk(box_coords(bn, v), box_coords(bn, stride), bn);
+}
+
+// Advance to the voxel `stride` further on (x + step.x < 2 n.x and
+// y + step.y + 1 < 2 n.y, so one carry each suffices).
+fn box_walk_next(w: ptr<function, BoxWalk>) {
+    var x = (*w).at.x + (*w).step.x;
+    var y = (*w).at.y + (*w).step.y;
+    var z = (*w).at.z + (*w).step.z;
+    if (x >= (*w).n.x) {
+        x -= (*w).n.x;
+        y += 1u;
+    }
+    if (y >= (*w).n.y) {
+        y -= (*w).n.y;
+        z += 1u;
+    }
+    (*w).at = vec3<u32>(x, y, z);
 }
 
 // Whether voxel g lies in the box [b0, b0 + bn).
@@ -162,8 +194,7 @@ fn sub_origin(j: u32) -> vec3<u32> {
     return vec3<u32>(sx, sy, sz) * grid.side;
 }
 
-// The v-th voxel of a subdomain with origin o, x fastest.
-fn sub_voxel(o: vec3<u32>, v: u32) -> vec3<u32> {
-    let s = grid.side;
-    return o + vec3<u32>(v % s, (v / s) % s, v / (s * s));
+// The extent of a subdomain in voxels (side^3; x fastest, as box_coords).
+fn sub_extent() -> vec3<u32> {
+    return vec3<u32>(grid.side);
 }

@@ -16,8 +16,10 @@ fn deposit(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_inde
     let bn = agents[a].bn;
     let nb = bn.x * bn.y * bn.z;
     let stride = params.wg_per_item * WG;
+    var walk = box_walk(bn, wid.x * WG + lid, stride);
     for (var v = wid.x * WG + lid; v < nb; v += stride) {
-        let g = box_voxel(b0, bn, v);
+        let g = b0 + walk.at;
+        box_walk_next(&walk);
         var owner = true;
         for (var b = 0u; b < a; b++) {
             if (in_box(agents[b].b0, agents[b].bn, g)) {

@@ -29,8 +29,10 @@ fn error_full(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
         }
         let o = sub_origin(j);
         let nv = grid.side * grid.side * grid.side;
+        var walk = box_walk(sub_extent(), lid, WG);
         for (var v = lid; v < nv; v += WG) {
-            let q = q_load(voxel_index(sub_voxel(o, v)));
+            let q = q_load(voxel_index(o + walk.at));
+            box_walk_next(&walk);
             if (is_under(q)) {
                 e += penalty(deficit(q));
                 uq += q;

@@ -107,8 +107,10 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     if (params.quadrature == QUADRATURE_BY_PARTS) {
         // The box is the ghost box: box voxel v is voxel v - 1 of the grid.
         let pitch = vec3<f32>(sensor.pitch, 0.0);
+        var walk = box_walk(ag.bn, wid.x * WG + lid, stride);
         for (var v = wid.x * WG + lid; v < nb; v += stride) {
-            let u = vec3<i32>(box_voxel(ag.b0, ag.bn, v)) - vec3<i32>(1);
+            let u = vec3<i32>(ag.b0 + walk.at) - vec3<i32>(1);
+            box_walk_next(&walk);
             let o = offset_to_i(ag.anchor, ag.frac, u);
             // S only (ghost voxels too); no field read outside the footprint.
             let s = sensing(sensor, o);
@@ -123,8 +125,10 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             acc_b += vec4<f32>(t.d_psi, penalty_second(w) * s * s, penalty_prime(w) * s, 0.0);
         }
     } else {
+        var walk = box_walk(ag.bn, wid.x * WG + lid, stride);
         for (var v = wid.x * WG + lid; v < nb; v += stride) {
-            let g = box_voxel(ag.b0, ag.bn, v);
+            let g = ag.b0 + walk.at;
+            box_walk_next(&walk);
             let o = offset_to(ag.anchor, ag.frac, g);
             // The closed sensing ball, then the cone (the apex voxel, on the axis by
             // convention, passes), before any field read.

@@ -39,8 +39,10 @@ fn orientation_scores(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invo
         sensor.axis = cands[c].axis;
         let nb = ag.bn.x * ag.bn.y * ag.bn.z;
         let stride = params.wg_per_cand * WG;
+        var walk = box_walk(ag.bn, wid.x * WG + lid, stride);
         for (var v = wid.x * WG + lid; v < nb; v += stride) {
-            let g = box_voxel(ag.b0, ag.bn, v);
+            let g = ag.b0 + walk.at;
+            box_walk_next(&walk);
             let s = sensing(sensor, offset_to(ag.anchor, ag.frac, g));
             if (s <= 0.0) {
                 continue;

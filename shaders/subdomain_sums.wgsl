@@ -27,8 +27,10 @@ fn subdomain_sums(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
         }
         let o = sub_origin(j);
         let nv = grid.side * grid.side * grid.side;
+        var walk = box_walk(sub_extent(), lid, WG);
         for (var v = lid; v < nv; v += WG) {
-            let g = sub_voxel(o, v);
+            let g = o + walk.at;
+            box_walk_next(&walk);
             var covered = false;
             for (var b = 0u; b < params.n_balls; b++) {
                 if (in_ball(balls[b], g)) {
