@@ -26,7 +26,7 @@ use std::f64::consts::PI;
 
 use covsim::field::cpu::CpuField;
 use covsim::field::footprint::for_each_in_ball;
-use covsim::field::gpu::{test_adapter_or_skip, GpuField, GpuOptions};
+use covsim::field::gpu::{test_adapter_or_skip, GpuField, GpuOptions, WorkgroupSpread};
 use covsim::field::reference::{centre_of, deficit, grad_h_prime, in_grid};
 use covsim::field::{AgentView, Ball, CoverageField, Grid, StepTerms};
 use covsim::model::coverage::{penalty_prime, penalty_second, LocalIntegrals};
@@ -536,6 +536,25 @@ fn parity_h1() {
 }
 
 #[test]
+fn parity_under_both_workgroup_spreads() {
+    // The adapter's kind picks one spread; force each, so that both dispatch
+    // shapes are checked on any adapter: one workgroup per 256 voxels of a box
+    // (each invocation takes one voxel), or 4 per agent and 1 per candidate
+    // (each invocation walks several voxels of the box).
+    let g = grid([42, 36, 30], 1.0, [-3.0, 2.0, 1.0]);
+    for (what, spread) in [
+        ("hardware spread", WorkgroupSpread::HARDWARE),
+        ("CPU-adapter spread", WorkgroupSpread::CPU_ADAPTER),
+    ] {
+        let opts = GpuOptions {
+            spread: Some(spread),
+            ..GpuOptions::default()
+        };
+        run_parity(what, &g, 0.5, 6, 14, &opts);
+    }
+}
+
+#[test]
 fn parity_h_half_far_origin_inexact_target() {
     // Origin 100 m away (world coordinates lose f32 digits) and C* = 0.3.
     let g = grid([40, 36, 30], 0.5, [100.0, -57.0, 20.0]);
@@ -548,6 +567,7 @@ fn parity_chunked_bindings() {
     let g = grid([40, 36, 30], 1.0, [0.0, 0.0, 0.0]);
     let opts = GpuOptions {
         max_binding_bytes: Some(4 * 40 * 36 * 7 + 100),
+        ..GpuOptions::default()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let q = random_field(&mut rng, &g, 0.0, 1.0);
@@ -568,6 +588,7 @@ fn refuses_a_slab_larger_than_a_binding() {
     };
     let opts = GpuOptions {
         max_binding_bytes: Some(4 * 40 * 36 - 4),
+        ..GpuOptions::default()
     };
     let e = GpuField::with_options(g, 0.5, 2, None, &sel, &opts)
         .err()

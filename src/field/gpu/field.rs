@@ -18,7 +18,7 @@ pub use queries::{LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket
 use super::chunks::ChunkPlan;
 use super::context::{GpuContext, KernelSet, ReadId, Readback, Recording};
 use super::layout::{AgentRec, GridUniform, ItemParams, ListParams, SubStat};
-use super::passes::{dims_for, wg_for, Pass};
+use super::passes::{dims_for, wg_for, Pass, WorkgroupSpread};
 use super::source::Kernel;
 use super::sum_tree::SumTree;
 use super::{GpuOptions, KERNEL_STORAGE_BUFFERS};
@@ -79,6 +79,8 @@ pub struct GpuField {
     mark: Vec<u32>,
     epoch: u32,
     pub(super) quadrature: Quadrature,
+    /// Workgroups per item (by adapter kind unless the options set it).
+    pub(super) spread: WorkgroupSpread,
 }
 
 impl GpuField {
@@ -195,6 +197,9 @@ impl GpuField {
         });
         let subs = Subdomains::new(&grid, side);
         let m = subs.len();
+        let spread = options
+            .spread
+            .unwrap_or_else(|| WorkgroupSpread::for_adapter(ctx.adapter().hardware));
         let mut f = GpuField {
             lt: Pass::new(device, Kernel::LocalTerms),
             dep: Pass::new(device, Kernel::Deposit),
@@ -219,6 +224,7 @@ impl GpuField {
             mark: vec![0; m],
             epoch: 0,
             quadrature: Quadrature::default(),
+            spread,
         };
         f.recompute_error_now()?;
         Ok(f)
@@ -356,7 +362,7 @@ impl GpuField {
             .map(|s| AgentRec::new(&self.grid, s, 0, 0))
             .collect();
         let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
-        let wg = wg_for(nb, 256);
+        let wg = wg_for(nb, self.spread.per_agent);
         let boxes: Vec<_> = recs.iter().map(|r| (r.b0, r.bn)).collect();
         let touched = self.subdomains_of_boxes(&boxes);
         let dims = dims_for(touched.len(), max_dim);

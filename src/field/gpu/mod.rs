@@ -53,6 +53,7 @@ pub use adapter::{list_adapters, probe, AdapterDesc, AdapterSelector};
 pub use chunks::ChunkPlan;
 pub use context::{GpuContext, Readback, Recording};
 pub use field::{GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
+pub use passes::WorkgroupSpread;
 
 use super::{AgentView, StepTerms};
 use crate::error::Error;
@@ -69,6 +70,9 @@ pub struct GpuOptions {
     /// Cap on the bytes of one field binding, below the adapter's
     /// `max_storage_buffer_binding_size` (tests force the chunked path with it).
     pub max_binding_bytes: Option<u64>,
+    /// Workgroups per agent and per candidate orientation; `None`: by the
+    /// adapter's kind ([`WorkgroupSpread::for_adapter`]). Tests run both.
+    pub spread: Option<WorkgroupSpread>,
 }
 
 impl GpuField {

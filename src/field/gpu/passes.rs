@@ -90,6 +90,49 @@ pub(super) fn wg_for(nb: u64, cap: u64) -> u32 {
     nb.div_ceil(WG).clamp(1, cap) as u32
 }
 
+/// How many workgroups one item may be spread over: an agent's box in
+/// `local_terms` and `deposit`, a candidate orientation in
+/// `orientation_scores`. Each workgroup ends in a shared-memory reduction.
+///
+/// A hardware GPU wants many workgroups (one per voxel stripe of 256) to
+/// fill its cores. A CPU adapter (lavapipe) runs workgroups one after
+/// another on a few threads, and there the fixed cost of a workgroup (its
+/// barriers and reduction tree) outweighs a voxel's work: with the
+/// hardware caps, `orientation_scores` of 684 candidates took 313 ms on
+/// lavapipe and 72 ms with one workgroup per candidate; `local_terms` plus
+/// `deposit` of the paper's 3 agents took 11.5 ms and 4.8 ms with 4 per agent
+/// (`benches/kernels.rs`, 2 vCPU). The spread changes only the order in which
+/// a kernel's f32 partials are summed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WorkgroupSpread {
+    /// Most workgroups per agent (`local_terms`, `deposit`).
+    pub per_agent: u64,
+    /// Most workgroups per candidate orientation (`orientation_scores`).
+    pub per_candidate: u64,
+}
+
+impl WorkgroupSpread {
+    /// What a hardware GPU gets.
+    pub const HARDWARE: WorkgroupSpread = WorkgroupSpread {
+        per_agent: 256,
+        per_candidate: 64,
+    };
+    /// What a CPU adapter (lavapipe) gets.
+    pub const CPU_ADAPTER: WorkgroupSpread = WorkgroupSpread {
+        per_agent: 4,
+        per_candidate: 1,
+    };
+
+    /// The spread for a hardware GPU (`hardware`) or a CPU adapter.
+    pub fn for_adapter(hardware: bool) -> WorkgroupSpread {
+        if hardware {
+            WorkgroupSpread::HARDWARE
+        } else {
+            WorkgroupSpread::CPU_ADAPTER
+        }
+    }
+}
+
 /// A 2-D dispatch of `n` workgroups with at most `max_dim` along x.
 pub(super) fn dims_for(n: usize, max_dim: u32) -> (u32, u32) {
     let x = (n as u64).clamp(1, max_dim as u64);

@@ -82,7 +82,7 @@ impl GpuField {
             balls.push(BallRec::default());
         }
         let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
-        let wg = wg_for(nb, 256);
+        let wg = wg_for(nb, self.spread.per_agent);
         let ctx = &*self.ctx;
         self.lt.upload(ctx, 0, &recs)?;
         self.lt.upload(ctx, 1, &balls)?;
@@ -229,7 +229,7 @@ impl GpuField {
         self.begin(rec, ORIENTATION_SCORES)?;
         self.encode_pending(rec, true);
         let agent = AgentRec::new(&self.grid, sensor, 0, 0);
-        let wg = wg_for(agent.box_len(), 64);
+        let wg = wg_for(agent.box_len(), self.spread.per_candidate);
         let mut ticket = OrientationScoresTicket {
             recording: rec.id(),
             read: None,
