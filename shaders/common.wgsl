@@ -73,6 +73,14 @@ struct ListParams {
     x_groups: u32,
     // Augmentation balls (subdomain_sums only).
     n_balls: u32,
+    // 0: one workgroup per listed subdomain, reduced in shared memory;
+    // 1: one invocation per listed subdomain, t = (y * x_groups + x) * WG + lid,
+    // summed alone row by row with no barrier (CPU adapters, where a
+    // workgroup's barriers cost more than its voxels: WorkgroupSpread).
+    serial: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // Per-subdomain sums: error, sum of Q over the voxels with Q < C*, their count.

@@ -4,8 +4,8 @@
 // (so that sum min(C*, Q) = under_q + (side^3 - under) C*, eq. 29).
 // Run over the subdomains a deposit touched (the incremental E of each step:
 // every touched subdomain is summed afresh, so E carries no drift) or over all
-// of them (the full recomputation). One workgroup per listed subdomain; the
-// host sums the subdomains in f64.
+// of them (the full recomputation). One workgroup per listed subdomain, or one
+// invocation with params.serial; the host sums the subdomains in f64.
 
 @group(0) @binding(0) var<uniform> params: ListParams;
 @group(0) @binding(1) var<storage, read> list: array<u32>;
@@ -15,19 +15,63 @@ var<workgroup> red_e: array<f32, WG>;
 var<workgroup> red_q: array<f32, WG>;
 var<workgroup> red_n: array<u32, WG>;
 
+// The subdomain of list entry t.
+fn subdomain_of(t: u32) -> u32 {
+    if (params.use_list != 0u) {
+        return list[t];
+    }
+    return t;
+}
+
+// Subdomain j's sums by one invocation (params.serial): each x-row summed,
+// the rows of a plane, then the planes, which bounds the f32 rounding by
+// about 3 side additions instead of side^3.
+fn error_serial(j: u32) -> SubStat {
+    let o = sub_origin(j);
+    let s = grid.side;
+    var e = 0.0;
+    var uq = 0.0;
+    var un = 0u;
+    for (var z = 0u; z < s; z++) {
+        var pe = 0.0;
+        var pq = 0.0;
+        for (var y = 0u; y < s; y++) {
+            let base = voxel_index(o + vec3<u32>(0u, y, z));
+            var re = 0.0;
+            var rq = 0.0;
+            for (var x = 0u; x < s; x++) {
+                let q = q_load(base + x);
+                if (is_under(q)) {
+                    re += penalty(deficit(q));
+                    rq += q;
+                    un += 1u;
+                }
+            }
+            pe += re;
+            pq += rq;
+        }
+        e += pe;
+        uq += pq;
+    }
+    return SubStat(e, uq, un, 0u);
+}
+
 @compute @workgroup_size(256)
 fn error_full(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    if (params.serial != 0u) {
+        let ts = (wid.y * params.x_groups + wid.x) * WG + lid;
+        if (ts < params.n_list) {
+            stats[ts] = error_serial(subdomain_of(ts));
+        }
+        return;
+    }
     let t = wid.y * params.x_groups + wid.x;
     let live = t < params.n_list;
     var e = 0.0;
     var uq = 0.0;
     var un = 0u;
     if (live) {
-        var j = t;
-        if (params.use_list != 0u) {
-            j = list[t];
-        }
-        let o = sub_origin(j);
+        let o = sub_origin(subdomain_of(t));
         let nv = grid.side * grid.side * grid.side;
         var walk = box_walk(sub_extent(), lid, WG);
         for (var v = lid; v < nv; v += WG) {

@@ -4,7 +4,8 @@
 //   under_q = sum of Q'_i over the voxels with Q'_i < C*, under = their count,
 // so that sum min(C*, Q'_i) = under_q + (side^3 - under) C* and the subdomain is
 // full (C^_j = inf, eq. 29) when under = 0. The other subdomains are answered
-// from the host's per-subdomain sums. One workgroup per listed subdomain.
+// from the host's per-subdomain sums. One workgroup per listed subdomain, or
+// one invocation with params.serial.
 
 @group(0) @binding(0) var<uniform> params: ListParams;
 @group(0) @binding(1) var<storage, read> list: array<u32>;
@@ -14,31 +15,74 @@
 var<workgroup> red_q: array<f32, WG>;
 var<workgroup> red_n: array<u32, WG>;
 
+// The subdomain of list entry t.
+fn subdomain_of(t: u32) -> u32 {
+    if (params.use_list != 0u) {
+        return list[t];
+    }
+    return t;
+}
+
+// Whether the centre of voxel g lies in an augmentation ball.
+fn in_any_ball(g: vec3<u32>) -> bool {
+    for (var b = 0u; b < params.n_balls; b++) {
+        if (in_ball(balls[b], g)) {
+            return true;
+        }
+    }
+    return false;
+}
+
+// Subdomain j's sums by one invocation (params.serial): each x-row summed,
+// the rows of a plane, then the planes (as error_serial in error_full.wgsl).
+fn sums_serial(j: u32) -> SubStat {
+    let o = sub_origin(j);
+    let s = grid.side;
+    var uq = 0.0;
+    var un = 0u;
+    for (var z = 0u; z < s; z++) {
+        var pq = 0.0;
+        for (var y = 0u; y < s; y++) {
+            var rq = 0.0;
+            for (var x = 0u; x < s; x++) {
+                let g = o + vec3<u32>(x, y, z);
+                if (in_any_ball(g)) {
+                    continue;
+                }
+                let q = q_load(voxel_index(g));
+                if (is_under(q)) {
+                    rq += q;
+                    un += 1u;
+                }
+            }
+            pq += rq;
+        }
+        uq += pq;
+    }
+    return SubStat(0.0, uq, un, 0u);
+}
+
 @compute @workgroup_size(256)
 fn subdomain_sums(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    if (params.serial != 0u) {
+        let ts = (wid.y * params.x_groups + wid.x) * WG + lid;
+        if (ts < params.n_list) {
+            stats[ts] = sums_serial(subdomain_of(ts));
+        }
+        return;
+    }
     let t = wid.y * params.x_groups + wid.x;
     let live = t < params.n_list;
     var uq = 0.0;
     var un = 0u;
     if (live) {
-        var j = t;
-        if (params.use_list != 0u) {
-            j = list[t];
-        }
-        let o = sub_origin(j);
+        let o = sub_origin(subdomain_of(t));
         let nv = grid.side * grid.side * grid.side;
         var walk = box_walk(sub_extent(), lid, WG);
         for (var v = lid; v < nv; v += WG) {
             let g = o + walk.at;
             box_walk_next(&walk);
-            var covered = false;
-            for (var b = 0u; b < params.n_balls; b++) {
-                if (in_ball(balls[b], g)) {
-                    covered = true;
-                    break;
-                }
-            }
-            if (covered) {
+            if (in_any_ball(g)) {
                 continue;
             }
             let q = q_load(voxel_index(g));

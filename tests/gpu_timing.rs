@@ -157,7 +157,12 @@ fn quarter_metre_paper_grid_is_chunked() {
             let rel = (g.h1_s - c.h1_s).abs() / c.h1_s;
             assert!(rel < 1e-5, "agent {a}: h1_s cpu {} gpu {}", c.h1_s, g.h1_s);
         }
-        assert!((tg.error - tc.error).abs() <= 1e-6 * tc.error);
+        assert!(
+            (tg.error - tc.error).abs() <= 1e-6 * tc.error,
+            "t {t}: E gpu {} cpu {}",
+            tg.error,
+            tc.error
+        );
         gpu.deposit(&s, 0.1).unwrap();
         cpu.deposit(&s, 0.1).unwrap();
     }

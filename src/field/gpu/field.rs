@@ -18,7 +18,7 @@ pub use queries::{LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket
 use super::chunks::ChunkPlan;
 use super::context::{GpuContext, KernelSet, ReadId, Readback, Recording};
 use super::layout::{AgentRec, GridUniform, ItemParams, ListParams, SubStat};
-use super::passes::{dims_for, wg_for, Pass, WorkgroupSpread};
+use super::passes::{serial_fits, wg_for, Pass, WorkgroupSpread};
 use super::source::Kernel;
 use super::sum_tree::SumTree;
 use super::{GpuOptions, KERNEL_STORAGE_BUFFERS};
@@ -330,6 +330,13 @@ impl GpuField {
         });
     }
 
+    /// Whether `error_full` / `subdomain_sums` (with `n_balls` balls) sum
+    /// each subdomain in one invocation.
+    pub(super) fn serial_sums(&self, n_balls: usize) -> bool {
+        let voxels = (self.subs.side as u64).pow(3);
+        self.spread.serial_subdomains && serial_fits(voxels, n_balls as u64)
+    }
+
     fn max_dim(&self) -> u32 {
         self.ctx.limits.max_compute_workgroups_per_dimension
     }
@@ -362,10 +369,12 @@ impl GpuField {
             .map(|s| AgentRec::new(&self.grid, s, 0, 0))
             .collect();
         let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
-        let wg = wg_for(nb, self.spread.per_agent);
+        // Each voxel tests every agent's box (ownership, then the deposit).
+        let wg = wg_for(nb, self.spread.per_agent, n as u64);
         let boxes: Vec<_> = recs.iter().map(|r| (r.b0, r.bn)).collect();
         let touched = self.subdomains_of_boxes(&boxes);
-        let dims = dims_for(touched.len(), max_dim);
+        let (list_params, dims) =
+            ListParams::new(touched.len(), true, 0, self.serial_sums(0), max_dim);
         let ctx = &*self.ctx;
         self.dep.upload(ctx, 0, &recs)?;
         self.dep.set_params(
@@ -381,15 +390,7 @@ impl GpuField {
         if !touched.is_empty() {
             self.error_full.upload(ctx, 0, &touched)?;
             self.error_full.ensure(ctx, 1, touched.len() as u64 * 16)?;
-            self.error_full.set_params(
-                ctx,
-                &ListParams {
-                    n_list: touched.len() as u32,
-                    use_list: 1,
-                    x_groups: dims.0,
-                    n_balls: 0,
-                },
-            );
+            self.error_full.set_params(ctx, &list_params);
         }
         self.pending = Some(Pending {
             n_agents: n as u32,
@@ -443,7 +444,7 @@ impl GpuField {
     /// Re-sum every subdomain from the field (one full pass).
     pub(super) fn recompute_error_now(&mut self) -> Result<f64, Error> {
         let m = self.subs.len();
-        let dims = dims_for(m, self.max_dim());
+        let (list_params, dims) = ListParams::new(m, false, 0, self.serial_sums(0), self.max_dim());
         self.alone(
             |f, rec| {
                 f.begin(rec, MAINTENANCE)?;
@@ -452,15 +453,7 @@ impl GpuField {
                 let ctx = &*f.ctx;
                 let sbytes = m as u64 * 16;
                 f.error_full.ensure(ctx, 1, sbytes)?;
-                f.error_full.set_params(
-                    ctx,
-                    &ListParams {
-                        n_list: m as u32,
-                        use_list: 0,
-                        x_groups: dims.0,
-                        n_balls: 0,
-                    },
-                );
+                f.error_full.set_params(ctx, &list_params);
                 f.error_full.dispatch(
                     &ctx.device,
                     &f.kernels,

@@ -307,6 +307,41 @@ pub struct ListParams {
     pub x_groups: u32,
     /// Augmentation balls (subdomain_sums).
     pub n_balls: u32,
+    /// 0: one workgroup per listed subdomain; 1: one invocation per listed
+    /// subdomain, no barrier ([`WorkgroupSpread`](super::WorkgroupSpread)).
+    pub serial: u32,
+    pub _pad: [u32; 3],
+}
+
+impl ListParams {
+    /// The parameters and the 2-D dispatch of a list kernel over `n_list`
+    /// subdomains (`use_list`: those of the uploaded list) with `n_balls`
+    /// balls, one workgroup per subdomain or, with `serial`, one invocation.
+    pub fn new(
+        n_list: usize,
+        use_list: bool,
+        n_balls: u32,
+        serial: bool,
+        max_dim: u32,
+    ) -> (ListParams, (u32, u32)) {
+        let groups = if serial {
+            n_list.div_ceil(super::WG as usize)
+        } else {
+            n_list
+        };
+        let dims = super::passes::dims_for(groups, max_dim);
+        (
+            ListParams {
+                n_list: n_list as u32,
+                use_list: use_list as u32,
+                x_groups: dims.0,
+                n_balls,
+                serial: serial as u32,
+                _pad: [0; 3],
+            },
+            dims,
+        )
+    }
 }
 
 /// Parameters of `orientation_scores`. Keep in sync with `struct OrientParams`
@@ -370,7 +405,8 @@ mod tests {
         assert_eq!(size_of::<SubStat>(), 16);
         assert_eq!(size_of::<ItemParams>(), 16);
         assert_eq!(offset_of!(ItemParams, quadrature), 12);
-        assert_eq!(size_of::<ListParams>(), 16);
+        assert_eq!(size_of::<ListParams>(), 32);
+        assert_eq!(offset_of!(ListParams, serial), 16);
         assert_eq!(size_of::<OrientParams>(), 144);
         assert_eq!(offset_of!(OrientParams, n_cand), 128);
         assert_eq!(size_of::<CandRec>(), 16);

@@ -82,7 +82,9 @@ impl GpuField {
             balls.push(BallRec::default());
         }
         let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
-        let wg = wg_for(nb, self.spread.per_agent);
+        // By parts reads h' at 7 voxels, each testing the agent's balls.
+        let most_balls = views.iter().map(|v| v.balls.len()).max().unwrap_or(0) as u64;
+        let wg = wg_for(nb, self.spread.per_agent, 7 * most_balls);
         let ctx = &*self.ctx;
         self.lt.upload(ctx, 0, &recs)?;
         self.lt.upload(ctx, 1, &balls)?;
@@ -155,22 +157,20 @@ impl GpuField {
         if ticket.list.is_empty() {
             return Ok(ticket);
         }
-        let dims = dims_for(ticket.list.len(), self.max_dim());
         let recs: Vec<BallRec> = balls.iter().map(|b| BallRec::new(&self.grid, b)).collect();
+        let (list_params, dims) = ListParams::new(
+            ticket.list.len(),
+            true,
+            recs.len() as u32,
+            self.serial_sums(recs.len()),
+            self.max_dim(),
+        );
         let ctx = &*self.ctx;
         self.sums.upload(ctx, 0, &ticket.list)?;
         self.sums.upload(ctx, 1, &recs)?;
         let sbytes = ticket.list.len() as u64 * 16;
         self.sums.ensure(ctx, 2, sbytes)?;
-        self.sums.set_params(
-            ctx,
-            &ListParams {
-                n_list: ticket.list.len() as u32,
-                use_list: 1,
-                x_groups: dims.0,
-                n_balls: recs.len() as u32,
-            },
-        );
+        self.sums.set_params(ctx, &list_params);
         self.sums.dispatch(
             &ctx.device,
             &self.kernels,
@@ -229,7 +229,11 @@ impl GpuField {
         self.begin(rec, ORIENTATION_SCORES)?;
         self.encode_pending(rec, true);
         let agent = AgentRec::new(&self.grid, sensor, 0, 0);
-        let wg = wg_for(agent.box_len(), self.spread.per_candidate);
+        let wg = wg_for(
+            agent.box_len(),
+            self.spread.per_candidate,
+            balls.len() as u64,
+        );
         let mut ticket = OrientationScoresTicket {
             recording: rec.id(),
             read: None,
