@@ -100,6 +100,7 @@ fn batched_members_equal_their_solo_gpu_runs() {
         })
         .collect();
     let (proxies, server) = serve(ctx.clone(), fields).unwrap();
+    let t0 = std::time::Instant::now();
     let batched: Vec<End> = std::thread::scope(|scope| {
         let handles: Vec<_> = proxies
             .into_iter()
@@ -109,6 +110,7 @@ fn batched_members_equal_their_solo_gpu_runs() {
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
     let stats = server.join().unwrap();
+    let wall = t0.elapsed().as_secs_f64();
     eprintln!(
         "{} members, {STEPS} steps: {} submissions, {:.2} queries each",
         scenes.len(),
@@ -137,5 +139,11 @@ fn batched_members_equal_their_solo_gpu_runs() {
         "mean batch {:.2} of {} members",
         stats.mean_batch(),
         scenes.len()
+    );
+    // The server's host time was counted, and is a part of the run's.
+    assert!(
+        stats.host_nanos > 0 && (stats.host_nanos as f64) < 1e9 * wall,
+        "server host time {} ns over {wall} s",
+        stats.host_nanos
     );
 }

@@ -34,6 +34,10 @@ pub struct BatchRow {
     pub member_steps_per_second: f64,
     /// GPU submissions per member-step (1/B when every round is full).
     pub submissions_per_member_step: f64,
+    /// Host time of the batch server per member-step, µs (warm-up steps
+    /// included), [`BatchStats::host_nanos`](crate::field::gpu::batch::BatchStats):
+    /// the server's rate is at most 10⁶ / this member-steps/s on any GPU.
+    pub server_host_us_per_member_step: f64,
 }
 
 /// Warm-up steps before the timed window (pipelines, caches, first rounds).
@@ -66,6 +70,7 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
         seconds: secs,
         member_steps_per_second: steps as f64 / secs,
         submissions_per_member_step: 0.0,
+        server_host_us_per_member_step: 0.0,
     })
 }
 
@@ -144,6 +149,9 @@ fn gpu_row(
         seconds: secs,
         member_steps_per_second: (members * steps) as f64 / secs,
         submissions_per_member_step: timed_rounds / (members * steps) as f64,
+        server_host_us_per_member_step: stats.host_nanos as f64
+            / 1e3
+            / (members * (steps + WARMUP)) as f64,
     })
 }
 
@@ -178,14 +186,19 @@ pub fn markdown(rows: &[BatchRow]) -> String {
         .find(|r| r.backend == "cpu")
         .map(|r| r.member_steps_per_second);
     let mut s = String::from(
-        "| scene | backend | members | member-steps/s | vs one CPU thread | submissions per member-step |\n|---|---|---|---|---|---|\n",
+        "| scene | backend | members | member-steps/s | vs one CPU thread | submissions per member-step | server host µs per member-step |\n|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let vs = cpu.map_or("—".into(), |c| {
             format!("{:.2}×", r.member_steps_per_second / c)
         });
+        let host = if r.backend == "gpu" {
+            format!("{:.1}", r.server_host_us_per_member_step)
+        } else {
+            "—".into()
+        };
         s.push_str(&format!(
-            "| {} | {} | {} | {:.0} | {} | {:.3} |\n",
+            "| {} | {} | {} | {:.0} | {} | {:.3} | {host} |\n",
             r.scene,
             r.backend,
             r.members,

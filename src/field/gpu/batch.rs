@@ -18,6 +18,7 @@
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
+use std::time::Instant;
 
 use super::context::{GpuContext, Recording};
 use super::field::{GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
@@ -64,6 +65,11 @@ pub struct BatchStats {
     pub rounds: u64,
     /// Batched queries answered (local terms, sums, scores).
     pub queries: u64,
+    /// Host time of the server thread, ns: answering requests (deposits
+    /// recorded, queries queued), encoding rounds and collecting their
+    /// answers, but not the submissions and their read-backs. One thread
+    /// does it for every member, so it bounds a batch's rate whatever the GPU.
+    pub host_nanos: u64,
 }
 
 impl BatchStats {
@@ -183,7 +189,9 @@ impl Server {
     fn run(mut self, rx: Receiver<Message>) -> BatchStats {
         // Ends when every proxy (and so every sender) is gone.
         while let Ok(m) = rx.recv() {
+            let t0 = Instant::now();
             self.handle(m);
+            self.stats.host_nanos += t0.elapsed().as_nanos() as u64;
             if !self.waiting.is_empty() && self.waiting.len() == self.live_count() {
                 self.round();
             }
@@ -223,6 +231,7 @@ impl Server {
 
     /// Encode every waiting query into one recording, submit, answer.
     fn round(&mut self) {
+        let t0 = Instant::now();
         let waiting = std::mem::take(&mut self.waiting);
         let mut rec: Recording = self.ctx.recording();
         let mut encoded = Vec::with_capacity(waiting.len());
@@ -240,7 +249,9 @@ impl Server {
         }
         self.stats.rounds += 1;
         self.stats.queries += encoded.len() as u64;
+        self.stats.host_nanos += t0.elapsed().as_nanos() as u64;
         let out = rec.submit();
+        let t0 = Instant::now();
         for (w, t) in encoded {
             let f = &mut self.fields[w.member];
             let failed = match (t, &out) {
@@ -265,6 +276,7 @@ impl Server {
                 _ => Reply::Scores(Err(e)),
             });
         }
+        self.stats.host_nanos += t0.elapsed().as_nanos() as u64;
     }
 }
 
