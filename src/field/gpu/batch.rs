@@ -18,7 +18,6 @@
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::Instant;
 
 use super::context::{GpuContext, Recording};
 use super::field::{GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
@@ -65,10 +64,12 @@ pub struct BatchStats {
     pub rounds: u64,
     /// Batched queries answered (local terms, sums, scores).
     pub queries: u64,
-    /// Host time of the server thread, ns: answering requests (deposits
+    /// CPU time of the server thread, ns: answering requests (deposits
     /// recorded, queries queued), encoding rounds and collecting their
     /// answers, but not the submissions and their read-backs. One thread
-    /// does it for every member, so it bounds a batch's rate whatever the GPU.
+    /// does it for every member, so it bounds a batch's rate whatever the
+    /// GPU. (The thread's CPU clock, so time the thread spent descheduled
+    /// while members step does not count; wall time off Unix.)
     pub host_nanos: u64,
 }
 
@@ -189,9 +190,9 @@ impl Server {
     fn run(mut self, rx: Receiver<Message>) -> BatchStats {
         // Ends when every proxy (and so every sender) is gone.
         while let Ok(m) = rx.recv() {
-            let t0 = Instant::now();
+            let t0 = thread_cpu_ns();
             self.handle(m);
-            self.stats.host_nanos += t0.elapsed().as_nanos() as u64;
+            self.stats.host_nanos += thread_cpu_ns() - t0;
             if !self.waiting.is_empty() && self.waiting.len() == self.live_count() {
                 self.round();
             }
@@ -231,7 +232,7 @@ impl Server {
 
     /// Encode every waiting query into one recording, submit, answer.
     fn round(&mut self) {
-        let t0 = Instant::now();
+        let t0 = thread_cpu_ns();
         let waiting = std::mem::take(&mut self.waiting);
         let mut rec: Recording = self.ctx.recording();
         let mut encoded = Vec::with_capacity(waiting.len());
@@ -249,9 +250,9 @@ impl Server {
         }
         self.stats.rounds += 1;
         self.stats.queries += encoded.len() as u64;
-        self.stats.host_nanos += t0.elapsed().as_nanos() as u64;
+        self.stats.host_nanos += thread_cpu_ns() - t0;
         let out = rec.submit();
-        let t0 = Instant::now();
+        let t0 = thread_cpu_ns();
         for (w, t) in encoded {
             let f = &mut self.fields[w.member];
             let failed = match (t, &out) {
@@ -276,8 +277,30 @@ impl Server {
                 _ => Reply::Scores(Err(e)),
             });
         }
-        self.stats.host_nanos += t0.elapsed().as_nanos() as u64;
+        self.stats.host_nanos += thread_cpu_ns() - t0;
     }
+}
+
+/// CPU time of the calling thread, ns (on Unix; elsewhere wall time since
+/// the first call).
+fn thread_cpu_ns() -> u64 {
+    #[cfg(unix)]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes the timespec it is given, nothing else.
+        let r = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        if r == 0 {
+            return ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64;
+        }
+    }
+    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
+    START
+        .get_or_init(std::time::Instant::now)
+        .elapsed()
+        .as_nanos() as u64
 }
 
 impl BatchedField {
