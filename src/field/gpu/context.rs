@@ -259,6 +259,7 @@ impl GpuContext {
             ctx: self.clone(),
             id: self.next_recording.fetch_add(1, Ordering::Relaxed),
             enc,
+            pass: None,
             reads: Vec::new(),
         }
     }
@@ -364,6 +365,12 @@ pub struct Recording {
     ctx: Arc<GpuContext>,
     id: u64,
     enc: wgpu::CommandEncoder,
+    /// The one compute pass every kernel of the recording is dispatched in
+    /// (each dispatch is its own synchronization scope, so a kernel sees the
+    /// writes of the ones before it). A pass per dispatch cost ~6–7 µs of
+    /// host time to encode and finish on lavapipe against ~0.7 µs in one
+    /// pass, and a batch makes three dispatches per member per round.
+    pass: Option<wgpu::ComputePass<'static>>,
     /// Buffers and byte counts to copy back, in request order.
     reads: Vec<(wgpu::Buffer, u64)>,
 }
@@ -379,8 +386,16 @@ impl Recording {
         self.id
     }
 
-    pub(super) fn encoder(&mut self) -> &mut wgpu::CommandEncoder {
-        &mut self.enc
+    /// The recording's compute pass, begun on first use.
+    pub(super) fn compute_pass(&mut self) -> &mut wgpu::ComputePass<'static> {
+        let enc = &mut self.enc;
+        self.pass.get_or_insert_with(|| {
+            enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("covsim kernels"),
+                timestamp_writes: None,
+            })
+            .forget_lifetime()
+        })
     }
 
     /// Ask for the first `bytes` of `buf`, as they are after the recording ran.
@@ -397,8 +412,11 @@ impl Recording {
             ctx,
             id,
             mut enc,
+            pass,
             reads,
         } = self;
+        // End the pass before the copies (the encoder is locked while it lives).
+        drop(pass);
         let mut ranges = Vec::with_capacity(reads.len());
         let mut total = 0u64;
         for (_, bytes) in &reads {

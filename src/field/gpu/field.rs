@@ -309,7 +309,7 @@ impl GpuField {
             d,
             &self.kernels,
             &self.field_bg,
-            rec.encoder(),
+            rec.compute_pass(),
             (p.wg, p.n_agents, 1),
         );
         if !refresh || p.touched.is_empty() {
@@ -319,7 +319,7 @@ impl GpuField {
             d,
             &self.kernels,
             &self.field_bg,
-            rec.encoder(),
+            rec.compute_pass(),
             (p.dims.0, p.dims.1, 1),
         );
         let read = rec.read(&self.error_full.bufs[1].buf, p.touched.len() as u64 * 16);
@@ -458,7 +458,7 @@ impl GpuField {
                     &ctx.device,
                     &f.kernels,
                     &f.field_bg,
-                    rec.encoder(),
+                    rec.compute_pass(),
                     (dims.0, dims.1, 1),
                 );
                 Ok((rec.id(), rec.read(&f.error_full.bufs[1].buf, sbytes)))

@@ -302,20 +302,16 @@ impl Pass {
     }
 
     /// Encode this kernel with dispatch `(x, y, z)` over the field bound as
-    /// `field_bg`.
+    /// `field_bg`, in the recording's compute pass.
     pub fn dispatch(
         &mut self,
         device: &wgpu::Device,
         set: &KernelSet,
         field_bg: &wgpu::BindGroup,
-        enc: &mut wgpu::CommandEncoder,
+        cp: &mut wgpu::ComputePass<'static>,
         (x, y, z): (u32, u32, u32),
     ) {
         let bg = self.bind_group(device, set);
-        let mut cp = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some(self.kernel.entry()),
-            timestamp_writes: None,
-        });
         cp.set_pipeline(&set.get(self.kernel).pipeline);
         cp.set_bind_group(0, &bg, &[]);
         cp.set_bind_group(1, field_bg, &[]);

@@ -103,7 +103,7 @@ impl GpuField {
             &ctx.device,
             &self.kernels,
             &self.field_bg,
-            rec.encoder(),
+            rec.compute_pass(),
             (wg, n as u32, 1),
         );
         ticket.read = Some(rec.read(&self.lt.bufs[2].buf, pbytes));
@@ -175,7 +175,7 @@ impl GpuField {
             &ctx.device,
             &self.kernels,
             &self.field_bg,
-            rec.encoder(),
+            rec.compute_pass(),
             (dims.0, dims.1, 1),
         );
         ticket.read = Some(rec.read(&self.sums.bufs[2].buf, sbytes));
@@ -271,7 +271,7 @@ impl GpuField {
             &ctx.device,
             &self.kernels,
             &self.field_bg,
-            rec.encoder(),
+            rec.compute_pass(),
             (wg, y, z),
         );
         ticket.read = Some(rec.read(&self.orient.bufs[2].buf, pbytes));
