@@ -68,8 +68,9 @@ pub struct BatchStats {
     /// recorded, queries queued), encoding rounds and collecting their
     /// answers, but not the submissions and their read-backs. One thread
     /// does it for every member, so it bounds a batch's rate whatever the
-    /// GPU. (The thread's CPU clock, so time the thread spent descheduled
-    /// while members step does not count; wall time off Unix.)
+    /// GPU. It is the thread's CPU time over its life less that spent in
+    /// submissions, so waiting for members and being descheduled while they
+    /// step do not count. 0 where the thread clock is unavailable (off Unix).
     pub host_nanos: u64,
 }
 
@@ -169,6 +170,8 @@ struct Server {
     live: Vec<bool>,
     waiting: Vec<Waiting>,
     stats: BatchStats,
+    /// The thread's CPU time spent in submissions, ns.
+    submit_nanos: u64,
 }
 
 impl Server {
@@ -180,6 +183,7 @@ impl Server {
             live: vec![true; n],
             waiting: Vec::new(),
             stats: BatchStats::default(),
+            submit_nanos: 0,
         }
     }
 
@@ -188,11 +192,10 @@ impl Server {
     }
 
     fn run(mut self, rx: Receiver<Message>) -> BatchStats {
+        let start = thread_cpu_ns();
         // Ends when every proxy (and so every sender) is gone.
         while let Ok(m) = rx.recv() {
-            let t0 = thread_cpu_ns();
             self.handle(m);
-            self.stats.host_nanos += thread_cpu_ns() - t0;
             if !self.waiting.is_empty() && self.waiting.len() == self.live_count() {
                 self.round();
             }
@@ -200,6 +203,8 @@ impl Server {
         if !self.waiting.is_empty() {
             self.round();
         }
+        let cpu = thread_cpu_ns().saturating_sub(start);
+        self.stats.host_nanos = cpu.saturating_sub(self.submit_nanos);
         self.stats
     }
 
@@ -232,7 +237,6 @@ impl Server {
 
     /// Encode every waiting query into one recording, submit, answer.
     fn round(&mut self) {
-        let t0 = thread_cpu_ns();
         let waiting = std::mem::take(&mut self.waiting);
         let mut rec: Recording = self.ctx.recording();
         let mut encoded = Vec::with_capacity(waiting.len());
@@ -250,9 +254,9 @@ impl Server {
         }
         self.stats.rounds += 1;
         self.stats.queries += encoded.len() as u64;
-        self.stats.host_nanos += thread_cpu_ns() - t0;
-        let out = rec.submit();
         let t0 = thread_cpu_ns();
+        let out = rec.submit();
+        self.submit_nanos += thread_cpu_ns().saturating_sub(t0);
         for (w, t) in encoded {
             let f = &mut self.fields[w.member];
             let failed = match (t, &out) {
@@ -277,12 +281,10 @@ impl Server {
                 _ => Reply::Scores(Err(e)),
             });
         }
-        self.stats.host_nanos += thread_cpu_ns() - t0;
     }
 }
 
-/// CPU time of the calling thread, ns (on Unix; elsewhere wall time since
-/// the first call).
+/// CPU time of the calling thread, ns (0 off Unix).
 fn thread_cpu_ns() -> u64 {
     #[cfg(unix)]
     {
@@ -296,11 +298,7 @@ fn thread_cpu_ns() -> u64 {
             return ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64;
         }
     }
-    static START: std::sync::OnceLock<std::time::Instant> = std::sync::OnceLock::new();
-    START
-        .get_or_init(std::time::Instant::now)
-        .elapsed()
-        .as_nanos() as u64
+    0
 }
 
 impl BatchedField {
