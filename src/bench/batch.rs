@@ -9,9 +9,14 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::error::Error;
-use crate::field::gpu::batch::serve;
+use crate::field::gpu::batch::{serve, thread_cpu_ns};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
-use crate::field::{open_backend, BackendKind};
+use crate::field::{
+    open_backend, AgentView, BackendInfo, BackendKind, Ball, CoverageField, StepTerms, SubdomainSum,
+};
+use crate::model::grid::Grid;
+use crate::model::quadrature::Quadrature;
+use crate::model::sensing::Sensor;
 use crate::scene::Scene;
 use crate::sim::simulation::Simulation;
 
@@ -38,6 +43,82 @@ pub struct BatchRow {
     /// included), [`BatchStats::host_nanos`](crate::field::gpu::batch::BatchStats):
     /// the server's rate is at most 10⁶ / this member-steps/s on any GPU.
     pub server_host_us_per_member_step: f64,
+    /// CPU time of the members' own threads per member-step in the timed
+    /// window, µs: the automaton, guards, laws and waypoints, and handing
+    /// queries to the server (for the `cpu` row: the whole step, field
+    /// included). Members run in parallel, so on `C` cores they cap a batch
+    /// at `C · 10⁶ /` this member-steps/s whatever the GPU.
+    pub member_host_us_per_member_step: f64,
+    /// `cpu` row only: the part of [`BatchRow::member_host_us_per_member_step`]
+    /// spent outside the field's calls, µs: the simulation itself (automaton,
+    /// guards, laws, waypoints, collision avoidance), which no field backend
+    /// can take away. 0 on `gpu` rows.
+    pub outside_field_us_per_step: f64,
+}
+
+/// A [`CoverageField`] that adds up the thread CPU time spent in its
+/// field's calls (the queries the simulation makes per step).
+struct Timed {
+    field: Box<dyn CoverageField>,
+    nanos: std::rc::Rc<std::cell::Cell<u64>>,
+}
+
+impl Timed {
+    fn time<T>(&mut self, f: impl FnOnce(&mut dyn CoverageField) -> T) -> T {
+        let c0 = thread_cpu_ns();
+        let out = f(&mut *self.field);
+        self.nanos
+            .set(self.nanos.get() + thread_cpu_ns().saturating_sub(c0));
+        out
+    }
+}
+
+impl CoverageField for Timed {
+    fn info(&self) -> BackendInfo {
+        self.field.info()
+    }
+    fn grid(&self) -> &Grid {
+        self.field.grid()
+    }
+    fn quadrature(&self) -> Quadrature {
+        self.field.quadrature()
+    }
+    fn set_quadrature(&mut self, q: Quadrature) {
+        self.field.set_quadrature(q)
+    }
+    fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
+        self.time(|f| f.local_terms(views))
+    }
+    fn local_terms_where(
+        &mut self,
+        views: &[AgentView],
+        need: &[bool],
+    ) -> Result<StepTerms, Error> {
+        self.time(|f| f.local_terms_where(views, need))
+    }
+    fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
+        self.time(|f| f.deposit(sensors, dt))
+    }
+    fn recompute_error(&mut self) -> Result<f64, Error> {
+        self.time(|f| f.recompute_error())
+    }
+    fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error> {
+        self.time(|f| f.subdomain_sums(balls))
+    }
+    fn orientation_scores(
+        &mut self,
+        sensor: &Sensor,
+        balls: &[Ball],
+        candidates: &[(f64, f64)],
+    ) -> Result<Vec<f64>, Error> {
+        self.time(|f| f.orientation_scores(sensor, balls, candidates))
+    }
+    fn read_field(&mut self) -> Result<Vec<f32>, Error> {
+        self.time(|f| f.read_field())
+    }
+    fn sample(&mut self, idx: &[usize]) -> Result<Vec<f32>, Error> {
+        self.time(|f| f.sample(idx))
+    }
 }
 
 /// Warm-up steps before the timed window (pipelines, caches, first rounds).
@@ -52,15 +133,23 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
         None,
     )?;
     let adapter = field.info().adapter;
-    let mut sim = Simulation::new(scene.clone(), field)?;
+    let nanos = std::rc::Rc::new(std::cell::Cell::new(0));
+    let timed = Timed {
+        field,
+        nanos: nanos.clone(),
+    };
+    let mut sim = Simulation::new(scene.clone(), Box::new(timed))?;
     for _ in 0..WARMUP {
         sim.step()?;
     }
-    let t0 = Instant::now();
+    let f0 = nanos.get();
+    let (t0, c0) = (Instant::now(), thread_cpu_ns());
     for _ in 0..steps {
         sim.step()?;
     }
     let secs = t0.elapsed().as_secs_f64();
+    let cpu_ns = thread_cpu_ns().saturating_sub(c0);
+    let field_ns = nanos.get().saturating_sub(f0);
     Ok(BatchRow {
         scene: name.into(),
         backend: "cpu".into(),
@@ -71,6 +160,8 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
         member_steps_per_second: steps as f64 / secs,
         submissions_per_member_step: 0.0,
         server_host_us_per_member_step: 0.0,
+        member_host_us_per_member_step: cpu_ns as f64 / 1e3 / steps as f64,
+        outside_field_us_per_step: cpu_ns.saturating_sub(field_ns) as f64 / 1e3 / steps as f64,
     })
 }
 
@@ -96,12 +187,12 @@ fn gpu_row(
     let (proxies, server) = serve(ctx.clone(), fields)?;
     let start = Barrier::new(members + 1);
     let done = Barrier::new(members + 1);
-    let secs = std::thread::scope(|s| -> Result<f64, Error> {
+    let (secs, member_ns) = std::thread::scope(|s| -> Result<(f64, u64), Error> {
         let handles: Vec<_> = proxies
             .into_iter()
             .map(|p| {
                 let (start, done) = (&start, &done);
-                s.spawn(move || -> Result<(), Error> {
+                s.spawn(move || -> Result<u64, Error> {
                     let mut sim = Simulation::new(scene.clone(), Box::new(p));
                     let mut run = || -> Result<(), Error> {
                         let sim = sim.as_mut().map_err(|e| Error::Other(e.to_string()))?;
@@ -114,10 +205,11 @@ fn gpu_row(
                     start.wait();
                     let timed = warm.and_then(|_| {
                         let sim = sim.as_mut().map_err(|e| Error::Other(e.to_string()))?;
+                        let c0 = thread_cpu_ns();
                         for _ in 0..steps {
                             sim.step()?;
                         }
-                        Ok(())
+                        Ok(thread_cpu_ns().saturating_sub(c0))
                     });
                     // Leave the batch before waiting, so that a member that
                     // failed does not hold up the others' rounds.
@@ -131,11 +223,13 @@ fn gpu_row(
         let t0 = Instant::now();
         done.wait();
         let secs = t0.elapsed().as_secs_f64();
+        let mut member_ns = 0u64;
         for h in handles {
-            h.join()
+            member_ns += h
+                .join()
                 .map_err(|_| Error::Other("a batch member panicked".into()))??;
         }
-        Ok(secs)
+        Ok((secs, member_ns))
     })?;
     let stats = server.join()?;
     let warm_rounds = WARMUP as f64 + 1.0;
@@ -152,6 +246,8 @@ fn gpu_row(
         server_host_us_per_member_step: stats.host_nanos as f64
             / 1e3
             / (members * (steps + WARMUP)) as f64,
+        member_host_us_per_member_step: member_ns as f64 / 1e3 / (members * steps) as f64,
+        outside_field_us_per_step: 0.0,
     })
 }
 
@@ -179,6 +275,42 @@ pub fn run_batch_bench(
     Ok(rows)
 }
 
+/// What the host alone allows a batch, whatever the GPU: the simulation
+/// outside the field caps any backend at (CPU µs per step) / (µs outside the
+/// field) times the CPU backend on the same cores; the members'
+/// threads cap a batch at (CPU µs per step) / (member host µs per member-step)
+/// times the CPU backend on the same cores, and the one server thread at
+/// 10⁶ / (server host µs per member-step) member-steps/s.
+fn ceilings(rows: &[BatchRow]) -> String {
+    let Some(cpu) = rows.iter().find(|r| r.backend == "cpu") else {
+        return String::new();
+    };
+    let mut s = String::new();
+    if cpu.outside_field_us_per_step > 0.0 {
+        s.push_str(&format!(
+            "\n- cpu: {:.1} of the {:.1} µs of a step are spent outside the field (the \
+             simulation itself): no field backend can run members faster than {:.1}× the CPU \
+             backend on the same cores",
+            cpu.outside_field_us_per_step,
+            cpu.member_host_us_per_member_step,
+            cpu.member_host_us_per_member_step / cpu.outside_field_us_per_step
+        ));
+    }
+    for r in rows.iter().filter(|r| r.backend == "gpu") {
+        if r.member_host_us_per_member_step <= 0.0 || r.server_host_us_per_member_step <= 0.0 {
+            continue;
+        }
+        s.push_str(&format!(
+            "\n- {} members: the host alone caps the batch at {:.1}× the CPU backend on the \
+             same cores (members' threads) and at {:.0} member-steps/s (the server thread)",
+            r.members,
+            cpu.member_host_us_per_member_step / r.member_host_us_per_member_step,
+            1e6 / r.server_host_us_per_member_step
+        ));
+    }
+    s
+}
+
 /// The markdown table of `rows`, with each row's rate against the CPU row.
 pub fn markdown(rows: &[BatchRow]) -> String {
     let cpu = rows
@@ -186,7 +318,7 @@ pub fn markdown(rows: &[BatchRow]) -> String {
         .find(|r| r.backend == "cpu")
         .map(|r| r.member_steps_per_second);
     let mut s = String::from(
-        "| scene | backend | members | member-steps/s | vs one CPU thread | submissions per member-step | server host µs per member-step |\n|---|---|---|---|---|---|---|\n",
+        "| scene | backend | members | member-steps/s | vs one CPU thread | submissions per member-step | server host µs per member-step | member host µs per member-step |\n|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let vs = cpu.map_or("—".into(), |c| {
@@ -198,15 +330,17 @@ pub fn markdown(rows: &[BatchRow]) -> String {
             "—".into()
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {:.0} | {} | {:.3} | {host} |\n",
+            "| {} | {} | {} | {:.0} | {} | {:.3} | {host} | {:.1} |\n",
             r.scene,
             r.backend,
             r.members,
             r.member_steps_per_second,
             vs,
-            r.submissions_per_member_step
+            r.submissions_per_member_step,
+            r.member_host_us_per_member_step
         ));
     }
+    s.push_str(&ceilings(rows));
     let mut adapters: Vec<String> = rows
         .iter()
         .map(|r| format!("{}: {}", r.backend, r.adapter))

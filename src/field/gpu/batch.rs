@@ -285,7 +285,7 @@ impl Server {
 }
 
 /// CPU time of the calling thread, ns (0 off Unix).
-fn thread_cpu_ns() -> u64 {
+pub fn thread_cpu_ns() -> u64 {
     #[cfg(unix)]
     {
         let mut ts = libc::timespec {
