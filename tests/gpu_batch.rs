@@ -11,6 +11,7 @@ mod trust_util;
 use covsim::field::gpu::batch::serve;
 use covsim::field::gpu::{test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions};
 use covsim::field::CoverageField;
+use covsim::model::sensing::Sensor;
 use covsim::scene::Scene;
 use covsim::sim::simulation::Simulation;
 use trust_util::scene;
@@ -147,4 +148,46 @@ fn batched_members_equal_their_solo_gpu_runs() {
         "server host time {} ns over {wall} s",
         stats.host_nanos
     );
+}
+
+/// A batched deposit is not answered (the member steps on), so its failure
+/// must come back as the answer to the member's next query, not be lost.
+#[test]
+fn a_failed_batched_deposit_fails_the_next_query() {
+    let Some(sel) = test_adapter_or_skip() else {
+        return;
+    };
+    let sc = members().remove(0);
+    let ctx = GpuContext::new(&sel).unwrap();
+    let field = GpuField::on(
+        ctx.clone(),
+        sc.domain.grid(),
+        sc.target,
+        sc.subdomain_side(),
+        None,
+        &GpuOptions::default(),
+    )
+    .unwrap();
+    let (mut proxies, server) = serve(ctx.clone(), vec![field]).unwrap();
+    let mut p = proxies.remove(0);
+    let e0 = p.recompute_error().unwrap();
+    // More agents than one dispatch may hold: the server refuses the deposit.
+    let limit = ctx.limits().max_compute_workgroups_per_dimension as usize;
+    let sensor = Sensor {
+        p: [5.0, 5.0, 5.0],
+        theta: 0.0,
+        psi: 0.0,
+        range: 2.0,
+        half_angle: 0.5,
+    };
+    assert!(
+        p.deposit(&vec![sensor; limit + 1], 0.1).is_ok(),
+        "not waited for"
+    );
+    let err = p.local_terms(&[]).unwrap_err().to_string();
+    assert!(err.contains("dispatch limit"), "{err}");
+    // Reported once; the field was left as it was.
+    assert_eq!(p.recompute_error().unwrap(), e0);
+    drop(p);
+    server.join().unwrap();
 }

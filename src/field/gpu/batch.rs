@@ -13,7 +13,9 @@
 //!
 //! Deposits, quadrature changes, full re-sums and field read-backs are
 //! answered at once, without waiting for a round: the deposit is only
-//! recorded on the host, and the others are rare.
+//! recorded on the host, and the others are rare. A deposit is not even
+//! answered: the member sends it and steps on, and a failure is the answer
+//! to its next request (a member-step is one round trip to the server).
 
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
@@ -45,7 +47,6 @@ enum Reply {
     Terms(Result<StepTerms, Error>),
     Sums(Result<Vec<SubdomainSum>, Error>),
     Scores(Result<Vec<f64>, Error>),
-    Done(Result<(), Error>),
     Error(Result<f64, Error>),
     Field(Result<Vec<f32>, Error>),
 }
@@ -169,6 +170,8 @@ struct Server {
     fields: Vec<GpuField>,
     live: Vec<bool>,
     waiting: Vec<Waiting>,
+    /// Per member: a deposit's failure, for its next answer.
+    failed: Vec<Option<Error>>,
     stats: BatchStats,
     /// The thread's CPU time spent in submissions, ns.
     submit_nanos: u64,
@@ -182,6 +185,7 @@ impl Server {
             fields,
             live: vec![true; n],
             waiting: Vec::new(),
+            failed: (0..n).map(|_| None).collect(),
             stats: BatchStats::default(),
             submit_nanos: 0,
         }
@@ -212,10 +216,17 @@ impl Server {
     fn handle(&mut self, m: Message) {
         let f = &mut self.fields[m.member];
         let reply = match m.request {
-            Request::Deposit(sensors, dt) => Reply::Done(f.deposit(&sensors, dt)),
+            // Not answered: the member goes on stepping. A failure is kept
+            // and given as the answer to the member's next request.
+            Request::Deposit(sensors, dt) => {
+                if let Err(e) = f.deposit(&sensors, dt) {
+                    self.failed[m.member].get_or_insert(e);
+                }
+                return;
+            }
             Request::SetQuadrature(q) => {
                 f.set_quadrature(q);
-                Reply::Done(Ok(()))
+                return;
             }
             Request::RecomputeError => Reply::Error(f.recompute_error()),
             Request::ReadField => Reply::Field(f.read_field()),
@@ -224,6 +235,10 @@ impl Server {
                 return;
             }
             request => {
+                if let Some(e) = self.failed[m.member].take() {
+                    let _ = m.reply.send(failure(&request, e));
+                    return;
+                }
                 self.waiting.push(Waiting {
                     member: m.member,
                     request,
@@ -231,6 +246,10 @@ impl Server {
                 });
                 return;
             }
+        };
+        let reply = match self.failed[m.member].take() {
+            Some(e) => failure_of(reply, e),
+            None => reply,
         };
         let _ = m.reply.send(reply);
     }
@@ -274,13 +293,35 @@ impl Server {
             };
             // The round failed: every query in it gets the error.
             f.leave();
-            let e = Error::Gpu(failed);
-            let _ = w.reply.send(match w.request {
-                Request::LocalTerms(_) => Reply::Terms(Err(e)),
-                Request::SubdomainSums(_) => Reply::Sums(Err(e)),
-                _ => Reply::Scores(Err(e)),
-            });
+            let _ = w.reply.send(failure(&w.request, Error::Gpu(failed)));
         }
+    }
+}
+
+/// The answer to `request` when it fails with `e`.
+fn failure(request: &Request, e: Error) -> Reply {
+    match request {
+        Request::LocalTerms(_) => Reply::Terms(Err(e)),
+        Request::SubdomainSums(_) => Reply::Sums(Err(e)),
+        Request::OrientationScores(..) => Reply::Scores(Err(e)),
+        // Answered at once, never queued: their failure comes from
+        // `failure_of`. Deposits, quadrature changes and leaving get none.
+        Request::RecomputeError
+        | Request::ReadField
+        | Request::Deposit(..)
+        | Request::SetQuadrature(_)
+        | Request::Leave => Reply::Error(Err(e)),
+    }
+}
+
+/// `reply` made a failure with `e` (an earlier deposit failed).
+fn failure_of(reply: Reply, e: Error) -> Reply {
+    match reply {
+        Reply::Terms(_) => Reply::Terms(Err(e)),
+        Reply::Sums(_) => Reply::Sums(Err(e)),
+        Reply::Scores(_) => Reply::Scores(Err(e)),
+        Reply::Error(_) => Reply::Error(Err(e)),
+        Reply::Field(_) => Reply::Field(Err(e)),
     }
 }
 
@@ -302,15 +343,20 @@ pub fn thread_cpu_ns() -> u64 {
 }
 
 impl BatchedField {
-    /// Ask the server and wait for its answer.
-    fn ask(&self, request: Request) -> Result<Reply, Error> {
+    /// Hand the server `request`.
+    fn send(&self, request: Request) -> Result<(), Error> {
         self.tx
             .send(Message {
                 member: self.member,
                 request,
                 reply: self.reply_tx.clone(),
             })
-            .map_err(|_| Error::Gpu("the GPU batch server has stopped".into()))?;
+            .map_err(|_| Error::Gpu("the GPU batch server has stopped".into()))
+    }
+
+    /// Ask the server and wait for its answer.
+    fn ask(&self, request: Request) -> Result<Reply, Error> {
+        self.send(request)?;
         self.reply_rx
             .recv()
             .map_err(|_| Error::Gpu("the GPU batch server has stopped".into()))
@@ -338,8 +384,8 @@ impl CoverageField for BatchedField {
 
     fn set_quadrature(&mut self, q: Quadrature) {
         self.quadrature = q;
-        // Answered at once; a stopped server fails the next query instead.
-        let _ = self.ask(Request::SetQuadrature(q));
+        // Not answered; a stopped server fails the next query instead.
+        let _ = self.send(Request::SetQuadrature(q));
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
@@ -349,11 +395,11 @@ impl CoverageField for BatchedField {
         }
     }
 
+    /// Sent without waiting for an answer (a member-step then costs one
+    /// round trip to the server, not two); a failure is the answer to the
+    /// member's next query.
     fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
-        match self.ask(Request::Deposit(sensors.to_vec(), dt))? {
-            Reply::Done(r) => r,
-            _ => unexpected(),
-        }
+        self.send(Request::Deposit(sensors.to_vec(), dt))
     }
 
     fn recompute_error(&mut self) -> Result<f64, Error> {
