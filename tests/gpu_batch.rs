@@ -150,10 +150,10 @@ fn batched_members_equal_their_solo_gpu_runs() {
     );
 }
 
-/// A batched deposit is not answered (the member steps on), so its failure
-/// must come back as the answer to the member's next query, not be lost.
+/// A member records its deposits on its own thread: a deposit the field
+/// refuses fails at once, and leaves the field and the batch usable.
 #[test]
-fn a_failed_batched_deposit_fails_the_next_query() {
+fn a_refused_batched_deposit_fails_at_once() {
     let Some(sel) = test_adapter_or_skip() else {
         return;
     };
@@ -171,7 +171,7 @@ fn a_failed_batched_deposit_fails_the_next_query() {
     let (mut proxies, server) = serve(ctx.clone(), vec![field]).unwrap();
     let mut p = proxies.remove(0);
     let e0 = p.recompute_error().unwrap();
-    // More agents than one dispatch may hold: the server refuses the deposit.
+    // More agents than one dispatch may hold: the field refuses the deposit.
     let limit = ctx.limits().max_compute_workgroups_per_dimension as usize;
     let sensor = Sensor {
         p: [5.0, 5.0, 5.0],
@@ -180,14 +180,16 @@ fn a_failed_batched_deposit_fails_the_next_query() {
         range: 2.0,
         half_angle: 0.5,
     };
-    assert!(
-        p.deposit(&vec![sensor; limit + 1], 0.1).is_ok(),
-        "not waited for"
-    );
-    let err = p.local_terms(&[]).unwrap_err().to_string();
+    let err = p
+        .deposit(&vec![sensor; limit + 1], 0.1)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("dispatch limit"), "{err}");
-    // Reported once; the field was left as it was.
-    assert_eq!(p.recompute_error().unwrap(), e0);
+    // The field was left as it was, and a batched query still goes through.
+    assert_eq!(p.local_terms(&[]).unwrap().error, e0);
+    assert!(p.deposit(&[sensor], 0.1).is_ok());
+    assert!(p.local_terms(&[]).unwrap().error < e0);
     drop(p);
-    server.join().unwrap();
+    let stats = server.join().unwrap();
+    assert_eq!(stats.rounds, 2, "two batched queries, one round each");
 }

@@ -349,6 +349,15 @@ fn misuse_of_a_recording_is_an_error() {
         .unwrap()
         .to_string();
     assert!(e.contains("its own context"), "{e}");
+    // A recording finished on one context is refused by another's queue,
+    // and the others of that submission still come back.
+    let foreign = ctx2.recording().finish().unwrap();
+    let mine = ctx.recording();
+    let id = mine.id();
+    let mut back = ctx.submit_all(vec![foreign, mine.finish().unwrap()]);
+    assert_eq!(back.pop().unwrap().read().unwrap().id(), id);
+    let e = back.pop().unwrap().read().err().unwrap().to_string();
+    assert!(e.contains("another context"), "{e}");
     drop(out);
     // After the misuse the field still works: a fresh query answers.
     f.leave();

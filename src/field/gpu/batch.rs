@@ -1,61 +1,50 @@
 //! Many simulations on one GPU with one submission per round: each
 //! simulation runs on its own thread against a [`BatchedField`], a
-//! [`CoverageField`] that hands its queries to one server thread. The server
-//! owns the [`GpuField`]s (all on one [`GpuContext`]) and waits until every
-//! live simulation is blocked on a query; then it encodes all of them — local
-//! terms, subdomain sums, orientation scores, with the deposits recorded since
-//! — into one [`Recording`], submits it once, reads back once, and answers.
+//! [`CoverageField`] that owns its [`GpuField`] (all on one [`GpuContext`])
+//! and encodes its own queries — the deposits recorded since, the local
+//! terms, subdomain sums or orientation scores — into a [`Recording`] of its
+//! own, on its own thread. It hands the [`Finished`] recording to one server
+//! thread, which waits until every live member has handed one, submits them
+//! all in one `queue.submit`, maps every read-back buffer, waits for the
+//! device once and hands each member its [`Mapped`] read-back. The member
+//! reads its bytes and collects its answer.
 //!
+//! So the wgpu work of a round (uploads, encoding, read-backs) is spread over
+//! the members' threads, and the server does a few operations per member.
 //! Each field answers exactly what it answers alone (a recording gives every
 //! field the same dispatches as a solo query; `tests/gpu_context.rs`), so a
 //! simulation's result does not depend on how many others share the GPU, nor
-//! on the order in which their queries arrive.
+//! on the order in which their recordings arrive.
 //!
-//! Deposits, quadrature changes, full re-sums and field read-backs are
-//! answered at once, without waiting for a round: the deposit is only
-//! recorded on the host, and the others are rare. A deposit is not even
-//! answered: the member sends it and steps on, and a failure is the answer
-//! to its next request (a member-step is one round trip to the server).
+//! Deposits only record on the host, and quadrature changes, full re-sums and
+//! field read-backs are rare: a member does them on its own field without the
+//! server (the last two with a submission of their own).
 
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use super::context::{GpuContext, Recording};
-use super::field::{GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
+use super::context::{Finished, GpuContext, Mapped, Readback, Recording};
+use super::field::GpuField;
 use crate::error::Error;
 use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 
-/// A query from a [`BatchedField`].
+/// What a member hands the server.
 enum Request {
-    LocalTerms(Vec<AgentView>),
-    SubdomainSums(Vec<Ball>),
-    OrientationScores(Sensor, Vec<Ball>, Vec<(f64, f64)>),
-    Deposit(Vec<Sensor>, f64),
-    SetQuadrature(Quadrature),
-    RecomputeError,
-    ReadField,
+    /// A finished recording, to go into the next round.
+    Submit(Finished),
     /// The simulation is done with its field.
     Leave,
 }
 
-/// The server's answer.
-enum Reply {
-    Terms(Result<StepTerms, Error>),
-    Sums(Result<Vec<SubdomainSum>, Error>),
-    Scores(Result<Vec<f64>, Error>),
-    Error(Result<f64, Error>),
-    Field(Result<Vec<f32>, Error>),
-}
-
-/// A message: the member, its query, and where to answer.
+/// A message: the member, its request, and where to answer.
 struct Message {
     member: usize,
     request: Request,
-    reply: Sender<Reply>,
+    reply: Sender<Mapped>,
 }
 
 /// What the server did, for benchmarks.
@@ -65,13 +54,13 @@ pub struct BatchStats {
     pub rounds: u64,
     /// Batched queries answered (local terms, sums, scores).
     pub queries: u64,
-    /// CPU time of the server thread, ns: answering requests (deposits
-    /// recorded, queries queued), encoding rounds and collecting their
-    /// answers, but not the submissions and their read-backs. One thread
-    /// does it for every member, so it bounds a batch's rate whatever the
-    /// GPU. It is the thread's CPU time over its life less that spent in
-    /// submissions, so waiting for members and being descheduled while they
-    /// step do not count. 0 where the thread clock is unavailable (off Unix).
+    /// CPU time of the server thread, ns: taking the members' finished
+    /// recordings and answering them, but not the submissions (one
+    /// `queue.submit`, the mapping of every read-back buffer and the wait).
+    /// One thread does it for every member, so it bounds a batch's rate
+    /// whatever the GPU. It is the thread's CPU time over its life less that
+    /// spent in submissions, so waiting for members does not count. 0 where
+    /// the thread clock is unavailable (off Unix).
     pub host_nanos: u64,
 }
 
@@ -82,17 +71,15 @@ impl BatchStats {
     }
 }
 
-/// The field a simulation of a batch sees: a [`CoverageField`] whose queries
-/// are answered by the batch's server. `Send`, so each simulation can run on
-/// its own thread.
+/// The field a simulation of a batch sees: a [`CoverageField`] that owns its
+/// [`GpuField`] and hands its queries' recordings to the batch's server.
+/// `Send`, so each simulation can run on its own thread.
 pub struct BatchedField {
     member: usize,
-    grid: Grid,
-    info: BackendInfo,
-    quadrature: Quadrature,
+    field: GpuField,
     tx: Sender<Message>,
-    reply_tx: Sender<Reply>,
-    reply_rx: Receiver<Reply>,
+    reply_tx: Sender<Mapped>,
+    reply_rx: Receiver<Mapped>,
 }
 
 /// The server thread of a batch; [`BatchServer::join`] waits for it after
@@ -126,17 +113,16 @@ pub fn serve(
             "every field of a batch must be on the batch's context".into(),
         ));
     }
+    let n = fields.len();
     let (tx, rx) = channel::<Message>();
     let proxies = fields
-        .iter()
+        .into_iter()
         .enumerate()
-        .map(|(member, f)| {
+        .map(|(member, field)| {
             let (reply_tx, reply_rx) = channel();
             BatchedField {
                 member,
-                grid: f.grid().clone(),
-                info: f.info(),
-                quadrature: f.quadrature(),
+                field,
                 tx: tx.clone(),
                 reply_tx,
                 reply_rx,
@@ -146,46 +132,27 @@ pub fn serve(
     drop(tx);
     let handle = std::thread::Builder::new()
         .name("covsim-gpu-batch".into())
-        .spawn(move || Server::new(ctx, fields).run(rx))
+        .spawn(move || Server::new(ctx, n).run(rx))
         .map_err(|e| Error::Gpu(format!("starting the GPU batch server: {e}")))?;
     Ok((proxies, BatchServer { handle }))
 }
 
-/// A batched query waiting for its round.
-struct Waiting {
-    member: usize,
-    request: Request,
-    reply: Sender<Reply>,
-}
-
-/// A batched query encoded in the round's recording.
-enum Ticket {
-    Terms(LocalTermsTicket),
-    Sums(SubdomainSumsTicket),
-    Scores(OrientationScoresTicket),
-}
-
 struct Server {
     ctx: Arc<GpuContext>,
-    fields: Vec<GpuField>,
     live: Vec<bool>,
-    waiting: Vec<Waiting>,
-    /// Per member: a deposit's failure, for its next answer.
-    failed: Vec<Option<Error>>,
+    /// Finished recordings waiting for the round, and where to answer.
+    waiting: Vec<(Finished, Sender<Mapped>)>,
     stats: BatchStats,
     /// The thread's CPU time spent in submissions, ns.
     submit_nanos: u64,
 }
 
 impl Server {
-    fn new(ctx: Arc<GpuContext>, fields: Vec<GpuField>) -> Server {
-        let n = fields.len();
+    fn new(ctx: Arc<GpuContext>, members: usize) -> Server {
         Server {
             ctx,
-            fields,
-            live: vec![true; n],
+            live: vec![true; members],
             waiting: Vec::new(),
-            failed: (0..n).map(|_| None).collect(),
             stats: BatchStats::default(),
             submit_nanos: 0,
         }
@@ -199,8 +166,11 @@ impl Server {
         let start = thread_cpu_ns();
         // Ends when every proxy (and so every sender) is gone.
         while let Ok(m) = rx.recv() {
-            self.handle(m);
-            if !self.waiting.is_empty() && self.waiting.len() == self.live_count() {
+            match m.request {
+                Request::Submit(f) => self.waiting.push((f, m.reply)),
+                Request::Leave => self.live[m.member] = false,
+            }
+            if !self.waiting.is_empty() && self.waiting.len() >= self.live_count() {
                 self.round();
             }
         }
@@ -212,116 +182,19 @@ impl Server {
         self.stats
     }
 
-    /// Answer `m` now, or queue it for the round.
-    fn handle(&mut self, m: Message) {
-        let f = &mut self.fields[m.member];
-        let reply = match m.request {
-            // Not answered: the member goes on stepping. A failure is kept
-            // and given as the answer to the member's next request.
-            Request::Deposit(sensors, dt) => {
-                if let Err(e) = f.deposit(&sensors, dt) {
-                    self.failed[m.member].get_or_insert(e);
-                }
-                return;
-            }
-            Request::SetQuadrature(q) => {
-                f.set_quadrature(q);
-                return;
-            }
-            Request::RecomputeError => Reply::Error(f.recompute_error()),
-            Request::ReadField => Reply::Field(f.read_field()),
-            Request::Leave => {
-                self.live[m.member] = false;
-                return;
-            }
-            request => {
-                if let Some(e) = self.failed[m.member].take() {
-                    let _ = m.reply.send(failure(&request, e));
-                    return;
-                }
-                self.waiting.push(Waiting {
-                    member: m.member,
-                    request,
-                    reply: m.reply,
-                });
-                return;
-            }
-        };
-        let reply = match self.failed[m.member].take() {
-            Some(e) => failure_of(reply, e),
-            None => reply,
-        };
-        let _ = m.reply.send(reply);
-    }
-
-    /// Encode every waiting query into one recording, submit, answer.
+    /// Submit every waiting recording at once and hand back the read-backs.
     fn round(&mut self) {
-        let waiting = std::mem::take(&mut self.waiting);
-        let mut rec: Recording = self.ctx.recording();
-        let mut encoded = Vec::with_capacity(waiting.len());
-        for w in waiting {
-            let f = &mut self.fields[w.member];
-            let t = match &w.request {
-                Request::LocalTerms(v) => f.encode_local_terms(&mut rec, v).map(Ticket::Terms),
-                Request::SubdomainSums(b) => f.encode_subdomain_sums(&mut rec, b).map(Ticket::Sums),
-                Request::OrientationScores(s, b, c) => f
-                    .encode_orientation_scores(&mut rec, s, b, c)
-                    .map(Ticket::Scores),
-                _ => unreachable!("only batched queries wait"),
-            };
-            encoded.push((w, t));
-        }
+        let (list, replies): (Vec<Finished>, Vec<Sender<Mapped>>) =
+            std::mem::take(&mut self.waiting).into_iter().unzip();
         self.stats.rounds += 1;
-        self.stats.queries += encoded.len() as u64;
+        self.stats.queries += list.len() as u64;
         let t0 = thread_cpu_ns();
-        let out = rec.submit();
+        let mapped = self.ctx.submit_all(list);
         self.submit_nanos += thread_cpu_ns().saturating_sub(t0);
-        for (w, t) in encoded {
-            let f = &mut self.fields[w.member];
-            let failed = match (t, &out) {
-                (Ok(t), Ok(out)) => {
-                    let reply = match t {
-                        Ticket::Terms(t) => Reply::Terms(f.collect_local_terms(out, t)),
-                        Ticket::Sums(t) => Reply::Sums(f.collect_subdomain_sums(out, t)),
-                        Ticket::Scores(t) => Reply::Scores(f.collect_orientation_scores(out, t)),
-                    };
-                    let _ = w.reply.send(reply);
-                    continue;
-                }
-                (Err(e), _) => e.to_string(),
-                (Ok(_), Err(e)) => e.to_string(),
-            };
-            // The round failed: every query in it gets the error.
-            f.leave();
-            let _ = w.reply.send(failure(&w.request, Error::Gpu(failed)));
+        for (m, reply) in mapped.into_iter().zip(replies) {
+            // A member that is gone drops its read-back (unmapped on drop).
+            let _ = reply.send(m);
         }
-    }
-}
-
-/// The answer to `request` when it fails with `e`.
-fn failure(request: &Request, e: Error) -> Reply {
-    match request {
-        Request::LocalTerms(_) => Reply::Terms(Err(e)),
-        Request::SubdomainSums(_) => Reply::Sums(Err(e)),
-        Request::OrientationScores(..) => Reply::Scores(Err(e)),
-        // Answered at once, never queued: their failure comes from
-        // `failure_of`. Deposits, quadrature changes and leaving get none.
-        Request::RecomputeError
-        | Request::ReadField
-        | Request::Deposit(..)
-        | Request::SetQuadrature(_)
-        | Request::Leave => Reply::Error(Err(e)),
-    }
-}
-
-/// `reply` made a failure with `e` (an earlier deposit failed).
-fn failure_of(reply: Reply, e: Error) -> Reply {
-    match reply {
-        Reply::Terms(_) => Reply::Terms(Err(e)),
-        Reply::Sums(_) => Reply::Sums(Err(e)),
-        Reply::Scores(_) => Reply::Scores(Err(e)),
-        Reply::Error(_) => Reply::Error(Err(e)),
-        Reply::Field(_) => Reply::Field(Err(e)),
     }
 }
 
@@ -343,77 +216,76 @@ pub fn thread_cpu_ns() -> u64 {
 }
 
 impl BatchedField {
-    /// Hand the server `request`.
-    fn send(&self, request: Request) -> Result<(), Error> {
+    /// Encode a query into a recording of this field's own, hand it to the
+    /// server for the round, and collect the answer from its read-back; the
+    /// field leaves the recording whether this succeeds or not.
+    fn batched<T, K>(
+        &mut self,
+        encode: impl FnOnce(&mut GpuField, &mut Recording) -> Result<K, Error>,
+        collect: impl FnOnce(&mut GpuField, &Readback, K) -> Result<T, Error>,
+    ) -> Result<T, Error> {
+        let mut rec = self.field.context().recording();
+        let r = encode(&mut self.field, &mut rec).and_then(|k| {
+            let out = self.submit(rec.finish()?)?;
+            collect(&mut self.field, &out, k)
+        });
+        if r.is_err() {
+            self.field.leave();
+        }
+        r
+    }
+
+    /// Hand `f` to the server and wait for its read-back.
+    fn submit(&self, f: Finished) -> Result<Readback, Error> {
+        let stopped = || Error::Gpu("the GPU batch server has stopped".into());
         self.tx
             .send(Message {
                 member: self.member,
-                request,
+                request: Request::Submit(f),
                 reply: self.reply_tx.clone(),
             })
-            .map_err(|_| Error::Gpu("the GPU batch server has stopped".into()))
+            .map_err(|_| stopped())?;
+        self.reply_rx.recv().map_err(|_| stopped())?.read()
     }
-
-    /// Ask the server and wait for its answer.
-    fn ask(&self, request: Request) -> Result<Reply, Error> {
-        self.send(request)?;
-        self.reply_rx
-            .recv()
-            .map_err(|_| Error::Gpu("the GPU batch server has stopped".into()))
-    }
-}
-
-fn unexpected<T>() -> Result<T, Error> {
-    Err(Error::Gpu(
-        "the GPU batch server answered another query".into(),
-    ))
 }
 
 impl CoverageField for BatchedField {
     fn info(&self) -> BackendInfo {
-        self.info.clone()
+        self.field.info()
     }
 
     fn grid(&self) -> &Grid {
-        &self.grid
+        self.field.grid()
     }
 
     fn quadrature(&self) -> Quadrature {
-        self.quadrature
+        self.field.quadrature()
     }
 
     fn set_quadrature(&mut self, q: Quadrature) {
-        self.quadrature = q;
-        // Not answered; a stopped server fails the next query instead.
-        let _ = self.send(Request::SetQuadrature(q));
+        self.field.set_quadrature(q);
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
-        match self.ask(Request::LocalTerms(views.to_vec()))? {
-            Reply::Terms(r) => r,
-            _ => unexpected(),
-        }
+        self.batched(
+            |f, rec| f.encode_local_terms(rec, views),
+            |f, out, t| f.collect_local_terms(out, t),
+        )
     }
 
-    /// Sent without waiting for an answer (a member-step then costs one
-    /// round trip to the server, not two); a failure is the answer to the
-    /// member's next query.
     fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
-        self.send(Request::Deposit(sensors.to_vec(), dt))
+        self.field.deposit(sensors, dt)
     }
 
     fn recompute_error(&mut self) -> Result<f64, Error> {
-        match self.ask(Request::RecomputeError)? {
-            Reply::Error(r) => r,
-            _ => unexpected(),
-        }
+        self.field.recompute_error()
     }
 
     fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error> {
-        match self.ask(Request::SubdomainSums(balls.to_vec()))? {
-            Reply::Sums(r) => r,
-            _ => unexpected(),
-        }
+        self.batched(
+            |f, rec| f.encode_subdomain_sums(rec, balls),
+            |f, out, t| f.collect_subdomain_sums(out, t),
+        )
     }
 
     fn orientation_scores(
@@ -422,18 +294,14 @@ impl CoverageField for BatchedField {
         balls: &[Ball],
         candidates: &[(f64, f64)],
     ) -> Result<Vec<f64>, Error> {
-        let req = Request::OrientationScores(*sensor, balls.to_vec(), candidates.to_vec());
-        match self.ask(req)? {
-            Reply::Scores(r) => r,
-            _ => unexpected(),
-        }
+        self.batched(
+            |f, rec| f.encode_orientation_scores(rec, sensor, balls, candidates),
+            |f, out, t| f.collect_orientation_scores(out, t),
+        )
     }
 
     fn read_field(&mut self) -> Result<Vec<f32>, Error> {
-        match self.ask(Request::ReadField)? {
-            Reply::Field(r) => r,
-            _ => unexpected(),
-        }
+        self.field.read_field()
     }
 }
 

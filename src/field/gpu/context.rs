@@ -10,6 +10,9 @@
 //! every request) `collect_*` turns those bytes into results. The trait
 //! methods of [`CoverageField`](crate::field::CoverageField) are a recording
 //! with one field in it, so a field gives the same bits alone and batched.
+//! A recording can also be [`Recording::finish`]ed on one thread and
+//! submitted with others, from other threads, in one
+//! [`GpuContext::submit_all`] (the GPU batch: `super::batch`).
 //!
 //! Pipelines depend on how the field is split into chunk buffers (the kernel
 //! source is generated for the chunk count and length), so the context keeps
@@ -404,10 +407,12 @@ impl Recording {
         ReadId(self.reads.len() - 1)
     }
 
-    /// Submit everything recorded (one `queue.submit`), copy every requested
-    /// range into one read-back buffer at 256-byte aligned offsets, wait, and
-    /// return the bytes.
-    pub fn submit(self) -> Result<Readback, Error> {
+    /// Finish the recording without submitting it: end its pass, copy every
+    /// requested range into one read-back buffer at 256-byte aligned
+    /// offsets, and close the command buffer. Many finished recordings,
+    /// encoded on different threads, go to the queue in one
+    /// [`GpuContext::submit_all`].
+    pub fn finish(self) -> Result<Finished, Error> {
         let Recording {
             ctx,
             id,
@@ -435,17 +440,138 @@ impl Recording {
         } else {
             None
         };
-        ctx.queue.submit([enc.finish()]);
+        Ok(Finished {
+            ctx,
+            id,
+            commands: enc.finish(),
+            staging,
+            total,
+            ranges,
+        })
+    }
+
+    /// Submit everything recorded (one `queue.submit`), wait, and return the
+    /// bytes asked for.
+    pub fn submit(self) -> Result<Readback, Error> {
+        let f = self.finish()?;
+        let ctx = f.ctx.clone();
+        let mapped = ctx.submit_all(vec![f]).pop();
+        mapped.map_or_else(
+            || Err(Error::Gpu("nothing was submitted".into())),
+            Mapped::read,
+        )
+    }
+}
+
+/// A [`Recording`] finished but not submitted: its command buffer and the
+/// read-back buffer it fills.
+#[must_use = "submit it with GpuContext::submit_all"]
+pub struct Finished {
+    ctx: Arc<GpuContext>,
+    id: u64,
+    commands: wgpu::CommandBuffer,
+    staging: Option<wgpu::Buffer>,
+    total: u64,
+    ranges: Vec<(usize, usize)>,
+}
+
+/// A submitted [`Finished`] recording whose read-back buffer is mapped:
+/// [`Mapped::read`] copies its bytes out, on any thread.
+#[must_use = "read it, or its read-back buffer stays mapped"]
+pub struct Mapped {
+    ctx: Arc<GpuContext>,
+    id: u64,
+    staging: Option<wgpu::Buffer>,
+    total: u64,
+    ranges: Vec<(usize, usize)>,
+    /// Why the submission or the mapping failed, if it did.
+    failed: Option<String>,
+}
+
+impl GpuContext {
+    /// Submit `list` (finished on this context, from any threads) in one
+    /// `queue.submit`, in order, map every read-back buffer and wait for the
+    /// device once. What a field's recording computes does not depend on
+    /// what else is in the submission.
+    pub fn submit_all(&self, list: Vec<Finished>) -> Vec<Mapped> {
+        let mut cbs = Vec::with_capacity(list.len());
+        let mut mapped: Vec<Mapped> = list
+            .into_iter()
+            .map(|f| {
+                let foreign = !std::ptr::eq(Arc::as_ptr(&f.ctx), self);
+                if !foreign {
+                    cbs.push(f.commands);
+                }
+                Mapped {
+                    ctx: f.ctx,
+                    id: f.id,
+                    staging: f.staging,
+                    total: f.total,
+                    ranges: f.ranges,
+                    failed: foreign.then(|| "a recording submitted on another context".into()),
+                }
+            })
+            .collect();
+        self.queue.submit(cbs);
+        let (tx, rx) = std::sync::mpsc::channel();
+        for (i, m) in mapped.iter().enumerate() {
+            if let (Some(st), None) = (&m.staging, &m.failed) {
+                let tx = tx.clone();
+                st.slice(0..m.total)
+                    .map_async(wgpu::MapMode::Read, move |r| {
+                        let _ = tx.send((i, r));
+                    });
+            }
+        }
+        drop(tx);
+        let waited = self.wait();
+        let mut done = vec![false; mapped.len()];
+        for (i, r) in rx.try_iter() {
+            done[i] = true;
+            if let Err(e) = r {
+                mapped[i].failed = Some(format!("mapping the read-back buffer: {e}"));
+            }
+        }
+        for (m, d) in mapped.iter_mut().zip(done) {
+            if m.failed.is_none() && m.staging.is_some() && !d {
+                m.failed = Some(match &waited {
+                    Err(e) => e.to_string(),
+                    Ok(()) => "reading back: the buffer was never mapped".into(),
+                });
+            }
+        }
+        mapped
+    }
+}
+
+impl Mapped {
+    /// The bytes the recording asked for.
+    pub fn read(self) -> Result<Readback, Error> {
+        let Mapped {
+            ctx,
+            id,
+            staging,
+            total,
+            ranges,
+            failed,
+        } = self;
+        if let Some(e) = failed {
+            return Err(Error::Gpu(e));
+        }
         let bytes = match staging {
             Some(st) => {
-                let r = ctx.read_buffer(&st, total);
+                let bytes = {
+                    let slice = st.slice(0..total);
+                    let view = slice
+                        .get_mapped_range()
+                        .map_err(|e| gpu_err("mapping the read-back buffer", e))?;
+                    view.to_vec()
+                };
+                st.unmap();
                 ctx.give_staging(st);
-                r?
+                bytes
             }
-            None => {
-                ctx.wait()?;
-                Vec::new()
-            }
+            None => Vec::new(),
         };
         ctx.check()?;
         Ok(Readback { id, bytes, ranges })

@@ -51,7 +51,7 @@ use std::sync::Arc;
 
 pub use adapter::{list_adapters, probe, AdapterDesc, AdapterSelector};
 pub use chunks::ChunkPlan;
-pub use context::{GpuContext, Readback, Recording};
+pub use context::{Finished, GpuContext, Mapped, Readback, Recording};
 pub use field::{GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
 pub use passes::WorkgroupSpread;
 
