@@ -144,9 +144,11 @@ fn batched_members_equal_their_solo_gpu_runs() {
     // The server's host time was counted (on Unix, where its thread clock
     // is read), and is a part of the run's.
     assert!(
-        (stats.host_nanos > 0 || cfg!(not(unix))) && (stats.host_nanos as f64) < 1e9 * wall,
-        "server host time {} ns over {wall} s",
-        stats.host_nanos
+        (stats.host_nanos > 0 && stats.submit_nanos > 0 || cfg!(not(unix)))
+            && ((stats.host_nanos + stats.submit_nanos) as f64) < 1e9 * wall,
+        "server host time {} ns and {} ns in submissions over {wall} s",
+        stats.host_nanos,
+        stats.submit_nanos
     );
 }
 

@@ -43,6 +43,11 @@ pub struct BatchRow {
     /// included), [`BatchStats::host_nanos`](crate::field::gpu::batch::BatchStats):
     /// the server's rate is at most 10⁶ / this member-steps/s on any GPU.
     pub server_host_us_per_member_step: f64,
+    /// The server's CPU time in the submissions per member-step, µs
+    /// ([`BatchStats::submit_nanos`](crate::field::gpu::batch::BatchStats)):
+    /// the same thread, so the server's cap is 10⁶ / (this + the above) on
+    /// a GPU whose driver does the same work per submission.
+    pub server_submit_us_per_member_step: f64,
     /// CPU time of the members' own threads per member-step in the timed
     /// window, µs: the automaton, guards, laws and waypoints, and handing
     /// queries to the server (for the `cpu` row: the whole step, field
@@ -160,6 +165,7 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
         member_steps_per_second: steps as f64 / secs,
         submissions_per_member_step: 0.0,
         server_host_us_per_member_step: 0.0,
+        server_submit_us_per_member_step: 0.0,
         member_host_us_per_member_step: cpu_ns as f64 / 1e3 / steps as f64,
         outside_field_us_per_step: cpu_ns.saturating_sub(field_ns) as f64 / 1e3 / steps as f64,
     })
@@ -246,6 +252,9 @@ fn gpu_row(
         server_host_us_per_member_step: stats.host_nanos as f64
             / 1e3
             / (members * (steps + WARMUP)) as f64,
+        server_submit_us_per_member_step: stats.submit_nanos as f64
+            / 1e3
+            / (members * (steps + WARMUP)) as f64,
         member_host_us_per_member_step: member_ns as f64 / 1e3 / (members * steps) as f64,
         outside_field_us_per_step: 0.0,
     })
@@ -280,7 +289,8 @@ pub fn run_batch_bench(
 /// field) times the CPU backend on the same cores; the members'
 /// threads cap a batch at (CPU µs per step) / (member host µs per member-step)
 /// times the CPU backend on the same cores, and the one server thread at
-/// 10⁶ / (server host µs per member-step) member-steps/s.
+/// 10⁶ / (server host µs per member-step) member-steps/s (less, counting
+/// the submissions' host work, which depends on the driver).
 fn ceilings(rows: &[BatchRow]) -> String {
     let Some(cpu) = rows.iter().find(|r| r.backend == "cpu") else {
         return String::new();
@@ -302,10 +312,12 @@ fn ceilings(rows: &[BatchRow]) -> String {
         }
         s.push_str(&format!(
             "\n- {} members: the host alone caps the batch at {:.1}× the CPU backend on the \
-             same cores (members' threads) and at {:.0} member-steps/s (the server thread)",
+             same cores (members' threads) and at {:.0} member-steps/s (the server thread; \
+             {:.0} counting its submissions)",
             r.members,
             cpu.member_host_us_per_member_step / r.member_host_us_per_member_step,
-            1e6 / r.server_host_us_per_member_step
+            1e6 / r.server_host_us_per_member_step,
+            1e6 / (r.server_host_us_per_member_step + r.server_submit_us_per_member_step)
         ));
     }
     s
@@ -318,19 +330,22 @@ pub fn markdown(rows: &[BatchRow]) -> String {
         .find(|r| r.backend == "cpu")
         .map(|r| r.member_steps_per_second);
     let mut s = String::from(
-        "| scene | backend | members | member-steps/s | vs one CPU thread | submissions per member-step | server host µs per member-step | member host µs per member-step |\n|---|---|---|---|---|---|---|---|\n",
+        "| scene | backend | members | member-steps/s | vs one CPU thread | submissions per member-step | server host µs per member-step | server µs in submissions | member host µs per member-step |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let vs = cpu.map_or("—".into(), |c| {
             format!("{:.2}×", r.member_steps_per_second / c)
         });
-        let host = if r.backend == "gpu" {
-            format!("{:.1}", r.server_host_us_per_member_step)
+        let (host, submit) = if r.backend == "gpu" {
+            (
+                format!("{:.1}", r.server_host_us_per_member_step),
+                format!("{:.1}", r.server_submit_us_per_member_step),
+            )
         } else {
-            "—".into()
+            ("—".into(), "—".into())
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {:.0} | {} | {:.3} | {host} | {:.1} |\n",
+            "| {} | {} | {} | {:.0} | {} | {:.3} | {host} | {submit} | {:.1} |\n",
             r.scene,
             r.backend,
             r.members,

@@ -62,6 +62,11 @@ pub struct BatchStats {
     /// spent in submissions, so waiting for members does not count. 0 where
     /// the thread clock is unavailable (off Unix).
     pub host_nanos: u64,
+    /// CPU time of the server thread in the submissions, ns: wgpu's
+    /// `queue.submit` of every member's command buffer, the mapping of their
+    /// read-back buffers and the wait (in which a software adapter may run
+    /// kernels on this thread). 0 off Unix.
+    pub submit_nanos: u64,
 }
 
 impl BatchStats {
@@ -143,8 +148,6 @@ struct Server {
     /// Finished recordings waiting for the round, and where to answer.
     waiting: Vec<(Finished, Sender<Mapped>)>,
     stats: BatchStats,
-    /// The thread's CPU time spent in submissions, ns.
-    submit_nanos: u64,
 }
 
 impl Server {
@@ -154,7 +157,6 @@ impl Server {
             live: vec![true; members],
             waiting: Vec::new(),
             stats: BatchStats::default(),
-            submit_nanos: 0,
         }
     }
 
@@ -178,7 +180,7 @@ impl Server {
             self.round();
         }
         let cpu = thread_cpu_ns().saturating_sub(start);
-        self.stats.host_nanos = cpu.saturating_sub(self.submit_nanos);
+        self.stats.host_nanos = cpu.saturating_sub(self.stats.submit_nanos);
         self.stats
     }
 
@@ -190,7 +192,7 @@ impl Server {
         self.stats.queries += list.len() as u64;
         let t0 = thread_cpu_ns();
         let mapped = self.ctx.submit_all(list);
-        self.submit_nanos += thread_cpu_ns().saturating_sub(t0);
+        self.stats.submit_nanos += thread_cpu_ns().saturating_sub(t0);
         for (m, reply) in mapped.into_iter().zip(replies) {
             // A member that is gone drops its read-back (unmapped on drop).
             let _ = reply.send(m);

@@ -322,7 +322,7 @@ impl GpuField {
             rec.compute_pass(),
             (p.dims.0, p.dims.1, 1),
         );
-        let read = rec.read(&self.error_full.bufs[1].buf, p.touched.len() as u64 * 16);
+        let read = rec.read(self.error_full.output(1), p.touched.len() as u64 * 16);
         self.resum = Some(Resum {
             recording: rec.id(),
             read,
@@ -376,8 +376,7 @@ impl GpuField {
         let (list_params, dims) =
             ListParams::new(touched.len(), true, 0, self.serial_sums(0), max_dim);
         let ctx = &*self.ctx;
-        self.dep.upload(ctx, 0, &recs)?;
-        self.dep.set_params(
+        self.dep.stage(
             ctx,
             &ItemParams {
                 n_items: n as u32,
@@ -386,11 +385,12 @@ impl GpuField {
                 // Unused by deposit.
                 quadrature: 0,
             },
-        );
+            &[bytemuck::cast_slice(&recs)],
+        )?;
         if !touched.is_empty() {
-            self.error_full.upload(ctx, 0, &touched)?;
             self.error_full.ensure(ctx, 1, touched.len() as u64 * 16)?;
-            self.error_full.set_params(ctx, &list_params);
+            self.error_full
+                .stage(ctx, &list_params, &[bytemuck::cast_slice(&touched)])?;
         }
         self.pending = Some(Pending {
             n_agents: n as u32,
@@ -453,7 +453,7 @@ impl GpuField {
                 let ctx = &*f.ctx;
                 let sbytes = m as u64 * 16;
                 f.error_full.ensure(ctx, 1, sbytes)?;
-                f.error_full.set_params(ctx, &list_params);
+                f.error_full.stage(ctx, &list_params, &[&[]])?;
                 f.error_full.dispatch(
                     &ctx.device,
                     &f.kernels,
@@ -461,7 +461,7 @@ impl GpuField {
                     rec.compute_pass(),
                     (dims.0, dims.1, 1),
                 );
-                Ok((rec.id(), rec.read(&f.error_full.bufs[1].buf, sbytes)))
+                Ok((rec.id(), rec.read(f.error_full.output(1), sbytes)))
             },
             |f, out, (id, read)| {
                 f.begin_collect(out, id)?;

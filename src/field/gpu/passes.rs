@@ -209,12 +209,139 @@ impl GrowBuf {
     }
 }
 
+/// The inputs of one kernel in one buffer: its uniform parameters (binding
+/// 0) and its read-only storage arrays, each in a section of its own at an
+/// aligned offset, so that a use of the kernel costs one `write_buffer`
+/// (wgpu stages every write in a buffer of its own, created and destroyed).
+struct Inputs {
+    buf: wgpu::Buffer,
+    label: &'static str,
+    align: u64,
+    /// Per section, the parameters first: offset and capacity, bytes.
+    sections: Vec<(u64, u64)>,
+    /// The bytes of the next write, assembled.
+    scratch: Vec<u8>,
+}
+
+impl Inputs {
+    fn new(device: &wgpu::Device, label: &'static str, params: u64, inputs: usize) -> Inputs {
+        let l = device.limits();
+        let align = (l.min_uniform_buffer_offset_alignment as u64)
+            .max(l.min_storage_buffer_offset_alignment as u64)
+            .max(4);
+        let caps: Vec<u64> = std::iter::once(params)
+            .chain(std::iter::repeat_n(256, inputs))
+            .collect();
+        let sections = Inputs::layout(&caps, align);
+        Inputs {
+            buf: Inputs::create(device, label, &sections),
+            label,
+            align,
+            sections,
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Sections of capacities `caps`, one after another at `align`ed offsets.
+    fn layout(caps: &[u64], align: u64) -> Vec<(u64, u64)> {
+        let mut end = 0u64;
+        caps.iter()
+            .map(|&c| {
+                let off = end.div_ceil(align) * align;
+                end = off + c;
+                (off, c)
+            })
+            .collect()
+    }
+
+    fn create(device: &wgpu::Device, label: &'static str, sections: &[(u64, u64)]) -> wgpu::Buffer {
+        let (off, cap) = sections.last().copied().unwrap_or((0, 256));
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: (off + cap).div_ceil(4) * 4,
+            usage: wgpu::BufferUsages::UNIFORM
+                | wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// Write `params` and `data` (one slice per storage input) in one
+    /// `write_buffer`, growing the sections that are too small; `true` when
+    /// the buffer was replaced (its bind group must be made again).
+    fn stage(&mut self, ctx: &GpuContext, params: &[u8], data: &[&[u8]]) -> Result<bool, Error> {
+        debug_assert_eq!(data.len() + 1, self.sections.len());
+        let limit = ctx.binding_limit();
+        let mut grown = false;
+        let mut caps: Vec<u64> = self.sections.iter().map(|s| s.1).collect();
+        for (cap, d) in caps[1..].iter_mut().zip(data) {
+            let need = d.len() as u64;
+            if need > *cap {
+                if need > limit {
+                    return Err(Error::Gpu(format!(
+                        "buffer {} needs {need} bytes, the adapter allows {limit}",
+                        self.label
+                    )));
+                }
+                *cap = need.next_power_of_two().clamp(256, limit.max(need));
+                grown = true;
+            }
+        }
+        if grown {
+            self.sections = Inputs::layout(&caps, self.align);
+            let (off, cap) = self.sections[self.sections.len() - 1];
+            let max = ctx.limits.max_buffer_size;
+            if off + cap > max {
+                return Err(Error::Gpu(format!(
+                    "the inputs of {} need {} bytes, the adapter allows {max}",
+                    self.label,
+                    off + cap
+                )));
+            }
+            self.buf = Inputs::create(&ctx.device, self.label, &self.sections);
+        }
+        self.scratch.clear();
+        for (&(off, _), d) in self
+            .sections
+            .iter()
+            .zip(std::iter::once(&params).chain(data))
+        {
+            if !d.is_empty() {
+                self.scratch.resize(off as usize, 0);
+                self.scratch.extend_from_slice(d);
+            }
+        }
+        ctx.queue.write_buffer(&self.buf, 0, &self.scratch);
+        Ok(grown)
+    }
+
+    /// Section `k` (0: the parameters) as a binding.
+    fn binding(&self, k: usize) -> wgpu::BindingResource<'_> {
+        let (offset, cap) = self.sections[k];
+        wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+            buffer: &self.buf,
+            offset,
+            size: wgpu::BufferSize::new(cap),
+        })
+    }
+}
+
+/// What a storage binding of a kernel is bound to.
+enum Slot {
+    /// Section `k` of the kernel's [`Inputs`].
+    Input(usize),
+    /// A buffer of its own, which the kernel writes.
+    Output(GrowBuf),
+}
+
 /// One field's resources for one kernel: binding 0 the uniform parameters,
-/// bindings 1.. its storage buffers, and the bind group over them.
+/// bindings 1.. its storage buffers (the read-only ones in one buffer with
+/// the parameters), and the bind group over them.
 pub(super) struct Pass {
     kernel: Kernel,
-    pub params: wgpu::Buffer,
-    pub bufs: Vec<GrowBuf>,
+    inputs: Inputs,
+    /// Binding `i + 1`, in [`KernelSpec::bufs`] order.
+    slots: Vec<Slot>,
     bind_group: Option<wgpu::BindGroup>,
 }
 
@@ -222,60 +349,59 @@ impl Pass {
     /// The resources of `kernel` as [`KernelSpec::of`] lists them.
     pub fn new(device: &wgpu::Device, kernel: Kernel) -> Pass {
         let spec = KernelSpec::of(kernel);
-        let params = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(kernel.entry()),
-            size: spec.params_size as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bufs = spec
+        let mut n_inputs = 0;
+        let slots = spec
             .bufs
             .iter()
             .map(|&(label, read_only)| {
-                let usage = wgpu::BufferUsages::STORAGE
-                    | if read_only {
-                        wgpu::BufferUsages::COPY_DST
-                    } else {
-                        wgpu::BufferUsages::COPY_SRC
-                    };
-                GrowBuf::new(device, label, usage)
+                if read_only {
+                    n_inputs += 1;
+                    Slot::Input(n_inputs)
+                } else {
+                    let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+                    Slot::Output(GrowBuf::new(device, label, usage))
+                }
             })
             .collect();
         Pass {
             kernel,
-            params,
-            bufs,
+            inputs: Inputs::new(device, kernel.entry(), spec.params_size as u64, n_inputs),
+            slots,
             bind_group: None,
         }
     }
 
-    /// Make room for `size` bytes in storage buffer `i` (binding `i + 1`).
+    /// The buffer the kernel writes as storage binding `i + 1`.
+    pub fn output(&self, i: usize) -> &wgpu::Buffer {
+        match &self.slots[i] {
+            Slot::Output(b) => &b.buf,
+            Slot::Input(_) => panic!("binding {} of {} is an input", i + 1, self.kernel.entry()),
+        }
+    }
+
+    /// Make room for `size` bytes in the output buffer `i` (binding `i + 1`).
     pub fn ensure(&mut self, ctx: &GpuContext, i: usize, size: u64) -> Result<(), Error> {
-        if self.bufs[i].ensure(&ctx.device, size, ctx.binding_limit())? {
+        let Slot::Output(b) = &mut self.slots[i] else {
+            panic!("binding {} of {} is an input", i + 1, self.kernel.entry());
+        };
+        if b.ensure(&ctx.device, size, ctx.binding_limit())? {
             self.bind_group = None;
         }
         Ok(())
     }
 
-    /// Upload `data` to storage buffer `i`, growing it.
-    pub fn upload<T: bytemuck::Pod>(
+    /// Write the uniform parameters and every read-only storage input (in
+    /// binding order), growing them, in one `write_buffer`.
+    pub fn stage<T: bytemuck::Pod>(
         &mut self,
         ctx: &GpuContext,
-        i: usize,
-        data: &[T],
+        params: &T,
+        inputs: &[&[u8]],
     ) -> Result<(), Error> {
-        let bytes: &[u8] = bytemuck::cast_slice(data);
-        self.ensure(ctx, i, bytes.len() as u64)?;
-        if !bytes.is_empty() {
-            ctx.queue.write_buffer(&self.bufs[i].buf, 0, bytes);
+        if self.inputs.stage(ctx, bytemuck::bytes_of(params), inputs)? {
+            self.bind_group = None;
         }
         Ok(())
-    }
-
-    /// Write the uniform parameters.
-    pub fn set_params<T: bytemuck::Pod>(&self, ctx: &GpuContext, params: &T) {
-        ctx.queue
-            .write_buffer(&self.params, 0, bytemuck::bytes_of(params));
     }
 
     fn bind_group(&mut self, device: &wgpu::Device, set: &KernelSet) -> wgpu::BindGroup {
@@ -284,12 +410,15 @@ impl Pass {
         }
         let mut entries = vec![wgpu::BindGroupEntry {
             binding: 0,
-            resource: self.params.as_entire_binding(),
+            resource: self.inputs.binding(0),
         }];
-        for (i, b) in self.bufs.iter().enumerate() {
+        for (i, slot) in self.slots.iter().enumerate() {
             entries.push(wgpu::BindGroupEntry {
                 binding: i as u32 + 1,
-                resource: b.buf.as_entire_binding(),
+                resource: match slot {
+                    Slot::Input(k) => self.inputs.binding(*k),
+                    Slot::Output(b) => b.buf.as_entire_binding(),
+                },
             });
         }
         let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -86,11 +86,9 @@ impl GpuField {
         let most_balls = views.iter().map(|v| v.balls.len()).max().unwrap_or(0) as u64;
         let wg = wg_for(nb, self.spread.per_agent, 7 * most_balls);
         let ctx = &*self.ctx;
-        self.lt.upload(ctx, 0, &recs)?;
-        self.lt.upload(ctx, 1, &balls)?;
         let pbytes = n as u64 * wg as u64 * 32;
         self.lt.ensure(ctx, 2, pbytes)?;
-        self.lt.set_params(
+        self.lt.stage(
             ctx,
             &ItemParams {
                 n_items: n as u32,
@@ -98,7 +96,8 @@ impl GpuField {
                 dt: 0.0,
                 quadrature: self.quadrature.code(),
             },
-        );
+            &[bytemuck::cast_slice(&recs), bytemuck::cast_slice(&balls)],
+        )?;
         self.lt.dispatch(
             &ctx.device,
             &self.kernels,
@@ -106,7 +105,7 @@ impl GpuField {
             rec.compute_pass(),
             (wg, n as u32, 1),
         );
-        ticket.read = Some(rec.read(&self.lt.bufs[2].buf, pbytes));
+        ticket.read = Some(rec.read(self.lt.output(2), pbytes));
         ticket.wg = wg;
         Ok(ticket)
     }
@@ -166,11 +165,16 @@ impl GpuField {
             self.max_dim(),
         );
         let ctx = &*self.ctx;
-        self.sums.upload(ctx, 0, &ticket.list)?;
-        self.sums.upload(ctx, 1, &recs)?;
         let sbytes = ticket.list.len() as u64 * 16;
         self.sums.ensure(ctx, 2, sbytes)?;
-        self.sums.set_params(ctx, &list_params);
+        self.sums.stage(
+            ctx,
+            &list_params,
+            &[
+                bytemuck::cast_slice(&ticket.list),
+                bytemuck::cast_slice(&recs),
+            ],
+        )?;
         self.sums.dispatch(
             &ctx.device,
             &self.kernels,
@@ -178,7 +182,7 @@ impl GpuField {
             rec.compute_pass(),
             (dims.0, dims.1, 1),
         );
-        ticket.read = Some(rec.read(&self.sums.bufs[2].buf, sbytes));
+        ticket.read = Some(rec.read(self.sums.output(2), sbytes));
         Ok(ticket)
     }
 
@@ -253,11 +257,9 @@ impl GpuField {
             brecs.push(BallRec::default());
         }
         let ctx = &*self.ctx;
-        self.orient.upload(ctx, 0, &cands)?;
-        self.orient.upload(ctx, 1, &brecs)?;
         let pbytes = n as u64 * wg as u64 * 4;
         self.orient.ensure(ctx, 2, pbytes)?;
-        self.orient.set_params(
+        self.orient.stage(
             ctx,
             &OrientParams {
                 agent,
@@ -266,7 +268,8 @@ impl GpuField {
                 y_groups: y,
                 n_balls,
             },
-        );
+            &[bytemuck::cast_slice(&cands), bytemuck::cast_slice(&brecs)],
+        )?;
         self.orient.dispatch(
             &ctx.device,
             &self.kernels,
@@ -274,7 +277,7 @@ impl GpuField {
             rec.compute_pass(),
             (wg, y, z),
         );
-        ticket.read = Some(rec.read(&self.orient.bufs[2].buf, pbytes));
+        ticket.read = Some(rec.read(self.orient.output(2), pbytes));
         Ok(ticket)
     }
 
