@@ -41,7 +41,8 @@ pub struct BatchRow {
     pub submissions_per_member_step: f64,
     /// Host time of the batch server per member-step, µs (warm-up steps
     /// included), [`BatchStats::host_nanos`](crate::field::gpu::batch::BatchStats):
-    /// the server's rate is at most 10⁶ / this member-steps/s on any GPU.
+    /// the server's rate is at most 10⁶ / this member-steps/s on any GPU
+    /// (less, counting [`BatchRow::server_submit_us_per_member_step`]).
     pub server_host_us_per_member_step: f64,
     /// The server's CPU time in the submissions per member-step, µs
     /// ([`BatchStats::submit_nanos`](crate::field::gpu::batch::BatchStats)):
@@ -49,8 +50,8 @@ pub struct BatchRow {
     /// a GPU whose driver does the same work per submission.
     pub server_submit_us_per_member_step: f64,
     /// CPU time of the members' own threads per member-step in the timed
-    /// window, µs: the automaton, guards, laws and waypoints, and handing
-    /// queries to the server (for the `cpu` row: the whole step, field
+    /// window, µs: the automaton, guards, laws and waypoints, encoding the
+    /// member's own queries and reading their answers back (for the `cpu` row: the whole step, field
     /// included). Members run in parallel, so on `C` cores they cap a batch
     /// at `C · 10⁶ /` this member-steps/s whatever the GPU.
     pub member_host_us_per_member_step: f64,

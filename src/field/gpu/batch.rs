@@ -194,7 +194,7 @@ impl Server {
         let mapped = self.ctx.submit_all(list);
         self.stats.submit_nanos += thread_cpu_ns().saturating_sub(t0);
         for (m, reply) in mapped.into_iter().zip(replies) {
-            // A member that is gone drops its read-back (unmapped on drop).
+            // A member that is gone: its read-back buffer is freed with the reply.
             let _ = reply.send(m);
         }
     }

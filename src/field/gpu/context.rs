@@ -477,7 +477,7 @@ pub struct Finished {
 
 /// A submitted [`Finished`] recording whose read-back buffer is mapped:
 /// [`Mapped::read`] copies its bytes out, on any thread.
-#[must_use = "read it, or its read-back buffer stays mapped"]
+#[must_use = "read it: dropped, its read-back buffer is freed, not reused"]
 pub struct Mapped {
     ctx: Arc<GpuContext>,
     id: u64,
