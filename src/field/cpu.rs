@@ -53,6 +53,10 @@ pub struct Scratch {
     grads: Grads,
     /// By parts: `h'` on the x-lines of the slab and around it.
     hp: byparts::HpLines,
+    /// By parts: where each point's `h'` neighbours are read from.
+    src: Vec<u32>,
+    /// By parts: whether each point lies in a ball (augmented).
+    aug: Vec<bool>,
 }
 
 thread_local! {

@@ -4,8 +4,13 @@
 //! terms at the faces of `D`. Same footprint, split and deposit lists as the
 //! midpoint gather (`local_terms_one`); the twin of
 //! `field::reference::local_terms_reference` with `Quadrature::ByParts`.
+//!
+//! A slab's rows are a few voxels long, so the gather lays the whole slab
+//! out first (one fused loop per row) and runs the gradients and the split
+//! over it in long loops; the split moves whole blocks of eight points when
+//! they all weigh or all do not.
 
-use super::{mark_augmented, prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
+use super::{prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
 use crate::field::batch_kernel::{Isa, IsaKind};
 use crate::field::byparts_kernel::footprint_terms_by_parts;
 use crate::field::footprint::{for_each_ball_row, front_of, Row};
@@ -26,27 +31,26 @@ fn hp_at(q: &[f32], target: f64, balls: &[Ball], idx: usize, x: [f64; 3]) -> f64
 
 /// `h'(C* − Q́_i)` on the x-lines around one slab of a footprint, each line
 /// computed once however many rows read it (a row reads its own line and
-/// its four neighbours'): zero outside the grid and inside the balls.
+/// its four neighbours'): zero outside the grid and inside the balls. The
+/// lines sit in a dense box, so the neighbours of a value are at fixed
+/// strides (`1`, [`HpLines::sy`], [`HpLines::sz`]); only the voxels the rows
+/// read are written.
 #[derive(Clone, Debug, Default)]
 pub struct HpLines {
-    /// First voxel index `i` of every line, and the line length.
+    /// The box's origin `(i, j, k)` and size.
     ib: i64,
-    ni: usize,
-    /// The `(j, k)` box of lines: origin and size.
     jb: i64,
     kb: i64,
+    ni: usize,
     nj: usize,
     nk: usize,
-    /// Per `(j, k)` cell of the box: the line's offset in `data` (or `NONE`).
-    slot: Vec<u32>,
-    /// Per cell: the voxels `i` the rows read (the rest of the line stays 0).
+    /// Per `(j, k)` line of the box: the voxels `i` the rows read (empty
+    /// when none).
     need: Vec<(i64, i64)>,
     data: Vec<f64>,
     /// Balls near the current line.
     near: Vec<Ball>,
 }
-
-const NONE: u32 = u32::MAX;
 
 /// `h'(w)` for a finite `w`, the same bits as `model::coverage::penalty_prime`
 /// (whose `max` also handles NaN, which keeps it from vectorizing).
@@ -60,7 +64,6 @@ impl HpLines {
     /// Lines for `rows` and their neighbour rows.
     #[inline(always)] // compiled with the gather's instruction set
     fn build(&mut self, grid: &Grid, q: &[f32], target: f64, balls: &[Ball], rows: &[Row]) {
-        self.data.clear();
         let Some(first) = rows.first() else {
             return;
         };
@@ -80,47 +83,49 @@ impl HpLines {
         self.kb = k_lo as i64 - 1;
         self.nj = j_hi - j_lo + 3;
         self.nk = k_hi - k_lo + 3;
-        self.slot.clear();
-        self.slot.resize(self.nj * self.nk, NONE);
         self.need.clear();
         self.need.resize(self.nj * self.nk, (i64::MAX, i64::MIN));
-        let (nj, ni) = (self.nj, self.ni);
+        let nj = self.nj;
         for r in rows {
             let (cj, ck) = (
                 (r.j as i64 - self.jb) as usize,
                 (r.k as i64 - self.kb) as usize,
             );
             for (dj, dk, pad) in [(1, 1, 1), (0, 1, 0), (2, 1, 0), (1, 0, 0), (1, 2, 0)] {
-                let c = (ck + dk - 1) * nj + cj + dj - 1;
-                self.slot[c] = 0; // marked; assigned below
-                let n = &mut self.need[c];
+                let n = &mut self.need[(ck + dk - 1) * nj + cj + dj - 1];
                 n.0 = n.0.min(r.i0 as i64 - pad);
                 n.1 = n.1.max(r.i1 as i64 + pad);
             }
         }
+        // Only the read voxels are written, so the box is never cleared.
+        let len = self.ni * self.nj * self.nk;
+        if self.data.len() < len {
+            self.data.resize(len, 0.0);
+        }
         let (nx, ny, nz) = (grid.n[0] as i64, grid.n[1] as i64, grid.n[2] as i64);
         let h = grid.h;
-        let mut lines = 0usize;
-        for sl in self.slot.iter_mut().filter(|sl| **sl != NONE) {
-            *sl = (lines * ni) as u32;
-            lines += 1;
-        }
-        self.data.resize(lines * ni, 0.0);
-        for c in 0..self.slot.len() {
-            if self.slot[c] == NONE {
+        for c in 0..self.need.len() {
+            let (lo, hi) = self.need[c];
+            if lo > hi {
                 continue;
             }
-            let off = self.slot[c] as usize;
             let (j, k) = (self.jb + (c % nj) as i64, self.kb + (c / nj) as i64);
+            let line = c * self.ni;
+            let dst =
+                &mut self.data[line + (lo - self.ib) as usize..=line + (hi - self.ib) as usize];
             if j < 0 || j >= ny || k < 0 || k >= nz {
+                dst.fill(0.0);
                 continue;
             }
-            let (a, b) = (self.need[c].0.max(0), self.need[c].1.min(nx - 1));
+            // Voxels lo..=hi, of which a..=b lie in the grid.
+            let (a, b) = (lo.max(0), hi.min(nx - 1));
+            let (pre, rest) = dst.split_at_mut((a - lo) as usize);
+            pre.fill(0.0);
+            let (mid, post) = rest.split_at_mut((b + 1 - a) as usize);
+            post.fill(0.0);
             let base = grid.index(0, j as usize, k as usize);
             let qs = &q[base + a as usize..=base + b as usize];
-            let d0 = off + (a - self.ib) as usize;
-            let dst = &mut self.data[d0..d0 + qs.len()];
-            for (d, &v) in dst.iter_mut().zip(qs) {
+            for (d, &v) in mid.iter_mut().zip(qs) {
                 *d = h_prime_finite(target - v as f64);
             }
             let (y, z) = (
@@ -133,7 +138,7 @@ impl HpLines {
                 by * by + bz * bz <= bl.radius * bl.radius
             }));
             if !self.near.is_empty() {
-                for (t, d) in dst.iter_mut().enumerate() {
+                for (t, d) in mid.iter_mut().enumerate() {
                     let x = grid.min[0] + ((a + t as i64) as f64 + 0.5) * h;
                     if self.near.iter().any(|bl| bl.contains([x, y, z])) {
                         *d = 0.0;
@@ -143,12 +148,29 @@ impl HpLines {
         }
     }
 
-    /// `h'` of voxels `i0 − pad ..` of line `(j, k)` (a line `build` made).
+    /// Position of voxel `(i, j, k)` (inside the box) in [`HpLines::values`].
     #[inline]
-    fn line(&self, j: i64, k: i64, i0: usize, pad: usize) -> &[f64] {
-        let c = (k - self.kb) as usize * self.nj + (j - self.jb) as usize;
-        let off = self.slot[c] as usize + (i0 as i64 - pad as i64 - self.ib) as usize;
-        &self.data[off..]
+    fn index(&self, i: usize, j: usize, k: usize) -> usize {
+        let (i, j, k) = (i as i64 - self.ib, j as i64 - self.jb, k as i64 - self.kb);
+        ((k as usize * self.nj) + j as usize) * self.ni + i as usize
+    }
+
+    /// The box's values (those the rows read are set).
+    #[inline]
+    fn values(&self) -> &[f64] {
+        &self.data
+    }
+
+    /// Stride between lines `j` and `j + 1`.
+    #[inline]
+    fn sy(&self) -> usize {
+        self.ni
+    }
+
+    /// Stride between lines `k` and `k + 1`.
+    #[inline]
+    fn sz(&self) -> usize {
+        self.ni * self.nj
     }
 }
 
@@ -214,6 +236,13 @@ fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: 
 
 /// The footprint gather of one slab: points, gradients, split and deposit
 /// lists (padded to whole chunks), into `scratch` and `fp`.
+///
+/// Rows are short (a few voxels each), so only one fused loop runs per row:
+/// it lays every voxel of the slab out as a candidate point. The
+/// gradients and the split then run once over the whole slab, reading the
+/// six neighbours of each point at fixed strides: from the field itself
+/// away from the faces of `D` and from every ball, and from [`HpLines`]
+/// elsewhere.
 #[inline(always)]
 fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
     let (grid, q, target, view, lookup, ks) = args;
@@ -225,6 +254,8 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
         near,
         grads,
         hp,
+        src,
+        aug,
     } = scratch;
     rows.clear();
     for_each_ball_row(
@@ -246,9 +277,8 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
     pts.clear();
     grads.clear();
     cov.clear();
-    let (mut nu, mut nc) = (0usize, 0usize); // entries of idx_u (and sub_u), idx_c
-                                             // Away from the faces of D and from every ball, the six neighbours are
-                                             // read straight from the field; elsewhere from lines that know both.
+    // Away from the faces of D and from every ball, the six neighbours are
+    // read straight from the field; elsewhere from lines that know both.
     let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
     let direct = rows.iter().all(|r| {
         r.i0 >= 1 && r.i1 + 1 < nx && r.j >= 1 && r.j + 1 < ny && r.k >= 1 && r.k + 1 < nz
@@ -260,8 +290,30 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
     if !direct {
         hp.build(grid, q, target, &view.balls, rows);
     }
-    let inv = 0.5 / h; // central_gradient's factor
+    let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
+    for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c, &mut *src] {
+        if v.len() < n {
+            v.resize(n, 0);
+        }
+    }
+    let marks = !direct && !view.balls.is_empty();
+    if marks {
+        aug.clear();
+        aug.resize(n, false);
+    }
+    let [ux, uy, uz, uw] = pts.slots(n);
+    let [gx, gy, gz, _] = grads.slots(n);
+    let [cx, cy, cz, cc] = cov.slots(n);
+    let (iu, su, ic, src) = (
+        &mut idx_u[..n],
+        &mut sub_u[..n],
+        &mut idx_c[..n],
+        &mut src[..n],
+    );
+    // Pass 1, per row: every voxel as a candidate point (offset from the
+    // apex, raw weight, index, subdomain, where its h' neighbours are).
     let plane = nx * ny;
+    let mut o = 0;
     for (r, row) in rows.iter().enumerate() {
         if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
             // Rows jump through memory: ask for a later row and its
@@ -273,150 +325,296 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
                 prefetch(&q[c + plane]);
             }
         }
-        near.clear();
-        near.extend(view.balls.iter().filter(|b| {
-            let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
-            by * by + bz * bz <= b.radius * b.radius
-        }));
-        let (j, k) = (row.j as i64, row.k as i64);
+        let m = row.i1 + 1 - row.i0;
         let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
         let qrow = &q[row.base + row.i0..=row.base + row.i1];
-        let m = qrow.len();
-        for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c] {
-            if v.len() < nu.max(nc) + m {
-                v.resize(nu.max(nc) + m, 0);
-            }
-        }
         let base = (row.base + row.i0) as u32;
+        let from = if direct {
+            base
+        } else {
+            hp.index(row.i0, row.j, row.k) as u32
+        };
         let sub_row = lookup.row(row.j, row.k);
         let xsub = &lookup.x[row.i0..=row.i1];
-        let (mut a, mut b) = (0usize, 0usize);
-        {
-            let [ux, uy, uz, uw] = pts.slots(m);
-            let [gx, gy, gz, _] = grads.slots(m);
-            let [cx, cy, cz, cc] = cov.slots(m);
-            let (ux, uy, uz, uw) = (&mut ux[..m], &mut uy[..m], &mut uz[..m], &mut uw[..m]);
-            let (gx, gy, gz) = (&mut gx[..m], &mut gy[..m], &mut gz[..m]);
-            let (cx, cy, cz, cc) = (&mut cx[..m], &mut cy[..m], &mut cz[..m], &mut cc[..m]);
-            let (iu, su) = (&mut idx_u[nu..nu + m], &mut sub_u[nu..nu + m]);
-            let ic = &mut idx_c[nc..nc + m];
-            // ∇h' (model::quadrature::central_gradient, same operations);
-            // a voxel weighs if uncovered or next to an uncovered one.
-            let keep =
-                |w: f64, g: (f64, f64, f64)| (w > 0.0) | (g.0 != 0.0) | (g.1 != 0.0) | (g.2 != 0.0);
-            if direct {
-                let c0 = row.base + row.i0;
-                let qx = &q[c0 - 1..c0 + m + 1];
-                let (qym, qyp) = (&q[c0 - nx..c0 - nx + m], &q[c0 + nx..c0 + nx + m]);
-                let (qzm, qzp) = (
-                    &q[c0 - plane..c0 - plane + m],
-                    &q[c0 + plane..c0 + plane + m],
-                );
-                let hq = |v: f32| h_prime_finite(target - v as f64);
-                // Three element-wise passes, which vectorize.
-                for (t, g) in gx.iter_mut().enumerate() {
-                    *g = (hq(qx[t + 2]) - hq(qx[t])) * inv;
-                }
-                for (g, (&p, &n)) in gy.iter_mut().zip(qyp.iter().zip(qym)) {
-                    *g = (hq(p) - hq(n)) * inv;
-                }
-                for (g, (&p, &n)) in gz.iter_mut().zip(qzp.iter().zip(qzm)) {
-                    *g = (hq(p) - hq(n)) * inv;
-                }
-            } else {
-                let hc = &hp.line(j, k, row.i0, 1)[..m + 2];
-                let (hym, hyp) = (
-                    &hp.line(j - 1, k, row.i0, 0)[..m],
-                    &hp.line(j + 1, k, row.i0, 0)[..m],
-                );
-                let (hzm, hzp) = (
-                    &hp.line(j, k - 1, row.i0, 0)[..m],
-                    &hp.line(j, k + 1, row.i0, 0)[..m],
-                );
-                for (t, g) in gx.iter_mut().enumerate() {
-                    *g = (hc[t + 2] - hc[t]) * inv;
-                }
-                for (g, (&p, &n)) in gy.iter_mut().zip(hyp.iter().zip(hym)) {
-                    *g = (p - n) * inv;
-                }
-                for (g, (&p, &n)) in gz.iter_mut().zip(hzp.iter().zip(hzm)) {
-                    *g = (p - n) * inv;
+        let i0 = row.i0 as u32; // u32 → f64 is one instruction, usize → f64 is not
+        let r = o..o + m;
+        fill_row(
+            [
+                &mut ux[r.clone()],
+                &mut uy[r.clone()],
+                &mut uz[r.clone()],
+                &mut uw[r.clone()],
+            ],
+            [&mut iu[r.clone()], &mut su[r.clone()], &mut src[r.clone()]],
+            qrow,
+            xsub,
+            RowConsts {
+                x_min: grid.min[0],
+                px: s.p[0],
+                h,
+                i0,
+                dy,
+                dz,
+                target,
+                base,
+                sub_row,
+                from,
+            },
+        );
+        if marks {
+            // Augmented voxels (inside a ball that reaches the row): their
+            // weight becomes −1 once the split has seen the raw one.
+            near.clear();
+            near.extend(view.balls.iter().filter(|b| {
+                let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
+                by * by + bz * bz <= b.radius * b.radius
+            }));
+            if !near.is_empty() {
+                for (t, f) in aug[r].iter_mut().enumerate() {
+                    let xc = grid.min[0] + ((row.i0 + t) as f64 + 0.5) * h;
+                    *f = near.iter().any(|b| b.contains([xc, row.y, row.z]));
                 }
             }
-            let n_keep = (0..m)
-                .map(|t| keep(target - qrow[t] as f64, (gx[t], gy[t], gz[t])) as u32)
-                .sum::<u32>() as usize;
-            let i0 = row.i0 as u32;
-            let x_of = |t: usize| grid.min[0] + ((i0 + t as u32) as f64 + 0.5) * h - s.p[0];
-            let (range2, yz2) = (fr.range2, dy * dy + dz * dz);
-            if n_keep == m {
-                // Every voxel weighs (early in a run): fill in bulk.
-                for (t, v) in ux.iter_mut().enumerate() {
-                    *v = x_of(t);
-                }
-                uy.fill(dy);
-                uz.fill(dz);
-                for (v, &qv) in uw.iter_mut().zip(qrow) {
-                    *v = target - qv as f64;
-                }
-                for (t, v) in iu.iter_mut().enumerate() {
-                    *v = base + t as u32;
-                }
-                for (v, &x) in su.iter_mut().zip(xsub) {
-                    *v = sub_row + x;
-                }
-                a = m;
-            } else if n_keep == 0 {
-                for (t, (v, c)) in cx.iter_mut().zip(cc.iter_mut()).enumerate() {
-                    let x = x_of(t);
-                    *v = x as f32;
-                    *c = (range2 - (x * x + yz2)) as f32;
-                }
-                cy.fill(dy as f32);
-                cz.fill(dz as f32);
-                for (t, v) in ic.iter_mut().enumerate() {
-                    *v = base + t as u32;
-                }
-                b = m;
-            } else {
-                for t in 0..m {
-                    let x = x_of(t);
-                    let w = target - qrow[t] as f64;
-                    let kt = keep(w, (gx[t], gy[t], gz[t]));
-                    // Compacts in place: a ≤ t, so slot t is read before written.
-                    ux[a] = x;
-                    uy[a] = dy;
-                    uz[a] = dz;
-                    uw[a] = w;
-                    (gx[a], gy[a], gz[a]) = (gx[t], gy[t], gz[t]);
-                    iu[a] = base + t as u32;
-                    su[a] = sub_row + xsub[t];
-                    cx[b] = x as f32;
-                    cy[b] = dy as f32;
-                    cz[b] = dz as f32;
-                    cc[b] = (range2 - (x * x + yz2)) as f32;
-                    ic[b] = base + t as u32;
-                    a += kt as usize;
-                    b += !kt as usize;
-                }
-            }
-            // (Their ∇h' already saw the balls.)
-            mark_augmented(grid, row, base, near, &mut uw[..a], &iu[..a]);
         }
-        pts.advance(a);
-        grads.advance(a);
-        cov.advance(b);
-        nu += a;
-        nc += b;
+        o += m;
     }
-    fp.n_u = nu;
-    fp.n_c = nc;
+    // Pass 2, over the slab: ∇h' (model::quadrature::central_gradient, same
+    // operations) from the neighbours at strides 1, sy, sz.
+    let inv = 0.5 / h; // central_gradient's factor
+    let (gx, gy, gz) = (&mut gx[..n], &mut gy[..n], &mut gz[..n]);
+    if direct {
+        assert!(src
+            .iter()
+            .all(|&c| c as usize >= plane && c as usize + plane < q.len()));
+        // SAFETY: checked just above.
+        unsafe {
+            grads_at(
+                q,
+                src,
+                [1, nx, plane],
+                inv,
+                |v| h_prime_finite(target - v as f64),
+                [gx, gy, gz],
+            )
+        };
+    } else {
+        let (v, sy, sz) = (hp.values(), hp.sy(), hp.sz());
+        assert!(src
+            .iter()
+            .all(|&c| c as usize >= sz && c as usize + sz < v.len()));
+        // SAFETY: checked just above.
+        unsafe { grads_at(v, src, [1, sy, sz], inv, |v| v, [gx, gy, gz]) };
+    }
+    // Pass 3, over the slab: a voxel weighs if uncovered or next to an
+    // uncovered one; the others only take the deposit.
+    let n_keep = (0..n)
+        .map(|t| keep(uw[t], gx[t], gy[t], gz[t]) as u32)
+        .sum::<u32>() as usize;
+    let range2 = fr.range2;
+    let (a, b) = if n_keep == n {
+        // Every voxel weighs (early in a run).
+        (n, 0)
+    } else {
+        let aug = if marks { Some(&mut aug[..n]) } else { None };
+        split(
+            [&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]],
+            [gx, gy, gz],
+            [&mut iu[..n], &mut su[..n]],
+            aug,
+            [&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]],
+            &mut ic[..n],
+            range2,
+        )
+    };
+    if marks {
+        // (Their ∇h' already saw the balls.)
+        for (w, &f) in uw[..a].iter_mut().zip(&aug[..a]) {
+            if f {
+                *w = -1.0;
+            }
+        }
+    }
+    pts.advance(a);
+    grads.advance(a);
+    cov.advance(b);
+    fp.n_u = a;
+    fp.n_c = b;
     let Footprint { s_u, s_c, .. } = fp;
     pts.pad(far);
     grads.pad_with([0.0; 4]);
     cov.pad(far, fr.range2);
     s_u.resize(pts.len(), 0.0);
     s_c.resize(cov.len(), 0.0);
+}
+
+/// Whether a point weighs in the by-parts terms: uncovered (`w > 0`) or
+/// next to an uncovered voxel (`∇h' ≠ 0`).
+#[inline(always)]
+fn keep(w: f64, gx: f64, gy: f64, gz: f64) -> bool {
+    (w > 0.0) | (gx != 0.0) | (gy != 0.0) | (gz != 0.0)
+}
+
+/// Points per block of [`split`].
+const SPLIT_BLOCK: usize = 8;
+
+/// Split the candidate points in place: those that weigh ([`keep`]) stay,
+/// in order, at the front of `u`, `g`, `ids` (and `aug`); the others go, in
+/// order, to the covered columns `c` (offsets in `f32` and `C1 = R² − d²`)
+/// and `ic`. Returns how many of each. Blocks that all stay or all go move
+/// in bulk (vectorized); mixed blocks point by point.
+#[inline(always)]
+fn split(
+    u: [&mut [f64]; 4],
+    g: [&mut [f64]; 3],
+    ids: [&mut [u32]; 2],
+    mut aug: Option<&mut [bool]>,
+    c: [&mut [f32]; 4],
+    ic: &mut [u32],
+    range2: f64,
+) -> (usize, usize) {
+    let [ux, uy, uz, uw] = u;
+    let [gx, gy, gz] = g;
+    let [iu, su] = ids;
+    let [cx, cy, cz, cc] = c;
+    let n = ux.len();
+    let (mut a, mut b) = (0usize, 0usize);
+    let mut t0 = 0;
+    while t0 < n {
+        let m = SPLIT_BLOCK.min(n - t0);
+        let r = t0..t0 + m;
+        let kept = r
+            .clone()
+            .map(|t| keep(uw[t], gx[t], gy[t], gz[t]) as usize)
+            .sum::<usize>();
+        if kept == m {
+            if a != t0 {
+                // a < t0: move the block down (within each column, the
+                // source is read whole before the destination is written).
+                fn down<T: Copy + Default>(v: &mut [T], from: usize, to: usize, m: usize) {
+                    let mut tmp = [T::default(); SPLIT_BLOCK];
+                    tmp[..m].copy_from_slice(&v[from..from + m]);
+                    v[to..to + m].copy_from_slice(&tmp[..m]);
+                }
+                for v in [
+                    &mut *ux, &mut *uy, &mut *uz, &mut *uw, &mut *gx, &mut *gy, &mut *gz,
+                ] {
+                    down(v, t0, a, m);
+                }
+                down(iu, t0, a, m);
+                down(su, t0, a, m);
+                if let Some(f) = aug.as_deref_mut() {
+                    down(f, t0, a, m);
+                }
+            }
+            a += m;
+        } else if kept == 0 {
+            for k in 0..m {
+                let (x, dy, dz) = (ux[t0 + k], uy[t0 + k], uz[t0 + k]);
+                let yz2 = dy * dy + dz * dz;
+                cx[b + k] = x as f32;
+                cy[b + k] = dy as f32;
+                cz[b + k] = dz as f32;
+                cc[b + k] = (range2 - (x * x + yz2)) as f32;
+                ic[b + k] = iu[t0 + k];
+            }
+            b += m;
+        } else {
+            // Compacts in place: a ≤ t, so slot t is read before written.
+            for t in r {
+                let kt = keep(uw[t], gx[t], gy[t], gz[t]);
+                let (x, dy, dz) = (ux[t], uy[t], uz[t]);
+                let yz2 = dy * dy + dz * dz;
+                ux[a] = x;
+                uy[a] = dy;
+                uz[a] = dz;
+                uw[a] = uw[t];
+                (gx[a], gy[a], gz[a]) = (gx[t], gy[t], gz[t]);
+                iu[a] = iu[t];
+                su[a] = su[t];
+                if let Some(f) = aug.as_deref_mut() {
+                    f[a] = f[t];
+                }
+                cx[b] = x as f32;
+                cy[b] = dy as f32;
+                cz[b] = dz as f32;
+                cc[b] = (range2 - (x * x + yz2)) as f32;
+                ic[b] = iu[t];
+                a += kt as usize;
+                b += !kt as usize;
+            }
+        }
+        t0 += m;
+    }
+    (a, b)
+}
+
+/// What one row of a slab shares: voxel `i` lies `x_min + (i + ½)h − px`
+/// from the apex along x (in that order of operations), the row's offsets `dy, dz`
+/// from the apex, the target, and the row's first voxel index, subdomain
+/// (less `x[i]`) and position in the `h'` source.
+struct RowConsts {
+    x_min: f64,
+    px: f64,
+    h: f64,
+    i0: u32,
+    dy: f64,
+    dz: f64,
+    target: f64,
+    base: u32,
+    sub_row: u32,
+    from: u32,
+}
+
+/// Lay out the voxels of one row as candidate points: offsets from the
+/// apex and raw weights (`pts`), index, subdomain and `h'` source position
+/// (`ids`). A function of its own so that the compiler knows the slices
+/// apart (and vectorizes).
+#[inline(always)]
+fn fill_row(pts: [&mut [f64]; 4], ids: [&mut [u32]; 3], qrow: &[f32], xsub: &[u32], c: RowConsts) {
+    let [ux, uy, uz, uw] = pts;
+    let [iu, su, sr] = ids;
+    let m = qrow.len();
+    let (ux, uy, uz, uw) = (&mut ux[..m], &mut uy[..m], &mut uz[..m], &mut uw[..m]);
+    let (iu, su, sr, xsub) = (&mut iu[..m], &mut su[..m], &mut sr[..m], &xsub[..m]);
+    for t in 0..m {
+        ux[t] = c.x_min + ((c.i0 + t as u32) as f64 + 0.5) * c.h - c.px;
+        uy[t] = c.dy;
+        uz[t] = c.dz;
+        uw[t] = c.target - qrow[t] as f64;
+        iu[t] = c.base + t as u32;
+        su[t] = c.sub_row + xsub[t];
+        sr[t] = c.from + t as u32;
+    }
+}
+
+/// `∇h'` by central differences (`model::quadrature::central_gradient`, the
+/// same operations) at the points whose `h'` sits at `src[t]` in `v`, read
+/// through `hp` (the field's `h'`, or the identity on [`HpLines`]), with its
+/// neighbours at `src[t] ± strides[a]` along axis `a`.
+///
+/// # Safety
+/// Every `src[t] ± strides[2]` (the largest stride) is an index of `v`.
+#[inline(always)]
+unsafe fn grads_at<T: Copy>(
+    v: &[T],
+    src: &[u32],
+    strides: [usize; 3],
+    inv: f64,
+    hp: impl Fn(T) -> f64,
+    g: [&mut [f64]; 3],
+) {
+    let [gx, gy, gz] = g;
+    let n = src.len();
+    let (gx, gy, gz) = (&mut gx[..n], &mut gy[..n], &mut gz[..n]);
+    let [sx, sy, sz] = strides;
+    // SAFETY: the caller's promise.
+    let at = |c: usize| hp(unsafe { *v.get_unchecked(c) });
+    for t in 0..n {
+        let c = src[t] as usize;
+        gx[t] = (at(c + sx) - at(c - sx)) * inv;
+        gy[t] = (at(c + sy) - at(c - sy)) * inv;
+        gz[t] = (at(c + sz) - at(c - sz)) * inv;
+    }
 }
 
 /// The ghost-layer voxels just outside `D` (not yet times `h³`): at a ghost
@@ -459,16 +657,18 @@ pub(super) fn face_terms(
                     if v[2] < ks.0 || v[2] >= ks.1 {
                         continue;
                     }
-                    let mut x = grid.centre(v[0], v[1], v[2]);
-                    x[a] = xa;
-                    let sv = sensing_in(fr, x);
-                    if sv <= 0.0 {
-                        continue;
-                    }
+                    // h' first: a covered face voxel (the common case once
+                    // covered) skips the sensing function's acos.
                     let inner = grid.centre(v[0], v[1], v[2]);
                     let idx = grid.index(v[0], v[1], v[2]);
                     let hpv = hp_at(q, target, &view.balls, idx, inner);
                     if hpv == 0.0 {
+                        continue;
+                    }
+                    let mut x = inner;
+                    x[a] = xa;
+                    let sv = sensing_in(fr, x);
+                    if sv <= 0.0 {
                         continue;
                     }
                     let (mut minus, mut plus) = ([0.0; 3], [0.0; 3]);
