@@ -5,6 +5,7 @@
 //! the camera, which halves the work.
 
 use super::Grid;
+use crate::model::grid::{ceil_inline, floor_inline};
 
 /// Calls `f(index, centre)` for every voxel centre within distance `radius` of
 /// `c` (closed ball), clipped to the grid, and, when `front` is given as the
@@ -68,7 +69,13 @@ pub struct Row {
 
 /// Calls `f(row)` for every row of the slab `k ∈ [ks.0, ks.1)` of the ball
 /// around `c` (cut to the front half-space when `front` is given).
-#[inline]
+///
+/// The rows of one `k` are cut [`ROW_BLOCK`] at a time in straight-line
+/// arithmetic (square roots, the front cut, the spans), which vectorizes in
+/// the callers built for AVX-512 or AVX2; then the non-empty ones are
+/// handed out in order. The operations are those of one row at a time with
+/// [`Grid::span`], so the rows are the same.
+#[inline(always)]
 pub fn for_each_ball_row(
     grid: &Grid,
     c: [f64; 3],
@@ -94,51 +101,72 @@ pub fn for_each_ball_row(
     let h = grid.h;
     // Slack so that rounding never drops a voxel the exact tests would keep.
     let slack = 1e-9 * (1.0 + radius);
-    // The camera axis and 1/a_x (a multiplication per row, not a division).
-    let front = front.map(|a| (a, 1.0 / a[0]));
+    // The front cut a_x (x − c_x) ≥ −(a_y dy + a_z dz), by the sign of a_x:
+    // 0 none, 1 a whole-row test (a_x ≈ 0), 2 a raised low end, 3 a lowered
+    // high end; with 1/a_x (a multiplication per row, not a division).
+    let (mode, a, inv_a0) = match front {
+        None => (0, [0.0; 3], 0.0),
+        Some(a) if a[0].abs() < 1e-12 => (1, a, 0.0),
+        Some(a) if a[0] > 0.0 => (2, a, 1.0 / a[0]),
+        Some(a) => (3, a, 1.0 / a[0]),
+    };
+    let (x_min, last_i) = (grid.min[0], grid.n[0] as f64 - 1.0);
+    let mut y = [0.0f64; ROW_BLOCK];
+    let mut lo_i = [0.0f64; ROW_BLOCK];
+    let mut hi_i = [0.0f64; ROW_BLOCK];
+    let mut keep = [false; ROW_BLOCK];
     for k in k0..=k1 {
         let z = grid.min[2] + (k as f64 + 0.5) * h;
         let dz = z - c[2];
         if dz * dz > r2 {
             continue;
         }
-        for j in j0..=j1 {
-            let y = grid.min[1] + (j as f64 + 0.5) * h;
-            let dy = y - c[1];
-            let rem = r2 - dz * dz - dy * dy;
-            if rem < 0.0 {
-                continue;
-            }
-            let half = rem.sqrt();
-            let (mut lo, mut hi) = (c[0] - half, c[0] + half);
-            if let Some((a, inv_a0)) = front {
-                // a_x (x − c_x) ≥ −(a_y dy + a_z dz)
+        let mut ja = j0;
+        while ja <= j1 {
+            let m = ROW_BLOCK.min(j1 + 1 - ja);
+            for t in 0..m {
+                let yt = grid.min[1] + ((ja + t) as f64 + 0.5) * h;
+                let dy = yt - c[1];
+                let rem = r2 - dz * dz - dy * dy;
+                let half = (if rem < 0.0 { 0.0 } else { rem }).sqrt();
+                let (mut lo, mut hi) = (c[0] - half, c[0] + half);
                 let rhs = -(a[1] * dy + a[2] * dz);
-                if a[0].abs() < 1e-12 {
-                    if rhs > slack {
-                        continue;
-                    }
-                } else if a[0] > 0.0 {
-                    lo = lo.max(c[0] + rhs * inv_a0 - slack);
-                } else {
-                    hi = hi.min(c[0] + rhs * inv_a0 + slack);
+                let cut = c[0] + rhs * inv_a0;
+                // f64::max/min, as the one-row code (NaN-aware).
+                lo = if mode == 2 { lo.max(cut - slack) } else { lo };
+                hi = if mode == 3 { hi.min(cut + slack) } else { hi };
+                // (A NaN rhs passes, as it did.)
+                let dropped = (mode == 1) & (rhs > slack);
+                // Grid::span along x, written out.
+                let ia = ceil_inline((lo - x_min) / h - 0.5).max(0.0);
+                let ib = floor_inline((hi - x_min) / h - 0.5).min(last_i);
+                let empty = (ib < ia) | !ia.is_finite() | !ib.is_finite();
+                y[t] = yt;
+                lo_i[t] = ia;
+                hi_i[t] = ib;
+                keep[t] = (rem >= 0.0) & !dropped & !empty;
+            }
+            for t in 0..m {
+                if keep[t] {
+                    let j = ja + t;
+                    f(Row {
+                        j,
+                        k,
+                        y: y[t],
+                        z,
+                        i0: lo_i[t] as usize,
+                        i1: hi_i[t] as usize,
+                        base: grid.index(0, j, k),
+                    });
                 }
             }
-            let Some((i0, i1)) = grid.span(0, lo, hi) else {
-                continue;
-            };
-            f(Row {
-                j,
-                k,
-                y,
-                z,
-                i0,
-                i1,
-                base: grid.index(0, j, k),
-            });
+            ja += m;
         }
     }
 }
+
+/// Rows of one `k` cut at once by [`for_each_ball_row`].
+const ROW_BLOCK: usize = 32;
 
 /// Calls `f(index, centre)` for every voxel centre in the closed ball.
 #[inline]
@@ -169,6 +197,128 @@ pub fn ball_slabs(grid: &Grid, c: [f64; 3], radius: f64, parts: usize) -> Vec<(u
 mod tests {
     use super::*;
     use crate::model::sensing::{sensing, Sensor};
+
+    /// The rows as cut one at a time (the code before rows were cut in
+    /// blocks): the reference of `for_each_ball_row`.
+    fn rows_one_at_a_time(
+        grid: &Grid,
+        c: [f64; 3],
+        radius: f64,
+        front: Option<[f64; 3]>,
+        ks: (usize, usize),
+        mut f: impl FnMut(Row),
+    ) {
+        let r2 = radius * radius;
+        let Some((k0, k1)) = grid.span(2, c[2] - radius, c[2] + radius) else {
+            return;
+        };
+        if ks.0 >= ks.1 {
+            return; // an empty slab
+        }
+        let (k0, k1) = (k0.max(ks.0), k1.min(ks.1 - 1));
+        if k0 > k1 {
+            return;
+        }
+        let Some((j0, j1)) = grid.span(1, c[1] - radius, c[1] + radius) else {
+            return;
+        };
+        let h = grid.h;
+        // Slack so that rounding never drops a voxel the exact tests would keep.
+        let slack = 1e-9 * (1.0 + radius);
+        // The camera axis and 1/a_x (a multiplication per row, not a division).
+        let front = front.map(|a| (a, 1.0 / a[0]));
+        for k in k0..=k1 {
+            let z = grid.min[2] + (k as f64 + 0.5) * h;
+            let dz = z - c[2];
+            if dz * dz > r2 {
+                continue;
+            }
+            for j in j0..=j1 {
+                let y = grid.min[1] + (j as f64 + 0.5) * h;
+                let dy = y - c[1];
+                let rem = r2 - dz * dz - dy * dy;
+                if rem < 0.0 {
+                    continue;
+                }
+                let half = rem.sqrt();
+                let (mut lo, mut hi) = (c[0] - half, c[0] + half);
+                if let Some((a, inv_a0)) = front {
+                    // a_x (x − c_x) ≥ −(a_y dy + a_z dz)
+                    let rhs = -(a[1] * dy + a[2] * dz);
+                    if a[0].abs() < 1e-12 {
+                        if rhs > slack {
+                            continue;
+                        }
+                    } else if a[0] > 0.0 {
+                        lo = lo.max(c[0] + rhs * inv_a0 - slack);
+                    } else {
+                        hi = hi.min(c[0] + rhs * inv_a0 + slack);
+                    }
+                }
+                let Some((i0, i1)) = grid.span(0, lo, hi) else {
+                    continue;
+                };
+                f(Row {
+                    j,
+                    k,
+                    y,
+                    z,
+                    i0,
+                    i1,
+                    base: grid.index(0, j, k),
+                });
+            }
+        }
+    }
+
+    #[test]
+    fn rows_cut_in_blocks_are_the_rows_cut_one_at_a_time() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let grids = [
+            Grid {
+                min: [0.0; 3],
+                h: 1.0,
+                n: [40, 70, 30],
+            },
+            Grid {
+                min: [-3.1, 2.2, 0.4],
+                h: 0.7,
+                n: [50, 45, 40],
+            },
+        ];
+        let mut rows = 0;
+        for g in &grids {
+            for trial in 0..400 {
+                let ext = [0, 1, 2].map(|a| g.n[a] as f64 * g.h);
+                // Apexes inside and outside the grid, ranges small and large.
+                let c = [0, 1, 2].map(|a| g.min[a] + rng.random_range(-0.2..1.2) * ext[a]);
+                let radius = rng.random_range(0.3..25.0);
+                let front = match trial % 5 {
+                    0 => None,
+                    // a_x ≈ 0: whole rows kept or dropped.
+                    1 => Some([0.0, 0.6, -0.8]),
+                    _ => {
+                        let (t, p): (f64, f64) =
+                            (rng.random_range(-1.5..1.5), rng.random_range(-3.2..3.2));
+                        Some([p.cos() * t.cos(), p.sin() * t.cos(), -t.sin()])
+                    }
+                };
+                let k = rng.random_range(0..g.n[2]);
+                let ks = if trial % 3 == 0 {
+                    (0, usize::MAX)
+                } else {
+                    (k, k + rng.random_range(0..6))
+                };
+                let (mut a, mut b) = (Vec::new(), Vec::new());
+                for_each_ball_row(g, c, radius, front, ks, |r| a.push(r));
+                rows_one_at_a_time(g, c, radius, front, ks, |r| b.push(r));
+                assert_eq!(a, b, "c {c:?} R {radius} front {front:?} ks {ks:?}");
+                rows += a.len();
+            }
+        }
+        assert!(rows > 50_000, "{rows} rows compared");
+    }
 
     #[test]
     fn front_cut_keeps_every_sensed_voxel() {

@@ -75,7 +75,7 @@ impl Grid {
 /// `x.floor()` without a libm call (plain x86-64 has no rounding
 /// instruction, and footprint traversal calls this for every row); exact.
 #[inline(always)]
-fn floor_inline(x: f64) -> f64 {
+pub(crate) fn floor_inline(x: f64) -> f64 {
     if x.abs() < 4.0e15 {
         let t = x as i64 as f64; // truncation
         t - ((t > x) as u8 as f64) // branch-free: the sign is unpredictable
@@ -86,7 +86,7 @@ fn floor_inline(x: f64) -> f64 {
 
 /// `x.ceil()` without a libm call; exact.
 #[inline(always)]
-fn ceil_inline(x: f64) -> f64 {
+pub(crate) fn ceil_inline(x: f64) -> f64 {
     -floor_inline(-x)
 }
 
