@@ -490,10 +490,20 @@ fn split(
             if a != t0 {
                 // a < t0: move the block down (within each column, the
                 // source is read whole before the destination is written).
-                fn down<T: Copy + Default>(v: &mut [T], from: usize, to: usize, m: usize) {
-                    let mut tmp = [T::default(); SPLIT_BLOCK];
-                    tmp[..m].copy_from_slice(&v[from..from + m]);
-                    v[to..to + m].copy_from_slice(&tmp[..m]);
+                // A whole block through a fixed-size copy (a few vector
+                // moves; a copy of unknown length became a memmove call per
+                // column), the tail point by point (forward: to < from).
+                #[inline(always)]
+                fn down<T: Copy>(v: &mut [T], from: usize, to: usize, m: usize) {
+                    if m == SPLIT_BLOCK {
+                        let tmp: [T; SPLIT_BLOCK] =
+                            v[from..from + SPLIT_BLOCK].try_into().expect("a block");
+                        v[to..to + SPLIT_BLOCK].copy_from_slice(&tmp);
+                    } else {
+                        for k in 0..m {
+                            v[to + k] = v[from + k];
+                        }
+                    }
                 }
                 for v in [
                     &mut *ux, &mut *uy, &mut *uz, &mut *uw, &mut *gx, &mut *gy, &mut *gz,
