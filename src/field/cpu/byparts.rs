@@ -329,6 +329,8 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
         let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
         let qrow = &q[row.base + row.i0..=row.base + row.i1];
         let base = (row.base + row.i0) as u32;
+        // Where the row's h' neighbours are read: the field itself (at the
+        // voxel's index) when direct, else the lines' box.
         let from = if direct {
             base
         } else {
@@ -338,29 +340,30 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
         let xsub = &lookup.x[row.i0..=row.i1];
         let i0 = row.i0 as u32; // u32 → f64 is one instruction, usize → f64 is not
         let r = o..o + m;
-        fill_row(
-            [
-                &mut ux[r.clone()],
-                &mut uy[r.clone()],
-                &mut uz[r.clone()],
-                &mut uw[r.clone()],
-            ],
-            [&mut iu[r.clone()], &mut su[r.clone()], &mut src[r.clone()]],
-            qrow,
-            xsub,
-            RowConsts {
-                x_min: grid.min[0],
-                px: s.p[0],
-                h,
-                i0,
-                dy,
-                dz,
-                target,
-                base,
-                sub_row,
-                from,
-            },
-        );
+        let ids = [&mut iu[r.clone()], &mut su[r.clone()], &mut src[r.clone()]];
+        let consts = RowConsts {
+            x_min: grid.min[0],
+            px: s.p[0],
+            h,
+            i0,
+            dy,
+            dz,
+            target,
+            base,
+            sub_row,
+            from,
+        };
+        let pts = [
+            &mut ux[r.clone()],
+            &mut uy[r.clone()],
+            &mut uz[r.clone()],
+            &mut uw[r.clone()],
+        ];
+        if direct {
+            fill_row::<false>(pts, ids, qrow, xsub, consts);
+        } else {
+            fill_row::<true>(pts, ids, qrow, xsub, consts);
+        }
         if marks {
             // Augmented voxels (inside a ball that reaches the row): their
             // weight becomes −1 once the split has seen the raw one.
@@ -383,14 +386,14 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
     let inv = 0.5 / h; // central_gradient's factor
     let (gx, gy, gz) = (&mut gx[..n], &mut gy[..n], &mut gz[..n]);
     if direct {
-        assert!(src
+        assert!(iu
             .iter()
             .all(|&c| c as usize >= plane && c as usize + plane < q.len()));
         // SAFETY: checked just above.
         unsafe {
             grads_at(
                 q,
-                src,
+                iu,
                 [1, nx, plane],
                 inv,
                 |v| h_prime_finite(target - v as f64),
@@ -576,16 +579,24 @@ struct RowConsts {
 }
 
 /// Lay out the voxels of one row as candidate points: offsets from the
-/// apex and raw weights (`pts`), index, subdomain and `h'` source position
-/// (`ids`). A function of its own so that the compiler knows the slices
-/// apart (and vectorizes).
+/// apex and raw weights (`pts`), index, subdomain and, with `SRC`, `h'`
+/// source position (`ids`; without, the third slice is not touched: the
+/// source is the index itself). A function of its own so that the compiler
+/// knows the slices apart (and vectorizes).
 #[inline(always)]
-fn fill_row(pts: [&mut [f64]; 4], ids: [&mut [u32]; 3], qrow: &[f32], xsub: &[u32], c: RowConsts) {
+fn fill_row<const SRC: bool>(
+    pts: [&mut [f64]; 4],
+    ids: [&mut [u32]; 3],
+    qrow: &[f32],
+    xsub: &[u32],
+    c: RowConsts,
+) {
     let [ux, uy, uz, uw] = pts;
     let [iu, su, sr] = ids;
     let m = qrow.len();
     let (ux, uy, uz, uw) = (&mut ux[..m], &mut uy[..m], &mut uz[..m], &mut uw[..m]);
-    let (iu, su, sr, xsub) = (&mut iu[..m], &mut su[..m], &mut sr[..m], &xsub[..m]);
+    let (iu, su, xsub) = (&mut iu[..m], &mut su[..m], &xsub[..m]);
+    let sr = if SRC { &mut sr[..m] } else { sr };
     for t in 0..m {
         ux[t] = c.x_min + ((c.i0 + t as u32) as f64 + 0.5) * c.h - c.px;
         uy[t] = c.dy;
@@ -593,7 +604,9 @@ fn fill_row(pts: [&mut [f64]; 4], ids: [&mut [u32]; 3], qrow: &[f32], xsub: &[u3
         uw[t] = c.target - qrow[t] as f64;
         iu[t] = c.base + t as u32;
         su[t] = c.sub_row + xsub[t];
-        sr[t] = c.from + t as u32;
+        if SRC {
+            sr[t] = c.from + t as u32;
+        }
     }
 }
 
