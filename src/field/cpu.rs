@@ -12,7 +12,7 @@
 //!
 //! Files: the gather of one agent's footprint under each quadrature
 //! (`cpu/gather.rs` midpoint, `cpu/byparts.rs` by parts), the deposit
-//! (`cpu/deposit.rs`), the bit-for-bit resumption of the incremental sums
+//! (`cpu/deposit.rs`), the by-parts split (`cpu/split.rs`), the bit-for-bit resumption of the incremental sums
 //! (`cpu/resume.rs`); this file holds the field, the trait and the other
 //! kernels.
 
@@ -22,6 +22,7 @@ mod byparts;
 mod deposit;
 mod gather;
 mod resume;
+mod split;
 
 pub use gather::local_terms_one;
 

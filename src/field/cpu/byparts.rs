@@ -10,6 +10,7 @@
 //! over it in long loops; the split moves whole blocks of eight points when
 //! they all weigh or all do not.
 
+use super::split::{keep, split};
 use super::{prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
 use crate::field::batch_kernel::{Isa, IsaKind};
 use crate::field::byparts_kernel::footprint_terms_by_parts;
@@ -200,7 +201,7 @@ pub fn local_terms_one_by_parts(
         IsaKind::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
         #[cfg(target_arch = "x86_64")]
         IsaKind::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
-        _ => gather(args, &fr, scratch, fp),
+        _ => gather::<false>(args, &fr, scratch, fp),
     }
     let Scratch {
         pts, cov, grads, ..
@@ -225,13 +226,13 @@ type GatherArgs<'a> = (
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn gather_avx2(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather(args, fr, scratch, fp)
+    gather::<false>(args, fr, scratch, fp)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather(args, fr, scratch, fp)
+    gather::<true>(args, fr, scratch, fp)
 }
 
 /// The footprint gather of one slab: points, gradients, split and deposit
@@ -242,9 +243,15 @@ fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: 
 /// gradients and the split then run once over the whole slab, reading the
 /// six neighbours of each point at fixed strides: from the field itself
 /// away from the faces of `D` and from every ball, and from [`HpLines`]
-/// elsewhere.
+/// elsewhere. With `COMPRESS` (only in an AVX-512 build), the split runs
+/// by compress stores.
 #[inline(always)]
-fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
+fn gather<const COMPRESS: bool>(
+    args: GatherArgs,
+    fr: &SensorFrame,
+    scratch: &mut Scratch,
+    fp: &mut Footprint,
+) {
     let (grid, q, target, view, lookup, ks) = args;
     let s = &view.sensor;
     let Scratch {
@@ -410,24 +417,41 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
     }
     // Pass 3, over the slab: a voxel weighs if uncovered or next to an
     // uncovered one; the others only take the deposit.
-    let n_keep = (0..n)
-        .map(|t| keep(uw[t], gx[t], gy[t], gz[t]) as u32)
-        .sum::<u32>() as usize;
     let range2 = fr.range2;
-    let (a, b) = if n_keep == n {
-        // Every voxel weighs (early in a run).
-        (n, 0)
+    let (a, b) = if COMPRESS && !marks && cfg!(target_arch = "x86_64") {
+        // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            super::split::split_compress(
+                [&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]],
+                [gx, gy, gz],
+                [&mut iu[..n], &mut su[..n]],
+                [&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]],
+                &mut ic[..n],
+                range2,
+            )
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("COMPRESS only on x86_64")
     } else {
-        let aug = if marks { Some(&mut aug[..n]) } else { None };
-        split(
-            [&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]],
-            [gx, gy, gz],
-            [&mut iu[..n], &mut su[..n]],
-            aug,
-            [&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]],
-            &mut ic[..n],
-            range2,
-        )
+        let n_keep = (0..n)
+            .map(|t| keep(uw[t], gx[t], gy[t], gz[t]) as u32)
+            .sum::<u32>() as usize;
+        if n_keep == n {
+            // Every voxel weighs (early in a run).
+            (n, 0)
+        } else {
+            let aug = if marks { Some(&mut aug[..n]) } else { None };
+            split(
+                [&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]],
+                [gx, gy, gz],
+                [&mut iu[..n], &mut su[..n]],
+                aug,
+                [&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]],
+                &mut ic[..n],
+                range2,
+            )
+        }
     };
     if marks {
         // (Their ∇h' already saw the balls.)
@@ -448,117 +472,6 @@ fn gather(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Fo
     cov.pad(far, fr.range2);
     s_u.resize(pts.len(), 0.0);
     s_c.resize(cov.len(), 0.0);
-}
-
-/// Whether a point weighs in the by-parts terms: uncovered (`w > 0`) or
-/// next to an uncovered voxel (`∇h' ≠ 0`).
-#[inline(always)]
-fn keep(w: f64, gx: f64, gy: f64, gz: f64) -> bool {
-    (w > 0.0) | (gx != 0.0) | (gy != 0.0) | (gz != 0.0)
-}
-
-/// Points per block of [`split`].
-const SPLIT_BLOCK: usize = 8;
-
-/// Split the candidate points in place: those that weigh ([`keep`]) stay,
-/// in order, at the front of `u`, `g`, `ids` (and `aug`); the others go, in
-/// order, to the covered columns `c` (offsets in `f32` and `C1 = R² − d²`)
-/// and `ic`. Returns how many of each. Blocks that all stay or all go move
-/// in bulk (vectorized); mixed blocks point by point.
-#[inline(always)]
-fn split(
-    u: [&mut [f64]; 4],
-    g: [&mut [f64]; 3],
-    ids: [&mut [u32]; 2],
-    mut aug: Option<&mut [bool]>,
-    c: [&mut [f32]; 4],
-    ic: &mut [u32],
-    range2: f64,
-) -> (usize, usize) {
-    let [ux, uy, uz, uw] = u;
-    let [gx, gy, gz] = g;
-    let [iu, su] = ids;
-    let [cx, cy, cz, cc] = c;
-    let n = ux.len();
-    let (mut a, mut b) = (0usize, 0usize);
-    let mut t0 = 0;
-    while t0 < n {
-        let m = SPLIT_BLOCK.min(n - t0);
-        let r = t0..t0 + m;
-        let kept = r
-            .clone()
-            .map(|t| keep(uw[t], gx[t], gy[t], gz[t]) as usize)
-            .sum::<usize>();
-        if kept == m {
-            if a != t0 {
-                // a < t0: move the block down (within each column, the
-                // source is read whole before the destination is written).
-                // A whole block through a fixed-size copy (a few vector
-                // moves; a copy of unknown length became a memmove call per
-                // column), the tail point by point (forward: to < from).
-                #[inline(always)]
-                fn down<T: Copy>(v: &mut [T], from: usize, to: usize, m: usize) {
-                    if m == SPLIT_BLOCK {
-                        let tmp: [T; SPLIT_BLOCK] =
-                            v[from..from + SPLIT_BLOCK].try_into().expect("a block");
-                        v[to..to + SPLIT_BLOCK].copy_from_slice(&tmp);
-                    } else {
-                        for k in 0..m {
-                            v[to + k] = v[from + k];
-                        }
-                    }
-                }
-                for v in [
-                    &mut *ux, &mut *uy, &mut *uz, &mut *uw, &mut *gx, &mut *gy, &mut *gz,
-                ] {
-                    down(v, t0, a, m);
-                }
-                down(iu, t0, a, m);
-                down(su, t0, a, m);
-                if let Some(f) = aug.as_deref_mut() {
-                    down(f, t0, a, m);
-                }
-            }
-            a += m;
-        } else if kept == 0 {
-            for k in 0..m {
-                let (x, dy, dz) = (ux[t0 + k], uy[t0 + k], uz[t0 + k]);
-                let yz2 = dy * dy + dz * dz;
-                cx[b + k] = x as f32;
-                cy[b + k] = dy as f32;
-                cz[b + k] = dz as f32;
-                cc[b + k] = (range2 - (x * x + yz2)) as f32;
-                ic[b + k] = iu[t0 + k];
-            }
-            b += m;
-        } else {
-            // Compacts in place: a ≤ t, so slot t is read before written.
-            for t in r {
-                let kt = keep(uw[t], gx[t], gy[t], gz[t]);
-                let (x, dy, dz) = (ux[t], uy[t], uz[t]);
-                let yz2 = dy * dy + dz * dz;
-                ux[a] = x;
-                uy[a] = dy;
-                uz[a] = dz;
-                uw[a] = uw[t];
-                (gx[a], gy[a], gz[a]) = (gx[t], gy[t], gz[t]);
-                iu[a] = iu[t];
-                su[a] = su[t];
-                if let Some(f) = aug.as_deref_mut() {
-                    f[a] = f[t];
-                }
-                cx[b] = x as f32;
-                cy[b] = dy as f32;
-                cz[b] = dz as f32;
-                cc[b] = (range2 - (x * x + yz2)) as f32;
-                ic[b] = iu[t];
-                a += kt as usize;
-                b += !kt as usize;
-            }
-        }
-        t0 += m;
-    }
-    (a, b)
 }
 
 /// What one row of a slab shares: voxel `i` lies `x_min + (i + ½)h − px`
