@@ -20,6 +20,8 @@ use rayon::prelude::*;
 
 mod byparts;
 mod deposit;
+#[cfg(target_arch = "x86_64")]
+mod direct512;
 mod gather;
 mod resume;
 mod split;

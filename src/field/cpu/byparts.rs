@@ -8,7 +8,10 @@
 //! A slab's rows are a few voxels long, so the gather lays the whole slab
 //! out first (one fused loop per row) and runs the gradients and the split
 //! over it in long loops; the split moves whole blocks of eight points when
-//! they all weigh or all do not.
+//! they all weigh or all do not. On AVX-512 the split runs by compress
+//! stores (`cpu/split.rs`), and away from the faces and balls (the direct
+//! path) each row goes through all three steps in one pass
+//! (`cpu/direct512.rs`); these passes are their portable form.
 
 use super::split::{keep, split};
 use super::{prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
@@ -317,141 +320,166 @@ fn gather<const COMPRESS: bool>(
         &mut idx_c[..n],
         &mut src[..n],
     );
-    // Pass 1, per row: every voxel as a candidate point (offset from the
-    // apex, raw weight, index, subdomain, where its h' neighbours are).
-    let plane = nx * ny;
-    let mut o = 0;
-    for (r, row) in rows.iter().enumerate() {
-        if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
-            // Rows jump through memory: ask for a later row and its
-            // neighbour rows below and above now (large fields miss the cache).
-            let c = ahead.base + ahead.i0;
-            prefetch(&q[c]);
-            if direct {
-                prefetch(&q[c - plane]);
-                prefetch(&q[c + plane]);
-            }
-        }
-        let m = row.i1 + 1 - row.i0;
-        let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
-        let qrow = &q[row.base + row.i0..=row.base + row.i1];
-        let base = (row.base + row.i0) as u32;
-        // Where the row's h' neighbours are read: the field itself (at the
-        // voxel's index) when direct, else the lines' box.
-        let from = if direct {
-            base
-        } else {
-            hp.index(row.i0, row.j, row.k) as u32
-        };
-        let sub_row = lookup.row(row.j, row.k);
-        let xsub = &lookup.x[row.i0..=row.i1];
-        let i0 = row.i0 as u32; // u32 → f64 is one instruction, usize → f64 is not
-        let r = o..o + m;
-        let ids = [&mut iu[r.clone()], &mut su[r.clone()], &mut src[r.clone()]];
-        let consts = RowConsts {
-            x_min: grid.min[0],
-            px: s.p[0],
-            h,
-            i0,
-            dy,
-            dz,
-            target,
-            base,
-            sub_row,
-            from,
-        };
-        let pts = [
-            &mut ux[r.clone()],
-            &mut uy[r.clone()],
-            &mut uz[r.clone()],
-            &mut uw[r.clone()],
-        ];
-        if direct {
-            fill_row::<false>(pts, ids, qrow, xsub, consts);
-        } else {
-            fill_row::<true>(pts, ids, qrow, xsub, consts);
-        }
-        if marks {
-            // Augmented voxels (inside a ball that reaches the row): their
-            // weight becomes −1 once the split has seen the raw one.
-            near.clear();
-            near.extend(view.balls.iter().filter(|b| {
-                let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
-                by * by + bz * bz <= b.radius * b.radius
-            }));
-            if !near.is_empty() {
-                for (t, f) in aug[r].iter_mut().enumerate() {
-                    let xc = grid.min[0] + ((row.i0 + t) as f64 + 0.5) * h;
-                    *f = near.iter().any(|b| b.contains([xc, row.y, row.z]));
-                }
-            }
-        }
-        o += m;
-    }
-    // Pass 2, over the slab: ∇h' (model::quadrature::central_gradient, same
-    // operations) from the neighbours at strides 1, sy, sz.
-    let inv = 0.5 / h; // central_gradient's factor
-    let (gx, gy, gz) = (&mut gx[..n], &mut gy[..n], &mut gz[..n]);
-    if direct {
-        assert!(iu
-            .iter()
-            .all(|&c| c as usize >= plane && c as usize + plane < q.len()));
-        // SAFETY: checked just above.
-        unsafe {
-            grads_at(
-                q,
-                iu,
-                [1, nx, plane],
-                inv,
-                |v| h_prime_finite(target - v as f64),
-                [gx, gy, gz],
-            )
-        };
-    } else {
-        let (v, sy, sz) = (hp.values(), hp.sy(), hp.sz());
-        assert!(src
-            .iter()
-            .all(|&c| c as usize >= sz && c as usize + sz < v.len()));
-        // SAFETY: checked just above.
-        unsafe { grads_at(v, src, [1, sy, sz], inv, |v| v, [gx, gy, gz]) };
-    }
-    // Pass 3, over the slab: a voxel weighs if uncovered or next to an
-    // uncovered one; the others only take the deposit.
-    let range2 = fr.range2;
-    let (a, b) = if COMPRESS && !marks && cfg!(target_arch = "x86_64") {
+    let (a, b) = if COMPRESS && direct && cfg!(target_arch = "x86_64") {
+        // One pass per row, straight into the columns (cpu/direct512.rs).
         // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F.
         #[cfg(target_arch = "x86_64")]
         unsafe {
-            super::split::split_compress(
-                [&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]],
-                [gx, gy, gz],
-                [&mut iu[..n], &mut su[..n]],
-                [&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]],
-                &mut ic[..n],
-                range2,
-            )
+            use super::direct512::{rows_direct, Columns, Frame};
+            let frame = Frame {
+                p: s.p,
+                target,
+                range2: fr.range2,
+            };
+            let out = Columns {
+                u: [ux, uy, uz, uw],
+                g: [gx, gy, gz],
+                ids: [iu, su],
+                c: [cx, cy, cz, cc],
+                ic,
+            };
+            rows_direct(grid, q, lookup, rows, frame, out)
         }
         #[cfg(not(target_arch = "x86_64"))]
         unreachable!("COMPRESS only on x86_64")
     } else {
-        let n_keep = (0..n)
-            .map(|t| keep(uw[t], gx[t], gy[t], gz[t]) as u32)
-            .sum::<u32>() as usize;
-        if n_keep == n {
-            // Every voxel weighs (early in a run).
-            (n, 0)
-        } else {
-            let aug = if marks { Some(&mut aug[..n]) } else { None };
-            split(
-                [&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]],
-                [gx, gy, gz],
-                [&mut iu[..n], &mut su[..n]],
-                aug,
-                [&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]],
-                &mut ic[..n],
-                range2,
-            )
+        // Pass 1, per row: every voxel as a candidate point (offset from the
+        // apex, raw weight, index, subdomain, where its h' neighbours are).
+        let plane = nx * ny;
+        let mut o = 0;
+        for (r, row) in rows.iter().enumerate() {
+            if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
+                // Rows jump through memory: ask for a later row and its
+                // neighbour rows below and above now (large fields miss the cache).
+                let c = ahead.base + ahead.i0;
+                prefetch(&q[c]);
+                if direct {
+                    prefetch(&q[c - plane]);
+                    prefetch(&q[c + plane]);
+                }
+            }
+            let m = row.i1 + 1 - row.i0;
+            let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
+            let qrow = &q[row.base + row.i0..=row.base + row.i1];
+            let base = (row.base + row.i0) as u32;
+            // Where the row's h' neighbours are read: the field itself (at the
+            // voxel's index) when direct, else the lines' box.
+            let from = if direct {
+                base
+            } else {
+                hp.index(row.i0, row.j, row.k) as u32
+            };
+            let sub_row = lookup.row(row.j, row.k);
+            let xsub = &lookup.x[row.i0..=row.i1];
+            let i0 = row.i0 as u32; // u32 → f64 is one instruction, usize → f64 is not
+            let r = o..o + m;
+            let ids = [&mut iu[r.clone()], &mut su[r.clone()], &mut src[r.clone()]];
+            let consts = RowConsts {
+                x_min: grid.min[0],
+                px: s.p[0],
+                h,
+                i0,
+                dy,
+                dz,
+                target,
+                base,
+                sub_row,
+                from,
+            };
+            let pts = [
+                &mut ux[r.clone()],
+                &mut uy[r.clone()],
+                &mut uz[r.clone()],
+                &mut uw[r.clone()],
+            ];
+            if direct {
+                fill_row::<false>(pts, ids, qrow, xsub, consts);
+            } else {
+                fill_row::<true>(pts, ids, qrow, xsub, consts);
+            }
+            if marks {
+                // Augmented voxels (inside a ball that reaches the row): their
+                // weight becomes −1 once the split has seen the raw one.
+                near.clear();
+                near.extend(view.balls.iter().filter(|b| {
+                    let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
+                    by * by + bz * bz <= b.radius * b.radius
+                }));
+                if !near.is_empty() {
+                    for (t, f) in aug[r].iter_mut().enumerate() {
+                        let xc = grid.min[0] + ((row.i0 + t) as f64 + 0.5) * h;
+                        *f = near.iter().any(|b| b.contains([xc, row.y, row.z]));
+                    }
+                }
+            }
+            o += m;
         }
+        // Pass 2, over the slab: ∇h' (model::quadrature::central_gradient, same
+        // operations) from the neighbours at strides 1, sy, sz.
+        let inv = 0.5 / h; // central_gradient's factor
+        let (gx, gy, gz) = (&mut gx[..n], &mut gy[..n], &mut gz[..n]);
+        if direct {
+            assert!(iu
+                .iter()
+                .all(|&c| c as usize >= plane && c as usize + plane < q.len()));
+            // SAFETY: checked just above.
+            unsafe {
+                grads_at(
+                    q,
+                    iu,
+                    [1, nx, plane],
+                    inv,
+                    |v| h_prime_finite(target - v as f64),
+                    [gx, gy, gz],
+                )
+            };
+        } else {
+            let (v, sy, sz) = (hp.values(), hp.sy(), hp.sz());
+            assert!(src
+                .iter()
+                .all(|&c| c as usize >= sz && c as usize + sz < v.len()));
+            // SAFETY: checked just above.
+            unsafe { grads_at(v, src, [1, sy, sz], inv, |v| v, [gx, gy, gz]) };
+        }
+        // Pass 3, over the slab: a voxel weighs if uncovered or next to an
+        // uncovered one; the others only take the deposit.
+        let range2 = fr.range2;
+        let (a, b) = if COMPRESS && !marks && cfg!(target_arch = "x86_64") {
+            // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                super::split::split_compress(
+                    [&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]],
+                    [gx, gy, gz],
+                    [&mut iu[..n], &mut su[..n]],
+                    [&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]],
+                    &mut ic[..n],
+                    range2,
+                )
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            unreachable!("COMPRESS only on x86_64")
+        } else {
+            let n_keep = (0..n)
+                .map(|t| keep(uw[t], gx[t], gy[t], gz[t]) as u32)
+                .sum::<u32>() as usize;
+            if n_keep == n {
+                // Every voxel weighs (early in a run).
+                (n, 0)
+            } else {
+                let aug = if marks { Some(&mut aug[..n]) } else { None };
+                split(
+                    [&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]],
+                    [gx, gy, gz],
+                    [&mut iu[..n], &mut su[..n]],
+                    aug,
+                    [&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]],
+                    &mut ic[..n],
+                    range2,
+                )
+            }
+        };
+        (a, b)
     };
     if marks {
         // (Their ∇h' already saw the balls.)

@@ -12,7 +12,7 @@ pub(super) fn keep(w: f64, gx: f64, gy: f64, gz: f64) -> bool {
 }
 
 /// Points per block of [`split`].
-const SPLIT_BLOCK: usize = 8;
+pub(super) const SPLIT_BLOCK: usize = 8;
 
 /// Split the candidate points in place: those that weigh ([`keep`]) stay,
 /// in order, at the front of `u`, `g`, `ids` (and `aug`); the others go, in

@@ -137,3 +137,69 @@ fn results_do_not_depend_on_the_instruction_set() {
         );
     }
 }
+
+/// By parts without balls, in the interior (the direct path, one pass per
+/// row on AVX-512) and at the faces (the lines' path with the compress
+/// split), over a field of covered blocks (points with `∇h' = 0` go to the
+/// covered columns) and uncovered ones: every instruction set gives the
+/// same terms and field, and the one-pass rows cover what the passes do.
+#[test]
+fn by_parts_without_balls_does_not_depend_on_the_instruction_set() {
+    let grid = Grid {
+        min: [0.0; 3],
+        h: 1.0,
+        n: [40, 40, 30],
+    };
+    let init: Vec<f32> = (0..grid.len())
+        .map(|i| {
+            let (x, y, z) = (i % 40, (i / 40) % 40, i / 1600);
+            if (x / 4 + y / 4 + z / 4) % 2 == 0 {
+                0.6 // covered, by blocks of 4³
+            } else {
+                0.07 * (i % 9) as f32
+            }
+        })
+        .collect();
+    // Two agents well inside, one whose ball crosses the x = 0 and z = 0 faces.
+    let sensors: Vec<Sensor> = [[15.3, 20.1, 14.7], [24.9, 18.6, 15.2], [4.2, 9.9, 5.1]]
+        .iter()
+        .enumerate()
+        .map(|(a, &p)| Sensor {
+            p,
+            theta: 0.3 - 0.2 * a as f64,
+            psi: 1.1 * a as f64,
+            range: 10.0,
+            half_angle: [1.6, 1.0, 2.2][a],
+        })
+        .collect();
+    let views: Vec<AgentView> = sensors
+        .iter()
+        .map(|s| AgentView {
+            sensor: *s,
+            balls: vec![],
+        })
+        .collect();
+    let mut results = Vec::new();
+    for isa in Isa::available() {
+        let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone())).unwrap();
+        f.set_quadrature(Quadrature::ByParts);
+        f.set_isa(isa);
+        let mut terms = Vec::new();
+        for _ in 0..3 {
+            terms.push(f.local_terms(&views).unwrap());
+            f.deposit(&sensors, 0.1).unwrap();
+        }
+        // Both kinds of point in every footprint's slabs.
+        assert!(f.cache.iter().all(|fp| fp.n_u > 0) && f.cache.iter().any(|fp| fp.n_c > 0));
+        results.push((isa, format!("{terms:?}"), f.values().to_vec()));
+    }
+    let (_, t0, q0) = &results[0];
+    for (isa, t, q) in &results[1..] {
+        assert_eq!(t, t0, "{isa:?}: terms differ");
+        assert!(q == q0, "{isa:?}: fields differ");
+    }
+    eprintln!(
+        "compared {:?}",
+        results.iter().map(|r| r.0).collect::<Vec<_>>()
+    );
+}

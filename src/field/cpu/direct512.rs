@@ -1,0 +1,200 @@
+//! The by-parts gather's direct path in one pass, on AVX-512: away from the
+//! faces of `D` and from every ball, each row of a slab is laid out,
+//! differentiated (`∇h'` from the field's six neighbours at strides `1`,
+//! `nx`, `nx·ny`) and split eight voxels at a time, the kept points and the
+//! covered ones going straight to their columns by compress stores. The
+//! same operations on each voxel as the three passes of `byparts::gather`
+//! (`fill_row`, `grads_at`, `split`), in the same order, so the same bits;
+//! the passes stay the portable form and the reference.
+
+#![cfg(target_arch = "x86_64")]
+
+use std::arch::x86_64::*;
+
+use super::split::SPLIT_BLOCK;
+use super::{prefetch, SubLookup, PREFETCH_ROWS};
+use crate::field::footprint::Row;
+use crate::field::Grid;
+
+/// Where the one pass writes: the kept points' offsets and weights (`u`),
+/// `∇h'` (`g`), index and subdomain (`ids`); the covered points' offsets and
+/// `C1` in `f32` (`c`) and index (`ic`). Each at least as long as the slab's
+/// voxel count.
+pub(super) struct Columns<'a> {
+    pub u: [&'a mut [f64]; 4],
+    pub g: [&'a mut [f64]; 3],
+    pub ids: [&'a mut [u32]; 2],
+    pub c: [&'a mut [f32]; 4],
+    pub ic: &'a mut [u32],
+}
+
+/// What the rows share: the apex `p`, the target `C*`, `R²`.
+pub(super) struct Frame {
+    pub p: [f64; 3],
+    pub target: f64,
+    pub range2: f64,
+}
+
+/// Lay out, differentiate and split the `rows` of one slab (direct: every
+/// voxel's six neighbours lie in the grid, none in a ball) into `out`;
+/// returns how many points were kept and how many covered.
+///
+/// # Safety
+/// The CPU has AVX-512F.
+///
+/// # Panics
+/// When a row's neighbour rows fall outside the field, or the columns are
+/// shorter than the slab.
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn rows_direct(
+    grid: &Grid,
+    q: &[f32],
+    lookup: &SubLookup,
+    rows: &[Row],
+    fr: Frame,
+    out: Columns,
+) -> (usize, usize) {
+    let Columns { u, g, ids, c, ic } = out;
+    let [ux, uy, uz, uw] = u;
+    let [gx, gy, gz] = g;
+    let [iu, su] = ids;
+    let [cx, cy, cz, cc] = c;
+    let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
+    for len in [
+        ux.len(),
+        uy.len(),
+        uz.len(),
+        uw.len(),
+        gx.len(),
+        gy.len(),
+        gz.len(),
+    ] {
+        assert!(len >= n, "columns shorter than the slab");
+    }
+    for len in [
+        iu.len(),
+        su.len(),
+        cx.len(),
+        cy.len(),
+        cz.len(),
+        cc.len(),
+        ic.len(),
+    ] {
+        assert!(len >= n, "columns shorter than the slab");
+    }
+    let (nx, plane) = (grid.n[0], grid.n[0] * grid.n[1]);
+    let h = grid.h;
+    let zero = _mm512_setzero_pd();
+    let target = _mm512_set1_pd(fr.target);
+    let r2 = _mm512_set1_pd(fr.range2);
+    let three = _mm512_set1_pd(3.0);
+    let inv = _mm512_set1_pd(0.5 / h); // central_gradient's factor
+    let (x_min, px, hh, half) = (
+        _mm512_set1_pd(grid.min[0]),
+        _mm512_set1_pd(fr.p[0]),
+        _mm512_set1_pd(h),
+        _mm512_set1_pd(0.5),
+    );
+    let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0);
+    let (mut a, mut b) = (0usize, 0usize);
+    for (r, row) in rows.iter().enumerate() {
+        if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
+            // As in gather: a later row and its rows below and above.
+            let c = ahead.base + ahead.i0;
+            prefetch(&q[c]);
+            prefetch(&q[c - plane]);
+            prefetch(&q[c + plane]);
+        }
+        let (first, last) = (row.base + row.i0, row.base + row.i1);
+        assert!(
+            first > plane && last + plane < q.len() && row.i1 < grid.n[0],
+            "direct row with neighbours outside the field"
+        );
+        let m = row.i1 + 1 - row.i0;
+        let (dy, dz) = (
+            _mm512_set1_pd(row.y - fr.p[1]),
+            _mm512_set1_pd(row.z - fr.p[2]),
+        );
+        let sub_row = _mm512_set1_epi32(lookup.row(row.j, row.k) as i32);
+        let xsub = &lookup.x[row.i0..=row.i1];
+        let mut t0 = 0;
+        while t0 < m {
+            let k = (m - t0).min(SPLIT_BLOCK);
+            let lanes = ((1u16 << k) - 1) as __mmask8;
+            let l16 = lanes as __mmask16;
+            let at = first + t0;
+            // SAFETY (loads): lanes at..at + k, and their neighbours at
+            // ±1, ±nx, ±plane, lie in q (asserted for the row); masked-off
+            // lanes are not read.
+            let ld = |o: usize| {
+                let v = _mm512_maskz_loadu_ps(l16, q.as_ptr().add(o));
+                _mm512_cvtps_pd(_mm512_castps512_ps256(v))
+            };
+            // h'(C* − Q) of finite values: max(w, 0) (MAXPD gives the
+            // second operand for w ≤ 0 and w = ±0), then 3 m m.
+            let hp = |o: usize| {
+                let m = _mm512_max_pd(_mm512_sub_pd(target, ld(o)), zero);
+                _mm512_mul_pd(_mm512_mul_pd(three, m), m)
+            };
+            let w = _mm512_sub_pd(target, ld(at));
+            let vx = _mm512_mul_pd(_mm512_sub_pd(hp(at + 1), hp(at - 1)), inv);
+            let vy = _mm512_mul_pd(_mm512_sub_pd(hp(at + nx), hp(at - nx)), inv);
+            let vz = _mm512_mul_pd(_mm512_sub_pd(hp(at + plane), hp(at - plane)), inv);
+            let kept = (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, zero)
+                | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vx, zero)
+                | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vy, zero)
+                | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vz, zero))
+                & lanes;
+            let gone = !kept & lanes;
+            // x = x_min + ((i0 + t) + ½) h − px, with i0 + t a u32.
+            let vi = _mm512_add_epi32(_mm512_set1_epi32((row.i0 + t0) as i32), iota);
+            let fi = _mm512_cvtepu32_pd(_mm512_castsi512_si256(vi));
+            let x = _mm512_sub_pd(
+                _mm512_add_pd(x_min, _mm512_mul_pd(_mm512_add_pd(fi, half), hh)),
+                px,
+            );
+            let idx = _mm512_add_epi32(_mm512_set1_epi32(at as i32), iota);
+            // SAFETY (stores): a compress store writes as many values as
+            // its mask has bits; a + kept and b + gone stay ≤ n.
+            if kept != 0 {
+                let xs = _mm512_maskz_loadu_epi32(l16, xsub.as_ptr().add(t0) as *const i32);
+                let sub = _mm512_add_epi32(sub_row, xs);
+                for (col, v) in [
+                    (&mut *ux, x),
+                    (&mut *uy, dy),
+                    (&mut *uz, dz),
+                    (&mut *uw, w),
+                    (&mut *gx, vx),
+                    (&mut *gy, vy),
+                    (&mut *gz, vz),
+                ] {
+                    _mm512_mask_compressstoreu_pd(col.as_mut_ptr().add(a), kept, v);
+                }
+                let k16 = kept as __mmask16;
+                for (col, v) in [(&mut *iu, idx), (&mut *su, sub)] {
+                    _mm512_mask_compressstoreu_epi32(col.as_mut_ptr().add(a) as *mut i32, k16, v);
+                }
+            }
+            if gone != 0 {
+                // C1 = R² − (x² + (dy² + dz²)), as in split.
+                let yz2 = _mm512_add_pd(_mm512_mul_pd(dy, dy), _mm512_mul_pd(dz, dz));
+                let c1 = _mm512_sub_pd(r2, _mm512_add_pd(_mm512_mul_pd(x, x), yz2));
+                let g16 = gone as __mmask16;
+                for (col, v) in [
+                    (&mut *cx, x),
+                    (&mut *cy, dy),
+                    (&mut *cz, dz),
+                    (&mut *cc, c1),
+                ] {
+                    let f = _mm512_castps256_ps512(_mm512_cvtpd_ps(v));
+                    _mm512_mask_compressstoreu_ps(col.as_mut_ptr().add(b), g16, f);
+                }
+                _mm512_mask_compressstoreu_epi32(ic.as_mut_ptr().add(b) as *mut i32, g16, idx);
+            }
+            a += kept.count_ones() as usize;
+            b += gone.count_ones() as usize;
+            t0 += k;
+        }
+    }
+    (a, b)
+}
