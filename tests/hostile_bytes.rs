@@ -30,16 +30,6 @@ fn originals() -> &'static (Vec<u8>, Vec<u8>) {
     })
 }
 
-/// FNV-1a 64, the checkpoint's checksum.
-fn fnv(bytes: &[u8]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 /// `bytes` with `edits` (position fraction, value) written, cut to `keep`
 /// (fraction of the length, 1 = all).
 fn mutate(bytes: &[u8], edits: &[(f64, u8)], keep: f64) -> Vec<u8> {
@@ -76,10 +66,11 @@ proptest! {
         CK_CASES.fetch_add(1, Ordering::Relaxed);
         let (ck, _) = originals();
         let mut b = mutate(ck, &e, k);
-        if fix_checksum && b.len() >= 12 && b.len() == ck.len() {
-            let n = b.len() - 12;
-            let h = fnv(&b[..n]);
-            b[n..n + 8].copy_from_slice(&h.to_le_bytes());
+        if fix_checksum && b.len() >= 8 && b.len() == ck.len() {
+            // The trailer: CRC-32 of every byte before it, then "END.".
+            let n = b.len() - 8;
+            let h = crc32fast::hash(&b[..n]);
+            b[n..n + 4].copy_from_slice(&h.to_le_bytes());
         }
         let name = Path::new("mutated-checkpoint");
         match Checkpoint::from_bytes(&b, name) {
@@ -133,4 +124,29 @@ fn the_properties_ran_their_cases() {
     );
     eprintln!("hostile bytes: {c} checkpoint, {n} npy and {r} random cases");
     assert!(c >= CASES as usize && n >= CASES as usize && r >= CASES as usize);
+}
+
+/// The trailer is a CRC-32 of every byte before it, then `END.`: a byte of
+/// the field changed is refused for its checksum, and read (with just that
+/// value changed) once the CRC-32 is recomputed. Fails when the checksum,
+/// its place or its width changes, and so keeps the properties above honest
+/// (their recomputed checksums reach the checks behind it).
+#[test]
+fn a_field_edit_with_its_checksum_recomputed_is_read() {
+    let (ck, _) = originals();
+    let name = Path::new("edited");
+    let before = Checkpoint::from_bytes(ck, name).unwrap();
+    let mut b = ck.clone();
+    let at = b.len() * 3 / 5; // in the field, the bulk of the file
+    b[at] ^= 0x01;
+    let e = Checkpoint::from_bytes(&b, name).unwrap_err();
+    assert!(e.to_string().contains("checksum"), "{e}");
+    let n = b.len() - 8;
+    let h = crc32fast::hash(&b[..n]);
+    b[n..n + 4].copy_from_slice(&h.to_le_bytes());
+    let after = Checkpoint::from_bytes(&b, name).unwrap();
+    let changed = (before.field.iter().zip(&after.field))
+        .filter(|(x, y)| x.to_bits() != y.to_bits())
+        .count();
+    assert_eq!(changed, 1);
 }
