@@ -289,15 +289,20 @@ fn gather<const COMPRESS: bool>(
     cov.clear();
     // Away from the faces of D and from every ball, the six neighbours are
     // read straight from the field; elsewhere from lines that know both.
+    // On AVX-512, away from every ball, the one pass reads them straight
+    // from the field at the faces too (zero outside D).
     let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
-    let direct = rows.iter().all(|r| {
-        r.i0 >= 1 && r.i1 + 1 < nx && r.j >= 1 && r.j + 1 < ny && r.k >= 1 && r.k + 1 < nz
-    }) && view.balls.iter().all(|b| {
+    let balls_far = view.balls.iter().all(|b| {
         let d2: f64 = (0..3).map(|a| (b.centre[a] - s.p[a]).powi(2)).sum();
         let reach = b.radius + s.range + 2.0 * h;
         d2 > reach * reach
     });
-    if !direct {
+    let one_pass = COMPRESS && balls_far && cfg!(target_arch = "x86_64");
+    let direct = balls_far
+        && rows.iter().all(|r| {
+            r.i0 >= 1 && r.i1 + 1 < nx && r.j >= 1 && r.j + 1 < ny && r.k >= 1 && r.k + 1 < nz
+        });
+    if !direct && !one_pass {
         hp.build(grid, q, target, &view.balls, rows);
     }
     let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
@@ -306,7 +311,7 @@ fn gather<const COMPRESS: bool>(
             v.resize(n, 0);
         }
     }
-    let marks = !direct && !view.balls.is_empty();
+    let marks = !direct && !one_pass && !view.balls.is_empty();
     if marks {
         aug.clear();
         aug.resize(n, false);
@@ -320,7 +325,7 @@ fn gather<const COMPRESS: bool>(
         &mut idx_c[..n],
         &mut src[..n],
     );
-    let (a, b) = if COMPRESS && direct && cfg!(target_arch = "x86_64") {
+    let (a, b) = if one_pass {
         // One pass per row, straight into the columns (cpu/direct512.rs).
         // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F.
         #[cfg(target_arch = "x86_64")]

@@ -1,11 +1,12 @@
-//! The by-parts gather's direct path in one pass, on AVX-512: away from the
-//! faces of `D` and from every ball, each row of a slab is laid out,
-//! differentiated (`∇h'` from the field's six neighbours at strides `1`,
-//! `nx`, `nx·ny`) and split eight voxels at a time, the kept points and the
-//! covered ones going straight to their columns by compress stores. The
-//! same operations on each voxel as the three passes of `byparts::gather`
-//! (`fill_row`, `grads_at`, `split`), in the same order, so the same bits;
-//! the passes stay the portable form and the reference.
+//! The by-parts gather in one pass, on AVX-512, away from every ball: each
+//! row of a slab is laid out, differentiated (`∇h'` from the field's six
+//! neighbours at strides `1`, `nx`, `nx·ny`; zero outside `D`, by masks)
+//! and split eight voxels at a time, the kept points and the covered ones
+//! going straight to their columns by compress stores. The same operations
+//! on each voxel as the three passes of `byparts::gather` (`fill_row`,
+//! `grads_at` on the field or on the zero-extended `HpLines`, `split`), in
+//! the same order, so the same bits; the passes stay the portable form and
+//! the reference.
 
 #![cfg(target_arch = "x86_64")]
 
@@ -35,16 +36,16 @@ pub(super) struct Frame {
     pub range2: f64,
 }
 
-/// Lay out, differentiate and split the `rows` of one slab (direct: every
-/// voxel's six neighbours lie in the grid, none in a ball) into `out`;
-/// returns how many points were kept and how many covered.
+/// Lay out, differentiate and split the `rows` of one slab (of voxels of
+/// the grid, none of whose neighbours lies in a ball) into `out`; returns
+/// how many points were kept and how many covered.
 ///
 /// # Safety
 /// The CPU has AVX-512F.
 ///
 /// # Panics
-/// When a row's neighbour rows fall outside the field, or the columns are
-/// shorter than the slab.
+/// When a row is not one of the grid's, or the columns are shorter than
+/// the slab.
 #[target_feature(enable = "avx512f")]
 pub(super) unsafe fn rows_direct(
     grid: &Grid,
@@ -82,7 +83,8 @@ pub(super) unsafe fn rows_direct(
     ] {
         assert!(len >= n, "columns shorter than the slab");
     }
-    let (nx, plane) = (grid.n[0], grid.n[0] * grid.n[1]);
+    let [nx, ny, nz] = grid.n;
+    let plane = nx * ny;
     let h = grid.h;
     let zero = _mm512_setzero_pd();
     let target = _mm512_set1_pd(fr.target);
@@ -101,15 +103,25 @@ pub(super) unsafe fn rows_direct(
         if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
             // As in gather: a later row and its rows below and above.
             let c = ahead.base + ahead.i0;
-            prefetch(&q[c]);
-            prefetch(&q[c - plane]);
-            prefetch(&q[c + plane]);
+            for p in [Some(c), c.checked_sub(plane), Some(c + plane)] {
+                if let Some(v) = p.and_then(|p| q.get(p)) {
+                    prefetch(v);
+                }
+            }
         }
-        let (first, last) = (row.base + row.i0, row.base + row.i1);
         assert!(
-            first > plane && last + plane < q.len() && row.i1 < grid.n[0],
-            "direct row with neighbours outside the field"
+            row.i0 <= row.i1
+                && row.i1 < nx
+                && row.j < ny
+                && row.k < nz
+                && row.base == (row.k * ny + row.j) * nx,
+            "a row that is not the grid's"
         );
+        let first = row.base + row.i0;
+        // Neighbour rows in D (whole rows), and the x-neighbours' lanes in D.
+        let row_in = |inside: bool| if inside { 0xFFu8 } else { 0 };
+        let (ym, yp) = (row_in(row.j >= 1), row_in(row.j + 1 < ny));
+        let (zm, zp) = (row_in(row.k >= 1), row_in(row.k + 1 < nz));
         let m = row.i1 + 1 - row.i0;
         let (dy, dz) = (
             _mm512_set1_pd(row.y - fr.p[1]),
@@ -123,23 +135,34 @@ pub(super) unsafe fn rows_direct(
             let lanes = ((1u16 << k) - 1) as __mmask8;
             let l16 = lanes as __mmask16;
             let at = first + t0;
-            // SAFETY (loads): lanes at..at + k, and their neighbours at
-            // ±1, ±nx, ±plane, lie in q (asserted for the row); masked-off
-            // lanes are not read.
-            let ld = |o: usize| {
-                let v = _mm512_maskz_loadu_ps(l16, q.as_ptr().add(o));
+            // Lane t is voxel i = i0 + t0 + t: its x-neighbours lie in D
+            // when i ≥ 1 and i + 1 < nx.
+            let i = row.i0 + t0;
+            let xm = if i >= 1 { lanes } else { lanes & !1 };
+            let xp = if i + k < nx { lanes } else { lanes & !(1 << (k - 1)) };
+            // SAFETY (loads): the lanes of a mask are voxels of D, so in q;
+            // masked-off lanes are not read (the address, computed
+            // wrapping, may lie outside q then).
+            let ld = |o: usize, mask: __mmask8| {
+                let p = q.as_ptr().wrapping_add(o);
+                let v = _mm512_maskz_loadu_ps(mask as __mmask16, p);
                 _mm512_cvtps_pd(_mm512_castps512_ps256(v))
             };
             // h'(C* − Q) of finite values: max(w, 0) (MAXPD gives the
-            // second operand for w ≤ 0 and w = ±0), then 3 m m.
-            let hp = |o: usize| {
-                let m = _mm512_max_pd(_mm512_sub_pd(target, ld(o)), zero);
-                _mm512_mul_pd(_mm512_mul_pd(three, m), m)
+            // second operand for w ≤ 0 and w = ±0), then 3 m m; zero
+            // outside D (off the mask), as HpLines holds it.
+            let hp = |o: usize, mask: __mmask8| {
+                let mask = mask & lanes;
+                let m = _mm512_max_pd(_mm512_sub_pd(target, ld(o, mask)), zero);
+                _mm512_maskz_mov_pd(mask, _mm512_mul_pd(_mm512_mul_pd(three, m), m))
             };
-            let w = _mm512_sub_pd(target, ld(at));
-            let vx = _mm512_mul_pd(_mm512_sub_pd(hp(at + 1), hp(at - 1)), inv);
-            let vy = _mm512_mul_pd(_mm512_sub_pd(hp(at + nx), hp(at - nx)), inv);
-            let vz = _mm512_mul_pd(_mm512_sub_pd(hp(at + plane), hp(at - plane)), inv);
+            let w = _mm512_sub_pd(target, ld(at, lanes));
+            let (back, up) = (at.wrapping_sub(1), at + 1);
+            let vx = _mm512_mul_pd(_mm512_sub_pd(hp(up, xp), hp(back, xm)), inv);
+            let (back, up) = (at.wrapping_sub(nx), at + nx);
+            let vy = _mm512_mul_pd(_mm512_sub_pd(hp(up, yp), hp(back, ym)), inv);
+            let (back, up) = (at.wrapping_sub(plane), at + plane);
+            let vz = _mm512_mul_pd(_mm512_sub_pd(hp(up, zp), hp(back, zm)), inv);
             let kept = (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, zero)
                 | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vx, zero)
                 | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vy, zero)

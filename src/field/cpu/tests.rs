@@ -160,18 +160,24 @@ fn by_parts_without_balls_does_not_depend_on_the_instruction_set() {
             }
         })
         .collect();
-    // Two agents well inside, one whose ball crosses the x = 0 and z = 0 faces.
-    let sensors: Vec<Sensor> = [[15.3, 20.1, 14.7], [24.9, 18.6, 15.2], [4.2, 9.9, 5.1]]
-        .iter()
-        .enumerate()
-        .map(|(a, &p)| Sensor {
-            p,
-            theta: 0.3 - 0.2 * a as f64,
-            psi: 1.1 * a as f64,
-            range: 10.0,
-            half_angle: [1.6, 1.0, 2.2][a],
-        })
-        .collect();
+    // Two agents well inside, one whose ball crosses the low faces, one the
+    // high ones.
+    let sensors: Vec<Sensor> = [
+        [15.3, 20.1, 14.7],
+        [24.9, 18.6, 15.2],
+        [4.2, 9.9, 5.1],
+        [35.8, 34.6, 25.3],
+    ]
+    .iter()
+    .enumerate()
+    .map(|(a, &p)| Sensor {
+        p,
+        theta: 0.3 - 0.2 * a as f64,
+        psi: 1.1 * a as f64,
+        range: 10.0,
+        half_angle: [1.6, 1.0, 2.2, 2.5][a],
+    })
+    .collect();
     let views: Vec<AgentView> = sensors
         .iter()
         .map(|s| AgentView {
