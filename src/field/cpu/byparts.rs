@@ -13,6 +13,7 @@
 //! path) each row goes through all three steps in one pass
 //! (`cpu/direct512.rs`); these passes are their portable form.
 
+use super::gather::{balls_far, GatherArgs};
 use super::split::{keep, split};
 use super::{prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
 use crate::field::batch_kernel::{Isa, IsaKind};
@@ -216,16 +217,6 @@ pub fn local_terms_one_by_parts(
     terms.scaled(grid.cell_volume())
 }
 
-/// What the gather reads: grid, field, target, agent, subdomain lookup, slab.
-type GatherArgs<'a> = (
-    &'a Grid,
-    &'a [f32],
-    f64,
-    &'a AgentView,
-    &'a SubLookup,
-    (usize, usize),
-);
-
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn gather_avx2(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
@@ -292,11 +283,7 @@ fn gather<const COMPRESS: bool>(
     // On AVX-512, away from every ball, the one pass reads them straight
     // from the field at the faces too (zero outside D).
     let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
-    let balls_far = view.balls.iter().all(|b| {
-        let d2: f64 = (0..3).map(|a| (b.centre[a] - s.p[a]).powi(2)).sum();
-        let reach = b.radius + s.range + 2.0 * h;
-        d2 > reach * reach
-    });
+    let balls_far = balls_far(grid, view);
     let one_pass = COMPRESS && balls_far && cfg!(target_arch = "x86_64");
     let direct = balls_far
         && rows.iter().all(|r| {
@@ -343,7 +330,7 @@ fn gather<const COMPRESS: bool>(
                 c: [cx, cy, cz, cc],
                 ic,
             };
-            rows_direct(grid, q, lookup, rows, frame, out)
+            rows_direct::<true>(grid, q, lookup, rows, frame, out)
         }
         #[cfg(not(target_arch = "x86_64"))]
         unreachable!("COMPRESS only on x86_64")

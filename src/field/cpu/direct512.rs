@@ -1,12 +1,13 @@
-//! The by-parts gather in one pass, on AVX-512, away from every ball: each
-//! row of a slab is laid out, differentiated (`∇h'` from the field's six
-//! neighbours at strides `1`, `nx`, `nx·ny`; zero outside `D`, by masks)
-//! and split eight voxels at a time, the kept points and the covered ones
-//! going straight to their columns by compress stores. The same operations
-//! on each voxel as the three passes of `byparts::gather` (`fill_row`,
-//! `grads_at` on the field or on the zero-extended `HpLines`, `split`), in
-//! the same order, so the same bits; the passes stay the portable form and
-//! the reference.
+//! The footprint gathers in one pass, on AVX-512, away from every ball:
+//! each row of a slab is laid out, differentiated (by parts: `∇h'` from the
+//! field's six neighbours at strides `1`, `nx`, `nx·ny`; zero outside `D`,
+//! by masks) and split eight voxels at a time, the kept points and the
+//! covered ones going straight to their columns by compress stores. By
+//! parts, the same operations on each voxel as the three passes of
+//! `byparts::gather` (`fill_row`, `grads_at` on the field or on the
+//! zero-extended `HpLines`, `split`); at the midpoint (no gradient), those
+//! of the row loop of `gather::gather`. In the same order, so the same
+//! bits; the passes stay the portable form and the reference.
 
 #![cfg(target_arch = "x86_64")]
 
@@ -18,9 +19,9 @@ use crate::field::footprint::Row;
 use crate::field::Grid;
 
 /// Where the one pass writes: the kept points' offsets and weights (`u`),
-/// `∇h'` (`g`), index and subdomain (`ids`); the covered points' offsets and
-/// `C1` in `f32` (`c`) and index (`ic`). Each at least as long as the slab's
-/// voxel count.
+/// `∇h'` (`g`; by parts only, empty otherwise), index and subdomain
+/// (`ids`); the covered points' offsets and `C1` in `f32` (`c`) and index
+/// (`ic`). Each at least as long as the slab's voxel count.
 pub(super) struct Columns<'a> {
     pub u: [&'a mut [f64]; 4],
     pub g: [&'a mut [f64]; 3],
@@ -36,9 +37,12 @@ pub(super) struct Frame {
     pub range2: f64,
 }
 
-/// Lay out, differentiate and split the `rows` of one slab (of voxels of
-/// the grid, none of whose neighbours lies in a ball) into `out`; returns
-/// how many points were kept and how many covered.
+/// Lay out, differentiate (with `GRADS`) and split the `rows` of one slab
+/// (of voxels of the grid, none of whose neighbours lies in a ball) into
+/// `out`; returns how many points were kept and how many covered. With
+/// `GRADS` (by parts) a point is kept when uncovered (`w > 0`) or next to an
+/// uncovered one (`∇h' ≠ 0`); without (the midpoint sum), when not covered
+/// (`!(w ≤ 0)`).
 ///
 /// # Safety
 /// The CPU has AVX-512F.
@@ -47,7 +51,7 @@ pub(super) struct Frame {
 /// When a row is not one of the grid's, or the columns are shorter than
 /// the slab.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn rows_direct(
+pub(super) unsafe fn rows_direct<const GRADS: bool>(
     grid: &Grid,
     q: &[f32],
     lookup: &SubLookup,
@@ -61,16 +65,13 @@ pub(super) unsafe fn rows_direct(
     let [iu, su] = ids;
     let [cx, cy, cz, cc] = c;
     let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
-    for len in [
-        ux.len(),
-        uy.len(),
-        uz.len(),
-        uw.len(),
-        gx.len(),
-        gy.len(),
-        gz.len(),
-    ] {
+    for len in [ux.len(), uy.len(), uz.len(), uw.len()] {
         assert!(len >= n, "columns shorter than the slab");
+    }
+    if GRADS {
+        for len in [gx.len(), gy.len(), gz.len()] {
+            assert!(len >= n, "columns shorter than the slab");
+        }
     }
     for len in [
         iu.len(),
@@ -139,7 +140,11 @@ pub(super) unsafe fn rows_direct(
             // when i ≥ 1 and i + 1 < nx.
             let i = row.i0 + t0;
             let xm = if i >= 1 { lanes } else { lanes & !1 };
-            let xp = if i + k < nx { lanes } else { lanes & !(1 << (k - 1)) };
+            let xp = if i + k < nx {
+                lanes
+            } else {
+                lanes & !(1 << (k - 1))
+            };
             // SAFETY (loads): the lanes of a mask are voxels of D, so in q;
             // masked-off lanes are not read (the address, computed
             // wrapping, may lie outside q then).
@@ -157,17 +162,23 @@ pub(super) unsafe fn rows_direct(
                 _mm512_maskz_mov_pd(mask, _mm512_mul_pd(_mm512_mul_pd(three, m), m))
             };
             let w = _mm512_sub_pd(target, ld(at, lanes));
-            let (back, up) = (at.wrapping_sub(1), at + 1);
-            let vx = _mm512_mul_pd(_mm512_sub_pd(hp(up, xp), hp(back, xm)), inv);
-            let (back, up) = (at.wrapping_sub(nx), at + nx);
-            let vy = _mm512_mul_pd(_mm512_sub_pd(hp(up, yp), hp(back, ym)), inv);
-            let (back, up) = (at.wrapping_sub(plane), at + plane);
-            let vz = _mm512_mul_pd(_mm512_sub_pd(hp(up, zp), hp(back, zm)), inv);
-            let kept = (_mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, zero)
-                | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vx, zero)
-                | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vy, zero)
-                | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vz, zero))
-                & lanes;
+            let (vx, vy, vz, kept) = if GRADS {
+                let (back, up) = (at.wrapping_sub(1), at + 1);
+                let vx = _mm512_mul_pd(_mm512_sub_pd(hp(up, xp), hp(back, xm)), inv);
+                let (back, up) = (at.wrapping_sub(nx), at + nx);
+                let vy = _mm512_mul_pd(_mm512_sub_pd(hp(up, yp), hp(back, ym)), inv);
+                let (back, up) = (at.wrapping_sub(plane), at + plane);
+                let vz = _mm512_mul_pd(_mm512_sub_pd(hp(up, zp), hp(back, zm)), inv);
+                let kept = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(w, zero)
+                    | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vx, zero)
+                    | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vy, zero)
+                    | _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(vz, zero);
+                (vx, vy, vz, kept & lanes)
+            } else {
+                // Covered is w ≤ 0; a NaN w is not covered.
+                let kept = _mm512_cmp_pd_mask::<_CMP_NLE_UQ>(w, zero);
+                (zero, zero, zero, kept & lanes)
+            };
             let gone = !kept & lanes;
             // x = x_min + ((i0 + t) + ½) h − px, with i0 + t a u32.
             let vi = _mm512_add_epi32(_mm512_set1_epi32((row.i0 + t0) as i32), iota);
@@ -182,16 +193,13 @@ pub(super) unsafe fn rows_direct(
             if kept != 0 {
                 let xs = _mm512_maskz_loadu_epi32(l16, xsub.as_ptr().add(t0) as *const i32);
                 let sub = _mm512_add_epi32(sub_row, xs);
-                for (col, v) in [
-                    (&mut *ux, x),
-                    (&mut *uy, dy),
-                    (&mut *uz, dz),
-                    (&mut *uw, w),
-                    (&mut *gx, vx),
-                    (&mut *gy, vy),
-                    (&mut *gz, vz),
-                ] {
+                for (col, v) in [(&mut *ux, x), (&mut *uy, dy), (&mut *uz, dz), (&mut *uw, w)] {
                     _mm512_mask_compressstoreu_pd(col.as_mut_ptr().add(a), kept, v);
+                }
+                if GRADS {
+                    for (col, v) in [(&mut *gx, vx), (&mut *gy, vy), (&mut *gz, vz)] {
+                        _mm512_mask_compressstoreu_pd(col.as_mut_ptr().add(a), kept, v);
+                    }
                 }
                 let k16 = kept as __mmask16;
                 for (col, v) in [(&mut *iu, idx), (&mut *su, sub)] {

@@ -1,9 +1,12 @@
-//! The midpoint gather of the CPU backend (`Quadrature::Midpoint`): the
-//! footprint rows of one slab into flat arrays, split into uncovered and
-//! covered voxels, and the fused kernel over them (`batch_kernel`).
+//! The midpoint gather of the CPU backend (`Quadrature::Midpoint`, and the
+//! agents whose gradient terms are not needed by parts): the footprint rows
+//! of one slab into flat arrays, split into uncovered and covered voxels,
+//! and the fused kernel over them (`batch_kernel`). On AVX-512, away from
+//! every ball, each row is laid out and split in one pass by compress
+//! stores (`cpu/direct512.rs`); the row loop here is its portable form.
 
 use super::{mark_augmented, prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
-use crate::field::batch_kernel::{footprint_s, footprint_terms, Isa};
+use crate::field::batch_kernel::{footprint_s, footprint_terms, Isa, IsaKind};
 use crate::field::footprint::{for_each_ball_row, front_of};
 use crate::field::{AgentView, Grid};
 use crate::model::coverage::LocalIntegrals;
@@ -25,9 +28,71 @@ pub fn local_terms_one(
     scratch: &mut Scratch,
     fp: &mut Footprint,
 ) -> LocalIntegrals {
+    let fr = SensorFrame::new(&view.sensor);
+    fp.sensor = Some(view.sensor);
+    let args = (grid, q, target, view, lookup, ks);
+    match isa.kind() {
+        // SAFETY: an `Isa` only comes from `Isa::detect` or
+        // `Isa::available`, which check that the CPU has the feature.
+        #[cfg(target_arch = "x86_64")]
+        IsaKind::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
+        #[cfg(target_arch = "x86_64")]
+        IsaKind::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
+        _ => gather::<false>(args, &fr, scratch, fp),
+    }
+    let Scratch { pts, cov, .. } = scratch;
+    let Footprint { s_u, s_c, .. } = fp;
+    let terms = footprint_terms(isa, &fr, pts, s_u);
+    footprint_s(isa, &fr, cov, s_c);
+    terms.scaled(grid.cell_volume())
+}
+
+/// What a gather reads: grid, field, target, agent, subdomain lookup, slab.
+pub(super) type GatherArgs<'a> = (
+    &'a Grid,
+    &'a [f32],
+    f64,
+    &'a AgentView,
+    &'a SubLookup,
+    (usize, usize),
+);
+
+/// Whether every ball of `view` lies farther from the sensor than its range
+/// and two voxels: then no footprint voxel or neighbour of one is in a ball.
+pub(super) fn balls_far(grid: &Grid, view: &AgentView) -> bool {
     let s = &view.sensor;
-    let fr = SensorFrame::new(s);
-    fp.sensor = Some(*s);
+    view.balls.iter().all(|b| {
+        let d2: f64 = (0..3).map(|a| (b.centre[a] - s.p[a]).powi(2)).sum();
+        let reach = b.radius + s.range + 2.0 * grid.h;
+        d2 > reach * reach
+    })
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gather_avx2(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
+    gather::<false>(args, fr, scratch, fp)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
+    gather::<true>(args, fr, scratch, fp)
+}
+
+/// The midpoint gather of one slab: the split and deposit lists (padded to
+/// whole chunks), into `scratch` and `fp`. With `COMPRESS` (only in an
+/// AVX-512 build) and every ball far, each row goes through in one pass
+/// (`cpu/direct512.rs`); this row loop is its portable form.
+#[inline(always)]
+fn gather<const COMPRESS: bool>(
+    args: GatherArgs,
+    fr: &SensorFrame,
+    scratch: &mut Scratch,
+    fp: &mut Footprint,
+) {
+    let (grid, q, target, view, lookup, ks) = args;
+    let s = &view.sensor;
     let Scratch {
         rows,
         pts,
@@ -54,6 +119,48 @@ pub fn local_terms_one(
         idx_c,
         ..
     } = fp;
+    if COMPRESS && cfg!(target_arch = "x86_64") && balls_far(grid, view) {
+        pts.clear();
+        cov.clear();
+        let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
+        for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c] {
+            if v.len() < n {
+                v.resize(n, 0);
+            }
+        }
+        let [ux, uy, uz, uw] = pts.slots(n);
+        let [cx, cy, cz, cc] = cov.slots(n);
+        // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F.
+        #[cfg(target_arch = "x86_64")]
+        let (a, b) = unsafe {
+            use super::direct512::{rows_direct, Columns, Frame};
+            let frame = Frame {
+                p: s.p,
+                target,
+                range2: fr.range2,
+            };
+            let out = Columns {
+                u: [ux, uy, uz, uw],
+                g: [&mut [], &mut [], &mut []],
+                ids: [&mut idx_u[..n], &mut sub_u[..n]],
+                c: [cx, cy, cz, cc],
+                ic: &mut idx_c[..n],
+            };
+            rows_direct::<false>(grid, q, lookup, rows, frame, out)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let (a, b) = unreachable!("COMPRESS only on x86_64");
+        pts.advance(a);
+        cov.advance(b);
+        fp.n_u = a;
+        fp.n_c = b;
+        let Footprint { s_u, s_c, .. } = fp;
+        pts.pad(far);
+        cov.pad(far, fr.range2);
+        s_u.resize(pts.len(), 0.0);
+        s_c.resize(cov.len(), 0.0);
+        return;
+    }
     // Split the voxels: uncovered ones weigh in the terms (f64, with the
     // gradient); covered ones (Q ≥ C*) only take the deposit (S in f32).
     pts.clear();
@@ -168,7 +275,4 @@ pub fn local_terms_one(
     cov.pad(far, fr.range2);
     s_u.resize(pts.len(), 0.0);
     s_c.resize(cov.len(), 0.0);
-    let terms = footprint_terms(isa, &fr, pts, s_u);
-    footprint_s(isa, &fr, cov, s_c);
-    terms.scaled(grid.cell_volume())
 }

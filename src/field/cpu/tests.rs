@@ -138,13 +138,13 @@ fn results_do_not_depend_on_the_instruction_set() {
     }
 }
 
-/// By parts without balls, in the interior (the direct path, one pass per
-/// row on AVX-512) and at the faces (the lines' path with the compress
-/// split), over a field of covered blocks (points with `∇h' = 0` go to the
-/// covered columns) and uncovered ones: every instruction set gives the
-/// same terms and field, and the one-pass rows cover what the passes do.
+/// Without balls (one pass per row on AVX-512, under both quadratures), in
+/// the interior and at the faces of `D`, over a field of covered blocks
+/// (by parts, points with `∇h' = 0` go to the covered columns) and
+/// uncovered ones: every instruction set gives the same terms and field,
+/// so the one-pass rows do what the portable passes do.
 #[test]
-fn by_parts_without_balls_does_not_depend_on_the_instruction_set() {
+fn without_balls_results_do_not_depend_on_the_instruction_set() {
     let grid = Grid {
         min: [0.0; 3],
         h: 1.0,
@@ -186,9 +186,12 @@ fn by_parts_without_balls_does_not_depend_on_the_instruction_set() {
         })
         .collect();
     let mut results = Vec::new();
-    for isa in Isa::available() {
+    for (quad, isa) in [Quadrature::ByParts, Quadrature::Midpoint]
+        .into_iter()
+        .flat_map(|q| Isa::available().into_iter().map(move |i| (q, i)))
+    {
         let mut f = CpuField::new(grid.clone(), 0.5, 10, Some(init.clone())).unwrap();
-        f.set_quadrature(Quadrature::ByParts);
+        f.set_quadrature(quad);
         f.set_isa(isa);
         let mut terms = Vec::new();
         for _ in 0..3 {
@@ -197,12 +200,15 @@ fn by_parts_without_balls_does_not_depend_on_the_instruction_set() {
         }
         // Both kinds of point in every footprint's slabs.
         assert!(f.cache.iter().all(|fp| fp.n_u > 0) && f.cache.iter().any(|fp| fp.n_c > 0));
-        results.push((isa, format!("{terms:?}"), f.values().to_vec()));
+        results.push(((quad, isa), format!("{terms:?}"), f.values().to_vec()));
     }
-    let (_, t0, q0) = &results[0];
-    for (isa, t, q) in &results[1..] {
-        assert_eq!(t, t0, "{isa:?}: terms differ");
-        assert!(q == q0, "{isa:?}: fields differ");
+    let n = results.len() / 2;
+    for quad in results.chunks(n) {
+        let (_, t0, q0) = &quad[0];
+        for (which, t, q) in &quad[1..] {
+            assert_eq!(t, t0, "{which:?}: terms differ");
+            assert!(q == q0, "{which:?}: fields differ");
+        }
     }
     eprintln!(
         "compared {:?}",
