@@ -124,8 +124,13 @@ pub fn for_each_ball_row(
         let mut ja = j0;
         while ja <= j1 {
             let m = ROW_BLOCK.min(j1 + 1 - ja);
-            for t in 0..m {
-                let yt = grid.min[1] + ((ja + t) as f64 + 0.5) * h;
+            // All the lanes, those past m too (their rows are not handed
+            // out): a whole block vectorizes without a scalar tail.
+            // u32 → f64 is one instruction, usize → f64 is not (voxel indices
+            // are u32 throughout, so j is one).
+            let ja32 = ja as u32;
+            for t in 0..ROW_BLOCK {
+                let yt = grid.min[1] + ((ja32 + t as u32) as f64 + 0.5) * h;
                 let dy = yt - c[1];
                 let rem = r2 - dz * dz - dy * dy;
                 let half = (if rem < 0.0 { 0.0 } else { rem }).sqrt();
@@ -166,7 +171,7 @@ pub fn for_each_ball_row(
 }
 
 /// Rows of one `k` cut at once by [`for_each_ball_row`].
-const ROW_BLOCK: usize = 32;
+const ROW_BLOCK: usize = 24;
 
 /// Calls `f(index, centre)` for every voxel centre in the closed ball.
 #[inline]

@@ -72,15 +72,21 @@ impl Grid {
     }
 }
 
-/// `x.floor()` without a libm call (plain x86-64 has no rounding
-/// instruction, and footprint traversal calls this for every row); exact.
+/// `x.floor()` without a libm call or a rounding instruction (plain x86-64
+/// has none; footprint traversal calls this for every row), in arithmetic
+/// that vectorizes: adding and taking away `±2⁵²` rounds `|x| < 2⁵²` to an
+/// integer exactly, one less where that overshoots; larger `|x|` are
+/// integers already, and a NaN stays one. Exact (`−0.0` gives `+0.0`).
 #[inline(always)]
 pub(crate) fn floor_inline(x: f64) -> f64 {
-    if x.abs() < 4.0e15 {
-        let t = x as i64 as f64; // truncation
-        t - ((t > x) as u8 as f64) // branch-free: the sign is unpredictable
+    const TWO52: f64 = 4_503_599_627_370_496.0;
+    let m = TWO52.copysign(x);
+    let t = (x + m) - m;
+    let f = t - if t > x { 1.0 } else { 0.0 };
+    if x.abs() < TWO52 {
+        f
     } else {
-        x // already whole, ±∞ or NaN
+        x
     }
 }
 
@@ -152,11 +158,22 @@ mod tests {
                 k as f64,
                 k as f64 + 0.5,
                 k as f64 * 1e12,
+                k as f64 * 1e13 + 0.5,
+                k as f64 * 2.5e12 - 0.5,
+                k as f64 * 1e300,
                 -0.0,
             ] {
                 assert_eq!(floor_inline(x), x.floor(), "floor {x}");
                 assert_eq!(ceil_inline(x) + 0.0, x.ceil() + 0.0, "ceil {x}");
             }
+        }
+        for x in [
+            2f64.powi(51) + 0.5,
+            -(2f64.powi(51) + 0.5),
+            2f64.powi(52) - 0.5,
+        ] {
+            assert_eq!(floor_inline(x), x.floor(), "floor {x}");
+            assert_eq!(ceil_inline(x), x.ceil(), "ceil {x}");
         }
         assert!(floor_inline(f64::NAN).is_nan());
         assert_eq!(ceil_inline(f64::INFINITY), f64::INFINITY);
