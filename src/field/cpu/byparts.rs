@@ -598,21 +598,31 @@ pub(super) fn face_terms(
             if (xa - s.p[a]).abs() > s.range {
                 continue;
             }
-            let (Some((b0, b1)), Some((c0, c1))) = (
+            let (Some(sb), Some(sc)) = (
                 grid.span(b, s.p[b] - s.range, s.p[b] + s.range),
                 grid.span(c, s.p[c] - s.range, s.p[c] + s.range),
             ) else {
                 continue;
             };
+            // Only the face voxels of this slab's k (in the same order).
+            let in_slab = |axis: usize, (lo, hi): (usize, usize)| {
+                if axis == 2 {
+                    (lo.max(ks.0), hi.min(ks.1.saturating_sub(1)))
+                } else {
+                    (lo, hi)
+                }
+            };
+            let ((b0, b1), (c0, c1)) = (in_slab(b, sb), in_slab(c, sc));
+            if ks.0 >= ks.1 || (a == 2 && !(ks.0..ks.1).contains(&inner_a)) {
+                continue;
+            }
             for ic in c0..=c1 {
                 for ib in b0..=b1 {
                     let mut v = [0usize; 3];
                     v[a] = inner_a;
                     v[b] = ib;
                     v[c] = ic;
-                    if v[2] < ks.0 || v[2] >= ks.1 {
-                        continue;
-                    }
+                    debug_assert!(ks.0 <= v[2] && v[2] < ks.1);
                     // h' first: a covered face voxel (the common case once
                     // covered) skips the sensing function's acos.
                     let inner = grid.centre(v[0], v[1], v[2]);
