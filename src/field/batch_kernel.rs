@@ -321,7 +321,7 @@ pub(crate) fn lanes_sum(acc: &[f64; LANES]) -> f64 {
 }
 
 /// Points per block: the per-point products of a block stay in L1.
-pub(crate) const BLOCK: usize = 256;
+pub(crate) const BLOCK: usize = 64;
 
 /// Adds `v` (a whole number of chunks) into the partial sums `acc`, lane by lane.
 #[inline(always)]
