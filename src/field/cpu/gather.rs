@@ -6,9 +6,11 @@
 //! stores (`cpu/direct512.rs`); the row loop here is its portable form.
 
 use super::{mark_augmented, prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
-use crate::field::batch_kernel::{footprint_s, footprint_terms, Isa, IsaKind};
-use crate::field::footprint::{for_each_ball_row, front_of};
-use crate::field::{AgentView, Grid};
+use crate::field::batch_kernel::{
+    footprint_s, footprint_terms, CoveredPoints, Isa, IsaKind, Points,
+};
+use crate::field::footprint::{for_each_ball_row, front_of, Row};
+use crate::field::{AgentView, Ball, Grid};
 use crate::model::coverage::LocalIntegrals;
 use crate::model::sensing::SensorFrame;
 
@@ -119,9 +121,11 @@ fn gather<const COMPRESS: bool>(
         idx_c,
         ..
     } = fp;
-    if COMPRESS && cfg!(target_arch = "x86_64") && balls_far(grid, view) {
-        pts.clear();
-        cov.clear();
+    // Split the voxels: uncovered ones weigh in the terms (f64, with the
+    // gradient); covered ones (Q ≥ C*) only take the deposit (S in f32).
+    pts.clear();
+    cov.clear();
+    let (nu, nc) = if COMPRESS && cfg!(target_arch = "x86_64") && balls_far(grid, view) {
         let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
         for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c] {
             if v.len() < n {
@@ -152,19 +156,35 @@ fn gather<const COMPRESS: bool>(
         let (a, b) = unreachable!("COMPRESS only on x86_64");
         pts.advance(a);
         cov.advance(b);
-        fp.n_u = a;
-        fp.n_c = b;
-        let Footprint { s_u, s_c, .. } = fp;
-        pts.pad(far);
-        cov.pad(far, fr.range2);
-        s_u.resize(pts.len(), 0.0);
-        s_c.resize(cov.len(), 0.0);
-        return;
-    }
-    // Split the voxels: uncovered ones weigh in the terms (f64, with the
-    // gradient); covered ones (Q ≥ C*) only take the deposit (S in f32).
-    pts.clear();
-    cov.clear();
+        (a, b)
+    } else {
+        split_rows(args, fr, rows, pts, cov, near, (idx_u, sub_u, idx_c))
+    };
+    fp.n_u = nu;
+    fp.n_c = nc;
+    let Footprint { s_u, s_c, .. } = fp;
+    pts.pad(far);
+    cov.pad(far, fr.range2);
+    s_u.resize(pts.len(), 0.0);
+    s_c.resize(cov.len(), 0.0);
+}
+
+/// The portable split of the rows of one slab into `pts` and `cov` (each
+/// cleared) and the entries `ids` (index and subdomain of each uncovered
+/// point, index of each covered one); returns how many of each.
+#[inline(always)]
+fn split_rows(
+    args: GatherArgs,
+    fr: &SensorFrame,
+    rows: &[Row],
+    pts: &mut Points,
+    cov: &mut CoveredPoints,
+    near: &mut Vec<Ball>,
+    ids: (&mut Vec<u32>, &mut Vec<u32>, &mut Vec<u32>),
+) -> (usize, usize) {
+    let (grid, q, target, view, lookup, _) = args;
+    let (idx_u, sub_u, idx_c) = ids;
+    let (s, h) = (&view.sensor, grid.h);
     let (mut nu, mut nc) = (0usize, 0usize); // entries of idx_u (and sub_u), idx_c
     for (r, row) in rows.iter().enumerate() {
         if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
@@ -268,11 +288,5 @@ fn gather<const COMPRESS: bool>(
         nu += a;
         nc += b;
     }
-    fp.n_u = nu;
-    fp.n_c = nc;
-    let Footprint { s_u, s_c, .. } = fp;
-    pts.pad(far);
-    cov.pad(far, fr.range2);
-    s_u.resize(pts.len(), 0.0);
-    s_c.resize(cov.len(), 0.0);
+    (nu, nc)
 }
