@@ -21,6 +21,7 @@ use rayon::prelude::*;
 mod byparts;
 mod deposit;
 #[cfg(target_arch = "x86_64")]
+mod direct256;
 mod direct512;
 mod gather;
 mod resume;

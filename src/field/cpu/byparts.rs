@@ -14,7 +14,7 @@
 //! (`cpu/direct512.rs`); these passes are their portable form.
 
 use super::gather::{balls_far, GatherArgs};
-use super::split::{keep, split};
+use super::split::{keep, split, PACK_SLACK};
 use super::{prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
 use crate::field::batch_kernel::{Isa, IsaKind};
 use crate::field::byparts_kernel::footprint_terms_by_parts;
@@ -205,7 +205,7 @@ pub fn local_terms_one_by_parts(
         IsaKind::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
         #[cfg(target_arch = "x86_64")]
         IsaKind::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
-        _ => gather::<false>(args, &fr, scratch, fp),
+        _ => gather::<false, false>(args, &fr, scratch, fp),
     }
     let Scratch {
         pts, cov, grads, ..
@@ -220,13 +220,13 @@ pub fn local_terms_one_by_parts(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn gather_avx2(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather::<false>(args, fr, scratch, fp)
+    gather::<false, true>(args, fr, scratch, fp)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather::<true>(args, fr, scratch, fp)
+    gather::<true, false>(args, fr, scratch, fp)
 }
 
 /// The footprint gather of one slab: points, gradients, split and deposit
@@ -240,7 +240,7 @@ fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: 
 /// elsewhere. With `COMPRESS` (only in an AVX-512 build), the split runs
 /// by compress stores.
 #[inline(always)]
-fn gather<const COMPRESS: bool>(
+fn gather<const COMPRESS: bool, const PACK: bool>(
     args: GatherArgs,
     fr: &SensorFrame,
     scratch: &mut Scratch,
@@ -284,7 +284,8 @@ fn gather<const COMPRESS: bool>(
     // from the field at the faces too (zero outside D).
     let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
     let balls_far = balls_far(grid, view);
-    let one_pass = COMPRESS && balls_far && cfg!(target_arch = "x86_64");
+    let one_pass =
+        (COMPRESS || PACK) && balls_far && cfg!(target_arch = "x86_64") && nx <= i32::MAX as usize;
     let direct = balls_far
         && rows.iter().all(|r| {
             r.i0 >= 1 && r.i1 + 1 < nx && r.j >= 1 && r.j + 1 < ny && r.k >= 1 && r.k + 1 < nz
@@ -293,9 +294,10 @@ fn gather<const COMPRESS: bool>(
         hp.build(grid, q, target, &view.balls, rows);
     }
     let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
+    let len = n + if one_pass { PACK_SLACK } else { 0 };
     for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c, &mut *src] {
-        if v.len() < n {
-            v.resize(n, 0);
+        if v.len() < len {
+            v.resize(len, 0);
         }
     }
     let marks = !direct && !one_pass && !view.balls.is_empty();
@@ -303,18 +305,20 @@ fn gather<const COMPRESS: bool>(
         aug.clear();
         aug.resize(n, false);
     }
-    let [ux, uy, uz, uw] = pts.slots(n);
-    let [gx, gy, gz, _] = grads.slots(n);
-    let [cx, cy, cz, cc] = cov.slots(n);
+    let [ux, uy, uz, uw] = pts.slots(len);
+    let [gx, gy, gz, _] = grads.slots(len);
+    let [cx, cy, cz, cc] = cov.slots(len);
     let (iu, su, ic, src) = (
-        &mut idx_u[..n],
-        &mut sub_u[..n],
-        &mut idx_c[..n],
-        &mut src[..n],
+        &mut idx_u[..len],
+        &mut sub_u[..len],
+        &mut idx_c[..len],
+        &mut src[..len],
     );
     let (a, b) = if one_pass {
-        // One pass per row, straight into the columns (cpu/direct512.rs).
-        // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F.
+        // One pass per row, straight into the columns (cpu/direct512.rs,
+        // cpu/direct256.rs).
+        // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F,
+        // PACK only in gather_avx2, whose CPU has AVX2.
         #[cfg(target_arch = "x86_64")]
         unsafe {
             use super::direct512::{rows_direct, Columns, Frame};
@@ -330,11 +334,19 @@ fn gather<const COMPRESS: bool>(
                 c: [cx, cy, cz, cc],
                 ic,
             };
-            rows_direct::<true>(grid, q, lookup, rows, frame, out)
+            if COMPRESS {
+                rows_direct::<true>(grid, q, lookup, rows, frame, out)
+            } else {
+                super::direct256::rows_direct_avx2::<true>(grid, q, lookup, rows, frame, out)
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
         unreachable!("COMPRESS only on x86_64")
     } else {
+        let (ux, uy, uz, uw) = (&mut ux[..n], &mut uy[..n], &mut uz[..n], &mut uw[..n]);
+        let (gx, gy, gz) = (&mut gx[..n], &mut gy[..n], &mut gz[..n]);
+        let (cx, cy, cz, cc) = (&mut cx[..n], &mut cy[..n], &mut cz[..n], &mut cc[..n]);
+        let (iu, su, ic, src) = (&mut iu[..n], &mut su[..n], &mut ic[..n], &mut src[..n]);
         // Pass 1, per row: every voxel as a candidate point (offset from the
         // apex, raw weight, index, subdomain, where its h' neighbours are).
         let plane = nx * ny;

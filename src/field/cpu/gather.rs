@@ -5,6 +5,7 @@
 //! every ball, each row is laid out and split in one pass by compress
 //! stores (`cpu/direct512.rs`); the row loop here is its portable form.
 
+use super::split::PACK_SLACK;
 use super::{mark_augmented, prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
 use crate::field::batch_kernel::{
     footprint_s, footprint_terms, CoveredPoints, Isa, IsaKind, Points,
@@ -40,7 +41,7 @@ pub fn local_terms_one(
         IsaKind::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
         #[cfg(target_arch = "x86_64")]
         IsaKind::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
-        _ => gather::<false>(args, &fr, scratch, fp),
+        _ => gather::<false, false>(args, &fr, scratch, fp),
     }
     let Scratch { pts, cov, .. } = scratch;
     let Footprint { s_u, s_c, .. } = fp;
@@ -73,13 +74,13 @@ pub(super) fn balls_far(grid: &Grid, view: &AgentView) -> bool {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn gather_avx2(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather::<false>(args, fr, scratch, fp)
+    gather::<false, true>(args, fr, scratch, fp)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather::<true>(args, fr, scratch, fp)
+    gather::<true, false>(args, fr, scratch, fp)
 }
 
 /// The midpoint gather of one slab: the split and deposit lists (padded to
@@ -87,7 +88,7 @@ fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: 
 /// AVX-512 build) and every ball far, each row goes through in one pass
 /// (`cpu/direct512.rs`); this row loop is its portable form.
 #[inline(always)]
-fn gather<const COMPRESS: bool>(
+fn gather<const COMPRESS: bool, const PACK: bool>(
     args: GatherArgs,
     fr: &SensorFrame,
     scratch: &mut Scratch,
@@ -125,8 +126,12 @@ fn gather<const COMPRESS: bool>(
     // gradient); covered ones (Q ≥ C*) only take the deposit (S in f32).
     pts.clear();
     cov.clear();
-    let (nu, nc) = if COMPRESS && cfg!(target_arch = "x86_64") && balls_far(grid, view) {
-        let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum();
+    let one_pass = (COMPRESS || PACK)
+        && cfg!(target_arch = "x86_64")
+        && grid.n[0] <= i32::MAX as usize
+        && balls_far(grid, view);
+    let (nu, nc) = if one_pass {
+        let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum::<usize>() + PACK_SLACK;
         for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c] {
             if v.len() < n {
                 v.resize(n, 0);
@@ -134,7 +139,8 @@ fn gather<const COMPRESS: bool>(
         }
         let [ux, uy, uz, uw] = pts.slots(n);
         let [cx, cy, cz, cc] = cov.slots(n);
-        // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F.
+        // SAFETY: COMPRESS only in gather_avx512, whose CPU has AVX-512F,
+        // PACK only in gather_avx2, whose CPU has AVX2.
         #[cfg(target_arch = "x86_64")]
         let (a, b) = unsafe {
             use super::direct512::{rows_direct, Columns, Frame};
@@ -150,7 +156,11 @@ fn gather<const COMPRESS: bool>(
                 c: [cx, cy, cz, cc],
                 ic: &mut idx_c[..n],
             };
-            rows_direct::<false>(grid, q, lookup, rows, frame, out)
+            if COMPRESS {
+                rows_direct::<false>(grid, q, lookup, rows, frame, out)
+            } else {
+                super::direct256::rows_direct_avx2::<false>(grid, q, lookup, rows, frame, out)
+            }
         };
         #[cfg(not(target_arch = "x86_64"))]
         let (a, b) = unreachable!("COMPRESS only on x86_64");

@@ -14,6 +14,11 @@ pub(super) fn keep(w: f64, gx: f64, gy: f64, gz: f64) -> bool {
 /// Points per block of [`split`].
 pub(super) const SPLIT_BLOCK: usize = 8;
 
+/// Spare slots past a slab's voxel count that the columns of the one-pass
+/// rows carry: on AVX2 (`cpu/direct256.rs`) each block's packed stores
+/// write four slots, however few points they keep.
+pub(super) const PACK_SLACK: usize = 4;
+
 /// Split the candidate points in place: those that weigh ([`keep`]) stay,
 /// in order, at the front of `u`, `g`, `ids` (and `aug`); the others go, in
 /// order, to the covered columns `c` (offsets in `f32` and `C1 = R² − d²`)
