@@ -10,9 +10,9 @@
 
 use std::arch::x86_64::*;
 
-use super::direct512::{Columns, Frame};
+use super::direct512::{enter_row, Columns, Frame};
 use super::split::PACK_SLACK;
-use super::{prefetch, SubLookup, PREFETCH_ROWS};
+use super::SubLookup;
 use crate::field::footprint::Row;
 use crate::field::Grid;
 
@@ -133,7 +133,7 @@ pub(super) unsafe fn rows_direct_avx2<const GRADS: bool>(
         lens.iter().all(|&l| l >= n),
         "columns shorter than the slab"
     );
-    let [nx, ny, nz] = grid.n;
+    let [nx, ny, _] = grid.n;
     assert!(
         nx <= i32::MAX as usize,
         "the i32 lane conversion of x indices"
@@ -154,28 +154,8 @@ pub(super) unsafe fn rows_direct_avx2<const GRADS: bool>(
     let iota = _mm_setr_epi32(0, 1, 2, 3);
     let (mut a, mut b) = (0usize, 0usize);
     for (r, row) in rows.iter().enumerate() {
-        if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
-            // As in gather: a later row and its rows below and above.
-            let c = ahead.base + ahead.i0;
-            for p in [Some(c), c.checked_sub(plane), Some(c + plane)] {
-                if let Some(v) = p.and_then(|p| q.get(p)) {
-                    prefetch(v);
-                }
-            }
-        }
-        assert!(
-            row.i0 <= row.i1
-                && row.i1 < nx
-                && row.j < ny
-                && row.k < nz
-                && row.base == (row.k * ny + row.j) * nx,
-            "a row that is not the grid's"
-        );
+        let [ym, yp, zm, zp] = enter_row(grid, q, rows, r).map(|v| if v { 0xFu8 } else { 0 });
         let first = row.base + row.i0;
-        // Neighbour rows in D (whole rows), and the x-neighbours' lanes in D.
-        let row_in = |inside: bool| if inside { 0xFu8 } else { 0 };
-        let (ym, yp) = (row_in(row.j >= 1), row_in(row.j + 1 < ny));
-        let (zm, zp) = (row_in(row.k >= 1), row_in(row.k + 1 < nz));
         let m = row.i1 + 1 - row.i0;
         let (dy, dz) = (
             _mm256_set1_pd(row.y - fr.p[1]),

@@ -30,6 +30,37 @@ pub(super) struct Columns<'a> {
     pub ic: &'a mut [u32],
 }
 
+/// What each one-pass row does first, on any instruction set: ask for a
+/// later row and its rows below and above (as the gathers do), check that
+/// row `r` is one of the grid's, and say whether its neighbour rows at
+/// `j − 1`, `j + 1`, `k − 1`, `k + 1` lie in `D`.
+///
+/// # Panics
+/// When the row is not the grid's.
+#[inline(always)]
+pub(super) fn enter_row(grid: &Grid, q: &[f32], rows: &[Row], r: usize) -> [bool; 4] {
+    let [nx, ny, nz] = grid.n;
+    let plane = nx * ny;
+    if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
+        let c = ahead.base + ahead.i0;
+        for p in [Some(c), c.checked_sub(plane), Some(c + plane)] {
+            if let Some(v) = p.and_then(|p| q.get(p)) {
+                prefetch(v);
+            }
+        }
+    }
+    let row = &rows[r];
+    assert!(
+        row.i0 <= row.i1
+            && row.i1 < nx
+            && row.j < ny
+            && row.k < nz
+            && row.base == (row.k * ny + row.j) * nx,
+        "a row that is not the grid's"
+    );
+    [row.j >= 1, row.j + 1 < ny, row.k >= 1, row.k + 1 < nz]
+}
+
 /// What the rows share: the apex `p`, the target `C*`, `R²`.
 pub(super) struct Frame {
     pub p: [f64; 3],
@@ -84,7 +115,7 @@ pub(super) unsafe fn rows_direct<const GRADS: bool>(
     ] {
         assert!(len >= n, "columns shorter than the slab");
     }
-    let [nx, ny, nz] = grid.n;
+    let [nx, ny, _] = grid.n;
     let plane = nx * ny;
     let h = grid.h;
     let zero = _mm512_setzero_pd();
@@ -101,28 +132,8 @@ pub(super) unsafe fn rows_direct<const GRADS: bool>(
     let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0);
     let (mut a, mut b) = (0usize, 0usize);
     for (r, row) in rows.iter().enumerate() {
-        if let Some(ahead) = rows.get(r + PREFETCH_ROWS) {
-            // As in gather: a later row and its rows below and above.
-            let c = ahead.base + ahead.i0;
-            for p in [Some(c), c.checked_sub(plane), Some(c + plane)] {
-                if let Some(v) = p.and_then(|p| q.get(p)) {
-                    prefetch(v);
-                }
-            }
-        }
-        assert!(
-            row.i0 <= row.i1
-                && row.i1 < nx
-                && row.j < ny
-                && row.k < nz
-                && row.base == (row.k * ny + row.j) * nx,
-            "a row that is not the grid's"
-        );
+        let [ym, yp, zm, zp] = enter_row(grid, q, rows, r).map(|v| if v { 0xFFu8 } else { 0 });
         let first = row.base + row.i0;
-        // Neighbour rows in D (whole rows), and the x-neighbours' lanes in D.
-        let row_in = |inside: bool| if inside { 0xFFu8 } else { 0 };
-        let (ym, yp) = (row_in(row.j >= 1), row_in(row.j + 1 < ny));
-        let (zm, zp) = (row_in(row.k >= 1), row_in(row.k + 1 < nz));
         let m = row.i1 + 1 - row.i0;
         let (dy, dz) = (
             _mm512_set1_pd(row.y - fr.p[1]),
