@@ -116,21 +116,15 @@ pub(super) unsafe fn rows_direct_avx2<const GRADS: bool>(
     let [iu, su] = ids;
     let [cx, cy, cz, cc] = c;
     let n: usize = rows.iter().map(|r| r.i1 + 1 - r.i0).sum::<usize>() + PACK_SLACK;
-    let mut lens = vec![ux.len(), uy.len(), uz.len(), uw.len()];
-    if GRADS {
-        lens.extend([gx.len(), gy.len(), gz.len()]);
-    }
-    lens.extend([
-        iu.len(),
-        su.len(),
-        cx.len(),
-        cy.len(),
-        cz.len(),
-        cc.len(),
-        ic.len(),
-    ]);
+    let g_len = if GRADS {
+        [gx.len(), gy.len(), gz.len()]
+    } else {
+        [n; 3]
+    };
+    let lens = [ux.len(), uy.len(), uz.len(), uw.len(), iu.len(), su.len()];
+    let c_lens = [cx.len(), cy.len(), cz.len(), cc.len(), ic.len()];
     assert!(
-        lens.iter().all(|&l| l >= n),
+        (lens.iter().chain(&g_len).chain(&c_lens)).all(|&l| l >= n),
         "columns shorter than the slab"
     );
     let [nx, ny, _] = grid.n;
