@@ -9,9 +9,10 @@
 //! out first (one fused loop per row) and runs the gradients and the split
 //! over it in long loops; the split moves whole blocks of eight points when
 //! they all weigh or all do not. On AVX-512 the split runs by compress
-//! stores (`cpu/split.rs`), and away from the faces and balls (the direct
-//! path) each row goes through all three steps in one pass
-//! (`cpu/direct512.rs`); these passes are their portable form.
+//! stores (`cpu/split.rs`); away from every ball each row goes through all
+//! three steps in one pass, on AVX-512 (`cpu/direct512.rs`) and AVX2
+//! (`cpu/direct256.rs`), at the faces of `D` too; these passes are their
+//! portable form.
 
 use super::gather::{balls_far, GatherArgs};
 use super::split::{keep, split, PACK_SLACK};
@@ -237,8 +238,9 @@ fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: 
 /// gradients and the split then run once over the whole slab, reading the
 /// six neighbours of each point at fixed strides: from the field itself
 /// away from the faces of `D` and from every ball, and from [`HpLines`]
-/// elsewhere. With `COMPRESS` (only in an AVX-512 build), the split runs
-/// by compress stores.
+/// elsewhere. With `COMPRESS` (only in an AVX-512 build) the split runs by
+/// compress stores; with `COMPRESS` or `PACK` (only in an AVX2 build), away
+/// from every ball, the one pass replaces all three steps.
 #[inline(always)]
 fn gather<const COMPRESS: bool, const PACK: bool>(
     args: GatherArgs,
@@ -280,8 +282,8 @@ fn gather<const COMPRESS: bool, const PACK: bool>(
     cov.clear();
     // Away from the faces of D and from every ball, the six neighbours are
     // read straight from the field; elsewhere from lines that know both.
-    // On AVX-512, away from every ball, the one pass reads them straight
-    // from the field at the faces too (zero outside D).
+    // On AVX-512 and AVX2, away from every ball, the one pass reads them
+    // straight from the field at the faces too (zero outside D).
     let (nx, ny, nz) = (grid.n[0], grid.n[1], grid.n[2]);
     let balls_far = balls_far(grid, view);
     let one_pass =

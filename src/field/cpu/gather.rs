@@ -1,9 +1,10 @@
 //! The midpoint gather of the CPU backend (`Quadrature::Midpoint`, and the
 //! agents whose gradient terms are not needed by parts): the footprint rows
 //! of one slab into flat arrays, split into uncovered and covered voxels,
-//! and the fused kernel over them (`batch_kernel`). On AVX-512, away from
-//! every ball, each row is laid out and split in one pass by compress
-//! stores (`cpu/direct512.rs`); the row loop here is its portable form.
+//! and the fused kernel over them (`batch_kernel`). On AVX-512 and AVX2,
+//! away from every ball, each row is laid out and split in one pass
+//! (`cpu/direct512.rs` by compress stores, `cpu/direct256.rs` by a
+//! left-pack); the row loop here is its portable form.
 
 use super::split::PACK_SLACK;
 use super::{mark_augmented, prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
@@ -85,8 +86,9 @@ fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: 
 
 /// The midpoint gather of one slab: the split and deposit lists (padded to
 /// whole chunks), into `scratch` and `fp`. With `COMPRESS` (only in an
-/// AVX-512 build) and every ball far, each row goes through in one pass
-/// (`cpu/direct512.rs`); this row loop is its portable form.
+/// AVX-512 build) or `PACK` (only in an AVX2 build) and every ball far,
+/// each row goes through in one pass (`cpu/direct512.rs`,
+/// `cpu/direct256.rs`); `split_rows` is its portable form.
 #[inline(always)]
 fn gather<const COMPRESS: bool, const PACK: bool>(
     args: GatherArgs,
