@@ -28,7 +28,9 @@ struct Grid {
 // fractional offset (p = min + (anchor + 1/2) h + frac), its augmentation
 // balls and the voxel box [b0, b0 + bn) of its sensing ball (for the by-parts
 // local_terms, the box with the ghost layer, voxel v of it being voxel v - 1 of
-// the grid: ghost_box in src/field/gpu/layout.rs).
+// the grid: ghost_box in src/field/gpu/layout.rs), the member whose field it
+// sees (member_base) and the workgroups its box is spread over (local_terms,
+// deposit: those of a dispatch beyond them exit at once).
 // Keep in sync with AgentRec in src/field/gpu/layout.rs.
 struct AgentRec {
     sensor: Sensor,
@@ -37,9 +39,9 @@ struct AgentRec {
     frac: vec3<f32>,
     ball_count: u32,
     b0: vec3<u32>,
-    _pad0: u32,
+    member: u32,
     bn: vec3<u32>,
-    _pad1: u32,
+    wg: u32,
 }
 
 // A closed augmentation ball (eq. 24-26), centre as anchor + frac like AgentRec.
@@ -124,6 +126,22 @@ fn deficit(q: f32) -> f32 {
 // Linear index of voxel g.
 fn voxel_index(g: vec3<u32>) -> u32 {
     return (g.z * grid.n.y + g.y) * grid.n.x + g.x;
+}
+
+// The members of a group (src/field/gpu/group.rs) keep their fields one
+// after another in the same buffers, each of n.x n.y n.z voxels and
+// m.x m.y m.z subdomains; a field alone is member 0. The index of member
+// m's first voxel (the host keeps every index of a group below 2^32).
+fn member_base(m: u32) -> u32 {
+    return m * (grid.n.x * grid.n.y * grid.n.z);
+}
+
+// A listed subdomain J of a group: subdomain J mod (m.x m.y m.z) of member
+// J / (m.x m.y m.z), as (member, subdomain).
+fn split_subdomain(J: u32) -> vec2<u32> {
+    let per = grid.m.x * grid.m.y * grid.m.z;
+    let mm = J / per;
+    return vec2<u32>(mm, J - mm * per);
 }
 
 // Offset of the centre of voxel g from the point min + (anchor + 1/2) h + frac.

@@ -4,7 +4,9 @@
 // Race-free without atomics: a voxel is written only by the invocation of the
 // lowest-numbered agent whose box contains it (its owner), which adds the
 // contributions of every agent covering it in agent order, as the CPU does.
-// Dispatch (wg_per_agent, n_agents, 1).
+// The agents of one member (its field: member_base) are consecutive, and only
+// they meet in a voxel. Dispatch (wg_per_item, n_agents, 1): agent a takes its
+// first agents[a].wg workgroups.
 
 @group(0) @binding(0) var<uniform> params: ItemParams;
 @group(0) @binding(1) var<storage, read> agents: array<AgentRec>;
@@ -12,16 +14,27 @@
 @compute @workgroup_size(256)
 fn deposit(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let a = wid.y;
-    let b0 = agents[a].b0;
-    let bn = agents[a].bn;
+    let me = agents[a];
+    if (wid.x >= me.wg) {
+        return;
+    }
+    let b0 = me.b0;
+    let bn = me.bn;
     let nb = bn.x * bn.y * bn.z;
-    let stride = params.wg_per_item * WG;
+    let stride = me.wg * WG;
+    let base = member_base(me.member);
     var walk = box_walk(bn, wid.x * WG + lid, stride);
     for (var v = wid.x * WG + lid; v < nb; v += stride) {
         let g = b0 + walk.at;
         box_walk_next(&walk);
+        // Owner: no earlier agent of the member has g in its box.
         var owner = true;
-        for (var b = 0u; b < a; b++) {
+        var b = a;
+        while (b > 0u) {
+            b -= 1u;
+            if (agents[b].member != me.member) {
+                break;
+            }
             if (in_box(agents[b].b0, agents[b].bn, g)) {
                 owner = false;
                 break;
@@ -30,11 +43,14 @@ fn deposit(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_inde
         if (!owner) {
             continue;
         }
-        let idx = voxel_index(g);
+        let idx = base + voxel_index(g);
         var q = q_load(idx);
         var changed = false;
         for (var b = a; b < params.n_items; b++) {
             let o = agents[b];
+            if (o.member != me.member) {
+                break;
+            }
             if (!in_box(o.b0, o.bn, g)) {
                 continue;
             }

@@ -15,7 +15,7 @@ var<workgroup> red_e: array<f32, WG>;
 var<workgroup> red_q: array<f32, WG>;
 var<workgroup> red_n: array<u32, WG>;
 
-// The subdomain of list entry t.
+// The subdomain of list entry t (of a group: split_subdomain).
 fn subdomain_of(t: u32) -> u32 {
     if (params.use_list != 0u) {
         return list[t];
@@ -26,8 +26,10 @@ fn subdomain_of(t: u32) -> u32 {
 // Subdomain j's sums by one invocation (params.serial): each x-row summed,
 // the rows of a plane, then the planes, which bounds the f32 rounding by
 // about 3 side additions instead of side^3.
-fn error_serial(j: u32) -> SubStat {
-    let o = sub_origin(j);
+fn error_serial(J: u32) -> SubStat {
+    let mj = split_subdomain(J);
+    let o = sub_origin(mj.y);
+    let mb = member_base(mj.x);
     let s = grid.side;
     var e = 0.0;
     var uq = 0.0;
@@ -36,7 +38,7 @@ fn error_serial(j: u32) -> SubStat {
         var pe = 0.0;
         var pq = 0.0;
         for (var y = 0u; y < s; y++) {
-            let base = voxel_index(o + vec3<u32>(0u, y, z));
+            let base = mb + voxel_index(o + vec3<u32>(0u, y, z));
             var re = 0.0;
             var rq = 0.0;
             for (var x = 0u; x < s; x++) {
@@ -71,11 +73,13 @@ fn error_full(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
     var uq = 0.0;
     var un = 0u;
     if (live) {
-        let o = sub_origin(subdomain_of(t));
+        let mj = split_subdomain(subdomain_of(t));
+        let o = sub_origin(mj.y);
+        let mb = member_base(mj.x);
         let nv = grid.side * grid.side * grid.side;
         var walk = box_walk(sub_extent(), lid, WG);
         for (var v = lid; v < nv; v += WG) {
-            let q = q_load(voxel_index(o + walk.at));
+            let q = q_load(mb + voxel_index(o + walk.at));
             box_walk_next(&walk);
             if (is_under(q)) {
                 e += penalty(deficit(q));

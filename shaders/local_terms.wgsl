@@ -14,7 +14,10 @@
 //   g = grad h' by central differences of h' (zero outside D and in the balls):
 //     grad_p = sum S g,  d_theta = sum S w_Theta . (r x g),  d_psi = sum S z . (r x g).
 // All times h^3 on the host.
-// Dispatch (wg_per_agent, n_agents, 1). Each workgroup reduces its share to one
+// Dispatch (wg_per_item, n_agents, 1): agent a takes its first agents[a].wg
+// workgroups (the others exit), so its partials do not depend on the other
+// agents of the dispatch (a group's members: src/field/gpu/group.rs). Each
+// workgroup reduces its share to one
 // partial (two vec4) in f32, in the packed order of LocalIntegrals::from_array
 // (src/model/coverage.rs; keep in sync): (grad_p.xyz, d_theta), (d_psi, a0,
 // h1_s, 0). The host sums the partials of an agent in f64.
@@ -32,11 +35,11 @@ const QUADRATURE_BY_PARTS: u32 = 1u;
 var<workgroup> red_a: array<vec4<f32>, WG>;
 var<workgroup> red_b: array<vec4<f32>, WG>;
 
-// w = C* - Q'_u at the signed voxel u for the agent's balls
-// [ball_start, ball_start + ball_count), or -1 (no weight: h' = h'' = 0) outside
-// the grid, inside a ball (eq. 24-26) or where Q >= C* (`deficit` in
-// src/field/reference.rs).
-fn weight_at(ball_start: u32, ball_count: u32, u: vec3<i32>) -> f32 {
+// w = C* - Q'_u at the signed voxel u of the field at `base` (member_base)
+// for the agent's balls [ball_start, ball_start + ball_count), or -1 (no
+// weight: h' = h'' = 0) outside the grid, inside a ball (eq. 24-26) or where
+// Q >= C* (`deficit` in src/field/reference.rs).
+fn weight_at(base: u32, ball_start: u32, ball_count: u32, u: vec3<i32>) -> f32 {
     if (!in_grid_i(u)) {
         return -1.0;
     }
@@ -46,7 +49,7 @@ fn weight_at(ball_start: u32, ball_count: u32, u: vec3<i32>) -> f32 {
             return -1.0;
         }
     }
-    let q = q_load(voxel_index(g));
+    let q = q_load(base + voxel_index(g));
     if (!is_under(q)) {
         return -1.0;
     }
@@ -78,19 +81,19 @@ fn by_parts_terms(s: f32, g: vec3<f32>, r: vec3<f32>, pitch: vec3<f32>) -> ByPar
 }
 
 // h' at the six neighbours of u and their central difference (eq. 15-21 by parts).
-fn grad_h_prime(ball_start: u32, ball_count: u32, u: vec3<i32>) -> vec3<f32> {
+fn grad_h_prime(base: u32, ball_start: u32, ball_count: u32, u: vec3<i32>) -> vec3<f32> {
     let ex = vec3<i32>(1, 0, 0);
     let ey = vec3<i32>(0, 1, 0);
     let ez = vec3<i32>(0, 0, 1);
     let minus = vec3<f32>(
-        penalty_prime(weight_at(ball_start, ball_count, u - ex)),
-        penalty_prime(weight_at(ball_start, ball_count, u - ey)),
-        penalty_prime(weight_at(ball_start, ball_count, u - ez)),
+        penalty_prime(weight_at(base, ball_start, ball_count, u - ex)),
+        penalty_prime(weight_at(base, ball_start, ball_count, u - ey)),
+        penalty_prime(weight_at(base, ball_start, ball_count, u - ez)),
     );
     let plus = vec3<f32>(
-        penalty_prime(weight_at(ball_start, ball_count, u + ex)),
-        penalty_prime(weight_at(ball_start, ball_count, u + ey)),
-        penalty_prime(weight_at(ball_start, ball_count, u + ez)),
+        penalty_prime(weight_at(base, ball_start, ball_count, u + ex)),
+        penalty_prime(weight_at(base, ball_start, ball_count, u + ey)),
+        penalty_prime(weight_at(base, ball_start, ball_count, u + ez)),
     );
     return central_gradient(minus, plus, grid.h);
 }
@@ -99,9 +102,15 @@ fn grad_h_prime(ball_start: u32, ball_count: u32, u: vec3<i32>) -> vec3<f32> {
 fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let a = wid.y;
     let ag = agents[a];
+    // Uniform in the workgroup: a workgroup beyond the agent's spread exits
+    // before any barrier.
+    if (wid.x >= ag.wg) {
+        return;
+    }
+    let base = member_base(ag.member);
     let sensor = ag.sensor;
     let nb = ag.bn.x * ag.bn.y * ag.bn.z;
-    let stride = params.wg_per_item * WG;
+    let stride = ag.wg * WG;
     var acc_a = vec4<f32>(0.0);
     var acc_b = vec4<f32>(0.0);
     if (params.quadrature == QUADRATURE_BY_PARTS) {
@@ -118,8 +127,8 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
                 continue;
             }
             // a0 and h1_s over the voxels of D only (w = -1 at ghost voxels).
-            let w = weight_at(ag.ball_start, ag.ball_count, u);
-            let g = grad_h_prime(ag.ball_start, ag.ball_count, u);
+            let w = weight_at(base, ag.ball_start, ag.ball_count, u);
+            let g = grad_h_prime(base, ag.ball_start, ag.ball_count, u);
             let t = by_parts_terms(s, g, o.r, pitch);
             acc_a += vec4<f32>(t.grad_p, t.d_theta);
             acc_b += vec4<f32>(t.d_psi, penalty_second(w) * s * s, penalty_prime(w) * s, 0.0);
@@ -147,7 +156,7 @@ fn local_terms(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
             if (covered) {
                 continue;
             }
-            let q = q_load(voxel_index(g));
+            let q = q_load(base + voxel_index(g));
             if (!is_under(q)) {
                 continue;
             }

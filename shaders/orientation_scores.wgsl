@@ -6,7 +6,8 @@
 
 // Keep in sync with OrientParams in src/field/gpu/layout.rs.
 struct OrientParams {
-    // The sensor at p (its axes are replaced by each candidate's).
+    // The sensor at p (its axes are replaced by each candidate's) and the
+    // member whose field it sees.
     agent: AgentRec,
     n_cand: u32,
     wg_per_cand: u32,
@@ -37,6 +38,7 @@ fn orientation_scores(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invo
         let ag = params.agent;
         var sensor = ag.sensor;
         sensor.axis = cands[c].axis;
+        let base = member_base(ag.member);
         let nb = ag.bn.x * ag.bn.y * ag.bn.z;
         let stride = params.wg_per_cand * WG;
         var walk = box_walk(ag.bn, wid.x * WG + lid, stride);
@@ -57,7 +59,7 @@ fn orientation_scores(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invo
             if (covered) {
                 continue;
             }
-            let q = q_load(voxel_index(g));
+            let q = q_load(base + voxel_index(g));
             if (is_under(q)) {
                 acc += penalty_prime(deficit(q)) * s;
             }

@@ -15,7 +15,7 @@
 var<workgroup> red_q: array<f32, WG>;
 var<workgroup> red_n: array<u32, WG>;
 
-// The subdomain of list entry t.
+// The subdomain of list entry t (of a group: split_subdomain).
 fn subdomain_of(t: u32) -> u32 {
     if (params.use_list != 0u) {
         return list[t];
@@ -35,8 +35,10 @@ fn in_any_ball(g: vec3<u32>) -> bool {
 
 // Subdomain j's sums by one invocation (params.serial): each x-row summed,
 // the rows of a plane, then the planes (as error_serial in error_full.wgsl).
-fn sums_serial(j: u32) -> SubStat {
-    let o = sub_origin(j);
+fn sums_serial(J: u32) -> SubStat {
+    let mj = split_subdomain(J);
+    let o = sub_origin(mj.y);
+    let mb = member_base(mj.x);
     let s = grid.side;
     var uq = 0.0;
     var un = 0u;
@@ -49,7 +51,7 @@ fn sums_serial(j: u32) -> SubStat {
                 if (in_any_ball(g)) {
                     continue;
                 }
-                let q = q_load(voxel_index(g));
+                let q = q_load(mb + voxel_index(g));
                 if (is_under(q)) {
                     rq += q;
                     un += 1u;
@@ -76,7 +78,9 @@ fn subdomain_sums(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
     var uq = 0.0;
     var un = 0u;
     if (live) {
-        let o = sub_origin(subdomain_of(t));
+        let mj = split_subdomain(subdomain_of(t));
+        let o = sub_origin(mj.y);
+        let mb = member_base(mj.x);
         let nv = grid.side * grid.side * grid.side;
         var walk = box_walk(sub_extent(), lid, WG);
         for (var v = lid; v < nv; v += WG) {
@@ -85,7 +89,7 @@ fn subdomain_sums(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
             if (in_any_ball(g)) {
                 continue;
             }
-            let q = q_load(voxel_index(g));
+            let q = q_load(mb + voxel_index(g));
             if (is_under(q)) {
                 uq += q;
                 un += 1u;

@@ -11,6 +11,7 @@ mod trust_util;
 use covsim::field::gpu::batch::serve;
 use covsim::field::gpu::{test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions};
 use covsim::field::CoverageField;
+use covsim::model::quadrature::Quadrature;
 use covsim::model::sensing::Sensor;
 use covsim::scene::Scene;
 use covsim::sim::simulation::Simulation;
@@ -152,6 +153,79 @@ fn batched_members_equal_their_solo_gpu_runs() {
     );
 }
 
+/// Members that differ in what one dispatch shares: another quadrature,
+/// another time step (a `local_terms` and a `deposit` dispatch each per
+/// kind) and another grid (a group of its own, in the same submission).
+fn mixed() -> Vec<Scene> {
+    let mut m = members();
+    m[1].quadrature = Quadrature::Midpoint;
+    m[2].time.dt = 0.05;
+    m[3].domain.max[0] += 10.0;
+    m
+}
+
+/// Run `scenes` batched on one context.
+fn batched(scenes: &[Scene], sel: &AdapterSelector) -> (Vec<End>, u64, f64) {
+    let ctx = GpuContext::new(sel).unwrap();
+    let fields = scenes
+        .iter()
+        .map(|s| {
+            GpuField::on(
+                ctx.clone(),
+                s.domain.grid(),
+                s.target,
+                s.subdomain_side(),
+                None,
+                &GpuOptions::default(),
+            )
+            .unwrap()
+        })
+        .collect();
+    let (proxies, server) = serve(ctx.clone(), fields).unwrap();
+    let ends: Vec<End> = std::thread::scope(|scope| {
+        let handles: Vec<_> = proxies
+            .into_iter()
+            .zip(scenes.to_vec())
+            .map(|(p, s)| scope.spawn(move || run(s, Box::new(p))))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let stats = server.join().unwrap();
+    (ends, stats.rounds, stats.mean_batch())
+}
+
+#[test]
+fn mixed_members_equal_their_solo_gpu_runs() {
+    let Some(sel) = test_adapter_or_skip() else {
+        return;
+    };
+    let scenes = mixed();
+    let alone: Vec<End> = scenes.iter().map(|s| solo(s, &sel)).collect();
+    let (together, rounds, mean) = batched(&scenes, &sel);
+    eprintln!("mixed batch: {rounds} rounds, {mean:.2} queries each");
+    for (k, (a, b)) in alone.iter().zip(&together).enumerate() {
+        assert_eq!(a.modes, b.modes, "member {k}: modes differ");
+        assert_eq!(a.agents, b.agents, "member {k}: agents differ");
+        assert!(a.field == b.field, "member {k}: field differs");
+    }
+    // The kinds did make a difference: the midpoint member and the one with
+    // the shorter step end elsewhere than the first.
+    let first = solo(&members()[1], &sel);
+    assert_ne!(
+        first.agents, alone[1].agents,
+        "the quadrature changed nothing"
+    );
+    let second = solo(&members()[2], &sel);
+    assert_ne!(
+        second.agents, alone[2].agents,
+        "the time step changed nothing"
+    );
+    assert!(
+        mean > 3.5,
+        "the four members did not share rounds: {mean:.2}"
+    );
+}
+
 /// A member records its deposits on its own thread: a deposit the field
 /// refuses fails at once, and leaves the field and the batch usable.
 #[test]
@@ -193,5 +267,8 @@ fn a_refused_batched_deposit_fails_at_once() {
     assert!(p.local_terms(&[]).unwrap().error < e0);
     drop(p);
     let stats = server.join().unwrap();
-    assert_eq!(stats.rounds, 2, "two batched queries, one round each");
+    assert_eq!(
+        stats.rounds, 3,
+        "the full re-sum and two queries, one round each"
+    );
 }

@@ -21,15 +21,15 @@ impl CoverageField for GpuField {
     }
 
     fn grid(&self) -> &Grid {
-        &self.grid
+        &self.host.grid
     }
 
     fn quadrature(&self) -> Quadrature {
-        self.quadrature
+        self.host.quadrature
     }
 
     fn set_quadrature(&mut self, q: Quadrature) {
-        self.quadrature = q;
+        self.host.quadrature = q;
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {

@@ -1,41 +1,45 @@
 //! Many simulations on one GPU with one submission per round: each
 //! simulation runs on its own thread against a [`BatchedField`], a
-//! [`CoverageField`] that owns its [`GpuField`] (all on one [`GpuContext`])
-//! and encodes its own queries — the deposits recorded since, the local
-//! terms, subdomain sums or orientation scores — into a [`Recording`] of its
-//! own, on its own thread. It hands the [`Finished`] recording to one server
-//! thread, which waits until every live member has handed one, submits them
-//! all in one `queue.submit`, maps every read-back buffer, waits for the
-//! device once and hands each member its [`Mapped`] read-back. The member
-//! reads its bytes and collects its answer.
+//! [`CoverageField`] that keeps its field's host half ([`FieldHost`]: the
+//! per-subdomain sums, the records of each query) on its own thread and
+//! hands the server an [`Ask`] per query: the deposit it recorded since,
+//! and the local terms, subdomain sums, orientation scores, a full re-sum or
+//! the field. The fields live in the server's [`GpuGroup`]s (one per grid,
+//! target and spread, each its members' fields in one set of buffers). The
+//! server waits until every live member has asked, encodes the round with
+//! one dispatch per kernel for all the members of a group (plus one per
+//! member for sums and scores), submits it once, reads it back once, and
+//! hands each member its bytes.
 //!
-//! So the wgpu work of a round (uploads, encoding, read-backs) is spread over
-//! the members' threads, and the server does a few operations per member.
-//! Each field answers exactly what it answers alone (a recording gives every
-//! field the same dispatches as a solo query; `tests/gpu_context.rs`), so a
-//! simulation's result does not depend on how many others share the GPU, nor
-//! on the order in which their recordings arrive.
-//!
-//! Deposits only record on the host, and quadrature changes, full re-sums and
-//! field read-backs are rare: a member does them on its own field without the
-//! server (the last two with a submission of their own).
+//! So a round costs a few wgpu calls and one command buffer whatever the
+//! number of members, and the host work per member (its records and
+//! answers) is done on the members' threads. Each member answers exactly
+//! what its field answers alone (the same records, spreads and partials;
+//! `tests/gpu_batch.rs`), so a simulation's result does not depend on how
+//! many others share the GPU, nor on the order in which they ask.
 
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use super::context::{Finished, GpuContext, Mapped, Readback, Recording};
+use super::context::GpuContext;
 use super::field::GpuField;
+use super::group::{Ask, GpuGroup, Query, Reply};
+use super::host::{DepositAsk, FieldHost};
+use super::layout::{BallRec, GridUniform};
+use super::passes::WorkgroupSpread;
+use super::store::FieldStore;
+use super::GpuOptions;
 use crate::error::Error;
-use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
+use crate::field::{AgentView, Backend, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 
 /// What a member hands the server.
 enum Request {
-    /// A finished recording, to go into the next round.
-    Submit(Finished),
+    /// A query, to go into the next round.
+    Ask(Box<Ask>),
     /// The simulation is done with its field.
     Leave,
 }
@@ -44,7 +48,7 @@ enum Request {
 struct Message {
     member: usize,
     request: Request,
-    reply: Sender<Mapped>,
+    reply: Sender<Result<Reply, Error>>,
 }
 
 /// What the server did, for benchmarks.
@@ -54,17 +58,17 @@ pub struct BatchStats {
     pub rounds: u64,
     /// Batched queries answered (local terms, sums, scores).
     pub queries: u64,
-    /// CPU time of the server thread, ns: taking the members' finished
-    /// recordings and answering them, but not the submissions (one
-    /// `queue.submit`, the mapping of every read-back buffer and the wait).
+    /// CPU time of the server thread, ns: taking the members' asks,
+    /// encoding the round and answering them, but not the submission (one
+    /// `queue.submit`, the mapping of the read-back buffer and the wait).
     /// One thread does it for every member, so it bounds a batch's rate
     /// whatever the GPU. It is the thread's CPU time over its life less that
     /// spent in submissions, so waiting for members does not count. 0 where
     /// the thread clock is unavailable (off Unix).
     pub host_nanos: u64,
     /// CPU time of the server thread in the submissions, ns: wgpu's
-    /// `queue.submit` of every member's command buffer, the mapping of their
-    /// read-back buffers and the wait (in which a software adapter may run
+    /// `queue.submit` of the round's command buffer, the mapping of its
+    /// read-back buffer and the wait (in which a software adapter may run
     /// kernels on this thread). 0 off Unix.
     pub submit_nanos: u64,
 }
@@ -76,15 +80,18 @@ impl BatchStats {
     }
 }
 
-/// The field a simulation of a batch sees: a [`CoverageField`] that owns its
-/// [`GpuField`] and hands its queries' recordings to the batch's server.
+/// The field a simulation of a batch sees: a [`CoverageField`] that keeps
+/// its field's host half and asks the batch's server for every GPU query.
 /// `Send`, so each simulation can run on its own thread.
 pub struct BatchedField {
     member: usize,
-    field: GpuField,
+    host: FieldHost,
+    info: BackendInfo,
+    /// The deposit recorded since the last query.
+    pending: Option<DepositAsk>,
     tx: Sender<Message>,
-    reply_tx: Sender<Mapped>,
-    reply_rx: Receiver<Mapped>,
+    reply_tx: Sender<Result<Reply, Error>>,
+    reply_rx: Receiver<Result<Reply, Error>>,
 }
 
 /// The server thread of a batch; [`BatchServer::join`] waits for it after
@@ -103,8 +110,17 @@ impl BatchServer {
     }
 }
 
+/// What members must share to be in one group.
+fn group_key(host: &FieldHost) -> (GridUniform, WorkgroupSpread) {
+    (
+        GridUniform::new(&host.grid, host.target, host.subs.side),
+        host.spread,
+    )
+}
+
 /// Serve `fields` (all on `ctx`) to one simulation each: returns the fields
-/// the simulations use, in the same order, and the server.
+/// the simulations use, in the same order, and the server. Each field's `Q`
+/// and sums move into the server's groups (on the GPU: a copy).
 ///
 /// A round waits for every live member, so each returned field must be
 /// driven on its own thread (or dropped): a field parked on a thread that is
@@ -118,16 +134,69 @@ pub fn serve(
             "every field of a batch must be on the batch's context".into(),
         ));
     }
-    let n = fields.len();
+    let label = ctx.adapter().label();
+    let mut parts = Vec::with_capacity(fields.len());
+    for f in fields {
+        let (_, store, host) = f.into_parts()?;
+        parts.push((store, host));
+    }
+    // Members of one key, in order, in groups as large as the adapter holds.
+    let mut keys: Vec<(GridUniform, WorkgroupSpread)> = Vec::new();
+    let mut key_of = Vec::with_capacity(parts.len());
+    for (_, host) in &parts {
+        let k = group_key(host);
+        let i = keys.iter().position(|x| *x == k).unwrap_or_else(|| {
+            keys.push(k);
+            keys.len() - 1
+        });
+        key_of.push(i);
+    }
+    let mut groups: Vec<GpuGroup> = Vec::new();
+    let mut slot_of = vec![(0usize, 0usize); parts.len()];
+    for key in 0..keys.len() {
+        let members: Vec<usize> = (0..parts.len()).filter(|&i| key_of[i] == key).collect();
+        let host = &parts[members[0]].1;
+        let cap = FieldStore::capacity(&ctx, &host.grid, &GpuOptions::default()).max(1);
+        for run in members.chunks(cap) {
+            let h = &parts[run[0]].1;
+            let store = FieldStore::new(
+                &ctx,
+                &h.grid,
+                h.target,
+                h.subs.side,
+                run.len(),
+                &GpuOptions::default(),
+            )?;
+            let mut enc = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("covsim batch fields"),
+                });
+            for (slot, &i) in run.iter().enumerate() {
+                store.copy_in(&mut enc, &parts[i].0, slot);
+                slot_of[i] = (groups.len(), slot);
+            }
+            ctx.queue.submit([enc.finish()]);
+            groups.push(GpuGroup::new(&ctx, store, h.subs.len(), h.serial_sums(0)));
+        }
+    }
+    ctx.wait()?;
+    ctx.check()?;
+    let n = parts.len();
     let (tx, rx) = channel::<Message>();
-    let proxies = fields
+    let proxies = parts
         .into_iter()
         .enumerate()
-        .map(|(member, field)| {
+        .map(|(member, (_, host))| {
             let (reply_tx, reply_rx) = channel();
             BatchedField {
                 member,
-                field,
+                host,
+                info: BackendInfo {
+                    backend: Backend::Gpu,
+                    adapter: label.clone(),
+                },
+                pending: None,
                 tx: tx.clone(),
                 reply_tx,
                 reply_rx,
@@ -137,23 +206,35 @@ pub fn serve(
     drop(tx);
     let handle = std::thread::Builder::new()
         .name("covsim-gpu-batch".into())
-        .spawn(move || Server::new(ctx, n).run(rx))
+        .spawn(move || Server::new(ctx, groups, slot_of, n).run(rx))
         .map_err(|e| Error::Gpu(format!("starting the GPU batch server: {e}")))?;
     Ok((proxies, BatchServer { handle }))
 }
 
+type Waiting = (usize, Box<Ask>, Sender<Result<Reply, Error>>);
+
 struct Server {
     ctx: Arc<GpuContext>,
+    groups: Vec<GpuGroup>,
+    /// Per member: its group and its slot there.
+    slot_of: Vec<(usize, usize)>,
     live: Vec<bool>,
-    /// Finished recordings waiting for the round, and where to answer.
-    waiting: Vec<(Finished, Sender<Mapped>)>,
+    /// Asks waiting for the round, and where to answer.
+    waiting: Vec<Waiting>,
     stats: BatchStats,
 }
 
 impl Server {
-    fn new(ctx: Arc<GpuContext>, members: usize) -> Server {
+    fn new(
+        ctx: Arc<GpuContext>,
+        groups: Vec<GpuGroup>,
+        slot_of: Vec<(usize, usize)>,
+        members: usize,
+    ) -> Server {
         Server {
             ctx,
+            groups,
+            slot_of,
             live: vec![true; members],
             waiting: Vec::new(),
             stats: BatchStats::default(),
@@ -169,7 +250,7 @@ impl Server {
         // Ends when every proxy (and so every sender) is gone.
         while let Ok(m) = rx.recv() {
             match m.request {
-                Request::Submit(f) => self.waiting.push((f, m.reply)),
+                Request::Ask(a) => self.waiting.push((m.member, a, m.reply)),
                 Request::Leave => self.live[m.member] = false,
             }
             if !self.waiting.is_empty() && self.waiting.len() >= self.live_count() {
@@ -184,19 +265,64 @@ impl Server {
         self.stats
     }
 
-    /// Submit every waiting recording at once and hand back the read-backs.
+    /// Encode every waiting ask into one recording, submit it, and hand
+    /// each member its reply.
     fn round(&mut self) {
-        let (list, replies): (Vec<Finished>, Vec<Sender<Mapped>>) =
-            std::mem::take(&mut self.waiting).into_iter().unzip();
+        let waiting = std::mem::take(&mut self.waiting);
         self.stats.rounds += 1;
-        self.stats.queries += list.len() as u64;
-        let t0 = thread_cpu_ns();
-        let mapped = self.ctx.submit_all(list);
-        self.stats.submit_nanos += thread_cpu_ns().saturating_sub(t0);
-        for (m, reply) in mapped.into_iter().zip(replies) {
-            // A member that is gone: its read-back buffer is freed with the reply.
-            let _ = reply.send(m);
+        self.stats.queries += waiting.len() as u64;
+        match self.encode_submit(&waiting) {
+            Ok(replies) => {
+                for ((_, _, tx), r) in waiting.into_iter().zip(replies) {
+                    // A member that is gone does not read its reply.
+                    let _ = tx.send(Ok(r));
+                }
+            }
+            Err(e) => {
+                // Every member of the round gets the error.
+                let msg = match &e {
+                    Error::Gpu(m) => m.clone(),
+                    other => other.to_string(),
+                };
+                for (_, _, tx) in waiting {
+                    let _ = tx.send(Err(Error::Gpu(msg.clone())));
+                }
+            }
         }
+    }
+
+    fn encode_submit(&mut self, waiting: &[Waiting]) -> Result<Vec<Reply>, Error> {
+        self.ctx.check()?;
+        let mut rec = self.ctx.recording();
+        let mut encoded = Vec::with_capacity(self.groups.len());
+        for (g, group) in self.groups.iter_mut().enumerate() {
+            let asks: Vec<(usize, usize, &Ask)> = waiting
+                .iter()
+                .enumerate()
+                .filter(|(_, (m, _, _))| self.slot_of[*m].0 == g)
+                .map(|(k, (m, a, _))| (k, self.slot_of[*m].1, &**a))
+                .collect();
+            if asks.is_empty() {
+                continue;
+            }
+            let list: Vec<(usize, &Ask)> = asks.iter().map(|&(_, s, a)| (s, a)).collect();
+            let e = group.encode(&self.ctx, &mut rec, &list)?;
+            encoded.push((asks.iter().map(|a| a.0).collect::<Vec<_>>(), e));
+        }
+        let finished = rec.finish()?;
+        let t0 = thread_cpu_ns();
+        let mapped = self.ctx.submit_all(vec![finished]).pop();
+        self.stats.submit_nanos += thread_cpu_ns().saturating_sub(t0);
+        let out = mapped
+            .ok_or_else(|| Error::Gpu("nothing was submitted".into()))?
+            .read()?;
+        let mut replies: Vec<Reply> = (0..waiting.len()).map(|_| Reply::default()).collect();
+        for (ks, e) in encoded {
+            for (k, r) in ks.into_iter().zip(GpuGroup::collect(&out, e)) {
+                replies[k] = r;
+            }
+        }
+        Ok(replies)
     }
 }
 
@@ -218,76 +344,90 @@ pub fn thread_cpu_ns() -> u64 {
 }
 
 impl BatchedField {
-    /// Encode a query into a recording of this field's own, hand it to the
-    /// server for the round, and collect the answer from its read-back; the
-    /// field leaves the recording whether this succeeds or not.
-    fn batched<T, K>(
-        &mut self,
-        encode: impl FnOnce(&mut GpuField, &mut Recording) -> Result<K, Error>,
-        collect: impl FnOnce(&mut GpuField, &Readback, K) -> Result<T, Error>,
-    ) -> Result<T, Error> {
-        let mut rec = self.field.context().recording();
-        let r = encode(&mut self.field, &mut rec).and_then(|k| {
-            let out = self.submit(rec.finish()?)?;
-            collect(&mut self.field, &out, k)
-        });
-        if r.is_err() {
-            self.field.leave();
-        }
-        r
-    }
-
-    /// Hand `f` to the server and wait for its read-back.
-    fn submit(&self, f: Finished) -> Result<Readback, Error> {
+    /// Ask the server `query` (with the deposit recorded since) and wait
+    /// for the reply; the re-sum of the deposit's subdomains is applied.
+    fn ask(&mut self, query: Query) -> Result<Reply, Error> {
         let stopped = || Error::Gpu("the GPU batch server has stopped".into());
+        let deposit = self.pending.take();
+        let full = matches!(query, Query::FullError);
+        let touched = deposit.as_ref().map(|d| d.touched.clone());
         self.tx
             .send(Message {
                 member: self.member,
-                request: Request::Submit(f),
+                request: Request::Ask(Box::new(Ask { deposit, query })),
                 reply: self.reply_tx.clone(),
             })
             .map_err(|_| stopped())?;
-        self.reply_rx.recv().map_err(|_| stopped())?.read()
+        let r = self.reply_rx.recv().map_err(|_| stopped())??;
+        if full {
+            self.host.set_all(&r.resum);
+        } else if let Some(t) = touched {
+            self.host.apply_stats(&t, &r.resum);
+        }
+        Ok(r)
     }
 }
 
 impl CoverageField for BatchedField {
     fn info(&self) -> BackendInfo {
-        self.field.info()
+        self.info.clone()
     }
 
     fn grid(&self) -> &Grid {
-        self.field.grid()
+        &self.host.grid
     }
 
     fn quadrature(&self) -> Quadrature {
-        self.field.quadrature()
+        self.host.quadrature
     }
 
     fn set_quadrature(&mut self, q: Quadrature) {
-        self.field.set_quadrature(q);
+        self.host.quadrature = q;
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
-        self.batched(
-            |f, rec| f.encode_local_terms(rec, views),
-            |f, out, t| f.collect_local_terms(out, t),
-        )
+        let ask = self.host.local_terms_ask(views)?;
+        let wg = ask.as_ref().map_or(1, |a| a.wg);
+        let r = self.ask(Query::LocalTerms(ask))?;
+        let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
+        Ok(self.host.local_terms_of(&part, views.len(), wg))
     }
 
     fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
-        self.field.deposit(sensors, dt)
+        // Checked before an earlier deposit goes: a refused one leaves the
+        // field as it was.
+        let ask = self.host.deposit_ask(sensors, dt)?;
+        if self.pending.is_some() {
+            self.ask(Query::Flush)?;
+        }
+        self.pending = ask;
+        Ok(())
     }
 
     fn recompute_error(&mut self) -> Result<f64, Error> {
-        self.field.recompute_error()
+        self.ask(Query::FullError)?;
+        Ok(self.host.error())
     }
 
     fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error> {
-        self.batched(
-            |f, rec| f.encode_subdomain_sums(rec, balls),
-            |f, out, t| f.collect_subdomain_sums(out, t),
-        )
+        let list = self.host.subdomains_of_balls(balls);
+        let recs: Vec<BallRec> = balls
+            .iter()
+            .map(|b| BallRec::new(&self.host.grid, b))
+            .collect();
+        let (params, dims) = self.host.list_params(list.len(), true, recs.len());
+        let r = self.ask(Query::SubdomainSums {
+            list: list.clone(),
+            balls: if recs.is_empty() {
+                vec![BallRec::default()]
+            } else {
+                recs
+            },
+            params,
+            dims,
+        })?;
+        let stats: Vec<_> = bytemuck::pod_collect_to_vec(&r.data);
+        Ok(self.host.subdomain_sums_of(&list, &stats))
     }
 
     fn orientation_scores(
@@ -296,14 +436,16 @@ impl CoverageField for BatchedField {
         balls: &[Ball],
         candidates: &[(f64, f64)],
     ) -> Result<Vec<f64>, Error> {
-        self.batched(
-            |f, rec| f.encode_orientation_scores(rec, sensor, balls, candidates),
-            |f, out, t| f.collect_orientation_scores(out, t),
-        )
+        let ask = self.host.orient_ask(sensor, balls, candidates)?;
+        let wg = self.host.orient_wg(sensor, balls.len());
+        let r = self.ask(Query::OrientationScores(ask))?;
+        let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
+        Ok(self.host.orientation_scores_of(&part, candidates.len(), wg))
     }
 
     fn read_field(&mut self) -> Result<Vec<f32>, Error> {
-        self.field.read_field()
+        let r = self.ask(Query::ReadField)?;
+        Ok(bytemuck::pod_collect_to_vec(&r.data))
     }
 }
 

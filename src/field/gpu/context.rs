@@ -374,8 +374,8 @@ pub struct Recording {
     /// host time to encode and finish on lavapipe against ~0.7 µs in one
     /// pass, and a batch makes three dispatches per member per round.
     pass: Option<wgpu::ComputePass<'static>>,
-    /// Buffers and byte counts to copy back, in request order.
-    reads: Vec<(wgpu::Buffer, u64)>,
+    /// Buffers, offsets and byte counts to copy back, in request order.
+    reads: Vec<(wgpu::Buffer, u64, u64)>,
 }
 
 impl Recording {
@@ -403,7 +403,13 @@ impl Recording {
 
     /// Ask for the first `bytes` of `buf`, as they are after the recording ran.
     pub(super) fn read(&mut self, buf: &wgpu::Buffer, bytes: u64) -> ReadId {
-        self.reads.push((buf.clone(), bytes));
+        self.read_range(buf, 0, bytes)
+    }
+
+    /// Ask for `bytes` of `buf` from `offset` (a multiple of 4), as they are
+    /// after the recording ran.
+    pub(super) fn read_range(&mut self, buf: &wgpu::Buffer, offset: u64, bytes: u64) -> ReadId {
+        self.reads.push((buf.clone(), offset, bytes));
         ReadId(self.reads.len() - 1)
     }
 
@@ -424,16 +430,16 @@ impl Recording {
         drop(pass);
         let mut ranges = Vec::with_capacity(reads.len());
         let mut total = 0u64;
-        for (_, bytes) in &reads {
+        for (_, _, bytes) in &reads {
             let off = total.div_ceil(256) * 256;
             ranges.push((off as usize, (off + bytes) as usize));
             total = off + bytes;
         }
         let staging = if total > 0 {
             let st = ctx.take_staging(total)?;
-            for ((buf, bytes), &(off, _)) in reads.iter().zip(&ranges) {
+            for ((buf, from, bytes), &(off, _)) in reads.iter().zip(&ranges) {
                 if *bytes > 0 {
-                    enc.copy_buffer_to_buffer(buf, 0, &st, off as u64, *bytes);
+                    enc.copy_buffer_to_buffer(buf, *from, &st, off as u64, *bytes);
                 }
             }
             Some(st)

@@ -10,22 +10,20 @@
 
 use std::sync::Arc;
 
-mod lookup;
 mod queries;
 
 pub use queries::{LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
 
 use super::chunks::ChunkPlan;
-use super::context::{GpuContext, KernelSet, ReadId, Readback, Recording};
-use super::layout::{AgentRec, GridUniform, ItemParams, ListParams, SubStat};
-use super::passes::{serial_fits, wg_for, Pass, WorkgroupSpread};
+use super::context::{GpuContext, ReadId, Readback, Recording};
+use super::host::{DepositAsk, FieldHost};
+use super::layout::{ItemParams, SubStat};
+use super::passes::{Pass, WorkgroupSpread};
 use super::source::Kernel;
-use super::sum_tree::SumTree;
-use super::{GpuOptions, KERNEL_STORAGE_BUFFERS};
+use super::store::FieldStore;
+use super::GpuOptions;
 use crate::error::Error;
-use crate::field::Subdomains;
 use crate::model::grid::Grid;
-use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 
 /// A deposit recorded but not yet encoded.
@@ -54,33 +52,18 @@ const MAINTENANCE: u8 = 8;
 /// The GPU field backend.
 pub struct GpuField {
     ctx: Arc<GpuContext>,
-    kernels: Arc<KernelSet>,
-    pub(super) grid: Grid,
-    target: f64,
-    subs: Subdomains,
-    plan: ChunkPlan,
-    chunks: Vec<wgpu::Buffer>,
-    field_bg: wgpu::BindGroup,
+    store: FieldStore,
     lt: Pass,
     dep: Pass,
     error_full: Pass,
     sums: Pass,
     orient: Pass,
-    /// Per subdomain: `Σ penalty(C* − Q)`, `Σ_{Q<C*} Q`, `#{Q < C*}` (no `h³`).
-    sub_e: Vec<f64>,
-    sub_uq: Vec<f64>,
-    sub_un: Vec<u32>,
-    e_sum: SumTree,
+    pub(super) host: FieldHost,
     pending: Option<Pending>,
     resum: Option<Resum>,
     /// The recording this field has work in, not yet collected, and the
     /// kinds of that work.
     open: Option<(u64, u8)>,
-    mark: Vec<u32>,
-    epoch: u32,
-    pub(super) quadrature: Quadrature,
-    /// Workgroups per item (by adapter kind unless the options set it).
-    pub(super) spread: WorkgroupSpread,
 }
 
 impl GpuField {
@@ -95,20 +78,7 @@ impl GpuField {
         initial: Option<Vec<f32>>,
         options: &GpuOptions,
     ) -> Result<GpuField, Error> {
-        let side = subdomain_side;
-        if grid.is_empty() || side == 0 || grid.n.iter().any(|&n| n % side != 0) {
-            return Err(Error::Gpu(format!(
-                "grid {}×{}×{} is not a whole number of subdomains of {side} voxels",
-                grid.n[0], grid.n[1], grid.n[2]
-            )));
-        }
         let total = grid.len() as u64;
-        if total > u32::MAX as u64 {
-            return Err(Error::Gpu(format!(
-                "the field has {total} voxels, the GPU backend indexes at most {}",
-                u32::MAX
-            )));
-        }
         if let Some(q) = &initial {
             if q.len() as u64 != total {
                 return Err(Error::Gpu(format!(
@@ -117,117 +87,37 @@ impl GpuField {
                 )));
             }
         }
-        let limits = &ctx.limits;
-        let label = ctx.adapter().label();
-        let mut max_binding = ctx.binding_limit();
-        if let Some(cap) = options.max_binding_bytes {
-            max_binding = max_binding.min(cap);
-        }
-        let max_chunks = limits
-            .max_storage_buffers_per_shader_stage
-            .saturating_sub(KERNEL_STORAGE_BUFFERS)
-            .min(limits.max_bindings_per_bind_group.saturating_sub(1))
-            as usize;
-        let plan = ChunkPlan::new(&grid, max_binding, max_chunks)?;
-        let device = &ctx.device;
-
-        // The field: chunk buffers, allocated under error scopes so that a grid
-        // the device cannot hold is refused with the numbers.
-        let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let val = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let chunks: Vec<wgpu::Buffer> = (0..plan.chunks)
-            .map(|c| {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("covsim field chunk"),
-                    size: plan.len_of(c, total) * 4,
-                    usage: wgpu::BufferUsages::STORAGE
-                        | wgpu::BufferUsages::COPY_SRC
-                        | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            })
-            .collect();
-        let e_val = pollster::block_on(val.pop());
-        let e_oom = pollster::block_on(oom.pop());
-        if let Some(e) = e_oom.or(e_val) {
-            return Err(Error::Gpu(format!(
-                "the field ({}×{}×{} f32 = {:.2} GiB in {} buffers of at most {} MiB) does not fit \
-                 on {label}: {e}",
-                grid.n[0],
-                grid.n[1],
-                grid.n[2],
-                (total * 4) as f64 / (1u64 << 30) as f64,
-                plan.chunks,
-                (plan.chunk_len * 4) >> 20,
-            )));
-        }
+        let store = FieldStore::new(&ctx, &grid, target, subdomain_side, 1, options)?;
         if let Some(q) = &initial {
-            for (c, buf) in chunks.iter().enumerate() {
-                let a = c as u64 * plan.chunk_len;
-                let b = a + plan.len_of(c, total);
-                ctx.queue
-                    .write_buffer(buf, 0, bytemuck::cast_slice(&q[a as usize..b as usize]));
-            }
+            store.write(&ctx, 0, q);
         }
-        let grid_u = GridUniform::new(&grid, target, side);
-        let grid_buf = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("covsim grid"),
-            size: std::mem::size_of::<GridUniform>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        ctx.queue
-            .write_buffer(&grid_buf, 0, bytemuck::bytes_of(&grid_u));
-
-        let kernels = ctx.kernel_set(plan)?;
-        let mut entries = vec![wgpu::BindGroupEntry {
-            binding: 0,
-            resource: grid_buf.as_entire_binding(),
-        }];
-        for (c, b) in chunks.iter().enumerate() {
-            entries.push(wgpu::BindGroupEntry {
-                binding: c as u32 + 1,
-                resource: b.as_entire_binding(),
-            });
-        }
-        let field_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("covsim field"),
-            layout: &kernels.field_bgl,
-            entries: &entries,
-        });
-        let subs = Subdomains::new(&grid, side);
-        let m = subs.len();
         let spread = options
             .spread
             .unwrap_or_else(|| WorkgroupSpread::for_adapter(ctx.adapter().hardware));
+        let max_dim = ctx.limits.max_compute_workgroups_per_dimension;
+        let device = &ctx.device;
         let mut f = GpuField {
             lt: Pass::new(device, Kernel::LocalTerms),
             dep: Pass::new(device, Kernel::Deposit),
             error_full: Pass::new(device, Kernel::ErrorFull),
             sums: Pass::new(device, Kernel::SubdomainSums),
             orient: Pass::new(device, Kernel::OrientationScores),
+            host: FieldHost::new(grid, target, subdomain_side, spread, max_dim),
+            store,
             ctx,
-            kernels,
-            grid,
-            target,
-            subs,
-            plan,
-            chunks,
-            field_bg,
-            sub_e: vec![0.0; m],
-            sub_uq: vec![0.0; m],
-            sub_un: vec![0; m],
-            e_sum: SumTree::new(m),
             pending: None,
             resum: None,
             open: None,
-            mark: vec![0; m],
-            epoch: 0,
-            quadrature: Quadrature::default(),
-            spread,
         };
         f.recompute_error_now()?;
         Ok(f)
+    }
+
+    /// Take this field apart for a group: its context, its buffers and its
+    /// host half (after encoding any recorded deposit).
+    pub(super) fn into_parts(mut self) -> Result<(Arc<GpuContext>, FieldStore, FieldHost), Error> {
+        self.flush()?;
+        Ok((self.ctx, self.store, self.host))
     }
 
     /// The context this field runs on.
@@ -237,12 +127,12 @@ impl GpuField {
 
     /// How the field is split into bindings.
     pub fn chunk_plan(&self) -> ChunkPlan {
-        self.plan
+        self.store.plan
     }
 
     /// `E`, from the host's per-subdomain sums.
     pub(super) fn error(&self) -> f64 {
-        self.e_sum.total() * self.grid.cell_volume()
+        self.host.error()
     }
 
     /// Join `rec` for work of `kind`: refused when the field has work in
@@ -293,7 +183,7 @@ impl GpuField {
         }
         if let Some(r) = self.resum.take_if(|r| r.recording == out.id()) {
             let stats: Vec<SubStat> = bytemuck::pod_collect_to_vec(out.get(r.read));
-            self.apply_stats(&r.touched, &stats);
+            self.host.apply_stats(&r.touched, &stats);
         }
         Ok(())
     }
@@ -307,8 +197,8 @@ impl GpuField {
         let d = &self.ctx.device;
         self.dep.dispatch(
             d,
-            &self.kernels,
-            &self.field_bg,
+            &self.store.kernels,
+            &self.store.field_bg,
             rec.compute_pass(),
             (p.wg, p.n_agents, 1),
         );
@@ -317,8 +207,8 @@ impl GpuField {
         }
         self.error_full.dispatch(
             d,
-            &self.kernels,
-            &self.field_bg,
+            &self.store.kernels,
+            &self.store.field_bg,
             rec.compute_pass(),
             (p.dims.0, p.dims.1, 1),
         );
@@ -328,17 +218,6 @@ impl GpuField {
             read,
             touched: p.touched,
         });
-    }
-
-    /// Whether `error_full` / `subdomain_sums` (with `n_balls` balls) sum
-    /// each subdomain in one invocation.
-    pub(super) fn serial_sums(&self, n_balls: usize) -> bool {
-        let voxels = (self.subs.side as u64).pow(3);
-        self.spread.serial_subdomains && serial_fits(voxels, n_balls as u64)
-    }
-
-    fn max_dim(&self) -> u32 {
-        self.ctx.limits.max_compute_workgroups_per_dimension
     }
 
     /// Record the deposit `Q ← Q + dt Σ S` (eq. 6) of `sensors`; it is encoded
@@ -354,34 +233,23 @@ impl GpuField {
         if self.pending.is_some() {
             self.flush()?;
         }
-        let n = sensors.len();
-        if n == 0 {
+        let Some(DepositAsk {
+            recs,
+            wg,
+            dt,
+            touched,
+        }) = self.host.deposit_ask(sensors, dt)?
+        else {
             return Ok(());
-        }
-        let max_dim = self.max_dim();
-        if n > max_dim as usize {
-            return Err(Error::Gpu(format!(
-                "{n} agents exceed the dispatch limit {max_dim}"
-            )));
-        }
-        let recs: Vec<AgentRec> = sensors
-            .iter()
-            .map(|s| AgentRec::new(&self.grid, s, 0, 0))
-            .collect();
-        let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
-        // Each voxel tests every agent's box (ownership, then the deposit).
-        let wg = wg_for(nb, self.spread.per_agent, n as u64);
-        let boxes: Vec<_> = recs.iter().map(|r| (r.b0, r.bn)).collect();
-        let touched = self.subdomains_of_boxes(&boxes);
-        let (list_params, dims) =
-            ListParams::new(touched.len(), true, 0, self.serial_sums(0), max_dim);
+        };
+        let (list_params, dims) = self.host.list_params(touched.len(), true, 0);
         let ctx = &*self.ctx;
         self.dep.stage(
             ctx,
             &ItemParams {
-                n_items: n as u32,
+                n_items: recs.len() as u32,
                 wg_per_item: wg,
-                dt: dt as f32,
+                dt,
                 // Unused by deposit.
                 quadrature: 0,
             },
@@ -393,7 +261,7 @@ impl GpuField {
                 .stage(ctx, &list_params, &[bytemuck::cast_slice(&touched)])?;
         }
         self.pending = Some(Pending {
-            n_agents: n as u32,
+            n_agents: recs.len() as u32,
             wg,
             touched,
             dims,
@@ -443,8 +311,8 @@ impl GpuField {
 
     /// Re-sum every subdomain from the field (one full pass).
     pub(super) fn recompute_error_now(&mut self) -> Result<f64, Error> {
-        let m = self.subs.len();
-        let (list_params, dims) = ListParams::new(m, false, 0, self.serial_sums(0), self.max_dim());
+        let m = self.host.subs.len();
+        let (list_params, dims) = self.host.list_params(m, false, 0);
         self.alone(
             |f, rec| {
                 f.begin(rec, MAINTENANCE)?;
@@ -456,8 +324,8 @@ impl GpuField {
                 f.error_full.stage(ctx, &list_params, &[&[]])?;
                 f.error_full.dispatch(
                     &ctx.device,
-                    &f.kernels,
-                    &f.field_bg,
+                    &f.store.kernels,
+                    &f.store.field_bg,
                     rec.compute_pass(),
                     (dims.0, dims.1, 1),
                 );
@@ -466,12 +334,7 @@ impl GpuField {
             |f, out, (id, read)| {
                 f.begin_collect(out, id)?;
                 let stats: Vec<SubStat> = bytemuck::pod_collect_to_vec(out.get(read));
-                for (j, s) in stats.iter().enumerate() {
-                    f.sub_e[j] = s.e as f64;
-                    f.sub_uq[j] = s.under_q as f64;
-                    f.sub_un[j] = s.under;
-                }
-                f.e_sum.rebuild(&f.sub_e);
+                f.host.set_all(&stats);
                 Ok(f.error())
             },
         )
@@ -486,8 +349,8 @@ impl GpuField {
             ));
         }
         self.flush()?;
-        let total = self.grid.len() as u64;
-        let piece = piece.min(self.plan.chunk_len * 4);
+        let total = self.host.grid.len() as u64;
+        let piece = piece.min(self.store.plan.chunk_len * 4);
         let ctx = &*self.ctx;
         let tmp = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("covsim field read-back"),
@@ -496,8 +359,8 @@ impl GpuField {
             mapped_at_creation: false,
         });
         let mut out: Vec<f32> = Vec::with_capacity(total as usize);
-        for (c, chunk) in self.chunks.iter().enumerate() {
-            let bytes = self.plan.len_of(c, total) * 4;
+        for (c, chunk) in self.store.chunks.iter().enumerate() {
+            let bytes = self.store.plan.len_of(c, total) * 4;
             let mut off = 0;
             while off < bytes {
                 let len = piece.min(bytes - off);
@@ -515,17 +378,5 @@ impl GpuField {
         }
         ctx.check()?;
         Ok(out)
-    }
-
-    /// Replace the host's sums of subdomains `list` by `stats`.
-    fn apply_stats(&mut self, list: &[u32], stats: &[SubStat]) {
-        for (&j, s) in list.iter().zip(stats) {
-            let j = j as usize;
-            let e = s.e as f64;
-            self.e_sum.set(j, e);
-            self.sub_e[j] = e;
-            self.sub_uq[j] = s.under_q as f64;
-            self.sub_un[j] = s.under;
-        }
     }
 }

@@ -187,12 +187,14 @@ pub struct AgentRec {
     /// Box origin voxel (of the [`ghost_box`], shifted by one, in a by-parts
     /// `local_terms` record: see [`AgentRec::for_local_terms`]).
     pub b0: [u32; 3],
-    /// Padding.
-    pub _pad0: u32,
+    /// The member of a group whose field the record sees (0 for a field
+    /// alone; `member_base` in shaders/common.wgsl).
+    pub member: u32,
     /// Box size in voxels.
     pub bn: [u32; 3],
-    /// Padding.
-    pub _pad1: u32,
+    /// Workgroups the box is spread over (`local_terms`, `deposit`; the
+    /// dispatch's others exit at once).
+    pub wg: u32,
 }
 
 impl AgentRec {
@@ -207,9 +209,9 @@ impl AgentRec {
             frac,
             ball_count,
             b0,
-            _pad0: 0,
+            member: 0,
             bn,
-            _pad1: 0,
+            wg: 1,
         }
     }
 
@@ -285,7 +287,8 @@ pub struct SubStat {
 pub struct ItemParams {
     /// Agents.
     pub n_items: u32,
-    /// Workgroups per agent (dispatch x).
+    /// Workgroups per agent along the dispatch's x (the most of any agent's
+    /// [`AgentRec::wg`]; the stride of `local_terms`' partials).
     pub wg_per_item: u32,
     /// Time step, s (deposit).
     pub dt: f32,

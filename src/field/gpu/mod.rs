@@ -42,9 +42,12 @@ pub mod batch;
 pub mod chunks;
 pub mod context;
 pub mod field;
+mod group;
+mod host;
 pub mod layout;
 pub mod passes;
 pub mod source;
+mod store;
 mod sum_tree;
 
 use std::sync::Arc;

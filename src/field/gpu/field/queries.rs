@@ -4,14 +4,11 @@
 //! (eq. 32).
 
 use super::super::context::{ReadId, Readback, Recording};
-use super::super::layout::{
-    AgentRec, BallRec, CandRec, ItemParams, ListParams, OrientParams, SubStat,
-};
-use super::super::passes::{dims_for, wg_for};
+use super::super::host::{LocalTermsAsk, OrientAsk};
+use super::super::layout::{BallRec, ItemParams, SubStat};
 use super::{GpuField, LOCAL_TERMS, ORIENTATION_SCORES, SUBDOMAIN_SUMS};
 use crate::error::Error;
 use crate::field::{AgentView, Ball, StepTerms, SubdomainSum};
-use crate::model::coverage::LocalIntegrals;
 use crate::model::sensing::Sensor;
 
 /// The local terms asked of a field in a recording.
@@ -47,44 +44,25 @@ impl GpuField {
         rec: &mut Recording,
         views: &[AgentView],
     ) -> Result<LocalTermsTicket, Error> {
-        let n = views.len();
-        let max_dim = self.max_dim();
-        if n > max_dim as usize {
-            return Err(Error::Gpu(format!(
-                "{n} agents exceed the dispatch limit {max_dim}"
-            )));
-        }
+        let ask = self.host.local_terms_ask(views)?;
         self.begin(rec, LOCAL_TERMS)?;
         self.encode_pending(rec, true);
         let mut ticket = LocalTermsTicket {
             recording: rec.id(),
             read: None,
-            n,
+            n: views.len(),
             wg: 1,
         };
-        if n == 0 {
+        let Some(LocalTermsAsk {
+            recs,
+            balls,
+            wg,
+            quadrature,
+        }) = ask
+        else {
             return Ok(ticket);
-        }
-        let mut recs = Vec::with_capacity(n);
-        let mut balls = Vec::new();
-        for v in views {
-            // Under ByParts the box takes in the ghost layer (layout::ghost_box).
-            recs.push(AgentRec::for_local_terms(
-                &self.grid,
-                &v.sensor,
-                balls.len() as u32,
-                v.balls.len() as u32,
-                self.quadrature,
-            ));
-            balls.extend(v.balls.iter().map(|b| BallRec::new(&self.grid, b)));
-        }
-        if balls.is_empty() {
-            balls.push(BallRec::default());
-        }
-        let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
-        // By parts reads h' at 7 voxels, each testing the agent's balls.
-        let most_balls = views.iter().map(|v| v.balls.len()).max().unwrap_or(0) as u64;
-        let wg = wg_for(nb, self.spread.per_agent, 7 * most_balls);
+        };
+        let n = recs.len();
         let ctx = &*self.ctx;
         let pbytes = n as u64 * wg as u64 * 32;
         self.lt.ensure(ctx, 2, pbytes)?;
@@ -94,14 +72,14 @@ impl GpuField {
                 n_items: n as u32,
                 wg_per_item: wg,
                 dt: 0.0,
-                quadrature: self.quadrature.code(),
+                quadrature,
             },
             &[bytemuck::cast_slice(&recs), bytemuck::cast_slice(&balls)],
         )?;
         self.lt.dispatch(
             &ctx.device,
-            &self.kernels,
-            &self.field_bg,
+            &self.store.kernels,
+            &self.store.field_bg,
             rec.compute_pass(),
             (wg, n as u32, 1),
         );
@@ -120,23 +98,7 @@ impl GpuField {
         let part: Vec<f32> = t
             .read
             .map_or_else(Vec::new, |r| bytemuck::pod_collect_to_vec(out.get(r)));
-        let v = self.grid.cell_volume();
-        let w = t.wg as usize * 8;
-        let agents = (0..t.n)
-            .map(|a| {
-                let mut s = [0f64; 8];
-                for p in part[a * w..(a + 1) * w].chunks_exact(8) {
-                    for (acc, &x) in s.iter_mut().zip(p) {
-                        *acc += x as f64;
-                    }
-                }
-                LocalIntegrals::from_array(std::array::from_fn(|k| s[k])).scaled(v)
-            })
-            .collect();
-        Ok(StepTerms {
-            agents,
-            error: self.error(),
-        })
+        Ok(self.host.local_terms_of(&part, t.n, t.wg))
     }
 
     /// Record the subdomain sums with augmentation `balls` (eq. 29) into `rec`.
@@ -147,7 +109,7 @@ impl GpuField {
     ) -> Result<SubdomainSumsTicket, Error> {
         self.begin(rec, SUBDOMAIN_SUMS)?;
         self.encode_pending(rec, true);
-        let list = self.subdomains_of_balls(balls);
+        let list = self.host.subdomains_of_balls(balls);
         let mut ticket = SubdomainSumsTicket {
             recording: rec.id(),
             read: None,
@@ -156,14 +118,11 @@ impl GpuField {
         if ticket.list.is_empty() {
             return Ok(ticket);
         }
-        let recs: Vec<BallRec> = balls.iter().map(|b| BallRec::new(&self.grid, b)).collect();
-        let (list_params, dims) = ListParams::new(
-            ticket.list.len(),
-            true,
-            recs.len() as u32,
-            self.serial_sums(recs.len()),
-            self.max_dim(),
-        );
+        let recs: Vec<BallRec> = balls
+            .iter()
+            .map(|b| BallRec::new(&self.host.grid, b))
+            .collect();
+        let (list_params, dims) = self.host.list_params(ticket.list.len(), true, recs.len());
         let ctx = &*self.ctx;
         let sbytes = ticket.list.len() as u64 * 16;
         self.sums.ensure(ctx, 2, sbytes)?;
@@ -177,8 +136,8 @@ impl GpuField {
         )?;
         self.sums.dispatch(
             &ctx.device,
-            &self.kernels,
-            &self.field_bg,
+            &self.store.kernels,
+            &self.store.field_bg,
             rec.compute_pass(),
             (dims.0, dims.1, 1),
         );
@@ -196,22 +155,7 @@ impl GpuField {
         let stats: Vec<SubStat> = t
             .read
             .map_or_else(Vec::new, |r| bytemuck::pod_collect_to_vec(out.get(r)));
-        let mut uq = self.sub_uq.clone();
-        let mut un = self.sub_un.clone();
-        for (&j, s) in t.list.iter().zip(&stats) {
-            uq[j as usize] = s.under_q as f64;
-            un[j as usize] = s.under;
-        }
-        let s = self.subs.side as f64;
-        let (c, v, nv) = (self.target, self.grid.cell_volume(), s * s * s);
-        Ok(uq
-            .iter()
-            .zip(&un)
-            .map(|(&q, &u)| SubdomainSum {
-                covered: (q + (nv - u as f64) * c) * v,
-                full: u == 0,
-            })
-            .collect())
+        Ok(self.host.subdomain_sums_of(&t.list, &stats))
     }
 
     /// Record eq. 32's objective for `candidates` `(θ, ψ)` of `sensor` into `rec`.
@@ -222,60 +166,38 @@ impl GpuField {
         balls: &[Ball],
         candidates: &[(f64, f64)],
     ) -> Result<OrientationScoresTicket, Error> {
-        let n = candidates.len();
-        let max_dim = self.max_dim();
-        let (y, z) = dims_for(n, max_dim);
-        if z > max_dim {
-            return Err(Error::Gpu(format!(
-                "{n} candidate orientations are too many"
-            )));
-        }
+        let ask = self.host.orient_ask(sensor, balls, candidates)?;
         self.begin(rec, ORIENTATION_SCORES)?;
         self.encode_pending(rec, true);
-        let agent = AgentRec::new(&self.grid, sensor, 0, 0);
-        let wg = wg_for(
-            agent.box_len(),
-            self.spread.per_candidate,
-            balls.len() as u64,
-        );
         let mut ticket = OrientationScoresTicket {
             recording: rec.id(),
             read: None,
-            n,
-            wg,
+            n: candidates.len(),
+            wg: self.host.orient_wg(sensor, balls.len()),
         };
-        if n == 0 {
+        let Some(OrientAsk {
+            params,
+            cands,
+            balls,
+            dims,
+        }) = ask
+        else {
             return Ok(ticket);
-        }
-        let cands: Vec<CandRec> = candidates
-            .iter()
-            .map(|&(t, p)| CandRec::new(t, p))
-            .collect();
-        let mut brecs: Vec<BallRec> = balls.iter().map(|b| BallRec::new(&self.grid, b)).collect();
-        let n_balls = brecs.len() as u32;
-        if brecs.is_empty() {
-            brecs.push(BallRec::default());
-        }
+        };
         let ctx = &*self.ctx;
-        let pbytes = n as u64 * wg as u64 * 4;
+        let pbytes = ticket.n as u64 * ticket.wg as u64 * 4;
         self.orient.ensure(ctx, 2, pbytes)?;
         self.orient.stage(
             ctx,
-            &OrientParams {
-                agent,
-                n_cand: n as u32,
-                wg_per_cand: wg,
-                y_groups: y,
-                n_balls,
-            },
-            &[bytemuck::cast_slice(&cands), bytemuck::cast_slice(&brecs)],
+            &params,
+            &[bytemuck::cast_slice(&cands), bytemuck::cast_slice(&balls)],
         )?;
         self.orient.dispatch(
             &ctx.device,
-            &self.kernels,
-            &self.field_bg,
+            &self.store.kernels,
+            &self.store.field_bg,
             rec.compute_pass(),
-            (wg, y, z),
+            dims,
         );
         ticket.read = Some(rec.read(self.orient.output(2), pbytes));
         Ok(ticket)
@@ -291,16 +213,6 @@ impl GpuField {
         let part: Vec<f32> = t
             .read
             .map_or_else(Vec::new, |r| bytemuck::pod_collect_to_vec(out.get(r)));
-        let v = self.grid.cell_volume();
-        let w = t.wg as usize;
-        Ok((0..t.n)
-            .map(|c| {
-                part[c * w..(c + 1) * w]
-                    .iter()
-                    .map(|&x| x as f64)
-                    .sum::<f64>()
-                    * v
-            })
-            .collect())
+        Ok(self.host.orientation_scores_of(&part, t.n, t.wg))
     }
 }

@@ -1,10 +1,10 @@
 //! Which subdomains a deposit or a set of augmentation balls touches, with
 //! epoch marks so that each is listed once.
 
-use super::GpuField;
+use super::FieldHost;
 use crate::field::Ball;
 
-impl GpuField {
+impl FieldHost {
     fn next_epoch(&mut self) -> u32 {
         self.epoch = self.epoch.wrapping_add(1);
         if self.epoch == 0 {
@@ -15,7 +15,10 @@ impl GpuField {
     }
 
     /// Subdomains meeting any of the voxel boxes `[b0, b0 + bn)`.
-    pub(super) fn subdomains_of_boxes(&mut self, boxes: &[([u32; 3], [u32; 3])]) -> Vec<u32> {
+    pub(in crate::field::gpu) fn subdomains_of_boxes(
+        &mut self,
+        boxes: &[([u32; 3], [u32; 3])],
+    ) -> Vec<u32> {
         let ep = self.next_epoch();
         let side = self.subs.side as u32;
         let m = self.subs.m;
@@ -42,7 +45,7 @@ impl GpuField {
     }
 
     /// Subdomains with a voxel centre possibly inside one of `balls`.
-    pub(super) fn subdomains_of_balls(&mut self, balls: &[Ball]) -> Vec<u32> {
+    pub(in crate::field::gpu) fn subdomains_of_balls(&mut self, balls: &[Ball]) -> Vec<u32> {
         let ep = self.next_epoch();
         let g = &self.grid;
         let side = self.subs.side;

@@ -1,0 +1,213 @@
+//! [`FieldStore`]: the buffers that hold `Q` for one field or for the members
+//! of a [`group`](super::group), one field after another (member `m`'s voxel
+//! `i` at index `m n + i`, `member_base` in shaders/common.wgsl), split into
+//! chunk bindings of whole z-slabs ([`ChunkPlan`]), with the grid uniform and
+//! the bind group every kernel takes as group 1.
+
+use std::sync::Arc;
+
+use super::chunks::ChunkPlan;
+use super::context::{GpuContext, KernelSet};
+use super::layout::GridUniform;
+use super::{GpuOptions, KERNEL_STORAGE_BUFFERS};
+use crate::error::Error;
+use crate::model::grid::Grid;
+
+/// The field buffers of one or more fields of one grid.
+pub(super) struct FieldStore {
+    pub kernels: Arc<KernelSet>,
+    pub plan: ChunkPlan,
+    pub chunks: Vec<wgpu::Buffer>,
+    pub field_bg: wgpu::BindGroup,
+    /// Fields held.
+    pub members: usize,
+    /// Voxels of one field.
+    pub voxels: u64,
+}
+
+impl FieldStore {
+    /// Buffers for `members` fields on `grid` with target `target` and
+    /// subdomains of `side` voxels (must divide every count), all zero.
+    pub fn new(
+        ctx: &GpuContext,
+        grid: &Grid,
+        target: f64,
+        side: usize,
+        members: usize,
+        options: &GpuOptions,
+    ) -> Result<FieldStore, Error> {
+        if grid.is_empty() || side == 0 || grid.n.iter().any(|&n| n % side != 0) {
+            return Err(Error::Gpu(format!(
+                "grid {}×{}×{} is not a whole number of subdomains of {side} voxels",
+                grid.n[0], grid.n[1], grid.n[2]
+            )));
+        }
+        let voxels = grid.len() as u64;
+        let total = voxels * members.max(1) as u64;
+        if total > u32::MAX as u64 {
+            return Err(Error::Gpu(format!(
+                "{members} field(s) of {voxels} voxels: the GPU backend indexes at most {}",
+                u32::MAX
+            )));
+        }
+        let limits = &ctx.limits;
+        let label = ctx.adapter().label();
+        let mut max_binding = ctx.binding_limit();
+        if let Some(cap) = options.max_binding_bytes {
+            max_binding = max_binding.min(cap);
+        }
+        let max_chunks = limits
+            .max_storage_buffers_per_shader_stage
+            .saturating_sub(KERNEL_STORAGE_BUFFERS)
+            .min(limits.max_bindings_per_bind_group.saturating_sub(1))
+            as usize;
+        // The members stacked along z: chunks of whole z-slabs of one field.
+        let stacked = Grid {
+            n: [grid.n[0], grid.n[1], grid.n[2] * members.max(1)],
+            ..*grid
+        };
+        let plan = ChunkPlan::new(&stacked, max_binding, max_chunks)?;
+        let device = &ctx.device;
+
+        // Allocated under error scopes, so that fields the device cannot hold
+        // are refused with the numbers.
+        let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let val = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let chunks: Vec<wgpu::Buffer> = (0..plan.chunks)
+            .map(|c| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("covsim field chunk"),
+                    size: plan.len_of(c, total) * 4,
+                    usage: wgpu::BufferUsages::STORAGE
+                        | wgpu::BufferUsages::COPY_SRC
+                        | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            })
+            .collect();
+        let e_val = pollster::block_on(val.pop());
+        let e_oom = pollster::block_on(oom.pop());
+        if let Some(e) = e_oom.or(e_val) {
+            let what = if members > 1 {
+                format!("{members} fields")
+            } else {
+                "the field".into()
+            };
+            return Err(Error::Gpu(format!(
+                "{what} ({}×{}×{} f32 = {:.2} GiB in {} buffers of at most {} MiB) does not fit \
+                 on {label}: {e}",
+                grid.n[0],
+                grid.n[1],
+                grid.n[2] * members.max(1),
+                (total * 4) as f64 / (1u64 << 30) as f64,
+                plan.chunks,
+                (plan.chunk_len * 4) >> 20,
+            )));
+        }
+        let grid_u = GridUniform::new(grid, target, side);
+        let grid_buf = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("covsim grid"),
+            size: std::mem::size_of::<GridUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        ctx.queue
+            .write_buffer(&grid_buf, 0, bytemuck::bytes_of(&grid_u));
+
+        let kernels = ctx.kernel_set(plan)?;
+        let mut entries = vec![wgpu::BindGroupEntry {
+            binding: 0,
+            resource: grid_buf.as_entire_binding(),
+        }];
+        for (c, b) in chunks.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry {
+                binding: c as u32 + 1,
+                resource: b.as_entire_binding(),
+            });
+        }
+        let field_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("covsim field"),
+            layout: &kernels.field_bgl,
+            entries: &entries,
+        });
+        Ok(FieldStore {
+            kernels,
+            plan,
+            chunks,
+            field_bg,
+            members: members.max(1),
+            voxels,
+        })
+    }
+
+    /// How many fields of `grid` one store may hold on `ctx`: below 2³²
+    /// voxels in all, and within the adapter's chunk bindings.
+    pub fn capacity(ctx: &GpuContext, grid: &Grid, options: &GpuOptions) -> usize {
+        let voxels = (grid.len() as u64).max(1);
+        let by_index = u32::MAX as u64 / voxels;
+        let mut max_binding = ctx.binding_limit();
+        if let Some(cap) = options.max_binding_bytes {
+            max_binding = max_binding.min(cap);
+        }
+        let limits = &ctx.limits;
+        let max_chunks = limits
+            .max_storage_buffers_per_shader_stage
+            .saturating_sub(KERNEL_STORAGE_BUFFERS)
+            .min(limits.max_bindings_per_bind_group.saturating_sub(1))
+            as u64;
+        let slab = (grid.n[0] * grid.n[1]) as u64 * 4;
+        let slabs = (max_binding / slab.max(1)) * max_chunks;
+        let by_chunks = slabs / (grid.n[2] as u64).max(1);
+        by_index.min(by_chunks) as usize
+    }
+
+    /// Encode the copy of `src`'s first field into member `m`'s field.
+    pub fn copy_in(&self, enc: &mut wgpu::CommandEncoder, src: &FieldStore, m: usize) {
+        let from = src.pieces(0);
+        let to = self.pieces(m);
+        let (mut i, mut j) = (0, 0);
+        let (mut fo, mut to_o) = (0u64, 0u64);
+        while i < from.len() && j < to.len() {
+            let (fc, foff, fb) = from[i];
+            let (tc, toff, tb) = to[j];
+            let n = (fb - fo).min(tb - to_o);
+            enc.copy_buffer_to_buffer(&src.chunks[fc], foff + fo, &self.chunks[tc], toff + to_o, n);
+            fo += n;
+            to_o += n;
+            if fo == fb {
+                i += 1;
+                fo = 0;
+            }
+            if to_o == tb {
+                j += 1;
+                to_o = 0;
+            }
+        }
+    }
+
+    /// The pieces `(chunk, offset in bytes, bytes)` of member `m`'s field, in
+    /// voxel order.
+    pub fn pieces(&self, m: usize) -> Vec<(usize, u64, u64)> {
+        let total = self.voxels * self.members as u64;
+        let (mut a, b) = (m as u64 * self.voxels, (m as u64 + 1) * self.voxels);
+        let mut out = Vec::new();
+        while a < b {
+            let c = (a / self.plan.chunk_len) as usize;
+            let c_end = (c as u64 * self.plan.chunk_len + self.plan.len_of(c, total)).min(b);
+            out.push((c, (a - c as u64 * self.plan.chunk_len) * 4, (c_end - a) * 4));
+            a = c_end;
+        }
+        out
+    }
+
+    /// Write `q` (one field's voxels, in order) as member `m`'s field.
+    pub fn write(&self, ctx: &GpuContext, m: usize, q: &[f32]) {
+        let mut at = 0usize;
+        for (c, off, bytes) in self.pieces(m) {
+            let n = (bytes / 4) as usize;
+            ctx.queue
+                .write_buffer(&self.chunks[c], off, bytemuck::cast_slice(&q[at..at + n]));
+            at += n;
+        }
+    }
+}
