@@ -226,6 +226,85 @@ fn mixed_members_equal_their_solo_gpu_runs() {
     );
 }
 
+/// More members than a CPU adapter puts in one group (16): the batch is
+/// split into groups of one submission, and every member still ends where
+/// it ends alone.
+#[test]
+fn a_batch_of_several_groups_equals_its_solo_runs() {
+    let Some(sel) = test_adapter_or_skip() else {
+        return;
+    };
+    let base = members().remove(0);
+    let scenes: Vec<Scene> = (0..18)
+        .map(|k| {
+            let mut s = base.clone();
+            s.agents[0].position[0] += 0.7 * k as f64;
+            s.time.t_max = 10.0;
+            s
+        })
+        .collect();
+    let short = |sc: Scene, f: Box<dyn CoverageField>| {
+        let mut sim = Simulation::new(sc, f).unwrap();
+        for _ in 0..100 {
+            assert!(sim.step().unwrap().is_none());
+        }
+        let field: Vec<u32> = sim
+            .read_field()
+            .unwrap()
+            .iter()
+            .map(|x| x.to_bits())
+            .collect();
+        let agents: Vec<u64> = sim
+            .agents()
+            .iter()
+            .flat_map(|a| a.p.iter().map(|x| x.to_bits()))
+            .collect();
+        (field, agents)
+    };
+    let alone: Vec<_> = scenes
+        .iter()
+        .map(|s| {
+            let f =
+                GpuField::new(s.domain.grid(), s.target, s.subdomain_side(), None, &sel).unwrap();
+            short(s.clone(), Box::new(f))
+        })
+        .collect();
+    let ctx = GpuContext::new(&sel).unwrap();
+    let fields = scenes
+        .iter()
+        .map(|s| {
+            GpuField::on(
+                ctx.clone(),
+                s.domain.grid(),
+                s.target,
+                s.subdomain_side(),
+                None,
+                &GpuOptions::default(),
+            )
+            .unwrap()
+        })
+        .collect();
+    let (proxies, server) = serve(ctx.clone(), fields).unwrap();
+    let together: Vec<_> = std::thread::scope(|scope| {
+        let handles: Vec<_> = proxies
+            .into_iter()
+            .zip(scenes.clone())
+            .map(|(p, s)| scope.spawn(move || short(s, Box::new(p))))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let stats = server.join().unwrap();
+    for (k, (a, b)) in alone.iter().zip(&together).enumerate() {
+        assert!(a == b, "member {k} differs from its solo run");
+    }
+    assert_ne!(alone[0], alone[17], "the members were the same");
+    assert!(
+        stats.mean_batch() > 17.0,
+        "the members did not share rounds: {:.2}",
+        stats.mean_batch()
+    );
+}
+
 /// A member records its deposits on its own thread: a deposit the field
 /// refuses fails at once, and leaves the field and the batch usable.
 #[test]

@@ -110,6 +110,16 @@ impl BatchServer {
     }
 }
 
+/// Most members of one group on a CPU adapter (lavapipe). A round runs
+/// group after group, so each group's boxes and subdomains stay in the
+/// host's caches from its deposit through its re-sum to its local terms;
+/// one group of every member streams them all from memory three times.
+/// paper-control × 256 on lavapipe (2-vCPU VM, 5 steps, one run each):
+/// 317 member-steps/s in groups of 8, 381 of 16, 273 of 32, 123 of 64
+/// (one dispatch per member and kernel: 245). A hardware GPU takes every
+/// member its buffers hold in one group.
+const CPU_ADAPTER_GROUP: usize = 16;
+
 /// What members must share to be in one group.
 fn group_key(host: &FieldHost) -> (GridUniform, WorkgroupSpread) {
     (
@@ -138,7 +148,7 @@ pub fn serve(
     let mut parts = Vec::with_capacity(fields.len());
     for f in fields {
         let (_, store, host) = f.into_parts()?;
-        parts.push((store, host));
+        parts.push((Some(store), host));
     }
     // Members of one key, in order, in groups as large as the adapter holds.
     let mut keys: Vec<(GridUniform, WorkgroupSpread)> = Vec::new();
@@ -156,28 +166,35 @@ pub fn serve(
     for key in 0..keys.len() {
         let members: Vec<usize> = (0..parts.len()).filter(|&i| key_of[i] == key).collect();
         let host = &parts[members[0]].1;
-        let cap = FieldStore::capacity(&ctx, &host.grid, &GpuOptions::default()).max(1);
+        let mut cap = FieldStore::capacity(&ctx, &host.grid, &GpuOptions::default()).max(1);
+        if !ctx.adapter().hardware {
+            cap = cap.min(CPU_ADAPTER_GROUP);
+        }
         for run in members.chunks(cap) {
             let h = &parts[run[0]].1;
-            let store = FieldStore::new(
-                &ctx,
-                &h.grid,
-                h.target,
-                h.subs.side,
-                run.len(),
-                &GpuOptions::default(),
-            )?;
+            let (grid, target, side) = (h.grid.clone(), h.target, h.subs.side);
+            let (n_subs, serial) = (h.subs.len(), h.serial_sums(0));
+            let store =
+                FieldStore::new(&ctx, &grid, target, side, run.len(), &GpuOptions::default())?;
             let mut enc = ctx
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                     label: Some("covsim batch fields"),
                 });
             for (slot, &i) in run.iter().enumerate() {
-                store.copy_in(&mut enc, &parts[i].0, slot);
+                if let Some(src) = &parts[i].0 {
+                    store.copy_in(&mut enc, src, slot);
+                }
                 slot_of[i] = (groups.len(), slot);
             }
             ctx.queue.submit([enc.finish()]);
-            groups.push(GpuGroup::new(&ctx, store, h.subs.len(), h.serial_sums(0)));
+            // The fields' own buffers go once copied: at most one group's
+            // worth of fields is held twice.
+            ctx.wait()?;
+            for &i in run {
+                parts[i].0 = None;
+            }
+            groups.push(GpuGroup::new(&ctx, store, n_subs, serial));
         }
     }
     ctx.wait()?;
@@ -271,7 +288,8 @@ impl Server {
         let waiting = std::mem::take(&mut self.waiting);
         self.stats.rounds += 1;
         self.stats.queries += waiting.len() as u64;
-        match self.encode_submit(&waiting) {
+        let r = self.encode_submit(&waiting);
+        match r {
             Ok(replies) => {
                 for ((_, _, tx), r) in waiting.into_iter().zip(replies) {
                     // A member that is gone does not read its reply.
