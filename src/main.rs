@@ -74,7 +74,7 @@ enum Command {
         seconds: f64,
         /// Instead of the matrix: step this many copies of the (first) scene
         /// together on one GPU context, one submission per round, for each
-        /// size given (comma-separated), against one member on one CPU thread.
+        /// size given (comma-separated), against one member on the CPU backend and one member per core at once.
         #[arg(long, value_delimiter = ',')]
         batch: Vec<usize>,
         /// Steps each member makes in a `--batch` measurement.
@@ -479,7 +479,7 @@ fn cmd_bench(
     Ok(ExitCode::SUCCESS)
 }
 
-/// `covsim bench --batch`: B members on one GPU context against one CPU thread.
+/// `covsim bench --batch`: B members on one GPU context against the CPU backend.
 fn cmd_bench_batch(
     sizes: &[usize],
     steps: usize,

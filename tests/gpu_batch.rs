@@ -351,3 +351,50 @@ fn a_refused_batched_deposit_fails_at_once() {
         "the full re-sum and two queries, one round each"
     );
 }
+
+/// `covsim bench --batch` gives the CPU backend on every core (one member
+/// per core, stepped at once) beside the GPU rows, and each GPU row's rate
+/// as a multiple of it: the comparison issue 12 asks for on a real GPU.
+#[test]
+fn bench_batch_compares_the_gpu_with_every_core() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("batch.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_covsim"))
+        .args([
+            "bench",
+            "--batch",
+            "2",
+            "--scenes",
+            "quick",
+            "--batch-steps",
+            "2",
+        ])
+        .arg("--scenes-dir")
+        .arg(scene("quick.toml").parent().unwrap())
+        .arg("--json")
+        .arg(&json)
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let cores = std::thread::available_parallelism().unwrap().get() as u64;
+    let row = rows
+        .iter()
+        .find(|r| r["backend"] == "cpu-cores")
+        .expect("no cpu-cores row");
+    assert_eq!(row["members"], cores);
+    assert!(row["member_steps_per_second"].as_f64().unwrap() > 0.0);
+    let gpu = rows.iter().any(|r| r["backend"] == "gpu");
+    assert_eq!(
+        stdout.contains(&format!("× the CPU backend on all {cores} cores")),
+        gpu,
+        "{stdout}"
+    );
+}

@@ -1,7 +1,8 @@
 //! `covsim bench --batch B1,B2,…`: member-steps per second of `B` copies of
 //! a scene stepped together on one GPU context (`field::gpu::batch`: one
-//! submission per round for all members), against one member on one CPU
-//! thread, measured in the same run.
+//! submission per round for all members), against one member on the CPU
+//! backend (with its threads) and against the CPU backend on every core (one member per core,
+//! one thread each, stepped at once), measured in the same run.
 
 use std::sync::{Arc, Barrier};
 use std::time::Instant;
@@ -25,7 +26,8 @@ use crate::sim::simulation::Simulation;
 pub struct BatchRow {
     /// Scene file name.
     pub scene: String,
-    /// `gpu` (batched) or `cpu` (one member, one thread).
+    /// `gpu` (batched), `cpu` (one member, with the CPU backend's threads) or `cpu-cores`
+    /// (one member per core, one thread each, at once).
     pub backend: String,
     /// Adapter or CPU name.
     pub adapter: String,
@@ -261,6 +263,94 @@ fn gpu_row(
     })
 }
 
+/// One member per core on the CPU backend, one thread each, all stepped at
+/// once: what the CPU backend does with every core (the timed window is
+/// the steps after the warm-up, as for the GPU rows).
+fn cpu_cores_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let start = Barrier::new(jobs + 1);
+    let done = Barrier::new(jobs + 1);
+    let adapter = std::sync::Mutex::new(String::new());
+    let (secs, member_ns) = std::thread::scope(|s| -> Result<(f64, u64), Error> {
+        let handles: Vec<_> = (0..jobs)
+            .map(|_| {
+                let (start, done, adapter) = (&start, &done, &adapter);
+                s.spawn(move || -> Result<u64, Error> {
+                    // Set up and warm up (untimed), then the timed steps;
+                    // every thread meets both barriers, whatever fails.
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(1)
+                        .build()
+                        .map_err(|e| Error::Other(e.to_string()));
+                    let body = || -> Result<u64, Error> {
+                        let field = open_backend(
+                            BackendKind::Cpu,
+                            scene.domain.grid(),
+                            scene.target,
+                            scene.subdomain_side(),
+                            None,
+                        );
+                        let warm = field.and_then(|field| {
+                            if let Ok(mut a) = adapter.lock() {
+                                *a = field.info().adapter;
+                            }
+                            let mut sim = Simulation::new(scene.clone(), field)?;
+                            for _ in 0..WARMUP {
+                                sim.step()?;
+                            }
+                            Ok(sim)
+                        });
+                        start.wait();
+                        let timed = warm.and_then(|mut sim| {
+                            let c0 = thread_cpu_ns();
+                            for _ in 0..steps {
+                                sim.step()?;
+                            }
+                            Ok(thread_cpu_ns().saturating_sub(c0))
+                        });
+                        done.wait();
+                        timed
+                    };
+                    match &pool {
+                        Ok(p) => p.install(body),
+                        Err(e) => {
+                            start.wait();
+                            done.wait();
+                            Err(Error::Other(e.to_string()))
+                        }
+                    }
+                })
+            })
+            .collect();
+        start.wait();
+        let t0 = Instant::now();
+        done.wait();
+        let secs = t0.elapsed().as_secs_f64();
+        let mut member_ns = 0u64;
+        for h in handles {
+            member_ns += h
+                .join()
+                .map_err(|_| Error::Other("a bench thread panicked".into()))??;
+        }
+        Ok((secs, member_ns))
+    })?;
+    let adapter = adapter.into_inner().unwrap_or_default();
+    Ok(BatchRow {
+        scene: name.into(),
+        backend: "cpu-cores".into(),
+        adapter: format!("{adapter}, {jobs} members at once"),
+        members: jobs,
+        steps,
+        seconds: secs,
+        member_steps_per_second: (jobs * steps) as f64 / secs,
+        submissions_per_member_step: 0.0,
+        server_host_us_per_member_step: 0.0,
+        server_submit_us_per_member_step: 0.0,
+        member_host_us_per_member_step: member_ns as f64 / 1e3 / (jobs * steps) as f64,
+        outside_field_us_per_step: 0.0,
+    })
+}
+
 /// Time `scene` (file `name`) batched `sizes` members at a time on the GPU,
 /// each member making `steps` local-mode steps from the start pose, and one
 /// member on the CPU.
@@ -270,7 +360,10 @@ pub fn run_batch_bench(
     sizes: &[usize],
     steps: usize,
 ) -> Result<Vec<BatchRow>, Error> {
-    let mut rows = vec![cpu_row(name, scene, steps)?];
+    let mut rows = vec![
+        cpu_row(name, scene, steps)?,
+        cpu_cores_row(name, scene, steps)?,
+    ];
     let ctx = match GpuContext::new(&AdapterSelector::any()) {
         Ok(c) => c,
         Err(e) => {
@@ -307,7 +400,19 @@ fn ceilings(rows: &[BatchRow]) -> String {
             cpu.member_host_us_per_member_step / cpu.outside_field_us_per_step
         ));
     }
+    let cores = rows.iter().find(|r| r.backend == "cpu-cores");
     for r in rows.iter().filter(|r| r.backend == "gpu") {
+        if let Some(c) = cores {
+            s.push_str(&format!(
+                "\n- {} members on the GPU: {:.2}× the CPU backend on all {} cores ({:.0} against \
+                 {:.0} member-steps/s)",
+                r.members,
+                r.member_steps_per_second / c.member_steps_per_second,
+                c.members,
+                r.member_steps_per_second,
+                c.member_steps_per_second
+            ));
+        }
         if r.member_host_us_per_member_step <= 0.0 || r.server_host_us_per_member_step <= 0.0 {
             continue;
         }
@@ -331,7 +436,7 @@ pub fn markdown(rows: &[BatchRow]) -> String {
         .find(|r| r.backend == "cpu")
         .map(|r| r.member_steps_per_second);
     let mut s = String::from(
-        "| scene | backend | members | member-steps/s | vs one CPU thread | submissions per member-step | server host µs per member-step | server µs in submissions | member host µs per member-step |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| scene | backend | members | member-steps/s | vs one CPU member | submissions per member-step | server host µs per member-step | server µs in submissions | member host µs per member-step |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let vs = cpu.map_or("—".into(), |c| {
