@@ -9,7 +9,9 @@
 mod trust_util;
 
 use covsim::field::gpu::batch::serve;
-use covsim::field::gpu::{test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions};
+use covsim::field::gpu::{
+    test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions, WorkgroupSpread,
+};
 use covsim::field::CoverageField;
 use covsim::model::quadrature::Quadrature;
 use covsim::model::sensing::Sensor;
@@ -74,7 +76,19 @@ fn run(sc: Scene, field: Box<dyn CoverageField>) -> End {
 }
 
 fn solo(sc: &Scene, sel: &AdapterSelector) -> End {
-    let f = GpuField::new(sc.domain.grid(), sc.target, sc.subdomain_side(), None, sel).unwrap();
+    solo_with(sc, sel, &GpuOptions::default())
+}
+
+fn solo_with(sc: &Scene, sel: &AdapterSelector, opts: &GpuOptions) -> End {
+    let f = GpuField::with_options(
+        sc.domain.grid(),
+        sc.target,
+        sc.subdomain_side(),
+        None,
+        sel,
+        opts,
+    )
+    .unwrap();
     run(sc.clone(), Box::new(f))
 }
 
@@ -155,28 +169,64 @@ fn batched_members_equal_their_solo_gpu_runs() {
 
 /// Members that differ in what one dispatch shares: another quadrature,
 /// another time step (a `local_terms` and a `deposit` dispatch each per
-/// kind) and another grid (a group of its own, in the same submission).
-fn mixed() -> Vec<Scene> {
-    let mut m = members();
-    m[1].quadrature = Quadrature::Midpoint;
-    m[2].time.dt = 0.05;
-    m[3].domain.max[0] += 10.0;
+/// kind), another grid and a hardware GPU's workgroup spread (groups of
+/// their own, in the same submission: the latter is the path a hardware
+/// GPU takes, workgroups per subdomain and up to 256 per agent), and a
+/// field that alone was split into chunk bindings.
+fn mixed() -> Vec<(Scene, GpuOptions)> {
+    let mut m: Vec<(Scene, GpuOptions)> = members()
+        .into_iter()
+        .map(|s| (s, GpuOptions::default()))
+        .collect();
+    m[1].0.quadrature = Quadrature::Midpoint;
+    m[2].0.time.dt = 0.05;
+    m[3].0.domain.max[0] += 10.0;
+    let first = m[0].0.clone();
+    m.push((
+        first.clone(),
+        GpuOptions {
+            spread: Some(WorkgroupSpread::HARDWARE),
+            ..GpuOptions::default()
+        },
+    ));
+    // In the hardware spread's group too, with wider sensing: its agents
+    // take more workgroups than the other member's, whose agents then exit
+    // the dispatch's extra ones (AgentRec::wg).
+    let mut wide = first.clone();
+    for a in &mut wide.agents {
+        a.range *= 1.5;
+    }
+    m.push((
+        wide,
+        GpuOptions {
+            spread: Some(WorkgroupSpread::HARDWARE),
+            ..GpuOptions::default()
+        },
+    ));
+    m.push((
+        first,
+        GpuOptions {
+            // Four z-slabs of the 40 x 40 x 20 grid per binding.
+            max_binding_bytes: Some(40 * 40 * 4 * 4),
+            ..GpuOptions::default()
+        },
+    ));
     m
 }
 
-/// Run `scenes` batched on one context.
-fn batched(scenes: &[Scene], sel: &AdapterSelector) -> (Vec<End>, u64, f64) {
+/// Run `scenes` batched on one context, each field made with its options.
+fn batched(scenes: &[(Scene, GpuOptions)], sel: &AdapterSelector) -> (Vec<End>, u64, f64) {
     let ctx = GpuContext::new(sel).unwrap();
     let fields = scenes
         .iter()
-        .map(|s| {
+        .map(|(s, o)| {
             GpuField::on(
                 ctx.clone(),
                 s.domain.grid(),
                 s.target,
                 s.subdomain_side(),
                 None,
-                &GpuOptions::default(),
+                o,
             )
             .unwrap()
         })
@@ -185,7 +235,7 @@ fn batched(scenes: &[Scene], sel: &AdapterSelector) -> (Vec<End>, u64, f64) {
     let ends: Vec<End> = std::thread::scope(|scope| {
         let handles: Vec<_> = proxies
             .into_iter()
-            .zip(scenes.to_vec())
+            .zip(scenes.iter().map(|(s, _)| s.clone()))
             .map(|(p, s)| scope.spawn(move || run(s, Box::new(p))))
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
@@ -200,7 +250,7 @@ fn mixed_members_equal_their_solo_gpu_runs() {
         return;
     };
     let scenes = mixed();
-    let alone: Vec<End> = scenes.iter().map(|s| solo(s, &sel)).collect();
+    let alone: Vec<End> = scenes.iter().map(|(s, o)| solo_with(s, &sel, o)).collect();
     let (together, rounds, mean) = batched(&scenes, &sel);
     eprintln!("mixed batch: {rounds} rounds, {mean:.2} queries each");
     for (k, (a, b)) in alone.iter().zip(&together).enumerate() {
@@ -220,9 +270,11 @@ fn mixed_members_equal_their_solo_gpu_runs() {
         second.agents, alone[2].agents,
         "the time step changed nothing"
     );
+    // The hardware spread sums in another order: it changes the bits.
+    assert_ne!(alone[4].field, alone[0].field, "the spread changed nothing");
     assert!(
-        mean > 3.5,
-        "the four members did not share rounds: {mean:.2}"
+        mean > 6.5,
+        "the seven members did not share rounds: {mean:.2}"
     );
 }
 
