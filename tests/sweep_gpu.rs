@@ -67,3 +67,96 @@ fn batched_gpu_members_equal_their_solo_gpu_runs() {
     let rows = std::fs::read_to_string(out.join("members.csv")).unwrap();
     assert_eq!(rows.lines().count(), 1 + 3, "{rows}");
 }
+
+/// A GPU sweep interrupted (SIGTERM, as Slurm preempts) checkpoints its
+/// running members through the batch (each member's field read back in a
+/// round with the others) and exits 130; the same command resumes them,
+/// and every member ends bit for bit where an uninterrupted GPU sweep ends.
+#[test]
+fn an_interrupted_gpu_sweep_resumes_bit_for_bit() {
+    if covsim::field::gpu::test_adapter_or_skip().is_none() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let sw = tmp.path().join("sweep.toml");
+    std::fs::write(
+        &sw,
+        format!(
+            "base = {:?}\nreplicates = 3\n[perturb]\nposition_sigma = 1.0\n[time]\nt_max = 120.0\n",
+            scene("quick.toml").display().to_string()
+        ),
+    )
+    .unwrap();
+    let s = sw.to_str().unwrap();
+    let args = |out: &std::path::Path| -> Vec<String> {
+        [
+            "sweep",
+            s,
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            "gpu",
+            "--checkpoint-every",
+            "10",
+            "--quiet",
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .collect()
+    };
+    let whole = tmp.path().join("whole");
+    let o = covsim(&args(&whole));
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let cut = tmp.path().join("cut");
+    let child = bin()
+        .args(args(&cut))
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let checkpointed = || {
+        std::fs::read_dir(cut.join("runs"))
+            .map(|d| d.flatten().any(|e| e.path().join("checkpoint").exists()))
+            .unwrap_or(false)
+    };
+    while !checkpointed() {
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(120),
+            "no member checkpointed"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    if out.status.code() == Some(0) {
+        // The sweep ended before the signal landed: nothing to resume.
+        eprintln!("the sweep finished before the signal; resume not exercised");
+    } else {
+        assert_eq!(out.status.code(), Some(130), "{err}");
+        let o = covsim(&args(&cut));
+        let e = stderr(&o);
+        assert!(o.status.success(), "{e}");
+        // "… members: 0 ran, N resumed, …" with N >= 1.
+        let resumed: usize = e
+            .split(" resumed")
+            .next()
+            .and_then(|h| h.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("{e}"));
+        assert!(resumed >= 1, "{e}");
+    }
+    for r in 0..3 {
+        let m = format!("runs/0-{r}");
+        for f in ["trajectory.csv", "metrics.csv", "field.npy"] {
+            let (x, y) = (whole.join(&m).join(f), cut.join(&m).join(f));
+            assert!(
+                std::fs::read(&x).unwrap() == std::fs::read(&y).unwrap(),
+                "{m}/{f} differs after the resume"
+            );
+        }
+    }
+}
