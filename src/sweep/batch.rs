@@ -85,7 +85,20 @@ impl SweepExecutor for GpuBatchExecutor {
             if runs.is_empty() {
                 continue;
             }
-            let (proxies, server) = serve(ctx.clone(), fields)?;
+            // A batch the device cannot hold fails its members, not the sweep.
+            let (proxies, server) = match serve(ctx.clone(), fields) {
+                Ok(x) => x,
+                Err(e) => {
+                    let msg = match &e {
+                        Error::Gpu(m) => m.clone(),
+                        other => other.to_string(),
+                    };
+                    for (t, _) in runs {
+                        done(t, Err(Error::Gpu(msg.clone())));
+                    }
+                    continue;
+                }
+            };
             std::thread::scope(|s| {
                 for (i, ((t, p), mut field)) in runs.into_iter().zip(proxies).enumerate() {
                     let spawned = std::thread::Builder::new()
