@@ -158,7 +158,7 @@ impl FieldHost {
         self.check_items(n, "agents")?;
         let mut recs: Vec<AgentRec> = sensors
             .iter()
-            .map(|s| AgentRec::new(&self.grid, s, 0, 0))
+            .map(|s| AgentRec::for_deposit(&self.grid, s))
             .collect();
         let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
         // Each voxel tests every agent's box (ownership, then the deposit).
@@ -186,7 +186,8 @@ impl FieldHost {
         let mut recs = Vec::with_capacity(n);
         let mut balls = Vec::new();
         for v in views {
-            // Under ByParts the box takes in the ghost layer (layout::ghost_box).
+            // The footprint's box; under ByParts with the ghost layer
+            // (layout::ghost_footprint_box).
             recs.push(AgentRec::for_local_terms(
                 &self.grid,
                 &v.sensor,
