@@ -1,5 +1,6 @@
 // deposit.wgsl: twin of `deposit` in src/field/cpu.rs: Q <- Q + dt sum_i S(q_i, .)
-// (eq. 6, explicit Euler), over the agents' sensing-ball boxes.
+// (eq. 6, explicit Euler), over the agents' footprint boxes (footprint_box in
+// src/field/gpu/layout.rs: every voxel an agent's S reaches).
 //
 // Race-free without atomics: a voxel is written only by the invocation of the
 // lowest-numbered agent whose box contains it (its owner), which adds the

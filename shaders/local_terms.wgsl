@@ -6,11 +6,12 @@
 //   a0 = sum h''(w) S^2,  h1_s = sum h'(w) S   over the voxels of D  (eq. 12)
 // and the gradient terms (eq. 15-21) by the quadrature params.quadrature
 // (Quadrature::code, src/model/quadrature.rs):
-// - midpoint (0), over the voxels of D in the sensing ball (the box of side
-//   2R/h + 1 around the apex):
+// - midpoint (0), over the voxels of D in the footprint (the agent's box is
+//   the host's footprint_box, within the box of side 2R/h + 1 around the apex):
 //     grad_p = sum h'(w) dS/dp,  d_theta = sum h'(w) dS/dTheta,  d_psi = sum h'(w) dS/dPsi;
-// - by parts (1), over the voxels of D and of its ghost layer in the sensing
-//   ball (the agent's box is the host's ghost_box, shifted by one), with
+// - by parts (1), over the voxels of D and of its ghost layer in the
+//   footprint (the agent's box is the host's ghost_footprint_box, shifted by
+//   one), with
 //   g = grad h' by central differences of h' (zero outside D and in the balls):
 //     grad_p = sum S g,  d_theta = sum S w_Theta . (r x g),  d_psi = sum S z . (r x g).
 // All times h^3 on the host.
