@@ -163,41 +163,15 @@ impl FieldStore {
 
     /// Encode the copy of `src`'s first field into member `m`'s field.
     pub fn copy_in(&self, enc: &mut wgpu::CommandEncoder, src: &FieldStore, m: usize) {
-        let from = src.pieces(0);
-        let to = self.pieces(m);
-        let (mut i, mut j) = (0, 0);
-        let (mut fo, mut to_o) = (0u64, 0u64);
-        while i < from.len() && j < to.len() {
-            let (fc, foff, fb) = from[i];
-            let (tc, toff, tb) = to[j];
-            let n = (fb - fo).min(tb - to_o);
-            enc.copy_buffer_to_buffer(&src.chunks[fc], foff + fo, &self.chunks[tc], toff + to_o, n);
-            fo += n;
-            to_o += n;
-            if fo == fb {
-                i += 1;
-                fo = 0;
-            }
-            if to_o == tb {
-                j += 1;
-                to_o = 0;
-            }
+        for (fc, foff, tc, toff, n) in copies(&src.pieces(0), &self.pieces(m)) {
+            enc.copy_buffer_to_buffer(&src.chunks[fc], foff, &self.chunks[tc], toff, n);
         }
     }
 
     /// The pieces `(chunk, offset in bytes, bytes)` of member `m`'s field, in
     /// voxel order.
     pub fn pieces(&self, m: usize) -> Vec<(usize, u64, u64)> {
-        let total = self.voxels * self.members as u64;
-        let (mut a, b) = (m as u64 * self.voxels, (m as u64 + 1) * self.voxels);
-        let mut out = Vec::new();
-        while a < b {
-            let c = (a / self.plan.chunk_len) as usize;
-            let c_end = (c as u64 * self.plan.chunk_len + self.plan.len_of(c, total)).min(b);
-            out.push((c, (a - c as u64 * self.plan.chunk_len) * 4, (c_end - a) * 4));
-            a = c_end;
-        }
-        out
+        pieces_of(&self.plan, self.voxels, self.members, m)
     }
 
     /// Write `q` (one field's voxels, in order) as member `m`'s field.
@@ -208,6 +182,110 @@ impl FieldStore {
             ctx.queue
                 .write_buffer(&self.chunks[c], off, bytemuck::cast_slice(&q[at..at + n]));
             at += n;
+        }
+    }
+}
+
+/// The pieces `(chunk, offset in bytes, bytes)` of member `m`'s field (of
+/// `voxels` voxels, `members` of them one after another) under `plan`, in
+/// voxel order: a field may straddle chunks, the plan cutting whole z-slabs
+/// of the stacked fields.
+fn pieces_of(plan: &ChunkPlan, voxels: u64, members: usize, m: usize) -> Vec<(usize, u64, u64)> {
+    let total = voxels * members as u64;
+    let (mut a, b) = (m as u64 * voxels, (m as u64 + 1) * voxels);
+    let mut out = Vec::new();
+    while a < b {
+        let c = (a / plan.chunk_len) as usize;
+        let c_end = (c as u64 * plan.chunk_len + plan.len_of(c, total)).min(b);
+        out.push((c, (a - c as u64 * plan.chunk_len) * 4, (c_end - a) * 4));
+        a = c_end;
+    }
+    out
+}
+
+/// The copies `(from chunk, from offset, to chunk, to offset, bytes)` that
+/// move a field laid out as the pieces `from` into the pieces `to` (the
+/// same number of bytes, in voxel order).
+fn copies(
+    from: &[(usize, u64, u64)],
+    to: &[(usize, u64, u64)],
+) -> Vec<(usize, u64, usize, u64, u64)> {
+    let mut out = Vec::new();
+    let (mut i, mut j) = (0, 0);
+    let (mut fo, mut to_o) = (0u64, 0u64);
+    while i < from.len() && j < to.len() {
+        let (fc, foff, fb) = from[i];
+        let (tc, toff, tb) = to[j];
+        let n = (fb - fo).min(tb - to_o);
+        out.push((fc, foff + fo, tc, toff + to_o, n));
+        fo += n;
+        to_o += n;
+        if fo == fb {
+            i += 1;
+            fo = 0;
+        }
+        if to_o == tb {
+            j += 1;
+            to_o = 0;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Members that straddle chunks: their pieces cover exactly their
+    /// voxels, and the copies from a field alone (chunked otherwise) put
+    /// every voxel where the kernels look for it (member_base + index).
+    #[test]
+    fn members_straddling_chunks_are_laid_out_and_copied_voxel_for_voxel() {
+        // 2 x 2 x 5 voxels per field, 3 members: 15 slabs of 4 voxels,
+        // chunks of 3 slabs (12 voxels), so fields of 20 voxels straddle.
+        let plan = ChunkPlan {
+            chunks: 5,
+            chunk_len: 12,
+        };
+        let (voxels, members) = (20u64, 3usize);
+        // The source: one field in chunks of 2 slabs (8 voxels).
+        let src_plan = ChunkPlan {
+            chunks: 3,
+            chunk_len: 8,
+        };
+        let src_pieces = pieces_of(&src_plan, voxels, 1, 0);
+        assert_eq!(src_pieces, vec![(0, 0, 32), (1, 0, 32), (2, 0, 16)]);
+        let mut dst: Vec<Vec<i64>> = (0..plan.chunks)
+            .map(|c| vec![-1; plan.len_of(c, voxels * members as u64) as usize])
+            .collect();
+        for m in 0..members {
+            let pieces = pieces_of(&plan, voxels, members, m);
+            // Contiguous, in order, exactly [m n, (m + 1) n).
+            let mut next = m as u64 * voxels;
+            for &(c, off, bytes) in &pieces {
+                assert_eq!(c as u64 * plan.chunk_len + off / 4, next, "{pieces:?}");
+                next += bytes / 4;
+            }
+            assert_eq!(next, (m as u64 + 1) * voxels);
+            // Source voxel v of member m holds 100 m + v.
+            let src: Vec<Vec<i64>> = src_pieces
+                .iter()
+                .map(|&(c, _, bytes)| {
+                    (0..bytes / 4)
+                        .map(|k| 100 * m as i64 + (c as u64 * src_plan.chunk_len + k) as i64)
+                        .collect()
+                })
+                .collect();
+            for (fc, foff, tc, toff, n) in copies(&src_pieces, &pieces) {
+                let (f, t, n) = ((foff / 4) as usize, (toff / 4) as usize, (n / 4) as usize);
+                dst[tc][t..t + n].copy_from_slice(&src[fc][f..f + n]);
+            }
+        }
+        // Arena index i = member_base(m) + v holds 100 m + v.
+        for i in 0..voxels * members as u64 {
+            let (c, k) = ((i / plan.chunk_len) as usize, (i % plan.chunk_len) as usize);
+            let (m, v) = (i / voxels, i % voxels);
+            assert_eq!(dst[c][k], (100 * m + v) as i64, "arena voxel {i}");
         }
     }
 }
