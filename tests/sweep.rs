@@ -227,23 +227,34 @@ fn an_interrupted_sweep_resumes_to_the_uninterrupted_result() {
     );
     let s = sw.to_str().unwrap();
     let (r, i) = (tmp.path().join("ref"), tmp.path().join("int"));
-    sweep_ok(&[s, "--out", r.to_str().unwrap(), "--jobs", "2"]);
+    // Checkpoints every 100 s of the 3,000: the first lands while the
+    // members still run, though it is written off the simulation's thread
+    // (with the default 600 s a quick member could finish before its first
+    // checkpoint was on disk, and the signal then found no member running).
+    let every = ["--checkpoint-every", "100"];
+    let with =
+        |a: &[&str]| -> Vec<String> { a.iter().chain(&every).map(|x| x.to_string()).collect() };
+    let ok = |a: &[&str]| {
+        let args = with(a);
+        sweep_ok(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    ok(&[s, "--out", r.to_str().unwrap(), "--jobs", "2"]);
 
     let child = bin()
-        .args([
-            "sweep",
+        .arg("sweep")
+        .args(with(&[
             s,
             "--out",
             i.to_str().unwrap(),
             "--jobs",
             "2",
             "--quiet",
-        ])
+        ]))
         .stderr(std::process::Stdio::piped())
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    // Once a member has checkpointed (600 s of its 3,000), interrupt.
+    // Once a member has checkpointed, interrupt.
     let t0 = Instant::now();
     let checkpointed = || {
         std::fs::read_dir(i.join("runs"))
@@ -275,7 +286,7 @@ fn an_interrupted_sweep_resumes_to_the_uninterrupted_result() {
         .count();
     assert!(interrupted >= 1, "{err}");
 
-    let e = sweep_ok(&[s, "--out", i.to_str().unwrap(), "--jobs", "2"]);
+    let e = ok(&[s, "--out", i.to_str().unwrap(), "--jobs", "2"]);
     assert!(e.contains(&format!("{interrupted} resumed")), "{e}");
     assert_eq!(members_without_wall(&r), members_without_wall(&i));
     for m in ["0-0", "0-1", "0-2", "0-3"] {
