@@ -8,7 +8,7 @@
 
 mod trust_util;
 
-use covsim::field::gpu::batch::serve;
+use covsim::field::gpu::batch::{serve, BatchStats};
 use covsim::field::gpu::{
     test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions, WorkgroupSpread,
 };
@@ -100,32 +100,8 @@ fn batched_members_equal_their_solo_gpu_runs() {
     let scenes = members();
     let alone: Vec<End> = scenes.iter().map(|s| solo(s, &sel)).collect();
 
-    let ctx = GpuContext::new(&sel).unwrap();
-    let fields = scenes
-        .iter()
-        .map(|s| {
-            GpuField::on(
-                ctx.clone(),
-                s.domain.grid(),
-                s.target,
-                s.subdomain_side(),
-                None,
-                &GpuOptions::default(),
-            )
-            .unwrap()
-        })
-        .collect();
-    let (proxies, server) = serve(ctx.clone(), fields).unwrap();
     let t0 = std::time::Instant::now();
-    let batched: Vec<End> = std::thread::scope(|scope| {
-        let handles: Vec<_> = proxies
-            .into_iter()
-            .zip(scenes.clone())
-            .map(|(p, s)| scope.spawn(move || run(s, Box::new(p))))
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    let stats = server.join().unwrap();
+    let (batched, stats) = batched(&plain(&scenes), &sel, run);
     let wall = t0.elapsed().as_secs_f64();
     eprintln!(
         "{} members, {STEPS} steps: {} submissions, {:.2} queries each",
@@ -214,8 +190,13 @@ fn mixed() -> Vec<(Scene, GpuOptions)> {
     m
 }
 
-/// Run `scenes` batched on one context, each field made with its options.
-fn batched(scenes: &[(Scene, GpuOptions)], sel: &AdapterSelector) -> (Vec<End>, u64, f64) {
+/// Run `scenes` batched on one context, each field made with its options,
+/// each simulation on its own thread through `f`.
+fn batched<T: Send>(
+    scenes: &[(Scene, GpuOptions)],
+    sel: &AdapterSelector,
+    f: impl Fn(Scene, Box<dyn CoverageField>) -> T + Sync,
+) -> (Vec<T>, BatchStats) {
     let ctx = GpuContext::new(sel).unwrap();
     let fields = scenes
         .iter()
@@ -232,16 +213,24 @@ fn batched(scenes: &[(Scene, GpuOptions)], sel: &AdapterSelector) -> (Vec<End>, 
         })
         .collect();
     let (proxies, server) = serve(ctx.clone(), fields).unwrap();
-    let ends: Vec<End> = std::thread::scope(|scope| {
+    let f = &f;
+    let ends: Vec<T> = std::thread::scope(|scope| {
         let handles: Vec<_> = proxies
             .into_iter()
             .zip(scenes.iter().map(|(s, _)| s.clone()))
-            .map(|(p, s)| scope.spawn(move || run(s, Box::new(p))))
+            .map(|(p, s)| scope.spawn(move || f(s, Box::new(p))))
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
-    let stats = server.join().unwrap();
-    (ends, stats.rounds, stats.mean_batch())
+    (ends, server.join().unwrap())
+}
+
+/// `scenes` with the default options.
+fn plain(scenes: &[Scene]) -> Vec<(Scene, GpuOptions)> {
+    scenes
+        .iter()
+        .map(|s| (s.clone(), GpuOptions::default()))
+        .collect()
 }
 
 #[test]
@@ -251,8 +240,12 @@ fn mixed_members_equal_their_solo_gpu_runs() {
     };
     let scenes = mixed();
     let alone: Vec<End> = scenes.iter().map(|(s, o)| solo_with(s, &sel, o)).collect();
-    let (together, rounds, mean) = batched(&scenes, &sel);
-    eprintln!("mixed batch: {rounds} rounds, {mean:.2} queries each");
+    let (together, stats) = batched(&scenes, &sel, run);
+    let mean = stats.mean_batch();
+    eprintln!(
+        "mixed batch: {} rounds, {mean:.2} queries each",
+        stats.rounds
+    );
     for (k, (a, b)) in alone.iter().zip(&together).enumerate() {
         assert_eq!(a.modes, b.modes, "member {k}: modes differ");
         assert_eq!(a.agents, b.agents, "member {k}: agents differ");
@@ -321,31 +314,7 @@ fn a_batch_of_several_groups_equals_its_solo_runs() {
             short(s.clone(), Box::new(f))
         })
         .collect();
-    let ctx = GpuContext::new(&sel).unwrap();
-    let fields = scenes
-        .iter()
-        .map(|s| {
-            GpuField::on(
-                ctx.clone(),
-                s.domain.grid(),
-                s.target,
-                s.subdomain_side(),
-                None,
-                &GpuOptions::default(),
-            )
-            .unwrap()
-        })
-        .collect();
-    let (proxies, server) = serve(ctx.clone(), fields).unwrap();
-    let together: Vec<_> = std::thread::scope(|scope| {
-        let handles: Vec<_> = proxies
-            .into_iter()
-            .zip(scenes.clone())
-            .map(|(p, s)| scope.spawn(move || short(s, Box::new(p))))
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    let stats = server.join().unwrap();
+    let (together, stats) = batched(&plain(&scenes), &sel, short);
     for (k, (a, b)) in alone.iter().zip(&together).enumerate() {
         assert!(a == b, "member {k} differs from its solo run");
     }

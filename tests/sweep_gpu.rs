@@ -8,21 +8,27 @@ mod trust_util;
 
 use trust_util::*;
 
+/// A sweep file in `dir`: quick × 3 replicates, perturbed, to `t_max`.
+fn quick_sweep(dir: &std::path::Path, t_max: f64) -> std::path::PathBuf {
+    let sw = dir.join("sweep.toml");
+    std::fs::write(
+        &sw,
+        format!(
+            "base = {:?}\nreplicates = 3\n[perturb]\nposition_sigma = 1.0\n[time]\nt_max = {t_max:?}\n",
+            scene("quick.toml").display().to_string()
+        ),
+    )
+    .unwrap();
+    sw
+}
+
 #[test]
 fn batched_gpu_members_equal_their_solo_gpu_runs() {
     if covsim::field::gpu::test_adapter_or_skip().is_none() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let sw = tmp.path().join("sweep.toml");
-    std::fs::write(
-        &sw,
-        format!(
-            "base = {:?}\nreplicates = 3\n[perturb]\nposition_sigma = 1.0\n[time]\nt_max = 20.0\n",
-            scene("quick.toml").display().to_string()
-        ),
-    )
-    .unwrap();
+    let sw = quick_sweep(tmp.path(), 20.0);
     let out = tmp.path().join("o");
     let o = covsim(&[
         "sweep",
@@ -78,15 +84,7 @@ fn an_interrupted_gpu_sweep_resumes_bit_for_bit() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let sw = tmp.path().join("sweep.toml");
-    std::fs::write(
-        &sw,
-        format!(
-            "base = {:?}\nreplicates = 3\n[perturb]\nposition_sigma = 1.0\n[time]\nt_max = 120.0\n",
-            scene("quick.toml").display().to_string()
-        ),
-    )
-    .unwrap();
+    let sw = quick_sweep(tmp.path(), 120.0);
     let s = sw.to_str().unwrap();
     let args = |out: &std::path::Path| -> Vec<String> {
         [

@@ -9,12 +9,11 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use super::members::cpu_field;
 use crate::error::Error;
 use crate::field::gpu::batch::{serve, thread_cpu_ns};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
-use crate::field::{
-    open_backend, AgentView, BackendInfo, BackendKind, Ball, CoverageField, StepTerms, SubdomainSum,
-};
+use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
@@ -133,13 +132,7 @@ impl CoverageField for Timed {
 const WARMUP: usize = 3;
 
 fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
-    let field = open_backend(
-        BackendKind::Cpu,
-        scene.domain.grid(),
-        scene.target,
-        scene.subdomain_side(),
-        None,
-    )?;
+    let field = cpu_field(scene)?;
     let adapter = field.info().adapter;
     let nanos = std::rc::Rc::new(std::cell::Cell::new(0));
     let timed = Timed {
@@ -174,6 +167,66 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
     })
 }
 
+/// Run `each` on every item, each on a thread of its own, and time the
+/// window between the two barriers it is handed (every thread meets both,
+/// whatever fails): the window's wall seconds and the sum of what the
+/// threads return (their CPU time in it, ns).
+fn window<I: Send>(
+    items: Vec<I>,
+    each: impl Fn(I, &Barrier, &Barrier) -> Result<u64, Error> + Sync,
+) -> Result<(f64, u64), Error> {
+    let start = Barrier::new(items.len() + 1);
+    let done = Barrier::new(items.len() + 1);
+    std::thread::scope(|s| -> Result<(f64, u64), Error> {
+        let handles: Vec<_> = items
+            .into_iter()
+            .map(|item| {
+                let (each, start, done) = (&each, &start, &done);
+                s.spawn(move || each(item, start, done))
+            })
+            .collect();
+        start.wait();
+        let t0 = Instant::now();
+        done.wait();
+        let secs = t0.elapsed().as_secs_f64();
+        let mut ns = 0u64;
+        for h in handles {
+            ns += h
+                .join()
+                .map_err(|_| Error::Other("a bench thread panicked".into()))??;
+        }
+        Ok((secs, ns))
+    })
+}
+
+/// Make a simulation and its warm-up steps, wait at `start`, make `steps`
+/// timed steps, drop the simulation (a batch member leaves the batch, so
+/// that one that failed does not hold up the others' rounds) and wait at
+/// `done`: the thread's CPU time in the timed steps, ns.
+fn warm_then_time<'a>(
+    make: impl FnOnce() -> Result<Simulation<'a>, Error>,
+    steps: usize,
+    start: &Barrier,
+    done: &Barrier,
+) -> Result<u64, Error> {
+    let warm = make().and_then(|mut sim| {
+        for _ in 0..WARMUP {
+            sim.step()?;
+        }
+        Ok(sim)
+    });
+    start.wait();
+    let timed = warm.and_then(|mut sim| {
+        let c0 = thread_cpu_ns();
+        for _ in 0..steps {
+            sim.step()?;
+        }
+        Ok(thread_cpu_ns().saturating_sub(c0))
+    });
+    done.wait();
+    timed
+}
+
 fn gpu_row(
     name: &str,
     scene: &Scene,
@@ -194,51 +247,13 @@ fn gpu_row(
         })
         .collect::<Result<Vec<_>, Error>>()?;
     let (proxies, server) = serve(ctx.clone(), fields)?;
-    let start = Barrier::new(members + 1);
-    let done = Barrier::new(members + 1);
-    let (secs, member_ns) = std::thread::scope(|s| -> Result<(f64, u64), Error> {
-        let handles: Vec<_> = proxies
-            .into_iter()
-            .map(|p| {
-                let (start, done) = (&start, &done);
-                s.spawn(move || -> Result<u64, Error> {
-                    let mut sim = Simulation::new(scene.clone(), Box::new(p));
-                    let mut run = || -> Result<(), Error> {
-                        let sim = sim.as_mut().map_err(|e| Error::Other(e.to_string()))?;
-                        for _ in 0..WARMUP {
-                            sim.step()?;
-                        }
-                        Ok(())
-                    };
-                    let warm = run();
-                    start.wait();
-                    let timed = warm.and_then(|_| {
-                        let sim = sim.as_mut().map_err(|e| Error::Other(e.to_string()))?;
-                        let c0 = thread_cpu_ns();
-                        for _ in 0..steps {
-                            sim.step()?;
-                        }
-                        Ok(thread_cpu_ns().saturating_sub(c0))
-                    });
-                    // Leave the batch before waiting, so that a member that
-                    // failed does not hold up the others' rounds.
-                    drop(sim);
-                    done.wait();
-                    timed
-                })
-            })
-            .collect();
-        start.wait();
-        let t0 = Instant::now();
-        done.wait();
-        let secs = t0.elapsed().as_secs_f64();
-        let mut member_ns = 0u64;
-        for h in handles {
-            member_ns += h
-                .join()
-                .map_err(|_| Error::Other("a batch member panicked".into()))??;
-        }
-        Ok((secs, member_ns))
+    let (secs, member_ns) = window(proxies, |p, start, done| {
+        warm_then_time(
+            || Simulation::new(scene.clone(), Box::new(p)),
+            steps,
+            start,
+            done,
+        )
     })?;
     let stats = server.join()?;
     let warm_rounds = WARMUP as f64 + 1.0;
@@ -268,71 +283,20 @@ fn gpu_row(
 /// the steps after the warm-up, as for the GPU rows).
 fn cpu_cores_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let start = Barrier::new(jobs + 1);
-    let done = Barrier::new(jobs + 1);
     let adapter = std::sync::Mutex::new(String::new());
-    let (secs, member_ns) = std::thread::scope(|s| -> Result<(f64, u64), Error> {
-        let handles: Vec<_> = (0..jobs)
-            .map(|_| {
-                let (start, done, adapter) = (&start, &done, &adapter);
-                s.spawn(move || -> Result<u64, Error> {
-                    // Set up and warm up (untimed), then the timed steps;
-                    // every thread meets both barriers, whatever fails.
-                    let pool = rayon::ThreadPoolBuilder::new()
-                        .num_threads(1)
-                        .build()
-                        .map_err(|e| Error::Other(e.to_string()));
-                    let body = || -> Result<u64, Error> {
-                        let field = open_backend(
-                            BackendKind::Cpu,
-                            scene.domain.grid(),
-                            scene.target,
-                            scene.subdomain_side(),
-                            None,
-                        );
-                        let warm = field.and_then(|field| {
-                            if let Ok(mut a) = adapter.lock() {
-                                *a = field.info().adapter;
-                            }
-                            let mut sim = Simulation::new(scene.clone(), field)?;
-                            for _ in 0..WARMUP {
-                                sim.step()?;
-                            }
-                            Ok(sim)
-                        });
-                        start.wait();
-                        let timed = warm.and_then(|mut sim| {
-                            let c0 = thread_cpu_ns();
-                            for _ in 0..steps {
-                                sim.step()?;
-                            }
-                            Ok(thread_cpu_ns().saturating_sub(c0))
-                        });
-                        done.wait();
-                        timed
-                    };
-                    match &pool {
-                        Ok(p) => p.install(body),
-                        Err(e) => {
-                            start.wait();
-                            done.wait();
-                            Err(Error::Other(e.to_string()))
-                        }
-                    }
-                })
-            })
-            .collect();
-        start.wait();
-        let t0 = Instant::now();
-        done.wait();
-        let secs = t0.elapsed().as_secs_f64();
-        let mut member_ns = 0u64;
-        for h in handles {
-            member_ns += h
-                .join()
-                .map_err(|_| Error::Other("a bench thread panicked".into()))??;
+    let (secs, member_ns) = window((0..jobs).collect(), |_, start, done| {
+        let make = || {
+            let field = cpu_field(scene)?;
+            if let Ok(mut a) = adapter.lock() {
+                *a = field.info().adapter;
+            }
+            Simulation::new(scene.clone(), field)
+        };
+        // One thread per member: the steps run in a one-thread pool.
+        match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+            Ok(pool) => pool.install(|| warm_then_time(make, steps, start, done)),
+            Err(e) => warm_then_time(|| Err(Error::Other(e.to_string())), steps, start, done),
         }
-        Ok((secs, member_ns))
     })?;
     let adapter = adapter.into_inner().unwrap_or_default();
     Ok(BatchRow {

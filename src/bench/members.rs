@@ -59,7 +59,8 @@ fn steps_on(scene: &Scene, field: Box<dyn CoverageField>, steps: usize) -> Resul
     Ok(())
 }
 
-fn cpu_field(scene: &Scene) -> Result<Box<dyn CoverageField>, Error> {
+/// A CPU field for `scene`, zero at the start.
+pub(super) fn cpu_field(scene: &Scene) -> Result<Box<dyn CoverageField>, Error> {
     open_backend(
         BackendKind::Cpu,
         scene.domain.grid(),

@@ -195,23 +195,13 @@ impl GpuField {
             return;
         };
         let d = &self.ctx.device;
-        self.dep.dispatch(
-            d,
-            &self.store.kernels,
-            &self.store.field_bg,
-            rec.compute_pass(),
-            (p.wg, p.n_agents, 1),
-        );
+        self.store
+            .dispatch(&mut self.dep, d, rec, (p.wg, p.n_agents, 1));
         if !refresh || p.touched.is_empty() {
             return;
         }
-        self.error_full.dispatch(
-            d,
-            &self.store.kernels,
-            &self.store.field_bg,
-            rec.compute_pass(),
-            (p.dims.0, p.dims.1, 1),
-        );
+        self.store
+            .dispatch(&mut self.error_full, d, rec, (p.dims.0, p.dims.1, 1));
         let read = rec.read(self.error_full.output(1), p.touched.len() as u64 * 16);
         self.resum = Some(Resum {
             recording: rec.id(),
@@ -322,13 +312,8 @@ impl GpuField {
                 let sbytes = m as u64 * 16;
                 f.error_full.ensure(ctx, 1, sbytes)?;
                 f.error_full.stage(ctx, &list_params, &[&[]])?;
-                f.error_full.dispatch(
-                    &ctx.device,
-                    &f.store.kernels,
-                    &f.store.field_bg,
-                    rec.compute_pass(),
-                    (dims.0, dims.1, 1),
-                );
+                f.store
+                    .dispatch(&mut f.error_full, &ctx.device, rec, (dims.0, dims.1, 1));
                 Ok((rec.id(), rec.read(f.error_full.output(1), sbytes)))
             },
             |f, out, (id, read)| {

@@ -191,13 +191,7 @@ impl GpuGroup {
                         params,
                         &[bytemuck::cast_slice(&global), bytemuck::cast_slice(balls)],
                     )?;
-                    p.dispatch(
-                        d,
-                        &self.store.kernels,
-                        &self.store.field_bg,
-                        rec.compute_pass(),
-                        (dims.0, dims.1, 1),
-                    );
+                    self.store.dispatch(p, d, rec, (dims.0, dims.1, 1));
                     takes[k] = Take::Whole(rec.read(p.output(2), bytes));
                 }
                 Query::OrientationScores(Some(o)) => {
@@ -214,13 +208,7 @@ impl GpuGroup {
                             bytemuck::cast_slice(&o.balls),
                         ],
                     )?;
-                    p.dispatch(
-                        d,
-                        &self.store.kernels,
-                        &self.store.field_bg,
-                        rec.compute_pass(),
-                        o.dims,
-                    );
+                    self.store.dispatch(p, d, rec, o.dims);
                     takes[k] = Take::Whole(rec.read(p.output(2), bytes));
                 }
                 Query::ReadField => {
@@ -283,13 +271,8 @@ impl GpuGroup {
                     },
                     &[bytemuck::cast_slice(&recs)],
                 )?;
-                p.dispatch(
-                    &ctx.device,
-                    &self.store.kernels,
-                    &self.store.field_bg,
-                    rec.compute_pass(),
-                    (wg, recs.len() as u32, 1),
-                );
+                self.store
+                    .dispatch(p, &ctx.device, rec, (wg, recs.len() as u32, 1));
             }
         }
         Ok(())
@@ -323,13 +306,8 @@ impl GpuGroup {
         let p = self.error_full.next(&ctx.device);
         p.ensure(ctx, 1, bytes)?;
         p.stage(ctx, &params, &[bytemuck::cast_slice(&list)])?;
-        p.dispatch(
-            &ctx.device,
-            &self.store.kernels,
-            &self.store.field_bg,
-            rec.compute_pass(),
-            (dims.0, dims.1, 1),
-        );
+        self.store
+            .dispatch(p, &ctx.device, rec, (dims.0, dims.1, 1));
         Ok(Some((rec.read(p.output(1), bytes), ranges)))
     }
 
@@ -386,13 +364,8 @@ impl GpuGroup {
                     },
                     &[bytemuck::cast_slice(&recs), bytemuck::cast_slice(&balls)],
                 )?;
-                p.dispatch(
-                    &ctx.device,
-                    &self.store.kernels,
-                    &self.store.field_bg,
-                    rec.compute_pass(),
-                    (wg, recs.len() as u32, 1),
-                );
+                self.store
+                    .dispatch(p, &ctx.device, rec, (wg, recs.len() as u32, 1));
                 let read = rec.read(p.output(2), bytes);
                 for ((k, _, l), first) in run.iter().zip(firsts) {
                     takes[*k] = Take::Partials {

@@ -7,8 +7,9 @@
 use std::sync::Arc;
 
 use super::chunks::ChunkPlan;
-use super::context::{GpuContext, KernelSet};
+use super::context::{GpuContext, KernelSet, Recording};
 use super::layout::GridUniform;
+use super::passes::Pass;
 use super::{GpuOptions, KERNEL_STORAGE_BUFFERS};
 use crate::error::Error;
 use crate::model::grid::Grid;
@@ -159,6 +160,24 @@ impl FieldStore {
         let slabs = (max_binding / slab.max(1)) * max_chunks;
         let by_chunks = slabs / (grid.n[2] as u64).max(1);
         by_index.min(by_chunks) as usize
+    }
+
+    /// Encode `pass` with dispatch `dims` over these fields, in `rec`'s
+    /// compute pass.
+    pub fn dispatch(
+        &self,
+        pass: &mut Pass,
+        device: &wgpu::Device,
+        rec: &mut Recording,
+        dims: (u32, u32, u32),
+    ) {
+        pass.dispatch(
+            device,
+            &self.kernels,
+            &self.field_bg,
+            rec.compute_pass(),
+            dims,
+        );
     }
 
     /// Encode the copy of `src`'s first field into member `m`'s field.

@@ -76,13 +76,8 @@ impl GpuField {
             },
             &[bytemuck::cast_slice(&recs), bytemuck::cast_slice(&balls)],
         )?;
-        self.lt.dispatch(
-            &ctx.device,
-            &self.store.kernels,
-            &self.store.field_bg,
-            rec.compute_pass(),
-            (wg, n as u32, 1),
-        );
+        self.store
+            .dispatch(&mut self.lt, &ctx.device, rec, (wg, n as u32, 1));
         ticket.read = Some(rec.read(self.lt.output(2), pbytes));
         ticket.wg = wg;
         Ok(ticket)
@@ -134,13 +129,8 @@ impl GpuField {
                 bytemuck::cast_slice(&recs),
             ],
         )?;
-        self.sums.dispatch(
-            &ctx.device,
-            &self.store.kernels,
-            &self.store.field_bg,
-            rec.compute_pass(),
-            (dims.0, dims.1, 1),
-        );
+        self.store
+            .dispatch(&mut self.sums, &ctx.device, rec, (dims.0, dims.1, 1));
         ticket.read = Some(rec.read(self.sums.output(2), sbytes));
         Ok(ticket)
     }
@@ -192,13 +182,8 @@ impl GpuField {
             &params,
             &[bytemuck::cast_slice(&cands), bytemuck::cast_slice(&balls)],
         )?;
-        self.orient.dispatch(
-            &ctx.device,
-            &self.store.kernels,
-            &self.store.field_bg,
-            rec.compute_pass(),
-            dims,
-        );
+        self.store
+            .dispatch(&mut self.orient, &ctx.device, rec, dims);
         ticket.read = Some(rec.read(self.orient.output(2), pbytes));
         Ok(ticket)
     }
