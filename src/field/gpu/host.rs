@@ -59,11 +59,14 @@ pub(super) struct FieldHost {
     pub grid: Grid,
     pub target: f64,
     pub subs: Subdomains,
-    /// Per subdomain: `Σ penalty(C* − Q)`, `Σ_{Q<C*} Q`, `#{Q < C*}` (no `h³`).
-    sub_e: Vec<f64>,
-    sub_uq: Vec<f64>,
-    sub_un: Vec<u32>,
+    /// Per subdomain: `Σ_{Q<C*} Q` and `#{Q < C*}` (no `h³`), side by side
+    /// (a re-sum writes both).
+    sub_under: Vec<(f64, u32)>,
+    /// Per subdomain `Σ penalty(C* − Q)` (no `h³`): the leaves of a
+    /// pairwise tree.
     e_sum: SumTree,
+    /// Working space of `e_sum`'s updates.
+    scratch: Vec<usize>,
     mark: Vec<u32>,
     epoch: u32,
     pub quadrature: Quadrature,
@@ -89,10 +92,9 @@ impl FieldHost {
             grid,
             target,
             subs,
-            sub_e: vec![0.0; m],
-            sub_uq: vec![0.0; m],
-            sub_un: vec![0; m],
+            sub_under: vec![(0.0, 0); m],
             e_sum: SumTree::new(m),
+            scratch: Vec::new(),
             mark: vec![0; m],
             epoch: 0,
             quadrature: Quadrature::default(),
@@ -116,23 +118,22 @@ impl FieldHost {
     /// Replace the sums of subdomains `list` by `stats`.
     pub fn apply_stats(&mut self, list: &[u32], stats: &[SubStat]) {
         for (&j, s) in list.iter().zip(stats) {
-            let j = j as usize;
-            let e = s.e as f64;
-            self.e_sum.set(j, e);
-            self.sub_e[j] = e;
-            self.sub_uq[j] = s.under_q as f64;
-            self.sub_un[j] = s.under;
+            self.sub_under[j as usize] = (s.under_q as f64, s.under);
         }
+        let leaves = list
+            .iter()
+            .zip(stats)
+            .map(|(&j, s)| (j as usize, s.e as f64));
+        self.e_sum.set_many(leaves, &mut self.scratch);
     }
 
     /// Replace every subdomain's sums by `stats` (a full re-sum, in order).
     pub fn set_all(&mut self, stats: &[SubStat]) {
         for (j, s) in stats.iter().enumerate() {
-            self.sub_e[j] = s.e as f64;
-            self.sub_uq[j] = s.under_q as f64;
-            self.sub_un[j] = s.under;
+            self.sub_under[j] = (s.under_q as f64, s.under);
         }
-        self.e_sum.rebuild(&self.sub_e);
+        let e: Vec<f64> = stats.iter().map(|s| s.e as f64).collect();
+        self.e_sum.rebuild(&e);
     }
 
     fn check_items(&self, n: usize, what: &str) -> Result<(), Error> {
@@ -240,17 +241,15 @@ impl FieldHost {
     /// The subdomain sums of every subdomain, those of `list` from `stats`
     /// (eq. 29 with the balls that made them), the others from the host.
     pub fn subdomain_sums_of(&self, list: &[u32], stats: &[SubStat]) -> Vec<SubdomainSum> {
-        let mut uq = self.sub_uq.clone();
-        let mut un = self.sub_un.clone();
+        let mut under = self.sub_under.clone();
         for (&j, s) in list.iter().zip(stats) {
-            uq[j as usize] = s.under_q as f64;
-            un[j as usize] = s.under;
+            under[j as usize] = (s.under_q as f64, s.under);
         }
         let s = self.subs.side as f64;
         let (c, v, nv) = (self.target, self.grid.cell_volume(), s * s * s);
-        uq.iter()
-            .zip(&un)
-            .map(|(&q, &u)| SubdomainSum {
+        under
+            .iter()
+            .map(|&(q, u)| SubdomainSum {
                 covered: (q + (nv - u as f64) * c) * v,
                 full: u == 0,
             })
