@@ -1,14 +1,15 @@
 //! Many simulations batched on one GPU context (`field::gpu::batch`): each
-//! member, run on its own thread against a `BatchedField`, ends bit for bit
-//! where it ends alone on a GPU field of its own, and the server put the
-//! members' queries of a step into one submission.
+//! member, run as a coroutine of a driver thread (`drive`) or on a thread of
+//! its own against a `BatchedField`, ends bit for bit where it ends alone on
+//! a GPU field of its own, and the server put the members' queries of a
+//! step into one submission.
 //!
 //! Without an adapter the test prints why it skips; with `COVSIM_REQUIRE_GPU=1`
 //! it fails.
 
 mod trust_util;
 
-use covsim::field::gpu::batch::{serve, BatchStats};
+use covsim::field::gpu::batch::{drive, serve, BatchStats};
 use covsim::field::gpu::{
     test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions, WorkgroupSpread,
 };
@@ -48,8 +49,8 @@ struct End {
     modes: Vec<String>,
 }
 
-fn run(sc: Scene, field: Box<dyn CoverageField>) -> End {
-    let mut sim = Simulation::new(sc, field).unwrap();
+fn run(sc: Scene, field: &mut dyn CoverageField) -> End {
+    let mut sim = Simulation::with_field(sc, field).unwrap();
     let mut modes = Vec::new();
     for _ in 0..STEPS {
         assert!(sim.step().unwrap().is_none());
@@ -80,7 +81,7 @@ fn solo(sc: &Scene, sel: &AdapterSelector) -> End {
 }
 
 fn solo_with(sc: &Scene, sel: &AdapterSelector, opts: &GpuOptions) -> End {
-    let f = GpuField::with_options(
+    let mut f = GpuField::with_options(
         sc.domain.grid(),
         sc.target,
         sc.subdomain_side(),
@@ -89,7 +90,7 @@ fn solo_with(sc: &Scene, sel: &AdapterSelector, opts: &GpuOptions) -> End {
         opts,
     )
     .unwrap();
-    run(sc.clone(), Box::new(f))
+    run(sc.clone(), &mut f)
 }
 
 #[test]
@@ -100,47 +101,53 @@ fn batched_members_equal_their_solo_gpu_runs() {
     let scenes = members();
     let alone: Vec<End> = scenes.iter().map(|s| solo(s, &sel)).collect();
 
-    let t0 = std::time::Instant::now();
-    let (batched, stats) = batched(&plain(&scenes), &sel, run);
-    let wall = t0.elapsed().as_secs_f64();
-    eprintln!(
-        "{} members, {STEPS} steps: {} submissions, {:.2} queries each",
-        scenes.len(),
-        stats.rounds,
-        stats.mean_batch()
-    );
-    for (k, a) in alone.iter().enumerate() {
-        eprintln!("member {k}: modes {:?}", a.modes);
+    // Driven by three threads (two members share one), and on a thread each.
+    for (how, label) in [
+        (How::Drivers(3), "3 drivers"),
+        (How::Threads, "a thread each"),
+    ] {
+        let t0 = std::time::Instant::now();
+        let (batched, stats) = batched(&plain(&scenes), &sel, how, run);
+        let wall = t0.elapsed().as_secs_f64();
+        eprintln!(
+            "{} members ({label}), {STEPS} steps: {} submissions, {:.2} queries each",
+            scenes.len(),
+            stats.rounds,
+            stats.mean_batch()
+        );
+        for (k, a) in alone.iter().enumerate() {
+            eprintln!("member {k}: modes {:?}", a.modes);
+        }
+        // Some member selected waypoints (sums and scores went through the batch).
+        assert!(
+            alone.iter().any(|a| a.modes.len() > 2),
+            "no member left local mode: {:?}",
+            alone.iter().map(|a| &a.modes).collect::<Vec<_>>()
+        );
+        for (k, (a, b)) in alone.iter().zip(&batched).enumerate() {
+            assert_eq!(a.modes, b.modes, "member {k} ({label}): modes differ");
+            assert_eq!(a.agents, b.agents, "member {k} ({label}): agents differ");
+            assert!(a.field == b.field, "member {k} ({label}): field differs");
+        }
+        assert_ne!(alone[0].field, alone[1].field, "the members were the same");
+        // One submission per step for all members (plus the start and the
+        // rounds where some member selects a waypoint while another waits).
+        assert!(
+            stats.mean_batch() > 0.9 * scenes.len() as f64,
+            "mean batch {:.2} of {} members",
+            stats.mean_batch(),
+            scenes.len()
+        );
+        // The server's host time was counted (on Unix, where its thread clock
+        // is read), and is a part of the run's.
+        assert!(
+            (stats.host_nanos > 0 && stats.submit_nanos > 0 || cfg!(not(unix)))
+                && ((stats.host_nanos + stats.submit_nanos) as f64) < 1e9 * wall,
+            "server host time {} ns and {} ns in submissions over {wall} s",
+            stats.host_nanos,
+            stats.submit_nanos
+        );
     }
-    // Some member selected waypoints (sums and scores went through the batch).
-    assert!(
-        alone.iter().any(|a| a.modes.len() > 2),
-        "no member left local mode: {:?}",
-        alone.iter().map(|a| &a.modes).collect::<Vec<_>>()
-    );
-    for (k, (a, b)) in alone.iter().zip(&batched).enumerate() {
-        assert_eq!(a.modes, b.modes, "member {k}: modes differ");
-        assert_eq!(a.agents, b.agents, "member {k}: agents differ");
-        assert!(a.field == b.field, "member {k}: field differs");
-    }
-    assert_ne!(alone[0].field, alone[1].field, "the members were the same");
-    // One submission per step for all members (plus the start and the
-    // rounds where some member selects a waypoint while another waits).
-    assert!(
-        stats.mean_batch() > 0.9 * scenes.len() as f64,
-        "mean batch {:.2} of {} members",
-        stats.mean_batch(),
-        scenes.len()
-    );
-    // The server's host time was counted (on Unix, where its thread clock
-    // is read), and is a part of the run's.
-    assert!(
-        (stats.host_nanos > 0 && stats.submit_nanos > 0 || cfg!(not(unix)))
-            && ((stats.host_nanos + stats.submit_nanos) as f64) < 1e9 * wall,
-        "server host time {} ns and {} ns in submissions over {wall} s",
-        stats.host_nanos,
-        stats.submit_nanos
-    );
 }
 
 /// Members that differ in what one dispatch shares: another quadrature,
@@ -190,12 +197,22 @@ fn mixed() -> Vec<(Scene, GpuOptions)> {
     m
 }
 
+/// How the members of a batch run.
+#[derive(Clone, Copy)]
+enum How {
+    /// As coroutines of this many driver threads (`drive`).
+    Drivers(usize),
+    /// Each on a thread of its own.
+    Threads,
+}
+
 /// Run `scenes` batched on one context, each field made with its options,
-/// each simulation on its own thread through `f`.
+/// each simulation through `f`, as `how` says.
 fn batched<T: Send>(
     scenes: &[(Scene, GpuOptions)],
     sel: &AdapterSelector,
-    f: impl Fn(Scene, Box<dyn CoverageField>) -> T + Sync,
+    how: How,
+    f: impl Fn(Scene, &mut dyn CoverageField) -> T + Sync,
 ) -> (Vec<T>, BatchStats) {
     let ctx = GpuContext::new(sel).unwrap();
     let fields = scenes
@@ -213,15 +230,33 @@ fn batched<T: Send>(
         })
         .collect();
     let (proxies, server) = serve(ctx.clone(), fields).unwrap();
-    let f = &f;
-    let ends: Vec<T> = std::thread::scope(|scope| {
-        let handles: Vec<_> = proxies
-            .into_iter()
-            .zip(scenes.iter().map(|(s, _)| s.clone()))
-            .map(|(p, s)| scope.spawn(move || f(s, Box::new(p))))
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+    let items: Vec<(usize, Scene)> = scenes.iter().map(|(s, _)| s.clone()).enumerate().collect();
+    let ends: Vec<T> = match how {
+        How::Drivers(threads) => {
+            let ends = std::sync::Mutex::new((0..scenes.len()).map(|_| None).collect::<Vec<_>>());
+            let refused = drive(
+                proxies,
+                items,
+                threads,
+                |(k, s), field| (k, f(s, field)),
+                |(k, end)| ends.lock().unwrap()[k] = Some(end),
+            );
+            assert!(refused.is_empty(), "members not started");
+            let ends = ends.into_inner().unwrap();
+            ends.into_iter()
+                .map(|e| e.expect("a member ended"))
+                .collect()
+        }
+        How::Threads => std::thread::scope(|scope| {
+            let f = &f;
+            let handles: Vec<_> = proxies
+                .into_iter()
+                .zip(items)
+                .map(|(mut p, (_, s))| scope.spawn(move || f(s, &mut p)))
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        }),
+    };
     (ends, server.join().unwrap())
 }
 
@@ -240,7 +275,7 @@ fn mixed_members_equal_their_solo_gpu_runs() {
     };
     let scenes = mixed();
     let alone: Vec<End> = scenes.iter().map(|(s, o)| solo_with(s, &sel, o)).collect();
-    let (together, stats) = batched(&scenes, &sel, run);
+    let (together, stats) = batched(&scenes, &sel, How::Drivers(3), run);
     let mean = stats.mean_batch();
     eprintln!(
         "mixed batch: {} rounds, {mean:.2} queries each",
@@ -288,8 +323,8 @@ fn a_batch_of_several_groups_equals_its_solo_runs() {
             s
         })
         .collect();
-    let short = |sc: Scene, f: Box<dyn CoverageField>| {
-        let mut sim = Simulation::new(sc, f).unwrap();
+    let short = |sc: Scene, f: &mut dyn CoverageField| {
+        let mut sim = Simulation::with_field(sc, f).unwrap();
         for _ in 0..100 {
             assert!(sim.step().unwrap().is_none());
         }
@@ -309,12 +344,12 @@ fn a_batch_of_several_groups_equals_its_solo_runs() {
     let alone: Vec<_> = scenes
         .iter()
         .map(|s| {
-            let f =
+            let mut f =
                 GpuField::new(s.domain.grid(), s.target, s.subdomain_side(), None, &sel).unwrap();
-            short(s.clone(), Box::new(f))
+            short(s.clone(), &mut f)
         })
         .collect();
-    let (together, stats) = batched(&plain(&scenes), &sel, short);
+    let (together, stats) = batched(&plain(&scenes), &sel, How::Drivers(2), short);
     for (k, (a, b)) in alone.iter().zip(&together).enumerate() {
         assert!(a == b, "member {k} differs from its solo run");
     }

@@ -4,14 +4,14 @@
 //! backend (with its threads) and against the CPU backend on every core (one member per core,
 //! one thread each, stepped at once), measured in the same run.
 
-use std::sync::{Arc, Barrier};
+use std::sync::{Arc, Barrier, Mutex};
 use std::time::Instant;
 
 use serde::Serialize;
 
 use super::members::cpu_field;
 use crate::error::Error;
-use crate::field::gpu::batch::{serve, thread_cpu_ns};
+use crate::field::gpu::batch::{drive, driver_threads, serve, thread_cpu_ns};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
 use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
 use crate::model::grid::Grid;
@@ -50,11 +50,13 @@ pub struct BatchRow {
     /// the same thread, so the server's cap is 10⁶ / (this + the above) on
     /// a GPU whose driver does the same work per submission.
     pub server_submit_us_per_member_step: f64,
-    /// CPU time of the members' own threads per member-step in the timed
-    /// window, µs: the automaton, guards, laws and waypoints, encoding the
-    /// member's own queries and reading their answers back (for the `cpu` row: the whole step, field
-    /// included). Members run in parallel, so on `C` cores they cap a batch
-    /// at `C · 10⁶ /` this member-steps/s whatever the GPU.
+    /// CPU time of the threads that run the members per member-step in the
+    /// timed window, µs (`gpu` rows: the driver threads, one per core, each
+    /// running its members as coroutines): the automaton, guards, laws and
+    /// waypoints, encoding the members' queries, handing them over and
+    /// reading their answers back (for the `cpu` row: the whole step, field
+    /// included). They run in parallel, so on `C` cores they cap a batch at
+    /// `C · 10⁶ /` this member-steps/s whatever the GPU.
     pub member_host_us_per_member_step: f64,
     /// `cpu` row only: the part of [`BatchRow::member_host_us_per_member_step`]
     /// spent outside the field's calls, µs: the simulation itself (automaton,
@@ -167,64 +169,66 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
     })
 }
 
-/// Run `each` on every item, each on a thread of its own, and time the
-/// window between the two barriers it is handed (every thread meets both,
-/// whatever fails): the window's wall seconds and the sum of what the
-/// threads return (their CPU time in it, ns).
-fn window<I: Send>(
-    items: Vec<I>,
-    each: impl Fn(I, &Barrier, &Barrier) -> Result<u64, Error> + Sync,
-) -> Result<(f64, u64), Error> {
-    let start = Barrier::new(items.len() + 1);
-    let done = Barrier::new(items.len() + 1);
-    std::thread::scope(|s| -> Result<(f64, u64), Error> {
-        let handles: Vec<_> = items
-            .into_iter()
-            .map(|item| {
-                let (each, start, done) = (&each, &start, &done);
-                s.spawn(move || each(item, start, done))
-            })
-            .collect();
-        start.wait();
-        let t0 = Instant::now();
-        done.wait();
-        let secs = t0.elapsed().as_secs_f64();
-        let mut ns = 0u64;
-        for h in handles {
-            ns += h
-                .join()
-                .map_err(|_| Error::Other("a bench thread panicked".into()))??;
-        }
-        Ok((secs, ns))
-    })
+/// One member's timed steps: the thread that ran them, and that thread's
+/// CPU clock and the wall clock before and after them. The window is taken
+/// from the members' own clocks: a thread that merely watched them could
+/// be scheduled late on a machine whose cores they keep busy, and see a
+/// shorter window than they ran.
+struct Span {
+    thread: std::thread::ThreadId,
+    cpu: (u64, u64),
+    wall: (Instant, Instant),
 }
 
-/// Make a simulation and its warm-up steps, wait at `start`, make `steps`
-/// timed steps, drop the simulation (a batch member leaves the batch, so
-/// that one that failed does not hold up the others' rounds) and wait at
-/// `done`: the thread's CPU time in the timed steps, ns.
-fn warm_then_time<'a>(
-    make: impl FnOnce() -> Result<Simulation<'a>, Error>,
-    steps: usize,
-    start: &Barrier,
-    done: &Barrier,
-) -> Result<u64, Error> {
-    let warm = make().and_then(|mut sim| {
-        for _ in 0..WARMUP {
-            sim.step()?;
-        }
-        Ok(sim)
-    });
-    start.wait();
-    let timed = warm.and_then(|mut sim| {
-        let c0 = thread_cpu_ns();
+impl Span {
+    /// `steps` steps of `sim`, timed.
+    fn of_steps(sim: &mut Simulation<'_>, steps: usize) -> Result<Span, Error> {
+        let (c0, w0) = (thread_cpu_ns(), Instant::now());
         for _ in 0..steps {
             sim.step()?;
         }
-        Ok(thread_cpu_ns().saturating_sub(c0))
-    });
-    done.wait();
-    timed
+        Ok(Span {
+            thread: std::thread::current().id(),
+            cpu: (c0, thread_cpu_ns()),
+            wall: (w0, Instant::now()),
+        })
+    }
+
+    /// The window from the first member's first timed step to the last
+    /// member's last, in wall seconds, and the threads' CPU time in it, ns
+    /// (per thread, from its first member's start to its last member's end:
+    /// members driven by one thread share its clock).
+    fn window(spans: &[Span]) -> (f64, u64) {
+        let (Some(t0), Some(t1)) = (
+            spans.iter().map(|s| s.wall.0).min(),
+            spans.iter().map(|s| s.wall.1).max(),
+        ) else {
+            return (0.0, 0);
+        };
+        let mut threads: Vec<(std::thread::ThreadId, u64, u64)> = Vec::new();
+        for s in spans {
+            match threads.iter_mut().find(|t| t.0 == s.thread) {
+                Some(t) => {
+                    t.1 = t.1.min(s.cpu.0);
+                    t.2 = t.2.max(s.cpu.1);
+                }
+                None => threads.push((s.thread, s.cpu.0, s.cpu.1)),
+            }
+        }
+        let ns = threads.iter().map(|t| t.2.saturating_sub(t.1)).sum();
+        ((t1 - t0).as_secs_f64(), ns)
+    }
+}
+
+/// A member's warm-up steps, then `steps` timed ones. Members of a batch
+/// step in lockstep (a round waits for every member), so their timed steps
+/// start after the same round.
+fn timed_steps(sim: Result<Simulation<'_>, Error>, steps: usize) -> Result<Span, Error> {
+    let mut sim = sim?;
+    for _ in 0..WARMUP {
+        sim.step()?;
+    }
+    Span::of_steps(&mut sim, steps)
 }
 
 fn gpu_row(
@@ -247,14 +251,30 @@ fn gpu_row(
         })
         .collect::<Result<Vec<_>, Error>>()?;
     let (proxies, server) = serve(ctx.clone(), fields)?;
-    let (secs, member_ns) = window(proxies, |p, start, done| {
-        warm_then_time(
-            || Simulation::new(scene.clone(), Box::new(p)),
-            steps,
-            start,
-            done,
-        )
-    })?;
+    let spans = Mutex::new(Vec::new());
+    let failed = Mutex::new(None);
+    let refused = drive(
+        proxies,
+        vec![(); members],
+        driver_threads(members),
+        |_, field| timed_steps(Simulation::with_field(scene.clone(), field), steps),
+        |r| match r {
+            Ok(s) => spans.lock().unwrap_or_else(|e| e.into_inner()).push(s),
+            Err(e) => {
+                failed
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .get_or_insert(e);
+            }
+        },
+    );
+    if let Some((_, e)) = refused.into_iter().next() {
+        return Err(e);
+    }
+    if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        return Err(e);
+    }
+    let (secs, member_ns) = Span::window(&spans.into_inner().unwrap_or_else(|e| e.into_inner()));
     let stats = server.join()?;
     let warm_rounds = WARMUP as f64 + 1.0;
     let timed_rounds = (stats.rounds as f64 - warm_rounds).max(1.0);
@@ -284,20 +304,54 @@ fn gpu_row(
 fn cpu_cores_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let adapter = std::sync::Mutex::new(String::new());
-    let (secs, member_ns) = window((0..jobs).collect(), |_, start, done| {
-        let make = || {
-            let field = cpu_field(scene)?;
-            if let Ok(mut a) = adapter.lock() {
-                *a = field.info().adapter;
-            }
-            Simulation::new(scene.clone(), field)
-        };
-        // One thread per member: the steps run in a one-thread pool.
-        match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
-            Ok(pool) => pool.install(|| warm_then_time(make, steps, start, done)),
-            Err(e) => warm_then_time(|| Err(Error::Other(e.to_string())), steps, start, done),
-        }
+    // Every member is made and warmed up before any is timed.
+    let start = Barrier::new(jobs);
+    let spans = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..jobs)
+            .map(|_| {
+                let (adapter, start) = (&adapter, &start);
+                s.spawn(move || {
+                    let make = || {
+                        let field = cpu_field(scene)?;
+                        if let Ok(mut a) = adapter.lock() {
+                            *a = field.info().adapter;
+                        }
+                        let mut sim = Simulation::new(scene.clone(), field)?;
+                        for _ in 0..WARMUP {
+                            sim.step()?;
+                        }
+                        Ok(sim)
+                    };
+                    // One thread per member: the steps run in a one-thread pool.
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(1)
+                        .build()
+                        .map_err(|e| Error::Other(e.to_string()));
+                    // The barrier is met whatever failed, so that no thread
+                    // waits forever.
+                    match pool {
+                        Ok(p) => p.install(|| {
+                            let warm = make();
+                            start.wait();
+                            Span::of_steps(&mut warm?, steps)
+                        }),
+                        Err(e) => {
+                            start.wait();
+                            Err(e)
+                        }
+                    }
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .map_err(|_| Error::Other("a bench thread panicked".into()))?
+            })
+            .collect::<Result<Vec<Span>, Error>>()
     })?;
+    let (secs, member_ns) = Span::window(&spans);
     let adapter = adapter.into_inner().unwrap_or_default();
     Ok(BatchRow {
         scene: name.into(),

@@ -17,7 +17,7 @@ use serde::Serialize;
 
 use super::median;
 use crate::error::Error;
-use crate::field::gpu::batch::serve;
+use crate::field::gpu::batch::{drive, driver_threads, serve};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
 use crate::field::{open_backend, BackendKind, CoverageField};
 use crate::scene::Scene;
@@ -49,8 +49,8 @@ pub struct MemberRow {
 }
 
 /// `steps` steps of a simulation of `scene` on `field`.
-fn steps_on(scene: &Scene, field: Box<dyn CoverageField>, steps: usize) -> Result<(), Error> {
-    let mut sim = Simulation::new(scene.clone(), field)?;
+fn steps_on(scene: &Scene, field: &mut dyn CoverageField, steps: usize) -> Result<(), Error> {
+    let mut sim = Simulation::with_field(scene.clone(), field)?;
     for _ in 0..steps {
         if sim.step()?.is_some() {
             break;
@@ -90,7 +90,7 @@ fn cpu_sequential(scene: &Scene, members: usize, steps: usize) -> Result<f64, Er
     let t0 = Instant::now();
     pool.install(|| -> Result<(), Error> {
         for _ in 0..members {
-            steps_on(scene, cpu_field(scene)?, steps)?;
+            steps_on(scene, cpu_field(scene)?.as_mut(), steps)?;
         }
         Ok(())
     })?;
@@ -113,7 +113,7 @@ fn cpu_parallel(scene: &Scene, members: usize, steps: usize) -> Result<f64, Erro
                         .map_err(|e| Error::Other(e.to_string()))?;
                     pool.install(|| {
                         while next.fetch_add(1, Ordering::Relaxed) < members {
-                            steps_on(scene, cpu_field(scene)?, steps)?;
+                            steps_on(scene, cpu_field(scene)?.as_mut(), steps)?;
                         }
                         Ok(())
                     })
@@ -137,7 +137,7 @@ fn gpu_sequential(
 ) -> Result<f64, Error> {
     let t0 = Instant::now();
     for _ in 0..members {
-        steps_on(scene, Box::new(gpu_field(ctx, scene)?), steps)?;
+        steps_on(scene, &mut gpu_field(ctx, scene)?, steps)?;
     }
     Ok(t0.elapsed().as_secs_f64())
 }
@@ -153,17 +153,27 @@ fn gpu_batched(
         .collect::<Result<Vec<_>, Error>>()?;
     let t0 = Instant::now();
     let (proxies, server) = serve(ctx.clone(), fields)?;
-    std::thread::scope(|s| -> Result<(), Error> {
-        let handles: Vec<_> = proxies
-            .into_iter()
-            .map(|p| s.spawn(move || steps_on(scene, Box::new(p), steps)))
-            .collect();
-        for h in handles {
-            h.join()
-                .map_err(|_| Error::Other("a batch member panicked".into()))??;
+    let failed = std::sync::Mutex::new(None);
+    let note = |r: Result<(), Error>| {
+        if let (Err(e), Ok(mut f)) = (r, failed.lock()) {
+            f.get_or_insert(e);
         }
-        Ok(())
-    })?;
+    };
+    let items = vec![(); members];
+    let threads = driver_threads(members);
+    let refused = drive(
+        proxies,
+        items,
+        threads,
+        |_, f| steps_on(scene, f, steps),
+        note,
+    );
+    if let Some((_, e)) = refused.into_iter().next() {
+        return Err(e);
+    }
+    if let Some(e) = failed.into_inner().ok().flatten() {
+        return Err(e);
+    }
     server.join()?;
     Ok(t0.elapsed().as_secs_f64())
 }

@@ -1,8 +1,8 @@
 //! [`GpuBatchExecutor`]: a sweep's members batched on one GPU context, up
-//! to `batch` at a time, each on its own thread against a
-//! [`BatchedField`](crate::field::gpu::batch::BatchedField): the members'
-//! local terms, deposits, subdomain sums and orientation scores of a round go
-//! into one submission with one read-back (`field::gpu::batch`).
+//! to `batch` at a time, run as coroutines of one driver thread per core
+//! ([`drive`]): the members' local terms, deposits, subdomain sums and
+//! orientation scores of a round go into one submission with one read-back
+//! (`field::gpu::batch`).
 //!
 //! A member's outputs equal those of its solo GPU run on the same adapter,
 //! bit for bit (`tests/sweep_gpu.rs`), so they do not depend on `batch`.
@@ -15,7 +15,7 @@ use super::exec::{prepare, run_prepared, Done, MemberOutcome, MemberRunOptions, 
 use super::exec::{Prepared, SweepExecutor};
 use super::MemberTask;
 use crate::error::Error;
-use crate::field::gpu::batch::serve;
+use crate::field::gpu::batch::{drive, driver_threads, serve};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
 
 /// Members batched on one GPU context.
@@ -99,24 +99,16 @@ impl SweepExecutor for GpuBatchExecutor {
                     continue;
                 }
             };
-            std::thread::scope(|s| {
-                for (i, ((t, p), mut field)) in runs.into_iter().zip(proxies).enumerate() {
-                    let spawned = std::thread::Builder::new()
-                        .name(format!("covsim-gpu-member-{i}"))
-                        .spawn_scoped(s, move || {
-                            let r = run_prepared(t, p, &mut field, &self.member, stop);
-                            // Leave the batch before reporting, so that the
-                            // others' rounds do not wait on this member.
-                            drop(field);
-                            done(t, r);
-                        });
-                    if let Err(e) = spawned {
-                        // The closure (and its field) is dropped: the member
-                        // leaves the batch.
-                        done(t, Err(Error::Other(format!("sweep thread: {e}"))));
-                    }
-                }
-            });
+            let refused = drive(
+                proxies,
+                runs,
+                driver_threads(self.batch),
+                |(t, p), field| (t, run_prepared(t, p, field, &self.member, stop)),
+                |(t, r)| done(t, r),
+            );
+            for ((t, _), e) in refused {
+                done(t, Err(e));
+            }
             let stats = server.join()?;
             if !self.quiet {
                 eprintln!(

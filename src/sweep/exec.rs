@@ -16,10 +16,11 @@
 //! outputs are those of `covsim run` of its `scene.toml` with the same
 //! `--record-every`, and do not depend on the executor or on `jobs`.
 //!
-//! A batched GPU executor fits here as `field::gpu::batch` is built: take
-//! members B at a time, [`prepare`] each, open one `GpuField` per member on
-//! one shared `GpuContext` from its start field, `serve` them, and run each
-//! member's [`run_prepared`] on its own thread against its `BatchedField`.
+//! The batched GPU executor (`super::batch`) takes members B at a time,
+//! [`prepare`]s each, opens one `GpuField` per member on one shared
+//! `GpuContext` from its start field, `serve`s them, and runs each member's
+//! [`run_prepared`] against its batched field as a coroutine of a driver
+//! thread (`field::gpu::batch::drive`).
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

@@ -1,56 +1,65 @@
-//! Many simulations on one GPU with one submission per round: each
-//! simulation runs on its own thread against a [`BatchedField`], a
-//! [`CoverageField`] that keeps its field's host half ([`FieldHost`]: the
-//! per-subdomain sums, the records of each query) on its own thread and
-//! hands the server an [`Ask`] per query: the deposit it recorded since,
-//! and the local terms, subdomain sums, orientation scores, a full re-sum or
-//! the field. The fields live in the server's [`GpuGroup`]s (one per grid,
-//! target and spread, each its members' fields in one set of buffers). The
-//! server waits until every live member has asked, encodes the round with
-//! one dispatch per kernel for all the members of a group (plus one per
-//! member for sums and scores), submits it once, reads it back once, and
-//! hands each member its bytes.
+//! Many simulations on one GPU with one submission per round. Each
+//! simulation sees a [`CoverageField`] that keeps its field's host half
+//! ([`FieldHost`]: the per-subdomain sums, the records of each query) on
+//! the simulation's side and hands the server an [`Ask`] per query: the
+//! deposit it recorded since, and the local terms, subdomain sums,
+//! orientation scores, a full re-sum or the field (`member.rs`). The
+//! simulations run as coroutines of one driver thread per core ([`drive`],
+//! `drive.rs`), or each on a thread of its own against its
+//! [`BatchedField`]. The fields live in the server's [`GpuGroup`]s (one per
+//! grid, target and spread, each its members' fields in one set of
+//! buffers). The server waits until every live member has asked, encodes
+//! the round with one dispatch per kernel for all the members of a group
+//! (plus one per member for sums and scores), submits it once, reads it
+//! back once, and hands each member its bytes.
 //!
 //! So a round costs a few wgpu calls and one command buffer whatever the
 //! number of members, and the host work per member (its records and
-//! answers) is done on the members' threads. Each member answers exactly
+//! answers) is done where the member runs. Each member answers exactly
 //! what its field answers alone (the same records, spreads and partials;
 //! `tests/gpu_batch.rs`), so a simulation's result does not depend on how
-//! many others share the GPU, nor on the order in which they ask.
+//! many others share the GPU, how they are driven, nor on the order in
+//! which they ask.
+
+mod drive;
+mod member;
 
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
+pub use drive::{drive, driver_threads};
+pub use member::BatchedField;
+
 use super::context::GpuContext;
 use super::field::GpuField;
-use super::group::{Ask, GpuGroup, Query, Reply};
-use super::host::{DepositAsk, FieldHost};
-use super::layout::{BallRec, GridUniform};
+use super::group::{Ask, GpuGroup, Reply};
+use super::host::FieldHost;
+use super::layout::GridUniform;
 use super::passes::WorkgroupSpread;
 use super::store::FieldStore;
 use super::GpuOptions;
 use crate::error::Error;
-use crate::field::{AgentView, Backend, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
-use crate::model::grid::Grid;
-use crate::model::quadrature::Quadrature;
-use crate::model::sensing::Sensor;
+use crate::field::{Backend, BackendInfo};
+use member::Member;
 
-/// What a member hands the server.
+/// What members hand the server.
 enum Request {
-    /// A query, to go into the next round.
-    Ask(Box<Ask>),
-    /// The simulation is done with its field.
-    Leave,
+    /// Queries of members (each at most one per round), to go into the
+    /// next round; answered in one message, in the same order.
+    Asks(Vec<(usize, Box<Ask>)>),
+    /// The member is done with its field.
+    Leave(usize),
 }
 
-/// A message: the member, its request, and where to answer.
+/// The replies to a [`Request::Asks`], in its order.
+type Replies = Vec<Result<Reply, Error>>;
+
+/// A request and where to answer it.
 struct Message {
-    member: usize,
     request: Request,
-    reply: Sender<Result<Reply, Error>>,
+    reply: Option<Sender<Replies>>,
 }
-
 /// What the server did, for benchmarks.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct BatchStats {
@@ -78,20 +87,6 @@ impl BatchStats {
     pub fn mean_batch(&self) -> f64 {
         self.queries as f64 / self.rounds.max(1) as f64
     }
-}
-
-/// The field a simulation of a batch sees: a [`CoverageField`] that keeps
-/// its field's host half and asks the batch's server for every GPU query.
-/// `Send`, so each simulation can run on its own thread.
-pub struct BatchedField {
-    member: usize,
-    host: FieldHost,
-    info: BackendInfo,
-    /// The deposit recorded since the last query.
-    pending: Option<DepositAsk>,
-    tx: Sender<Message>,
-    reply_tx: Sender<Result<Reply, Error>>,
-    reply_rx: Receiver<Result<Reply, Error>>,
 }
 
 /// The server thread of a batch; [`BatchServer::join`] waits for it after
@@ -132,9 +127,9 @@ fn group_key(host: &FieldHost) -> (GridUniform, WorkgroupSpread) {
 /// the simulations use, in the same order, and the server. Each field's `Q`
 /// and sums move into the server's groups (on the GPU: a copy).
 ///
-/// A round waits for every live member, so each returned field must be
-/// driven on its own thread (or dropped): a field parked on a thread that is
-/// busy elsewhere stalls the batch.
+/// A round waits for every live member, so the returned fields must be
+/// run by [`drive`], or each on a thread of its own (or dropped): a field
+/// parked on a thread that is busy elsewhere stalls the batch.
 pub fn serve(
     ctx: Arc<GpuContext>,
     fields: Vec<GpuField>,
@@ -205,19 +200,11 @@ pub fn serve(
         .into_iter()
         .enumerate()
         .map(|(member, (_, host))| {
-            let (reply_tx, reply_rx) = channel();
-            BatchedField {
-                member,
-                host,
-                info: BackendInfo {
-                    backend: Backend::Gpu,
-                    adapter: label.clone(),
-                },
-                pending: None,
-                tx: tx.clone(),
-                reply_tx,
-                reply_rx,
-            }
+            let info = BackendInfo {
+                backend: Backend::Gpu,
+                adapter: label.clone(),
+            };
+            BatchedField::new(Member::new(member, host, info), tx.clone())
         })
         .collect();
     drop(tx);
@@ -228,16 +215,17 @@ pub fn serve(
     Ok((proxies, BatchServer { handle }))
 }
 
-type Waiting = (usize, Box<Ask>, Sender<Result<Reply, Error>>);
-
 struct Server {
     ctx: Arc<GpuContext>,
     groups: Vec<GpuGroup>,
     /// Per member: its group and its slot there.
     slot_of: Vec<(usize, usize)>,
     live: Vec<bool>,
-    /// Asks waiting for the round, and where to answer.
-    waiting: Vec<Waiting>,
+    /// Asks waiting for the round, by member.
+    waiting: Vec<(usize, Box<Ask>)>,
+    /// Where to answer them: a channel per message and its number of asks,
+    /// in the order of `waiting`.
+    answer: Vec<(Sender<Replies>, usize)>,
     stats: BatchStats,
 }
 
@@ -254,6 +242,7 @@ impl Server {
             slot_of,
             live: vec![true; members],
             waiting: Vec::new(),
+            answer: Vec::new(),
             stats: BatchStats::default(),
         }
     }
@@ -267,8 +256,13 @@ impl Server {
         // Ends when every proxy (and so every sender) is gone.
         while let Ok(m) = rx.recv() {
             match m.request {
-                Request::Ask(a) => self.waiting.push((m.member, a, m.reply)),
-                Request::Leave => self.live[m.member] = false,
+                Request::Asks(list) => {
+                    if let Some(tx) = m.reply {
+                        self.answer.push((tx, list.len()));
+                    }
+                    self.waiting.extend(list);
+                }
+                Request::Leave(member) => self.live[member] = false,
             }
             if !self.waiting.is_empty() && self.waiting.len() >= self.live_count() {
                 self.round();
@@ -286,14 +280,15 @@ impl Server {
     /// each member its reply.
     fn round(&mut self) {
         let waiting = std::mem::take(&mut self.waiting);
+        let answer = std::mem::take(&mut self.answer);
         self.stats.rounds += 1;
         self.stats.queries += waiting.len() as u64;
-        let r = self.encode_submit(&waiting);
-        match r {
+        match self.encode_submit(&waiting) {
             Ok(replies) => {
-                for ((_, _, tx), r) in waiting.into_iter().zip(replies) {
+                let mut replies = replies.into_iter();
+                for (tx, n) in answer {
                     // A member that is gone does not read its reply.
-                    let _ = tx.send(Ok(r));
+                    let _ = tx.send(replies.by_ref().take(n).map(Ok).collect());
                 }
             }
             Err(e) => {
@@ -302,14 +297,14 @@ impl Server {
                     Error::Gpu(m) => m.clone(),
                     other => other.to_string(),
                 };
-                for (_, _, tx) in waiting {
-                    let _ = tx.send(Err(Error::Gpu(msg.clone())));
+                for (tx, n) in answer {
+                    let _ = tx.send((0..n).map(|_| Err(Error::Gpu(msg.clone()))).collect());
                 }
             }
         }
     }
 
-    fn encode_submit(&mut self, waiting: &[Waiting]) -> Result<Vec<Reply>, Error> {
+    fn encode_submit(&mut self, waiting: &[(usize, Box<Ask>)]) -> Result<Vec<Reply>, Error> {
         self.ctx.check()?;
         let mut rec = self.ctx.recording();
         let mut encoded = Vec::with_capacity(self.groups.len());
@@ -317,8 +312,8 @@ impl Server {
             let asks: Vec<(usize, usize, &Ask)> = waiting
                 .iter()
                 .enumerate()
-                .filter(|(_, (m, _, _))| self.slot_of[*m].0 == g)
-                .map(|(k, (m, a, _))| (k, self.slot_of[*m].1, &**a))
+                .filter(|(_, (m, _))| self.slot_of[*m].0 == g)
+                .map(|(k, (m, a))| (k, self.slot_of[*m].1, &**a))
                 .collect();
             if asks.is_empty() {
                 continue;
@@ -359,120 +354,4 @@ pub fn thread_cpu_ns() -> u64 {
         }
     }
     0
-}
-
-impl BatchedField {
-    /// Ask the server `query` (with the deposit recorded since) and wait
-    /// for the reply; the re-sum of the deposit's subdomains is applied.
-    fn ask(&mut self, query: Query) -> Result<Reply, Error> {
-        let stopped = || Error::Gpu("the GPU batch server has stopped".into());
-        let deposit = self.pending.take();
-        let full = matches!(query, Query::FullError);
-        let touched = deposit.as_ref().map(|d| d.touched.clone());
-        self.tx
-            .send(Message {
-                member: self.member,
-                request: Request::Ask(Box::new(Ask { deposit, query })),
-                reply: self.reply_tx.clone(),
-            })
-            .map_err(|_| stopped())?;
-        let r = self.reply_rx.recv().map_err(|_| stopped())??;
-        if full {
-            self.host.set_all(&r.resum);
-        } else if let Some(t) = touched {
-            self.host.apply_stats(&t, &r.resum);
-        }
-        Ok(r)
-    }
-}
-
-impl CoverageField for BatchedField {
-    fn info(&self) -> BackendInfo {
-        self.info.clone()
-    }
-
-    fn grid(&self) -> &Grid {
-        &self.host.grid
-    }
-
-    fn quadrature(&self) -> Quadrature {
-        self.host.quadrature
-    }
-
-    fn set_quadrature(&mut self, q: Quadrature) {
-        self.host.quadrature = q;
-    }
-
-    fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
-        let ask = self.host.local_terms_ask(views)?;
-        let wg = ask.as_ref().map_or(1, |a| a.wg);
-        let r = self.ask(Query::LocalTerms(ask))?;
-        let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
-        Ok(self.host.local_terms_of(&part, views.len(), wg))
-    }
-
-    fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
-        // Checked before an earlier deposit goes: a refused one leaves the
-        // field as it was.
-        let ask = self.host.deposit_ask(sensors, dt)?;
-        if self.pending.is_some() {
-            self.ask(Query::Flush)?;
-        }
-        self.pending = ask;
-        Ok(())
-    }
-
-    fn recompute_error(&mut self) -> Result<f64, Error> {
-        self.ask(Query::FullError)?;
-        Ok(self.host.error())
-    }
-
-    fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error> {
-        let list = self.host.subdomains_of_balls(balls);
-        let recs: Vec<BallRec> = balls
-            .iter()
-            .map(|b| BallRec::new(&self.host.grid, b))
-            .collect();
-        let (params, dims) = self.host.list_params(list.len(), true, recs.len());
-        let r = self.ask(Query::SubdomainSums {
-            list: list.clone(),
-            balls: if recs.is_empty() {
-                vec![BallRec::default()]
-            } else {
-                recs
-            },
-            params,
-            dims,
-        })?;
-        let stats: Vec<_> = bytemuck::pod_collect_to_vec(&r.data);
-        Ok(self.host.subdomain_sums_of(&list, &stats))
-    }
-
-    fn orientation_scores(
-        &mut self,
-        sensor: &Sensor,
-        balls: &[Ball],
-        candidates: &[(f64, f64)],
-    ) -> Result<Vec<f64>, Error> {
-        let ask = self.host.orient_ask(sensor, balls, candidates)?;
-        let wg = self.host.orient_wg(sensor, balls.len());
-        let r = self.ask(Query::OrientationScores(ask))?;
-        let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
-        Ok(self.host.orientation_scores_of(&part, candidates.len(), wg))
-    }
-
-    fn read_field(&mut self) -> Result<Vec<f32>, Error> {
-        let r = self.ask(Query::ReadField)?;
-        Ok(bytemuck::pod_collect_to_vec(&r.data))
-    }
-}
-
-impl Drop for BatchedField {
-    fn drop(&mut self) {
-        let _ = self.tx.send(Message {
-            member: self.member,
-            request: Request::Leave,
-            reply: self.reply_tx.clone(),
-        });
-    }
 }

@@ -14,8 +14,9 @@
 //! - [`GpuField`] ([`field`]): one field's buffers and host-side sums, with
 //!   each query split into `encode_*` and `collect_*`; [`backend`] implements
 //!   [`CoverageField`](crate::field::CoverageField) as a recording of one field.
-//! - [`batch`]: many simulations, each on its own thread, served by one
-//!   thread that puts all their queries of a round into one submission.
+//! - [`batch`]: many simulations, run as coroutines of one driver thread
+//!   per core, served by one thread that puts all their queries of a round
+//!   into one submission.
 //! - [`passes`]: a field's per-kernel buffers and the dispatch helpers;
 //!   [`chunks`]: how a large grid is split into bindings; [`layout`]: the
 //!   records shared with WGSL; [`source`]: the kernel sources.

@@ -1,0 +1,300 @@
+//! A batch member's side of its field: [`Member`] keeps the field's host
+//! half ([`FieldHost`]: the per-subdomain sums, the records of each query)
+//! and the deposit recorded since its last query, and turns every
+//! [`CoverageField`] query into one [`Ask`] for the server. How the ask
+//! travels is the only difference between the two fields a member can see:
+//!
+//! - [`BatchedField`] sends it to the server and waits for the reply (a
+//!   simulation on a thread of its own);
+//! - [`Driven`] suspends the member's coroutine with it, and its driver
+//!   (`super::drive`) hands the asks of all its coroutines to the server in
+//!   one message.
+//!
+//! Both answer exactly the same bits: the records, spreads and partials are
+//! the member's own either way.
+
+use std::sync::mpsc::{channel, Receiver, Sender};
+
+use corosensei::Yielder;
+
+use super::{Message, Replies, Request};
+use crate::error::Error;
+use crate::field::gpu::group::{Ask, Query, Reply};
+use crate::field::gpu::host::{DepositAsk, FieldHost};
+use crate::field::gpu::layout::BallRec;
+use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
+use crate::model::grid::Grid;
+use crate::model::quadrature::Quadrature;
+use crate::model::sensing::Sensor;
+
+/// How one ask reaches the server and its reply comes back.
+type SendAsk<'a> = dyn FnMut(Box<Ask>) -> Result<Reply, Error> + 'a;
+
+fn stopped() -> Error {
+    Error::Gpu("the GPU batch server has stopped".into())
+}
+
+/// A member's host half of its field and its pending deposit.
+pub(super) struct Member {
+    pub member: usize,
+    host: FieldHost,
+    info: BackendInfo,
+    /// The deposit recorded since the last query.
+    pending: Option<DepositAsk>,
+}
+
+impl Member {
+    pub fn new(member: usize, host: FieldHost, info: BackendInfo) -> Member {
+        Member {
+            member,
+            host,
+            info,
+            pending: None,
+        }
+    }
+
+    /// Ask `query` (with the deposit recorded since) through `send`; the
+    /// re-sum of the deposit's subdomains is applied.
+    fn ask(&mut self, query: Query, send: &mut SendAsk) -> Result<Reply, Error> {
+        let deposit = self.pending.take();
+        let full = matches!(query, Query::FullError);
+        let touched = deposit.as_ref().map(|d| d.touched.clone());
+        let r = send(Box::new(Ask { deposit, query }))?;
+        if full {
+            self.host.set_all(&r.resum);
+        } else if let Some(t) = touched {
+            self.host.apply_stats(&t, &r.resum);
+        }
+        Ok(r)
+    }
+
+    fn local_terms(&mut self, views: &[AgentView], send: &mut SendAsk) -> Result<StepTerms, Error> {
+        let ask = self.host.local_terms_ask(views)?;
+        let wg = ask.as_ref().map_or(1, |a| a.wg);
+        let r = self.ask(Query::LocalTerms(ask), send)?;
+        let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
+        Ok(self.host.local_terms_of(&part, views.len(), wg))
+    }
+
+    fn deposit(&mut self, sensors: &[Sensor], dt: f64, send: &mut SendAsk) -> Result<(), Error> {
+        // Checked before an earlier deposit goes: a refused one leaves the
+        // field as it was.
+        let ask = self.host.deposit_ask(sensors, dt)?;
+        if self.pending.is_some() {
+            self.ask(Query::Flush, send)?;
+        }
+        self.pending = ask;
+        Ok(())
+    }
+
+    fn recompute_error(&mut self, send: &mut SendAsk) -> Result<f64, Error> {
+        self.ask(Query::FullError, send)?;
+        Ok(self.host.error())
+    }
+
+    fn subdomain_sums(
+        &mut self,
+        balls: &[Ball],
+        send: &mut SendAsk,
+    ) -> Result<Vec<SubdomainSum>, Error> {
+        let list = self.host.subdomains_of_balls(balls);
+        let recs: Vec<BallRec> = balls
+            .iter()
+            .map(|b| BallRec::new(&self.host.grid, b))
+            .collect();
+        let (params, dims) = self.host.list_params(list.len(), true, recs.len());
+        let query = Query::SubdomainSums {
+            list: list.clone(),
+            balls: if recs.is_empty() {
+                vec![BallRec::default()]
+            } else {
+                recs
+            },
+            params,
+            dims,
+        };
+        let r = self.ask(query, send)?;
+        let stats: Vec<_> = bytemuck::pod_collect_to_vec(&r.data);
+        Ok(self.host.subdomain_sums_of(&list, &stats))
+    }
+
+    fn orientation_scores(
+        &mut self,
+        sensor: &Sensor,
+        balls: &[Ball],
+        candidates: &[(f64, f64)],
+        send: &mut SendAsk,
+    ) -> Result<Vec<f64>, Error> {
+        let ask = self.host.orient_ask(sensor, balls, candidates)?;
+        let wg = self.host.orient_wg(sensor, balls.len());
+        let r = self.ask(Query::OrientationScores(ask), send)?;
+        let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
+        Ok(self.host.orientation_scores_of(&part, candidates.len(), wg))
+    }
+
+    fn read_field(&mut self, send: &mut SendAsk) -> Result<Vec<f32>, Error> {
+        let r = self.ask(Query::ReadField, send)?;
+        Ok(bytemuck::pod_collect_to_vec(&r.data))
+    }
+}
+
+/// Tells the server a member has left when dropped, so that no round
+/// waits for it.
+pub(super) struct Leave {
+    member: usize,
+    pub tx: Sender<Message>,
+}
+
+impl Drop for Leave {
+    fn drop(&mut self) {
+        let _ = self.tx.send(Message {
+            request: Request::Leave(self.member),
+            reply: None,
+        });
+    }
+}
+
+/// The field a simulation of a batch sees: a [`CoverageField`] that keeps
+/// its field's host half and asks the batch's server for every GPU query,
+/// waiting for each reply. `Send`, so each simulation can run on its own
+/// thread; [`super::drive`] runs many on a few threads instead.
+pub struct BatchedField {
+    pub(super) core: Member,
+    reply_tx: Sender<Replies>,
+    reply_rx: Receiver<Replies>,
+    pub(super) leave: Leave,
+}
+
+impl BatchedField {
+    pub(super) fn new(core: Member, tx: Sender<Message>) -> BatchedField {
+        let (reply_tx, reply_rx) = channel();
+        BatchedField {
+            leave: Leave {
+                member: core.member,
+                tx,
+            },
+            core,
+            reply_tx,
+            reply_rx,
+        }
+    }
+
+    /// The member's half and how it asks: send, then wait for the reply.
+    fn parts(
+        &mut self,
+    ) -> (
+        &mut Member,
+        impl FnMut(Box<Ask>) -> Result<Reply, Error> + '_,
+    ) {
+        let (member, tx) = (self.core.member, &self.leave.tx);
+        let (reply_tx, reply_rx) = (&self.reply_tx, &self.reply_rx);
+        let send = move |ask: Box<Ask>| {
+            tx.send(Message {
+                request: Request::Asks(vec![(member, ask)]),
+                reply: Some(reply_tx.clone()),
+            })
+            .map_err(|_| stopped())?;
+            reply_rx
+                .recv()
+                .map_err(|_| stopped())?
+                .pop()
+                .unwrap_or_else(|| Err(stopped()))
+        };
+        (&mut self.core, send)
+    }
+
+    /// This member as a coroutine of a driver, suspending with each ask.
+    pub(super) fn driven(self, yielder: &Link) -> Driven<'_> {
+        Driven {
+            core: self.core,
+            yielder,
+            _leave: self.leave,
+        }
+    }
+}
+
+/// What a driven member's coroutine is resumed with and suspends with.
+pub(super) type Link = Yielder<Result<Reply, Error>, Box<Ask>>;
+
+/// A batch member run as a coroutine of a driver: each ask suspends the
+/// coroutine, and the driver resumes it with the reply.
+pub(super) struct Driven<'y> {
+    core: Member,
+    yielder: &'y Link,
+    _leave: Leave,
+}
+
+impl Driven<'_> {
+    /// The member's half and how it asks: suspend, resumed with the reply.
+    fn parts(
+        &mut self,
+    ) -> (
+        &mut Member,
+        impl FnMut(Box<Ask>) -> Result<Reply, Error> + '_,
+    ) {
+        let y = self.yielder;
+        (&mut self.core, move |ask| y.suspend(ask))
+    }
+}
+
+/// [`CoverageField`] for a type whose `parts()` gives its [`Member`] and
+/// how it sends an ask.
+macro_rules! batched_coverage_field {
+    ($ty:ty) => {
+        impl CoverageField for $ty {
+            fn info(&self) -> BackendInfo {
+                self.core.info.clone()
+            }
+
+            fn grid(&self) -> &Grid {
+                &self.core.host.grid
+            }
+
+            fn quadrature(&self) -> Quadrature {
+                self.core.host.quadrature
+            }
+
+            fn set_quadrature(&mut self, q: Quadrature) {
+                self.core.host.quadrature = q;
+            }
+
+            fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {
+                let (m, mut send) = self.parts();
+                m.local_terms(views, &mut send)
+            }
+
+            fn deposit(&mut self, sensors: &[Sensor], dt: f64) -> Result<(), Error> {
+                let (m, mut send) = self.parts();
+                m.deposit(sensors, dt, &mut send)
+            }
+
+            fn recompute_error(&mut self) -> Result<f64, Error> {
+                let (m, mut send) = self.parts();
+                m.recompute_error(&mut send)
+            }
+
+            fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error> {
+                let (m, mut send) = self.parts();
+                m.subdomain_sums(balls, &mut send)
+            }
+
+            fn orientation_scores(
+                &mut self,
+                sensor: &Sensor,
+                balls: &[Ball],
+                candidates: &[(f64, f64)],
+            ) -> Result<Vec<f64>, Error> {
+                let (m, mut send) = self.parts();
+                m.orientation_scores(sensor, balls, candidates, &mut send)
+            }
+
+            fn read_field(&mut self) -> Result<Vec<f32>, Error> {
+                let (m, mut send) = self.parts();
+                m.read_field(&mut send)
+            }
+        }
+    };
+}
+
+batched_coverage_field!(BatchedField);
+batched_coverage_field!(Driven<'_>);
