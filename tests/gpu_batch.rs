@@ -9,7 +9,7 @@
 
 mod trust_util;
 
-use covsim::field::gpu::batch::{drive, serve, BatchStats};
+use covsim::field::gpu::batch::{drive_collect, serve, BatchStats};
 use covsim::field::gpu::{
     test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions, WorkgroupSpread,
 };
@@ -230,29 +230,16 @@ fn batched<T: Send>(
         })
         .collect();
     let (proxies, server) = serve(ctx.clone(), fields).unwrap();
-    let items: Vec<(usize, Scene)> = scenes.iter().map(|(s, _)| s.clone()).enumerate().collect();
+    let items: Vec<Scene> = scenes.iter().map(|(s, _)| s.clone()).collect();
     let ends: Vec<T> = match how {
-        How::Drivers(threads) => {
-            let ends = std::sync::Mutex::new((0..scenes.len()).map(|_| None).collect::<Vec<_>>());
-            let refused = drive(
-                proxies,
-                items,
-                threads,
-                |(k, s), field| (k, f(s, field)),
-                |(k, end)| ends.lock().unwrap()[k] = Some(end),
-            );
-            assert!(refused.is_empty(), "members not started");
-            let ends = ends.into_inner().unwrap();
-            ends.into_iter()
-                .map(|e| e.expect("a member ended"))
-                .collect()
-        }
+        How::Drivers(threads) => drive_collect(proxies, items, threads, |s, field| f(s, field))
+            .expect("every member started"),
         How::Threads => std::thread::scope(|scope| {
             let f = &f;
             let handles: Vec<_> = proxies
                 .into_iter()
                 .zip(items)
-                .map(|(mut p, (_, s))| scope.spawn(move || f(s, &mut p)))
+                .map(|(mut p, s)| scope.spawn(move || f(s, &mut p)))
                 .collect();
             handles.into_iter().map(|h| h.join().unwrap()).collect()
         }),

@@ -4,14 +4,14 @@
 //! backend (with its threads) and against the CPU backend on every core (one member per core,
 //! one thread each, stepped at once), measured in the same run.
 
-use std::sync::{Arc, Barrier, Mutex};
+use std::sync::{Arc, Barrier};
 use std::time::Instant;
 
 use serde::Serialize;
 
 use super::members::cpu_field;
 use crate::error::Error;
-use crate::field::gpu::batch::{drive, driver_threads, serve, thread_cpu_ns};
+use crate::field::gpu::batch::{drive_collect, driver_threads, serve, thread_cpu_ns};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
 use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
 use crate::model::grid::Grid;
@@ -251,30 +251,15 @@ fn gpu_row(
         })
         .collect::<Result<Vec<_>, Error>>()?;
     let (proxies, server) = serve(ctx.clone(), fields)?;
-    let spans = Mutex::new(Vec::new());
-    let failed = Mutex::new(None);
-    let refused = drive(
+    let spans = drive_collect(
         proxies,
         vec![(); members],
         driver_threads(members),
         |_, field| timed_steps(Simulation::with_field(scene.clone(), field), steps),
-        |r| match r {
-            Ok(s) => spans.lock().unwrap_or_else(|e| e.into_inner()).push(s),
-            Err(e) => {
-                failed
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .get_or_insert(e);
-            }
-        },
-    );
-    if let Some((_, e)) = refused.into_iter().next() {
-        return Err(e);
-    }
-    if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
-        return Err(e);
-    }
-    let (secs, member_ns) = Span::window(&spans.into_inner().unwrap_or_else(|e| e.into_inner()));
+    )?
+    .into_iter()
+    .collect::<Result<Vec<Span>, Error>>()?;
+    let (secs, member_ns) = Span::window(&spans);
     let stats = server.join()?;
     let warm_rounds = WARMUP as f64 + 1.0;
     let timed_rounds = (stats.rounds as f64 - warm_rounds).max(1.0);

@@ -17,7 +17,7 @@ use serde::Serialize;
 
 use super::median;
 use crate::error::Error;
-use crate::field::gpu::batch::{drive, driver_threads, serve};
+use crate::field::gpu::batch::{drive_collect, driver_threads, serve};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
 use crate::field::{open_backend, BackendKind, CoverageField};
 use crate::scene::Scene;
@@ -153,27 +153,12 @@ fn gpu_batched(
         .collect::<Result<Vec<_>, Error>>()?;
     let t0 = Instant::now();
     let (proxies, server) = serve(ctx.clone(), fields)?;
-    let failed = std::sync::Mutex::new(None);
-    let note = |r: Result<(), Error>| {
-        if let (Err(e), Ok(mut f)) = (r, failed.lock()) {
-            f.get_or_insert(e);
-        }
-    };
-    let items = vec![(); members];
     let threads = driver_threads(members);
-    let refused = drive(
-        proxies,
-        items,
-        threads,
-        |_, f| steps_on(scene, f, steps),
-        note,
-    );
-    if let Some((_, e)) = refused.into_iter().next() {
-        return Err(e);
-    }
-    if let Some(e) = failed.into_inner().ok().flatten() {
-        return Err(e);
-    }
+    drive_collect(proxies, vec![(); members], threads, |_, f| {
+        steps_on(scene, f, steps)
+    })?
+    .into_iter()
+    .collect::<Result<(), Error>>()?;
     server.join()?;
     Ok(t0.elapsed().as_secs_f64())
 }

@@ -28,7 +28,7 @@ use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-pub use drive::{drive, driver_threads};
+pub use drive::{drive, drive_collect, driver_threads};
 pub use member::BatchedField;
 
 use super::context::GpuContext;

@@ -99,6 +99,37 @@ where
     })
 }
 
+/// [`drive`] for members whose results the caller wants back in order:
+/// what `body` returned for each item, or the first member that could not
+/// be started.
+pub fn drive_collect<M, R>(
+    fields: Vec<BatchedField>,
+    items: Vec<M>,
+    threads: usize,
+    body: impl Fn(M, &mut dyn CoverageField) -> R + Sync,
+) -> Result<Vec<R>, Error>
+where
+    M: Send,
+    R: Send,
+{
+    let n = items.len();
+    let ends = std::sync::Mutex::new((0..n).map(|_| None).collect::<Vec<Option<R>>>());
+    let refused = drive(
+        fields,
+        items.into_iter().enumerate().collect(),
+        threads,
+        |(k, item), field| (k, body(item, field)),
+        |(k, r)| ends.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(r),
+    );
+    if let Some((_, e)) = refused.into_iter().next() {
+        return Err(e);
+    }
+    let ends = ends.into_inner().unwrap_or_else(|e| e.into_inner());
+    ends.into_iter()
+        .map(|r| r.ok_or_else(|| Error::Gpu("a GPU batch member did not end".into())))
+        .collect()
+}
+
 fn stopped() -> Error {
     Error::Gpu("the GPU batch server has stopped".into())
 }
