@@ -21,7 +21,7 @@ use super::{Message, Replies, Request};
 use crate::error::Error;
 use crate::field::gpu::group::{Ask, Query, Reply};
 use crate::field::gpu::host::{DepositAsk, FieldHost};
-use crate::field::gpu::layout::BallRec;
+use crate::field::gpu::layout::{BallRec, SubStat};
 use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
@@ -53,13 +53,29 @@ impl Member {
         }
     }
 
-    /// Ask `query` (with the deposit recorded since) through `send`; the
-    /// re-sum of the deposit's subdomains is applied.
-    fn ask(&mut self, query: Query, send: &mut SendAsk) -> Result<Reply, Error> {
+    /// Ask `query` (with the deposit recorded since) through `send`, whose
+    /// reply must carry `bytes` bytes of data; the re-sum of the deposit's
+    /// subdomains is applied. A reply of another size (only a fault of the
+    /// driver or the server can send one: another member's, or a short
+    /// read-back) is an error, before any of it is used.
+    fn ask(&mut self, query: Query, bytes: usize, send: &mut SendAsk) -> Result<Reply, Error> {
         let deposit = self.pending.take();
         let full = matches!(query, Query::FullError);
         let touched = deposit.as_ref().map(|d| d.touched.clone());
         let r = send(Box::new(Ask { deposit, query }))?;
+        let stats = if full {
+            self.host.subs.len()
+        } else {
+            touched.as_ref().map_or(0, Vec::len)
+        };
+        if r.resum.len() != stats || r.data.len() != bytes {
+            return Err(Error::Gpu(format!(
+                "batch member {}: a reply of {} subdomain sums and {} bytes, expected {stats} and {bytes}",
+                self.member,
+                r.resum.len(),
+                r.data.len()
+            )));
+        }
         if full {
             self.host.set_all(&r.resum);
         } else if let Some(t) = touched {
@@ -71,7 +87,9 @@ impl Member {
     fn local_terms(&mut self, views: &[AgentView], send: &mut SendAsk) -> Result<StepTerms, Error> {
         let ask = self.host.local_terms_ask(views)?;
         let wg = ask.as_ref().map_or(1, |a| a.wg);
-        let r = self.ask(Query::LocalTerms(ask), send)?;
+        // 8 f32 per workgroup of each agent.
+        let bytes = ask.as_ref().map_or(0, |a| a.recs.len() * a.wg as usize * 32);
+        let r = self.ask(Query::LocalTerms(ask), bytes, send)?;
         let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
         Ok(self.host.local_terms_of(&part, views.len(), wg))
     }
@@ -81,14 +99,14 @@ impl Member {
         // field as it was.
         let ask = self.host.deposit_ask(sensors, dt)?;
         if self.pending.is_some() {
-            self.ask(Query::Flush, send)?;
+            self.ask(Query::Flush, 0, send)?;
         }
         self.pending = ask;
         Ok(())
     }
 
     fn recompute_error(&mut self, send: &mut SendAsk) -> Result<f64, Error> {
-        self.ask(Query::FullError, send)?;
+        self.ask(Query::FullError, 0, send)?;
         Ok(self.host.error())
     }
 
@@ -103,6 +121,7 @@ impl Member {
             .map(|b| BallRec::new(&self.host.grid, b))
             .collect();
         let (params, dims) = self.host.list_params(list.len(), true, recs.len());
+        let bytes = list.len() * std::mem::size_of::<SubStat>();
         let query = Query::SubdomainSums {
             list: list.clone(),
             balls: if recs.is_empty() {
@@ -113,7 +132,7 @@ impl Member {
             params,
             dims,
         };
-        let r = self.ask(query, send)?;
+        let r = self.ask(query, bytes, send)?;
         let stats: Vec<_> = bytemuck::pod_collect_to_vec(&r.data);
         Ok(self.host.subdomain_sums_of(&list, &stats))
     }
@@ -127,13 +146,16 @@ impl Member {
     ) -> Result<Vec<f64>, Error> {
         let ask = self.host.orient_ask(sensor, balls, candidates)?;
         let wg = self.host.orient_wg(sensor, balls.len());
-        let r = self.ask(Query::OrientationScores(ask), send)?;
+        // One f32 per workgroup of each candidate (none without candidates).
+        let bytes = ask.as_ref().map_or(0, |_| candidates.len() * wg as usize * 4);
+        let r = self.ask(Query::OrientationScores(ask), bytes, send)?;
         let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
         Ok(self.host.orientation_scores_of(&part, candidates.len(), wg))
     }
 
     fn read_field(&mut self, send: &mut SendAsk) -> Result<Vec<f32>, Error> {
-        let r = self.ask(Query::ReadField, send)?;
+        let bytes = self.host.grid.len() * 4;
+        let r = self.ask(Query::ReadField, bytes, send)?;
         Ok(bytemuck::pod_collect_to_vec(&r.data))
     }
 }
@@ -298,3 +320,60 @@ macro_rules! batched_coverage_field {
 
 batched_coverage_field!(BatchedField);
 batched_coverage_field!(Driven<'_>);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::gpu::passes::WorkgroupSpread;
+    use crate::field::Backend;
+
+    /// A member of an 8 × 8 × 8 grid of 4-voxel subdomains (8 of them).
+    fn member() -> Member {
+        let grid = Grid {
+            min: [0.0; 3],
+            h: 1.0,
+            n: [8, 8, 8],
+        };
+        let host = FieldHost::new(grid, 1.0, 4, WorkgroupSpread::CPU_ADAPTER, 65_535);
+        let info = BackendInfo {
+            backend: Backend::Gpu,
+            adapter: "none".into(),
+        };
+        Member::new(3, host, info)
+    }
+
+    /// A reply of `stats` subdomain sums and `bytes` bytes, whatever the ask.
+    fn reply(stats: usize, bytes: usize) -> impl FnMut(Box<Ask>) -> Result<Reply, Error> {
+        move |_| {
+            Ok(Reply {
+                resum: vec![SubStat::default(); stats],
+                data: vec![0; bytes],
+            })
+        }
+    }
+
+    #[test]
+    fn a_reply_of_the_wrong_size_is_an_error_not_a_panic() {
+        let mut m = member();
+        // The field: 512 f32.
+        assert_eq!(m.read_field(&mut reply(0, 2048)).unwrap().len(), 512);
+        let e = m.read_field(&mut reply(0, 2044)).unwrap_err().to_string();
+        assert!(e.contains("batch member 3") && e.contains("2044"), "{e}");
+        // A full re-sum must bring every subdomain's sums.
+        assert!(m.recompute_error(&mut reply(8, 0)).is_ok());
+        assert!(m.recompute_error(&mut reply(7, 0)).is_err());
+        // The sums of the subdomains of a ball (16 bytes each): a short
+        // reply would leave stale sums in the answer.
+        let ball = Ball {
+            centre: [2.0, 2.0, 2.0],
+            radius: 1.0,
+        };
+        let n = m.host.subdomains_of_balls(&[ball]).len();
+        assert!(n > 0);
+        let sums = m.subdomain_sums(&[ball], &mut reply(0, n * 16)).unwrap();
+        assert_eq!(sums.len(), 8);
+        assert!(m
+            .subdomain_sums(&[ball], &mut reply(0, (n - 1) * 16))
+            .is_err());
+    }
+}
