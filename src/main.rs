@@ -80,6 +80,12 @@ enum Command {
         /// Steps each member makes in a `--batch` measurement.
         #[arg(long, default_value_t = 200)]
         batch_steps: usize,
+        /// `--batch` only: split each batch into this many cohorts, each
+        /// with a server thread and rounds of its own, for each count given
+        /// (comma-separated): while one cohort's round is on the GPU, the
+        /// others compute.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        cohorts: Vec<usize>,
         /// Instead of the matrix: the sweep rows (quick × 64, paper-control ×
         /// 16 members) on each backend, sequential against parallel (CPU) or
         /// batched (GPU), and the GPU adapter's round trip.
@@ -482,6 +488,7 @@ fn cmd_bench(
 /// `covsim bench --batch`: B members on one GPU context against the CPU backend.
 fn cmd_bench_batch(
     sizes: &[usize],
+    cohorts: &[usize],
     steps: usize,
     json: Option<PathBuf>,
     scenes: Vec<String>,
@@ -493,14 +500,25 @@ fn cmd_bench_batch(
             msg: "give positive member counts and --batch-steps".into(),
         });
     }
+    if cohorts.is_empty() || cohorts.contains(&0) {
+        return Err(Error::Argument {
+            arg: "--cohorts".into(),
+            msg: "give positive cohort counts".into(),
+        });
+    }
     let name = scenes
         .first()
         .map(|s| s.trim_end_matches(".toml").to_string())
         .unwrap_or_else(|| "paper-control".into());
     let path = scenes_dir.join(format!("{name}.toml"));
     let scene = covsim::scene::Scene::load(&path)?;
-    let rows =
-        covsim::bench::batch::run_batch_bench(&format!("{name}.toml"), &scene, sizes, steps)?;
+    let rows = covsim::bench::batch::run_batch_bench(
+        &format!("{name}.toml"),
+        &scene,
+        sizes,
+        cohorts,
+        steps,
+    )?;
     print!("{}", covsim::bench::batch::markdown(&rows));
     if let Some(p) = json {
         let text = serde_json::to_string_pretty(&rows).map_err(|e| Error::Other(e.to_string()))?;
@@ -581,6 +599,7 @@ fn main() -> ExitCode {
             seconds,
             batch,
             batch_steps,
+            cohorts,
             members,
             member_steps,
         } => {
@@ -602,7 +621,7 @@ fn main() -> ExitCode {
             } else if batch.is_empty() {
                 cmd_bench(backends, quadratures, json, scenes, scenes_dir, seconds)
             } else {
-                cmd_bench_batch(&batch, batch_steps, json, scenes, scenes_dir)
+                cmd_bench_batch(&batch, &cohorts, batch_steps, json, scenes, scenes_dir)
             }
         }
         Command::Study {

@@ -9,7 +9,7 @@
 
 mod trust_util;
 
-use covsim::field::gpu::batch::{drive_collect, serve, BatchStats};
+use covsim::field::gpu::batch::{drive_collect, serve, serve_cohorts, BatchStats};
 use covsim::field::gpu::{
     test_adapter_or_skip, AdapterSelector, GpuContext, GpuField, GpuOptions, WorkgroupSpread,
 };
@@ -101,10 +101,13 @@ fn batched_members_equal_their_solo_gpu_runs() {
     let scenes = members();
     let alone: Vec<End> = scenes.iter().map(|s| solo(s, &sel)).collect();
 
-    // Driven by three threads (two members share one), and on a thread each.
+    // Driven by three threads (two members share one), on a thread each,
+    // and in two cohorts of two members, each with its server and its
+    // rounds, one driver each.
     for (how, label) in [
         (How::Drivers(3), "3 drivers"),
         (How::Threads, "a thread each"),
+        (How::Cohorts(2, 1), "2 cohorts"),
     ] {
         let t0 = std::time::Instant::now();
         let (batched, stats) = batched(&plain(&scenes), &sel, how, run);
@@ -130,13 +133,14 @@ fn batched_members_equal_their_solo_gpu_runs() {
             assert!(a.field == b.field, "member {k} ({label}): field differs");
         }
         assert_ne!(alone[0].field, alone[1].field, "the members were the same");
-        // One submission per step for all members (plus the start and the
-        // rounds where some member selects a waypoint while another waits).
+        // One submission per step for all members of a cohort (plus the
+        // start and the rounds where some member selects a waypoint while
+        // another waits).
+        let per_round = scenes.len() as f64 / how.cohorts() as f64;
         assert!(
-            stats.mean_batch() > 0.9 * scenes.len() as f64,
-            "mean batch {:.2} of {} members",
+            stats.mean_batch() > 0.9 * per_round,
+            "mean batch {:.2} of {per_round} members ({label})",
             stats.mean_batch(),
-            scenes.len()
         );
         // The server's host time was counted (on Unix, where its thread clock
         // is read), and is a part of the run's.
@@ -204,6 +208,18 @@ enum How {
     Drivers(usize),
     /// Each on a thread of its own.
     Threads,
+    /// In this many cohorts (`serve_cohorts`: a server and rounds each),
+    /// as coroutines of this many driver threads per cohort.
+    Cohorts(usize, usize),
+}
+
+impl How {
+    fn cohorts(self) -> usize {
+        match self {
+            How::Cohorts(k, _) => k,
+            _ => 1,
+        }
+    }
 }
 
 /// Run `scenes` batched on one context, each field made with its options,
@@ -229,11 +245,14 @@ fn batched<T: Send>(
             .unwrap()
         })
         .collect();
-    let (proxies, server) = serve(ctx.clone(), fields).unwrap();
+    let (proxies, server) = serve_cohorts(ctx.clone(), fields, how.cohorts()).unwrap();
+    assert_eq!(server.servers(), how.cohorts());
     let items: Vec<Scene> = scenes.iter().map(|(s, _)| s.clone()).collect();
     let ends: Vec<T> = match how {
-        How::Drivers(threads) => drive_collect(proxies, items, threads, |s, field| f(s, field))
-            .expect("every member started"),
+        How::Drivers(threads) | How::Cohorts(_, threads) => {
+            drive_collect(proxies, items, threads, |s, field| f(s, field))
+                .expect("every member started")
+        }
         How::Threads => std::thread::scope(|scope| {
             let f = &f;
             let handles: Vec<_> = proxies
@@ -346,6 +365,18 @@ fn a_batch_of_several_groups_equals_its_solo_runs() {
         "the members did not share rounds: {:.2}",
         stats.mean_batch()
     );
+    // In three cohorts of six (their servers submitting on one queue from
+    // three threads), each cohort with rounds of its own.
+    let (cohorts, split) = batched(&plain(&scenes), &sel, How::Cohorts(3, 2), short);
+    for (k, (a, b)) in alone.iter().zip(&cohorts).enumerate() {
+        assert!(a == b, "member {k} differs from its solo run in 3 cohorts");
+    }
+    assert!(
+        split.mean_batch() > 5.5 && split.mean_batch() <= 6.0,
+        "rounds of {:.2} members, not six",
+        split.mean_batch()
+    );
+    assert_eq!(split.queries, stats.queries, "the same queries in all");
 }
 
 /// A member records its deposits on its own thread: a deposit the field

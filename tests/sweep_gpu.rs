@@ -1,7 +1,8 @@
 //! `covsim sweep --backend gpu`: members batched on one GPU context
 //! (`--gpu-batch`, one submission per round for all of them) each equal
 //! `covsim run --backend gpu` of their `scene.toml` bit for bit on the same
-//! adapter, and the batch really shared its submissions. Skips without an
+//! adapter, also in cohorts (`--gpu-cohorts`), and the batch really shared
+//! its submissions. Skips without an
 //! adapter (unless `COVSIM_REQUIRE_GPU=1`).
 
 mod trust_util;
@@ -72,6 +73,32 @@ fn batched_gpu_members_equal_their_solo_gpu_runs() {
     }
     let rows = std::fs::read_to_string(out.join("members.csv")).unwrap();
     assert_eq!(rows.lines().count(), 1 + 3, "{rows}");
+    // In two cohorts (a server and rounds each): the same members.
+    let split = tmp.path().join("cohorts");
+    let o = covsim(&[
+        "sweep",
+        sw.to_str().unwrap(),
+        "--out",
+        split.to_str().unwrap(),
+        "--backend",
+        "gpu",
+        "--gpu-batch",
+        "3",
+        "--gpu-cohorts",
+        "2",
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.lines()
+            .any(|l| l.starts_with("gpu batch: 3 members in 2 cohorts")),
+        "{err}"
+    );
+    for r in 0..3 {
+        let m = format!("runs/0-{r}");
+        // Each summary names its own scene.toml.
+        assert_same_outputs_but(&out.join(&m), &split.join(&m), &["wall_seconds", "scene"]);
+    }
 }
 
 /// A GPU sweep interrupted (SIGTERM, as Slurm preempts) checkpoints its

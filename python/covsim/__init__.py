@@ -91,16 +91,19 @@ def sweep_stats(out):
         return json.load(f)
 
 
-def sweep(path, out, backend="cpu", jobs=None, gpu_batch=32, quiet=True):
+def sweep(path, out, backend="cpu", jobs=None, gpu_batch=32, quiet=True, gpu_cohorts=1):
     """Run the sweep file ``path`` into the directory ``out``, exactly as
-    ``covsim sweep PATH --out OUT --backend BACKEND [--jobs JOBS]`` does
+    ``covsim sweep PATH --out OUT --backend BACKEND [--jobs JOBS]
+    [--gpu-batch GPU_BATCH] [--gpu-cohorts GPU_COHORTS]`` does
     (finished members are skipped, interrupted ones resumed), with the GIL
     released, and return the per-member table (:func:`members_table`).
 
     Bad input raises ``InputError`` (a ``ValueError``) naming the file and the
     key; members that failed raise ``SimulationError``.
     """
-    code = _run_sweep(_os.fspath(path), _os.fspath(out), backend, jobs, gpu_batch, quiet)
+    code = _run_sweep(
+        _os.fspath(path), _os.fspath(out), backend, jobs, gpu_batch, quiet, gpu_cohorts
+    )
     if code == 130:
         raise KeyboardInterrupt("the sweep was interrupted; running members were checkpointed")
     if code != 0:

@@ -151,6 +151,7 @@ def run_sweep(
     jobs: Optional[int] = None,
     gpu_batch: int = 32,
     quiet: bool = True,
+    gpu_cohorts: int = 1,
 ) -> int:
     """Run a sweep file into ``out`` as ``covsim sweep`` does (GIL released);
     returns its exit status (0 done, 1 members failed, 130 interrupted).

@@ -14,8 +14,10 @@ use crate::convert::{to_py, SimulationError};
 /// Run the sweep file `path` into `out` (as `covsim sweep PATH --out OUT`);
 /// returns the sweep's exit status (0 done; 1 some members failed; 130
 /// interrupted). Bad input raises `InputError`.
+// The arguments are the Python function's keywords.
+#[allow(clippy::too_many_arguments)]
 #[pyfunction]
-#[pyo3(signature = (path, out, backend = "cpu", jobs = None, gpu_batch = 32, quiet = true))]
+#[pyo3(signature = (path, out, backend = "cpu", jobs = None, gpu_batch = 32, quiet = true, gpu_cohorts = 1))]
 pub fn run_sweep(
     py: Python<'_>,
     path: PathBuf,
@@ -24,6 +26,7 @@ pub fn run_sweep(
     jobs: Option<usize>,
     gpu_batch: usize,
     quiet: bool,
+    gpu_cohorts: usize,
 ) -> PyResult<u8> {
     let backend = match backend {
         "cpu" => BackendArg::Cpu,
@@ -45,6 +48,7 @@ pub fn run_sweep(
         backend,
         jobs,
         gpu_batch,
+        gpu_cohorts,
         shard: None,
         record_every: 1.0,
         checkpoint_every: covsim::output::run::DEFAULT_CHECKPOINT_EVERY,

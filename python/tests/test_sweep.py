@@ -55,6 +55,22 @@ def test_sweep_bad_key_is_a_value_error(tmp_path):
         covsim.sweep(write_sweep(tmp_path), tmp_path / "o2", backend="tpu")
 
 
+def test_gpu_cohorts_change_no_member(tmp_path):
+    with pytest.raises(ValueError, match="gpu-cohorts"):
+        covsim.sweep(write_sweep(tmp_path), tmp_path / "o0", backend="gpu", gpu_cohorts=0)
+    try:
+        covsim.Simulation(os.path.join(ROOT, "scenes", "quick.toml"), backend="gpu")
+    except covsim.GpuError as e:
+        if os.environ.get("COVSIM_REQUIRE_GPU") == "1":
+            raise
+        pytest.skip(f"no GPU adapter: {e}")
+    p = write_sweep(tmp_path)
+    one = covsim.sweep(p, tmp_path / "o1", backend="gpu", gpu_batch=2)
+    two = covsim.sweep(p, tmp_path / "o2", backend="gpu", gpu_batch=2, gpu_cohorts=2)
+    for k in ("effort_1", "effort_2", "min_separation_margin"):
+        assert np.array_equal(one[k], two[k]), k
+
+
 def test_a_bad_instruction_set_stops_a_sweep_before_it_starts(tmp_path, monkeypatch):
     monkeypatch.setenv("COVSIM_ISA", "sse9")
     with pytest.raises(covsim.InputError, match="COVSIM_ISA"):

@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use super::members::cpu_field;
 use crate::error::Error;
-use crate::field::gpu::batch::{drive_collect, driver_threads, serve, thread_cpu_ns};
+use crate::field::gpu::batch::{drive_collect, driver_threads, serve_cohorts, thread_cpu_ns};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
 use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
 use crate::model::grid::Grid;
@@ -32,6 +32,10 @@ pub struct BatchRow {
     pub adapter: String,
     /// Members stepped together.
     pub members: usize,
+    /// `gpu` rows: the cohorts the members were split into, each with a
+    /// server thread of its own and its own rounds in flight
+    /// ([`serve_cohorts`]); 0 on CPU rows.
+    pub cohorts: usize,
     /// Steps each member made in the timed window.
     pub steps: usize,
     /// Wall seconds of the timed window.
@@ -158,6 +162,7 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
         backend: "cpu".into(),
         adapter,
         members: 1,
+        cohorts: 0,
         steps,
         seconds: secs,
         member_steps_per_second: steps as f64 / secs,
@@ -236,6 +241,7 @@ fn gpu_row(
     scene: &Scene,
     ctx: &Arc<GpuContext>,
     members: usize,
+    cohorts: usize,
     steps: usize,
 ) -> Result<BatchRow, Error> {
     let fields = (0..members)
@@ -250,24 +256,27 @@ fn gpu_row(
             )
         })
         .collect::<Result<Vec<_>, Error>>()?;
-    let (proxies, server) = serve(ctx.clone(), fields)?;
+    let (proxies, server) = serve_cohorts(ctx.clone(), fields, cohorts)?;
+    let cohorts = server.servers();
     let spans = drive_collect(
         proxies,
         vec![(); members],
-        driver_threads(members),
+        driver_threads(members.div_ceil(cohorts)),
         |_, field| timed_steps(Simulation::with_field(scene.clone(), field), steps),
     )?
     .into_iter()
     .collect::<Result<Vec<Span>, Error>>()?;
     let (secs, member_ns) = Span::window(&spans);
     let stats = server.join()?;
-    let warm_rounds = WARMUP as f64 + 1.0;
+    // Each cohort's warm-up rounds.
+    let warm_rounds = (WARMUP as f64 + 1.0) * cohorts as f64;
     let timed_rounds = (stats.rounds as f64 - warm_rounds).max(1.0);
     Ok(BatchRow {
         scene: name.into(),
         backend: "gpu".into(),
         adapter: ctx.adapter().label(),
         members,
+        cohorts,
         steps,
         seconds: secs,
         member_steps_per_second: (members * steps) as f64 / secs,
@@ -343,6 +352,7 @@ fn cpu_cores_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Er
         backend: "cpu-cores".into(),
         adapter: format!("{adapter}, {jobs} members at once"),
         members: jobs,
+        cohorts: 0,
         steps,
         seconds: secs,
         member_steps_per_second: (jobs * steps) as f64 / secs,
@@ -355,12 +365,13 @@ fn cpu_cores_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Er
 }
 
 /// Time `scene` (file `name`) batched `sizes` members at a time on the GPU,
-/// each member making `steps` local-mode steps from the start pose, and one
-/// member on the CPU.
+/// in each number of `cohorts` given, each member making `steps`
+/// local-mode steps from the start pose, and one member on the CPU.
 pub fn run_batch_bench(
     name: &str,
     scene: &Scene,
     sizes: &[usize],
+    cohorts: &[usize],
     steps: usize,
 ) -> Result<Vec<BatchRow>, Error> {
     let mut rows = vec![
@@ -375,8 +386,13 @@ pub fn run_batch_bench(
         }
     };
     for &b in sizes {
-        eprintln!("bench --batch: {name}, {b} members on {} …", ctx.adapter());
-        rows.push(gpu_row(name, scene, &ctx, b, steps)?);
+        for &k in cohorts {
+            eprintln!(
+                "bench --batch: {name}, {b} members in {k} cohort(s) on {} …",
+                ctx.adapter()
+            );
+            rows.push(gpu_row(name, scene, &ctx, b, k, steps)?);
+        }
     }
     Ok(rows)
 }
@@ -385,9 +401,10 @@ pub fn run_batch_bench(
 /// outside the field caps any backend at (CPU µs per step) / (µs outside the
 /// field) times the CPU backend on the same cores; the members'
 /// threads cap a batch at (CPU µs per step) / (member host µs per member-step)
-/// times the CPU backend on the same cores, and the one server thread at
-/// 10⁶ / (server host µs per member-step) member-steps/s (less, counting
-/// the submissions' host work, which depends on the driver).
+/// times the CPU backend on the same cores, and the server threads (one per
+/// cohort, each serving its share of the members) at cohorts · 10⁶ /
+/// (server host µs per member-step) member-steps/s (less, counting the
+/// submissions' host work, which depends on the driver).
 fn ceilings(rows: &[BatchRow]) -> String {
     let Some(cpu) = rows.iter().find(|r| r.backend == "cpu") else {
         return String::new();
@@ -407,9 +424,10 @@ fn ceilings(rows: &[BatchRow]) -> String {
     for r in rows.iter().filter(|r| r.backend == "gpu") {
         if let Some(c) = cores {
             s.push_str(&format!(
-                "\n- {} members on the GPU: {:.2}× the CPU backend on all {} cores ({:.0} against \
+                "\n- {} members on the GPU{}: {:.2}× the CPU backend on all {} cores ({:.0} against \
                  {:.0} member-steps/s)",
                 r.members,
+                in_cohorts(r),
                 r.member_steps_per_second / c.member_steps_per_second,
                 c.members,
                 r.member_steps_per_second,
@@ -420,16 +438,28 @@ fn ceilings(rows: &[BatchRow]) -> String {
             continue;
         }
         s.push_str(&format!(
-            "\n- {} members: the host alone caps the batch at {:.1}× the CPU backend on the \
-             same cores (members' threads) and at {:.0} member-steps/s (the server thread; \
-             {:.0} counting its submissions)",
+            "\n- {} members{}: the host alone caps the batch at {:.1}× the CPU backend on the \
+             same cores (members' threads) and at {:.0} member-steps/s (the server {}; \
+             {:.0} counting submissions)",
             r.members,
+            in_cohorts(r),
             cpu.member_host_us_per_member_step / r.member_host_us_per_member_step,
-            1e6 / r.server_host_us_per_member_step,
-            1e6 / (r.server_host_us_per_member_step + r.server_submit_us_per_member_step)
+            r.cohorts.max(1) as f64 * 1e6 / r.server_host_us_per_member_step,
+            if r.cohorts > 1 { "threads" } else { "thread" },
+            r.cohorts.max(1) as f64 * 1e6
+                / (r.server_host_us_per_member_step + r.server_submit_us_per_member_step)
         ));
     }
     s
+}
+
+/// ` in K cohorts` for a GPU row of more than one cohort.
+fn in_cohorts(r: &BatchRow) -> String {
+    if r.cohorts > 1 {
+        format!(" in {} cohorts", r.cohorts)
+    } else {
+        String::new()
+    }
 }
 
 /// The markdown table of `rows`, with each row's rate against the CPU row.
@@ -439,7 +469,7 @@ pub fn markdown(rows: &[BatchRow]) -> String {
         .find(|r| r.backend == "cpu")
         .map(|r| r.member_steps_per_second);
     let mut s = String::from(
-        "| scene | backend | members | member-steps/s | vs one CPU member | submissions per member-step | server host µs per member-step | server µs in submissions | member host µs per member-step |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| scene | backend | members | cohorts | member-steps/s | vs one CPU member | submissions per member-step | server host µs per member-step | server µs in submissions | member host µs per member-step |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let vs = cpu.map_or("—".into(), |c| {
@@ -453,8 +483,13 @@ pub fn markdown(rows: &[BatchRow]) -> String {
         } else {
             ("—".into(), "—".into())
         };
+        let cohorts = if r.cohorts > 0 {
+            r.cohorts.to_string()
+        } else {
+            "—".into()
+        };
         s.push_str(&format!(
-            "| {} | {} | {} | {:.0} | {} | {:.3} | {host} | {submit} | {:.1} |\n",
+            "| {} | {} | {} | {cohorts} | {:.0} | {} | {:.3} | {host} | {submit} | {:.1} |\n",
             r.scene,
             r.backend,
             r.members,

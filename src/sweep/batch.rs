@@ -15,14 +15,17 @@ use super::exec::{prepare, run_prepared, Done, MemberOutcome, MemberRunOptions, 
 use super::exec::{Prepared, SweepExecutor};
 use super::MemberTask;
 use crate::error::Error;
-use crate::field::gpu::batch::{drive, driver_threads, serve};
+use crate::field::gpu::batch::{drive, driver_threads, serve_cohorts};
 use crate::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
 
 /// Members batched on one GPU context.
 #[derive(Clone, Debug)]
 pub struct GpuBatchExecutor {
-    /// Members stepped together (one submission per round).
+    /// Members stepped together (one submission per round and cohort).
     pub batch: usize,
+    /// Cohorts a batch is split into, each with its own server thread and
+    /// rounds (`serve_cohorts`).
+    pub cohorts: usize,
     /// The adapter (any for `--backend gpu`, a hardware one for `auto`).
     pub selector: AdapterSelector,
     /// How each member runs (its backend is ignored: the GPU).
@@ -86,7 +89,7 @@ impl SweepExecutor for GpuBatchExecutor {
                 continue;
             }
             // A batch the device cannot hold fails its members, not the sweep.
-            let (proxies, server) = match serve(ctx.clone(), fields) {
+            let (proxies, server) = match serve_cohorts(ctx.clone(), fields, self.cohorts) {
                 Ok(x) => x,
                 Err(e) => {
                     let msg = match &e {
@@ -102,17 +105,23 @@ impl SweepExecutor for GpuBatchExecutor {
             let refused = drive(
                 proxies,
                 runs,
-                driver_threads(self.batch),
+                driver_threads(self.batch.div_ceil(self.cohorts.max(1))),
                 |(t, p), field| (t, run_prepared(t, p, field, &self.member, stop)),
                 |(t, r)| done(t, r),
             );
             for ((t, _), e) in refused {
                 done(t, Err(e));
             }
+            let servers = server.servers();
             let stats = server.join()?;
             if !self.quiet {
+                let cohorts = if servers > 1 {
+                    format!(" in {servers} cohorts")
+                } else {
+                    String::new()
+                };
                 eprintln!(
-                    "gpu batch: {} members, {} submissions ({:.2} queries each)",
+                    "gpu batch: {} members{cohorts}, {} submissions ({:.2} queries each)",
                     chunk.len(),
                     stats.rounds,
                     stats.mean_batch()

@@ -42,6 +42,11 @@ pub struct SweepArgs {
     /// a round in one submission (each member still equals its solo GPU run).
     #[arg(long, default_value_t = 32)]
     pub gpu_batch: usize,
+    /// On the GPU: split each batch into this many cohorts, each with a
+    /// server thread and rounds of its own, so that while one cohort's
+    /// round is on the GPU the others' members compute (results unchanged).
+    #[arg(long, default_value_t = 1)]
+    pub gpu_cohorts: usize,
     /// Run only shard I of N (0 ≤ I < N): the members k with k mod N = I.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
@@ -104,6 +109,12 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
             msg: "must be at least 1".into(),
         });
     }
+    if a.gpu_cohorts == 0 {
+        return Err(Error::Argument {
+            arg: "--gpu-cohorts".into(),
+            msg: "must be at least 1".into(),
+        });
+    }
     if a.jobs == Some(0) {
         return Err(Error::Argument {
             arg: "--jobs".into(),
@@ -136,6 +147,7 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
     let pool = PoolExecutor { jobs, member };
     let batched = |selector| GpuBatchExecutor {
         batch: a.gpu_batch,
+        cohorts: a.gpu_cohorts,
         selector,
         member,
         quiet: a.quiet,

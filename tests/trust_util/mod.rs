@@ -103,6 +103,12 @@ pub fn summary(dir: &Path) -> serde_json::Value {
 /// `trajectory.csv`, `metrics.csv` byte for byte, and `summary.json` in
 /// every key but `wall_seconds`.
 pub fn assert_same_outputs(a: &Path, b: &Path) {
+    assert_same_outputs_but(a, b, &["wall_seconds"]);
+}
+
+/// [`assert_same_outputs`], `summary.json` in every key but `keys` (each
+/// present in both).
+pub fn assert_same_outputs_but(a: &Path, b: &Path, keys: &[&str]) {
     for f in ["field.npy", "trajectory.csv", "metrics.csv"] {
         let x = std::fs::read(a.join(f)).unwrap_or_else(|e| panic!("{}: {e}", a.join(f).display()));
         let y = std::fs::read(b.join(f)).unwrap_or_else(|e| panic!("{}: {e}", b.join(f).display()));
@@ -124,12 +130,11 @@ pub fn assert_same_outputs(a: &Path, b: &Path) {
     let (mut x, mut y) = (summary(a), summary(b));
     for s in [&mut x, &mut y] {
         let o = s.as_object_mut().expect("summary is an object");
-        assert!(
-            o.remove("wall_seconds").is_some(),
-            "summary has wall_seconds"
-        );
+        for k in keys {
+            assert!(o.remove(*k).is_some(), "summary has {k}");
+        }
     }
-    assert_eq!(x, y, "summary.json differs (but wall_seconds)");
+    assert_eq!(x, y, "summary.json differs (but {keys:?})");
 }
 
 /// Assert a refusal: exit 2, exactly one line on stderr, starting with

@@ -87,21 +87,46 @@ impl BatchStats {
     pub fn mean_batch(&self) -> f64 {
         self.queries as f64 / self.rounds.max(1) as f64
     }
+
+    /// What `self` and `other` (another server of the batch) did together.
+    fn add(self, other: BatchStats) -> BatchStats {
+        BatchStats {
+            rounds: self.rounds + other.rounds,
+            queries: self.queries + other.queries,
+            host_nanos: self.host_nanos + other.host_nanos,
+            submit_nanos: self.submit_nanos + other.submit_nanos,
+        }
+    }
 }
 
-/// The server thread of a batch; [`BatchServer::join`] waits for it after
-/// every [`BatchedField`] is dropped.
+/// The server threads of a batch, one per cohort ([`serve_cohorts`]);
+/// [`BatchServer::join`] waits for them after every [`BatchedField`] is
+/// dropped.
 pub struct BatchServer {
-    handle: JoinHandle<BatchStats>,
+    handles: Vec<JoinHandle<BatchStats>>,
 }
 
 impl BatchServer {
-    /// Wait for the server (it stops when every member has left) and return
-    /// what it did.
+    /// Server threads (cohorts) of the batch.
+    pub fn servers(&self) -> usize {
+        self.handles.len()
+    }
+
+    /// Wait for the servers (each stops when every member of its cohort has
+    /// left) and return what they did together.
     pub fn join(self) -> Result<BatchStats, Error> {
-        self.handle
-            .join()
-            .map_err(|_| Error::Gpu("the GPU batch server panicked".into()))
+        let mut total = BatchStats::default();
+        let mut panicked = false;
+        for h in self.handles {
+            match h.join() {
+                Ok(s) => total = total.add(s),
+                Err(_) => panicked = true,
+            }
+        }
+        if panicked {
+            return Err(Error::Gpu("a GPU batch server panicked".into()));
+        }
+        Ok(total)
     }
 }
 
@@ -134,11 +159,50 @@ pub fn serve(
     ctx: Arc<GpuContext>,
     fields: Vec<GpuField>,
 ) -> Result<(Vec<BatchedField>, BatchServer), Error> {
+    serve_cohorts(ctx, fields, 1)
+}
+
+/// [`serve`] in `cohorts` cohorts: the members, in order, split into that
+/// many runs of (nearly) equal size, each run with a server thread and
+/// groups of its own. A cohort's round waits only for its own members, so
+/// while one cohort's submission is on the GPU (its round trip) the others'
+/// members compute and their servers encode: up to `cohorts` rounds are in
+/// flight, and the servers' host work runs on as many threads. [`drive`]
+/// gives every cohort drivers of its own. A member answers the same bits in
+/// any cohort (its records and partials are its own), so the split changes
+/// no result (`tests/gpu_batch.rs`). `cohorts` is at least 1 and at most
+/// the number of fields.
+pub fn serve_cohorts(
+    ctx: Arc<GpuContext>,
+    fields: Vec<GpuField>,
+    cohorts: usize,
+) -> Result<(Vec<BatchedField>, BatchServer), Error> {
     if fields.iter().any(|f| !Arc::ptr_eq(f.context(), &ctx)) {
         return Err(Error::Gpu(
             "every field of a batch must be on the batch's context".into(),
         ));
     }
+    let n = fields.len();
+    let k = cohorts.clamp(1, n.max(1));
+    let mut rest = fields.into_iter();
+    let mut all = Vec::with_capacity(n);
+    let mut handles = Vec::with_capacity(k);
+    for c in 0..k {
+        // Cohort c: members [c n / k, (c + 1) n / k).
+        let run: Vec<GpuField> = rest.by_ref().take((c + 1) * n / k - c * n / k).collect();
+        let (mut proxies, handle) = serve_one(ctx.clone(), run, c)?;
+        all.append(&mut proxies);
+        handles.push(handle);
+    }
+    Ok((all, BatchServer { handles }))
+}
+
+/// One cohort's fields and its server thread.
+fn serve_one(
+    ctx: Arc<GpuContext>,
+    fields: Vec<GpuField>,
+    cohort: usize,
+) -> Result<(Vec<BatchedField>, JoinHandle<BatchStats>), Error> {
     let label = ctx.adapter().label();
     let mut parts = Vec::with_capacity(fields.len());
     for f in fields {
@@ -204,15 +268,15 @@ pub fn serve(
                 backend: Backend::Gpu,
                 adapter: label.clone(),
             };
-            BatchedField::new(Member::new(member, host, info), tx.clone())
+            BatchedField::new(Member::new(member, host, info), cohort, tx.clone())
         })
         .collect();
     drop(tx);
     let handle = std::thread::Builder::new()
-        .name("covsim-gpu-batch".into())
+        .name(format!("covsim-gpu-batch-{cohort}"))
         .spawn(move || Server::new(ctx, groups, slot_of, n).run(rx))
         .map_err(|e| Error::Gpu(format!("starting the GPU batch server: {e}")))?;
-    Ok((proxies, BatchServer { handle }))
+    Ok((proxies, handle))
 }
 
 struct Server {

@@ -494,6 +494,10 @@ pub struct Mapped {
     failed: Option<String>,
 }
 
+/// How long [`GpuContext::submit_all`] waits, once its submission is done,
+/// for a mapping callback that another thread's poll runs.
+const CALLBACK_GRACE: std::time::Duration = std::time::Duration::from_secs(10);
+
 impl GpuContext {
     /// Submit `list` (finished on this context, from any threads) in one
     /// `queue.submit`, in order, map every read-back buffer and wait for the
@@ -518,11 +522,13 @@ impl GpuContext {
                 }
             })
             .collect();
-        self.queue.submit(cbs);
+        let index = self.queue.submit(cbs);
         let (tx, rx) = std::sync::mpsc::channel();
+        let mut expected = 0;
         for (i, m) in mapped.iter().enumerate() {
             if let (Some(st), None) = (&m.staging, &m.failed) {
                 let tx = tx.clone();
+                expected += 1;
                 st.slice(0..m.total)
                     .map_async(wgpu::MapMode::Read, move |r| {
                         let _ = tx.send((i, r));
@@ -530,9 +536,30 @@ impl GpuContext {
             }
         }
         drop(tx);
-        let waited = self.wait();
+        // This submission only: another thread's later one (a batch's other
+        // cohort, a field alone) is not waited for.
+        let waited = self
+            .device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(index),
+                timeout: None,
+            })
+            .map(|_| ())
+            .map_err(|e| gpu_err("waiting for the device", e));
+        // Once the submission is done its callbacks are due, but another
+        // thread's poll may be the one that runs them, a moment later.
         let mut done = vec![false; mapped.len()];
-        for (i, r) in rx.try_iter() {
+        let mut seen = 0;
+        while seen < expected {
+            let next = if waited.is_ok() {
+                rx.recv_timeout(CALLBACK_GRACE).ok()
+            } else {
+                rx.try_recv().ok()
+            };
+            let Some((i, r)) = next else {
+                break;
+            };
+            seen += 1;
             done[i] = true;
             if let Err(e) = r {
                 mapped[i].failed = Some(format!("mapping the read-back buffer: {e}"));

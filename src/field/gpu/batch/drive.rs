@@ -40,11 +40,12 @@ pub fn driver_threads(members: usize) -> usize {
 }
 
 /// Run `body` once for each field of a batch and its item, each against
-/// its field, on `threads` threads (members `k`, `k + threads`, … on
-/// thread `k`), and then `after` with what it returned, once the member
-/// has left the batch. Returns when every member has ended, with the
-/// members that could not be started (no thread or stack for them) and
-/// why; those have left the batch.
+/// its field, on `threads` threads per cohort (of a cohort's members, the
+/// `k`-th, `k + threads`-th, … on its thread `k`: a driver asks one
+/// server), and then `after` with what it returned, once the member has
+/// left the batch. Returns when every member has ended, with the members
+/// that could not be started (no thread or stack for them) and why; those
+/// have left the batch.
 pub fn drive<M, R>(
     fields: Vec<BatchedField>,
     items: Vec<M>,
@@ -56,10 +57,23 @@ where
     M: Send,
 {
     assert_eq!(fields.len(), items.len(), "one item per field");
-    let threads = threads.clamp(1, fields.len().max(1));
-    let mut shares: Vec<Vec<(BatchedField, M)>> = (0..threads).map(|_| Vec::new()).collect();
-    for (k, member) in fields.into_iter().zip(items).enumerate() {
-        shares[k % threads].push(member);
+    let threads = threads.max(1);
+    let mut cohorts: Vec<Vec<(BatchedField, M)>> = Vec::new();
+    for (field, item) in fields.into_iter().zip(items) {
+        let c = field.cohort;
+        if cohorts.len() <= c {
+            cohorts.resize_with(c + 1, Vec::new);
+        }
+        cohorts[c].push((field, item));
+    }
+    let mut shares: Vec<Vec<(BatchedField, M)>> = Vec::new();
+    for cohort in cohorts.into_iter().filter(|c| !c.is_empty()) {
+        let t = threads.min(cohort.len());
+        let first = shares.len();
+        shares.extend((0..t).map(|_| Vec::new()));
+        for (k, member) in cohort.into_iter().enumerate() {
+            shares[first + k % t].push(member);
+        }
     }
     let (body, after) = (&body, &after);
     std::thread::scope(|s| {

@@ -88,7 +88,9 @@ impl Member {
         let ask = self.host.local_terms_ask(views)?;
         let wg = ask.as_ref().map_or(1, |a| a.wg);
         // 8 f32 per workgroup of each agent.
-        let bytes = ask.as_ref().map_or(0, |a| a.recs.len() * a.wg as usize * 32);
+        let bytes = ask
+            .as_ref()
+            .map_or(0, |a| a.recs.len() * a.wg as usize * 32);
         let r = self.ask(Query::LocalTerms(ask), bytes, send)?;
         let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
         Ok(self.host.local_terms_of(&part, views.len(), wg))
@@ -147,7 +149,9 @@ impl Member {
         let ask = self.host.orient_ask(sensor, balls, candidates)?;
         let wg = self.host.orient_wg(sensor, balls.len());
         // One f32 per workgroup of each candidate (none without candidates).
-        let bytes = ask.as_ref().map_or(0, |_| candidates.len() * wg as usize * 4);
+        let bytes = ask
+            .as_ref()
+            .map_or(0, |_| candidates.len() * wg as usize * 4);
         let r = self.ask(Query::OrientationScores(ask), bytes, send)?;
         let part: Vec<f32> = bytemuck::pod_collect_to_vec(&r.data);
         Ok(self.host.orientation_scores_of(&part, candidates.len(), wg))
@@ -182,13 +186,15 @@ impl Drop for Leave {
 /// thread; [`super::drive`] runs many on a few threads instead.
 pub struct BatchedField {
     pub(super) core: Member,
+    /// The cohort whose server it asks (`super::serve_cohorts`).
+    pub(super) cohort: usize,
     reply_tx: Sender<Replies>,
     reply_rx: Receiver<Replies>,
     pub(super) leave: Leave,
 }
 
 impl BatchedField {
-    pub(super) fn new(core: Member, tx: Sender<Message>) -> BatchedField {
+    pub(super) fn new(core: Member, cohort: usize, tx: Sender<Message>) -> BatchedField {
         let (reply_tx, reply_rx) = channel();
         BatchedField {
             leave: Leave {
@@ -196,6 +202,7 @@ impl BatchedField {
                 tx,
             },
             core,
+            cohort,
             reply_tx,
             reply_rx,
         }
