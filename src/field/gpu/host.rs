@@ -7,7 +7,7 @@
 
 mod lookup;
 
-use super::layout::{AgentRec, BallRec, CandRec, ListParams, OrientParams, SubStat};
+use super::layout::{AgentRec, BallRec, CandRec, ListParams, OrientParams, PoseRec, SubStat};
 use super::passes::{dims_for, serial_fits, wg_for, WorkgroupSpread};
 use super::sum_tree::SumTree;
 use crate::error::Error;
@@ -69,6 +69,9 @@ pub(super) struct FieldHost {
     scratch: Vec<usize>,
     mark: Vec<u32>,
     epoch: u32,
+    /// Per agent, the shared part of the records of its last pose: a step's
+    /// local terms and deposit see the same poses.
+    poses: Vec<PoseRec>,
     pub quadrature: Quadrature,
     /// Workgroups per item (by adapter kind unless the options set it).
     pub spread: WorkgroupSpread,
@@ -97,6 +100,7 @@ impl FieldHost {
             scratch: Vec::new(),
             mark: vec![0; m],
             epoch: 0,
+            poses: Vec::new(),
             quadrature: Quadrature::default(),
             spread,
             max_dim,
@@ -136,6 +140,21 @@ impl FieldHost {
         self.e_sum.rebuild(&e);
     }
 
+    /// The shared part of agent `k`'s records at pose `s`: the last one
+    /// built for agent `k` if it was built from `s`, else a new one.
+    fn pose(&mut self, k: usize, s: &Sensor) -> PoseRec {
+        if let Some(p) = self.poses.get(k).filter(|p| p.is_of(s)) {
+            return *p;
+        }
+        let p = PoseRec::new(&self.grid, s);
+        if k < self.poses.len() {
+            self.poses[k] = p;
+        } else {
+            self.poses.push(p);
+        }
+        p
+    }
+
     fn check_items(&self, n: usize, what: &str) -> Result<(), Error> {
         if n > self.max_dim as usize {
             return Err(Error::Gpu(format!(
@@ -157,10 +176,12 @@ impl FieldHost {
             return Ok(None);
         }
         self.check_items(n, "agents")?;
-        let mut recs: Vec<AgentRec> = sensors
-            .iter()
-            .map(|s| AgentRec::for_deposit(&self.grid, s))
-            .collect();
+        self.poses.truncate(n);
+        let mut recs: Vec<AgentRec> = Vec::with_capacity(n);
+        for (k, s) in sensors.iter().enumerate() {
+            let pose = self.pose(k, s);
+            recs.push(AgentRec::for_deposit(&self.grid, &pose));
+        }
         let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
         // Each voxel tests every agent's box (ownership, then the deposit).
         let wg = wg_for(nb, self.spread.per_agent, n as u64);
@@ -178,20 +199,22 @@ impl FieldHost {
     }
 
     /// The records of the local terms of `views` (`None` without agents).
-    pub fn local_terms_ask(&self, views: &[AgentView]) -> Result<Option<LocalTermsAsk>, Error> {
+    pub fn local_terms_ask(&mut self, views: &[AgentView]) -> Result<Option<LocalTermsAsk>, Error> {
         let n = views.len();
         self.check_items(n, "agents")?;
         if n == 0 {
             return Ok(None);
         }
+        self.poses.truncate(n);
         let mut recs = Vec::with_capacity(n);
         let mut balls = Vec::new();
-        for v in views {
+        for (k, v) in views.iter().enumerate() {
+            let pose = self.pose(k, &v.sensor);
             // The footprint's box; under ByParts with the ghost layer
             // (layout::ghost_footprint_box).
             recs.push(AgentRec::for_local_terms(
                 &self.grid,
-                &v.sensor,
+                &pose,
                 balls.len() as u32,
                 v.balls.len() as u32,
                 self.quadrature,

@@ -165,6 +165,14 @@ pub fn ball_box(grid: &Grid, c: [f64; 3], radius: f64) -> ([u32; 3], [u32; 3]) {
 /// padded by one voxel and cut to the [`ball_box`]. For a half-angle of 90°
 /// and a level camera along `x` it is half the ball's box.
 pub fn footprint_box(grid: &Grid, s: &Sensor) -> ([u32; 3], [u32; 3]) {
+    reach_box(grid, s, &footprint_reach(grid.h, s))
+}
+
+/// Per axis, how far below and above the apex of `s` its footprint may
+/// reach, padded by `h` and cut to `R`, m: the part of [`footprint_box`]
+/// that depends on the pose only (the same on a grid and on the grid with
+/// its ghost layer, whose voxels are as large).
+pub fn footprint_reach(h: f64, s: &Sensor) -> [(f64, f64); 3] {
     let d = camera_axis(s.theta, s.psi);
     let alpha = s.half_angle;
     let reach = |cos_phi: f64| -> f64 {
@@ -175,12 +183,20 @@ pub fn footprint_box(grid: &Grid, s: &Sensor) -> ([u32; 3], [u32; 3]) {
             (phi - alpha).cos()
         }
     };
+    std::array::from_fn(|a| {
+        let hi = s.range * reach(d[a]).max(0.0) + h;
+        let lo = s.range * reach(-d[a]).max(0.0) + h;
+        (lo.min(s.range), hi.min(s.range))
+    })
+}
+
+/// The voxel box of the centres within `reach` ([`footprint_reach`]) of the
+/// apex of `s` along each axis; empty when `bn` has a 0.
+fn reach_box(grid: &Grid, s: &Sensor, reach: &[(f64, f64); 3]) -> ([u32; 3], [u32; 3]) {
     let mut b0 = [0u32; 3];
     let mut bn = [0u32; 3];
     for a in 0..3 {
-        let hi = s.range * reach(d[a]).max(0.0) + grid.h;
-        let lo = s.range * reach(-d[a]).max(0.0) + grid.h;
-        let (lo, hi) = (lo.min(s.range), hi.min(s.range));
+        let (lo, hi) = reach[a];
         match grid.span(a, s.p[a] - lo, s.p[a] + hi) {
             Some((i0, i1)) => {
                 b0[a] = i0 as u32;
@@ -213,6 +229,51 @@ fn with_ghost_layer(grid: &Grid) -> Grid {
 /// one as [`ghost_box`].
 pub fn ghost_footprint_box(grid: &Grid, s: &Sensor) -> ([u32; 3], [u32; 3]) {
     footprint_box(&with_ghost_layer(grid), s)
+}
+
+/// What the records of one sensor pose share, whatever their box: the
+/// sensor's record, its apex anchor and its footprint's reach. A step's
+/// local terms and its deposit see the same poses, so the host builds this
+/// once for both ([`AgentRec::for_local_terms`], [`AgentRec::for_deposit`]).
+#[derive(Clone, Copy, Debug)]
+pub struct PoseRec {
+    /// The pose it was built from.
+    pub pose: Sensor,
+    sensor: SensorRec,
+    anchor: [i32; 3],
+    frac: [f32; 3],
+    reach: [(f64, f64); 3],
+}
+
+impl PoseRec {
+    /// The shared part of the records of `s` on `grid`.
+    pub fn new(grid: &Grid, s: &Sensor) -> PoseRec {
+        let (anchor, frac) = anchor_of(grid, s.p);
+        PoseRec {
+            pose: *s,
+            sensor: SensorRec::new(s),
+            anchor,
+            frac,
+            reach: footprint_reach(grid.h, s),
+        }
+    }
+
+    /// Whether it was built from exactly `s` (bit for bit).
+    pub fn is_of(&self, s: &Sensor) -> bool {
+        let bits = |s: &Sensor| {
+            [
+                s.p[0],
+                s.p[1],
+                s.p[2],
+                s.theta,
+                s.psi,
+                s.range,
+                s.half_angle,
+            ]
+            .map(f64::to_bits)
+        };
+        bits(&self.pose) == bits(s)
+    }
 }
 
 /// One agent. Keep in sync with `struct AgentRec` in shaders/common.wgsl.
@@ -260,32 +321,46 @@ impl AgentRec {
         }
     }
 
-    /// The record `local_terms` takes under quadrature `quad`: the box is
-    /// the [`footprint_box`], for [`Quadrature::ByParts`] with the ghost
-    /// layer ([`ghost_footprint_box`], shifted by one; shaders/local_terms.wgsl
+    /// The record of `pose` with the box `[b0, b0 + bn)`.
+    fn of_pose(pose: &PoseRec, (b0, bn): ([u32; 3], [u32; 3]), balls: (u32, u32)) -> AgentRec {
+        AgentRec {
+            sensor: pose.sensor,
+            anchor: pose.anchor,
+            ball_start: balls.0,
+            frac: pose.frac,
+            ball_count: balls.1,
+            b0,
+            member: 0,
+            bn,
+            wg: 1,
+        }
+    }
+
+    /// The record `local_terms` takes under quadrature `quad` for `pose`
+    /// ([`PoseRec::new`] of the sensor on `grid`): the box is the
+    /// [`footprint_box`], for [`Quadrature::ByParts`] with the ghost layer
+    /// ([`ghost_footprint_box`], shifted by one; shaders/local_terms.wgsl
     /// undoes the shift).
     pub fn for_local_terms(
         grid: &Grid,
-        s: &Sensor,
+        pose: &PoseRec,
         ball_start: u32,
         ball_count: u32,
         quad: Quadrature,
     ) -> AgentRec {
-        let mut rec = AgentRec::new(grid, s, ball_start, ball_count);
-        (rec.b0, rec.bn) = if quad == Quadrature::ByParts {
-            ghost_footprint_box(grid, s)
+        let bx = if quad == Quadrature::ByParts {
+            reach_box(&with_ghost_layer(grid), &pose.pose, &pose.reach)
         } else {
-            footprint_box(grid, s)
+            reach_box(grid, &pose.pose, &pose.reach)
         };
-        rec
+        AgentRec::of_pose(pose, bx, (ball_start, ball_count))
     }
 
-    /// The record `deposit` takes: the box is the [`footprint_box`], outside
-    /// which the sensor adds nothing.
-    pub fn for_deposit(grid: &Grid, s: &Sensor) -> AgentRec {
-        let mut rec = AgentRec::new(grid, s, 0, 0);
-        (rec.b0, rec.bn) = footprint_box(grid, s);
-        rec
+    /// The record `deposit` takes for `pose` ([`PoseRec::new`] of the sensor
+    /// on `grid`): the box is the [`footprint_box`], outside which the
+    /// sensor adds nothing.
+    pub fn for_deposit(grid: &Grid, pose: &PoseRec) -> AgentRec {
+        AgentRec::of_pose(pose, reach_box(grid, &pose.pose, &pose.reach), (0, 0))
     }
 
     /// Voxels in the box.
@@ -559,6 +634,58 @@ mod tests {
                 q = f32::from_bits(q.to_bits() + 1);
             }
         }
+    }
+
+    /// A pose's shared record gives the deposit and local-terms records the
+    /// boxes and sensor fields of the sensor built afresh, and is only
+    /// reused for the very same pose.
+    #[test]
+    fn pose_records_equal_records_built_afresh() {
+        let grid = Grid {
+            min: [-1.0, 0.0, 2.0],
+            h: 0.5,
+            n: [30, 24, 20],
+        };
+        for (p, theta, psi) in [
+            ([3.3, 4.1, 6.2], 0.3, -2.0),
+            ([0.1, 11.8, 2.3], -1.2, 0.7),
+            ([-0.9, 0.2, 11.9], 0.0, 3.1),
+        ] {
+            let s = Sensor {
+                p,
+                theta,
+                psi,
+                range: 4.0,
+                half_angle: 0.9,
+            };
+            let pose = PoseRec::new(&grid, &s);
+            let alone = AgentRec::new(&grid, &s, 2, 3);
+            let dep = AgentRec::for_deposit(&grid, &pose);
+            assert_eq!((dep.b0, dep.bn), footprint_box(&grid, &s));
+            let mid = AgentRec::for_local_terms(&grid, &pose, 2, 3, Quadrature::Midpoint);
+            assert_eq!((mid.b0, mid.bn), footprint_box(&grid, &s));
+            let byp = AgentRec::for_local_terms(&grid, &pose, 2, 3, Quadrature::ByParts);
+            assert_eq!((byp.b0, byp.bn), ghost_footprint_box(&grid, &s));
+            for r in [dep, mid, byp] {
+                assert_eq!(r.sensor, alone.sensor);
+                assert_eq!((r.anchor, r.frac), (alone.anchor, alone.frac));
+            }
+            assert_eq!((mid.ball_start, mid.ball_count), (2, 3));
+            assert!(pose.is_of(&s));
+            let mut moved = s;
+            moved.p[1] = f64::from_bits(s.p[1].to_bits() + 1);
+            assert!(!pose.is_of(&moved));
+        }
+        // -0 and 0 compare equal but are other bits: no reuse.
+        let s = Sensor {
+            p: [1.0; 3],
+            theta: 0.0,
+            psi: 0.0,
+            range: 2.0,
+            half_angle: 0.5,
+        };
+        let negative = Sensor { theta: -0.0, ..s };
+        assert!(!PoseRec::new(&grid, &s).is_of(&negative));
     }
 
     #[test]
