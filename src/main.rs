@@ -53,50 +53,7 @@ enum Command {
     /// List the GPU adapters wgpu sees (honouring WGPU_BACKEND) and which one each backend choice takes.
     Adapters,
     /// Benchmark the scene matrix on every available backend.
-    Bench {
-        /// Backends to compare, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "cpu,gpu")]
-        backends: Vec<String>,
-        /// Gradient quadratures to time, comma-separated (byparts, midpoint).
-        #[arg(long, value_delimiter = ',', default_value = "byparts,midpoint")]
-        quadratures: Vec<String>,
-        /// Also write the results as JSON.
-        #[arg(long)]
-        json: Option<PathBuf>,
-        /// Only these scenes of the matrix (file names, `.toml` optional), comma-separated.
-        #[arg(long, value_delimiter = ',')]
-        scenes: Vec<String>,
-        /// Folder holding the matrix's scenes.
-        #[arg(long, default_value = "scenes")]
-        scenes_dir: PathBuf,
-        /// Wall seconds of stepping per scene and backend.
-        #[arg(long, default_value_t = 3.0)]
-        seconds: f64,
-        /// Instead of the matrix: step this many copies of the (first) scene
-        /// together on one GPU context, one submission per round, for each
-        /// size given (comma-separated), against one member on the CPU backend and one member per core at once.
-        #[arg(long, value_delimiter = ',')]
-        batch: Vec<usize>,
-        /// Steps each member makes in a `--batch` measurement.
-        #[arg(long, default_value_t = 200)]
-        batch_steps: usize,
-        /// `--batch` only: split each batch into this many cohorts, each
-        /// with a server thread and rounds of its own, for each count given
-        /// (comma-separated): while one cohort's round is on the GPU, the
-        /// others compute.
-        #[arg(long, value_delimiter = ',', default_value = "1")]
-        cohorts: Vec<usize>,
-        /// Instead of the matrix: the sweep rows (quick × 64, paper-control ×
-        /// 16 members) on each backend, sequential against parallel (CPU) or
-        /// batched (GPU), and the GPU adapter's round trip.
-        #[arg(long)]
-        members: bool,
-        /// Steps each member makes in a `--members` measurement (default:
-        /// 50). Few steps weigh each member's setup (field allocation, E0) in;
-        /// a sweep member makes tens of thousands.
-        #[arg(long)]
-        member_steps: Option<usize>,
-    },
+    Bench(covsim::bench::cli::BenchArgs),
     /// Grid-convergence study of a scene: runs it at several voxel sizes, time
     /// steps and quadratures and writes a report with t_90, t_99, chatter and
     /// first-step bias (docs/convergence.md).
@@ -416,117 +373,6 @@ fn cmd_adapters() -> Result<ExitCode, Error> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `--quadratures byparts,midpoint`.
-fn parse_quadratures(
-    names: &[String],
-) -> Result<Vec<covsim::model::quadrature::Quadrature>, Error> {
-    names
-        .iter()
-        .map(|q| {
-            covsim::model::quadrature::Quadrature::parse(q).ok_or_else(|| Error::Argument {
-                arg: "--quadratures".into(),
-                msg: format!("unknown quadrature `{q}` (byparts, midpoint)"),
-            })
-        })
-        .collect()
-}
-
-fn cmd_bench(
-    backends: Vec<String>,
-    quadratures: Vec<String>,
-    json: Option<PathBuf>,
-    scenes: Vec<String>,
-    scenes_dir: PathBuf,
-    seconds: f64,
-) -> Result<ExitCode, Error> {
-    positive_arg("--seconds", Some(seconds))?;
-    let kinds = backends
-        .iter()
-        .map(|b| match b.as_str() {
-            "cpu" => Ok(covsim::field::BackendKind::Cpu),
-            "gpu" => Ok(covsim::field::BackendKind::Gpu),
-            other => Err(Error::Argument {
-                arg: "--backends".into(),
-                msg: format!("unknown backend `{other}` (cpu, gpu)"),
-            }),
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let quadratures = parse_quadratures(&quadratures)?;
-    // `paper-control` names `paper-control.toml`.
-    let scenes: Vec<String> = scenes
-        .into_iter()
-        .map(|s| {
-            if s.ends_with(".toml") {
-                s
-            } else {
-                format!("{s}.toml")
-            }
-        })
-        .collect();
-    for s in &scenes {
-        if !covsim::bench::MATRIX.contains(&s.as_str()) {
-            return Err(Error::Argument {
-                arg: "--scenes".into(),
-                msg: format!("`{s}` is not in the matrix {:?}", covsim::bench::MATRIX),
-            });
-        }
-    }
-    let rows = covsim::bench::run_bench(&covsim::bench::BenchOptions {
-        backends: kinds,
-        quadratures,
-        scenes_dir,
-        only: scenes,
-        seconds,
-    })?;
-    print!("{}", covsim::bench::markdown(&rows));
-    if let Some(p) = json {
-        covsim::bench::write_json(&p, &rows)?;
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `covsim bench --batch`: B members on one GPU context against the CPU backend.
-fn cmd_bench_batch(
-    sizes: &[usize],
-    cohorts: &[usize],
-    steps: usize,
-    json: Option<PathBuf>,
-    scenes: Vec<String>,
-    scenes_dir: PathBuf,
-) -> Result<ExitCode, Error> {
-    if sizes.contains(&0) || steps == 0 {
-        return Err(Error::Argument {
-            arg: "--batch".into(),
-            msg: "give positive member counts and --batch-steps".into(),
-        });
-    }
-    if cohorts.is_empty() || cohorts.contains(&0) {
-        return Err(Error::Argument {
-            arg: "--cohorts".into(),
-            msg: "give positive cohort counts".into(),
-        });
-    }
-    let name = scenes
-        .first()
-        .map(|s| s.trim_end_matches(".toml").to_string())
-        .unwrap_or_else(|| "paper-control".into());
-    let path = scenes_dir.join(format!("{name}.toml"));
-    let scene = covsim::scene::Scene::load(&path)?;
-    let rows = covsim::bench::batch::run_batch_bench(
-        &format!("{name}.toml"),
-        &scene,
-        sizes,
-        cohorts,
-        steps,
-    )?;
-    print!("{}", covsim::bench::batch::markdown(&rows));
-    if let Some(p) = json {
-        let text = serde_json::to_string_pretty(&rows).map_err(|e| Error::Other(e.to_string()))?;
-        covsim::atomic::write_atomic(&p, |w| std::io::Write::write_all(w, text.as_bytes()))?;
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
 /// Without `XDG_RUNTIME_DIR`, probing adapters makes the Vulkan/EGL loaders
 /// print `error: XDG_RUNTIME_DIR is invalid or not set in the environment.`
 /// (twice), which reads as a failure of covsim: give the process a private
@@ -590,40 +436,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd_run(a),
         Command::Check { scene } => cmd_check(scene),
         Command::Adapters => cmd_adapters(),
-        Command::Bench {
-            backends,
-            quadratures,
-            json,
-            scenes,
-            scenes_dir,
-            seconds,
-            batch,
-            batch_steps,
-            cohorts,
-            members,
-            member_steps,
-        } => {
-            if members {
-                (|| {
-                    let gpu = backends.iter().any(|b| b != "cpu");
-                    let (rows, rt) =
-                        covsim::bench::members::run_members_bench(&scenes_dir, member_steps, gpu)?;
-                    print!("{}", covsim::bench::members::markdown(&rows, &rt));
-                    if let Some(p) = json {
-                        let text = serde_json::to_string_pretty(&rows)
-                            .map_err(|e| Error::Other(e.to_string()))?;
-                        covsim::atomic::write_atomic(&p, |w| {
-                            std::io::Write::write_all(w, text.as_bytes())
-                        })?;
-                    }
-                    Ok(ExitCode::SUCCESS)
-                })()
-            } else if batch.is_empty() {
-                cmd_bench(backends, quadratures, json, scenes, scenes_dir, seconds)
-            } else {
-                cmd_bench_batch(&batch, &cohorts, batch_steps, json, scenes, scenes_dir)
-            }
-        }
+        Command::Bench(a) => covsim::bench::cli::bench(a).map(|()| ExitCode::SUCCESS),
         Command::Study {
             scene,
             voxels,
@@ -635,7 +448,7 @@ fn main() -> ExitCode {
             runs,
             out,
         } => (|| {
-            let quadratures = parse_quadratures(&quadratures)?;
+            let quadratures = covsim::bench::cli::parse_quadratures(&quadratures)?;
             for (name, v) in [("--voxels", &voxels), ("--dts", &dts)] {
                 if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
                     return Err(Error::Argument {

@@ -4,6 +4,7 @@
 //! measured in the same run. Markdown on stdout, JSON on request.
 
 pub mod batch;
+pub mod cli;
 pub mod members;
 
 use std::path::{Path, PathBuf};
@@ -240,7 +241,7 @@ pub fn markdown(rows: &[BenchRow]) -> String {
 }
 
 /// Write the rows as JSON.
-pub fn write_json(path: &Path, rows: &[BenchRow]) -> Result<(), Error> {
+pub fn write_json<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<(), Error> {
     let text = serde_json::to_string_pretty(rows).map_err(|e| Error::Other(e.to_string()))?;
     crate::atomic::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
 }
