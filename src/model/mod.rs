@@ -24,9 +24,11 @@
 //! | 32 | orientation search | [`planner::orientation_candidates`], [`planner::best_orientation`] | `field::batch_kernel` (`direction_scores`) | `orientation_scores` (orientation_scores.wgsl) |
 //! | 33–36 | navigation: barrier, bump, `V` | [`navigation::bump`], [`navigation::nu_and_grad`], [`navigation::lyapunov`], [`navigation::navigation_velocity`] | — | — |
 //! | 37 | attitude law | [`control::attitude_rates`] | — | — |
+//! | §11 | visibility `V` (3-D DDA over the solid voxels) | [`visibility::visible`] | — | — |
 //! | Fig. 2 | automaton | [`automaton::guard`], [`automaton::small`], [`automaton::at_target`] | — | — |
 
 pub mod automaton;
+pub mod clutter;
 pub mod control;
 pub mod coverage;
 pub mod grid;
@@ -35,3 +37,5 @@ pub mod navigation;
 pub mod planner;
 pub mod quadrature;
 pub mod sensing;
+pub mod visibility;
+pub mod voxel_mask;
