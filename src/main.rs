@@ -173,9 +173,13 @@ fn backend_kind(b: BackendArg) -> covsim::field::BackendKind {
     }
 }
 
-/// A flag raised by SIGINT, SIGTERM or SIGHUP. A second signal while the
-/// first is being handled ends at once (exit 130, without outputs; the last
-/// checkpoint stays).
+/// A flag raised by SIGINT, SIGTERM or SIGHUP, however many arrive: the run
+/// (or every running sweep member) finishes its step, writes every output
+/// and a checkpoint, and exits 130. A second signal changes nothing, since
+/// GNU `timeout`, Slurm and CI runners signal the process and then its
+/// group, so the second one is routine, not a user in a hurry (issue 32).
+/// Only SIGKILL (or SIGQUIT, `Ctrl-\`) ends a run without its outputs; it
+/// resumes from its last periodic checkpoint.
 fn stop_flag() -> Result<Arc<AtomicBool>, Error> {
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [
@@ -183,8 +187,7 @@ fn stop_flag() -> Result<Arc<AtomicBool>, Error> {
         signal_hook::consts::SIGTERM,
         signal_hook::consts::SIGHUP,
     ] {
-        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&stop))
-            .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&stop)))
+        signal_hook::flag::register(sig, Arc::clone(&stop))
             .map_err(|e| Error::Other(e.to_string()))?;
     }
     Ok(stop)
