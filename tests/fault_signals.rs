@@ -78,7 +78,10 @@ fn assert_resumable(what: &str, out: &Path, one: &Path) {
 fn wait_started(out: &Path) {
     let t0 = Instant::now();
     while !out.join("metrics.csv").exists() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "the run never started");
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the run never started"
+        );
         std::thread::sleep(Duration::from_millis(1));
     }
     std::thread::sleep(Duration::from_millis(100));
@@ -86,7 +89,9 @@ fn wait_started(out: &Path) {
 
 /// Send `n` SIGTERMs to a running `covsim run`, 1 ms apart.
 fn n_sigterms(n: usize, scene: &Path, out: &Path) -> std::process::Output {
-    let child = run_cmd(Command::new(env!("CARGO_BIN_EXE_covsim")), scene, out).spawn().expect("start covsim");
+    let child = run_cmd(Command::new(env!("CARGO_BIN_EXE_covsim")), scene, out)
+        .spawn()
+        .expect("start covsim");
     wait_started(out);
     for _ in 0..n {
         // SAFETY: signalling our own child.
@@ -101,7 +106,11 @@ fn repeated_sigterms_and_timeout_leave_a_resumable_run() {
     let tmp = tempfile::tempdir().unwrap();
     let slow = slow_scene(tmp.path());
     let one = tmp.path().join("one");
-    run_ok(&slow, &one, &["--t-max", T_MAX, "--checkpoint-every", CK_EVERY]);
+    run_ok(
+        &slow,
+        &one,
+        &["--t-max", T_MAX, "--checkpoint-every", CK_EVERY],
+    );
     assert_eq!(summary(&one)["stop_reason"], "t_max");
 
     for n in [2, 5] {
