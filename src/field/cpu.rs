@@ -24,6 +24,7 @@ mod deposit;
 mod direct256;
 mod direct512;
 mod gather;
+mod occluded;
 mod resume;
 mod split;
 
@@ -35,7 +36,10 @@ use super::footprint::{ball_slabs, for_each_in_ball, Row};
 use super::{
     AgentView, BackendInfo, Ball, CoverageField, Grid, StepTerms, SubdomainSum, Subdomains,
 };
+use std::sync::Arc;
+
 use crate::error::Error;
+use crate::model::clutter::Clutter;
 use crate::model::coverage::{penalty, penalty_prime, LocalIntegrals};
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::{Sensor, SensorFrame};
@@ -153,6 +157,9 @@ pub struct CpuField {
     big_team: bool,
     /// The quadrature of the gradient terms.
     quadrature: Quadrature,
+    /// Obstacles and a region of interest (`set_clutter`); `None`: the
+    /// open box, on today's paths.
+    occ: Option<Box<occluded::OccState>>,
 }
 
 /// How many rows ahead the footprint gather prefetches the field.
@@ -239,6 +246,7 @@ impl CpuField {
             parallel: true,
             big_team: false,
             quadrature: Quadrature::default(),
+            occ: None,
         };
         f.resync();
         Ok(f)
@@ -263,6 +271,9 @@ impl CpuField {
 
     /// Recompute the per-subdomain sums from the whole field.
     fn resync(&mut self) {
+        if self.occ.is_some() {
+            return self.resync_occluded();
+        }
         let g = &self.grid;
         let subs = &self.subs;
         let c = self.target;
@@ -290,6 +301,101 @@ impl CpuField {
         self.sub_under = und;
     }
 
+    /// Give the field obstacles and a region of interest (docs/model.md
+    /// §12), before its first query: the start field's solid voxels are set
+    /// to 0 and the sums recomputed over the active voxels. `None` (or the
+    /// clutter it already has) changes nothing.
+    pub fn set_clutter_now(&mut self, clutter: Option<Arc<Clutter>>) -> Result<(), Error> {
+        let Some(c) = clutter else {
+            if self.occ.take().is_some() {
+                self.resync();
+            }
+            return Ok(());
+        };
+        if c.solid().n() != self.grid.n {
+            return Err(Error::Other(format!(
+                "obstacle masks of {:?} voxels for a grid of {:?}",
+                c.solid().n(),
+                self.grid.n
+            )));
+        }
+        if let Some(st) = &self.occ {
+            if Arc::ptr_eq(st.occ.clutter(), &c) || **st.occ.clutter() == *c {
+                return Ok(());
+            }
+        }
+        for idx in c.solid().ones() {
+            self.q[idx] = 0.0;
+        }
+        self.occ = Some(Box::new(occluded::OccState::new(c)));
+        self.cache.clear();
+        self.resync();
+        Ok(())
+    }
+
+    /// The (agent, slab) tasks of a `local_terms` call, with the cache
+    /// sized for them. Few agents: each footprint is cut into z-slabs so
+    /// that several cores stay busy. The cut depends on the team size only,
+    /// never on the thread count, so the sums (and the run) are the same on
+    /// any machine.
+    fn slab_tasks(&mut self, views: &[AgentView]) -> Vec<(usize, (usize, usize))> {
+        let slabs = if views.is_empty() {
+            1
+        } else {
+            SLAB_TASKS.div_ceil(views.len()).clamp(1, SLAB_TASKS)
+        };
+        self.slabs = slabs;
+        self.cache
+            .resize_with(views.len() * slabs, Footprint::default);
+        views
+            .iter()
+            .enumerate()
+            .flat_map(|(a, v)| {
+                let mut s = ball_slabs(&self.grid, v.sensor.p, v.sensor.range, slabs);
+                s.resize(slabs, (0, 0));
+                s.into_iter().map(move |ks| (a, ks))
+            })
+            .collect()
+    }
+
+    /// Whether the team's footprints are big enough to pay for threads:
+    /// waking rayon's workers costs more than a small team's footprints
+    /// (measured: 3 paper agents run faster on one thread). The tasks and
+    /// their summation order are the same either way, so this choice never
+    /// changes a result.
+    fn big_team(&self, views: &[AgentView]) -> bool {
+        let voxels: f64 = views
+            .iter()
+            .map(|v| (v.sensor.range / self.grid.h).powi(3) * std::f64::consts::PI * 4.0 / 3.0)
+            .sum();
+        voxels > PARALLEL_VOXELS
+    }
+
+    /// `local_terms_where` in the open box: the slabs' partial terms.
+    fn local_terms_open(&mut self, views: &[AgentView], need: &[bool]) -> Vec<LocalIntegrals> {
+        let tasks = self.slab_tasks(views);
+        let (grid, q, target, isa) = (&self.grid, &self.q[..], self.target, self.isa);
+        let (lookup, quadrature) = (&self.lookup, self.quadrature);
+        let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
+            SCRATCH.with(|sc| {
+                let sc = &mut sc.borrow_mut();
+                open_terms(
+                    grid, q, target, &views[a], lookup, ks, isa, sc, fp, quadrature, need[a],
+                )
+            })
+        };
+        self.big_team = self.big_team(views);
+        if self.parallel && tasks.len() > 1 && self.big_team {
+            self.cache
+                .par_iter_mut()
+                .zip(tasks.par_iter())
+                .map(run)
+                .collect()
+        } else {
+            self.cache.iter_mut().zip(tasks.iter()).map(run).collect()
+        }
+    }
+
     /// Subdomain of a linear voxel index.
     #[inline]
     fn sub_of_index(&self, idx: usize) -> usize {
@@ -298,6 +404,40 @@ impl CpuField {
         let j = (idx / g.n[0]) % g.n[1];
         let k = idx / (g.n[0] * g.n[1]);
         self.subs.of_voxel(i, j, k)
+    }
+}
+
+/// One slab's terms in the open box, by the agent's quadrature; `ê` and
+/// `a0` alone when `need` is false (they are the same voxel sums under both
+/// quadratures: the midpoint gather is the cheaper one).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn open_terms(
+    grid: &Grid,
+    q: &[f32],
+    target: f64,
+    view: &AgentView,
+    lookup: &SubLookup,
+    ks: (usize, usize),
+    isa: Isa,
+    sc: &mut Scratch,
+    fp: &mut Footprint,
+    quadrature: Quadrature,
+    need: bool,
+) -> LocalIntegrals {
+    match (quadrature, need) {
+        (Quadrature::Midpoint, _) => {
+            local_terms_one(grid, q, target, view, lookup, ks, isa, sc, fp)
+        }
+        (Quadrature::ByParts, true) => {
+            byparts::local_terms_one_by_parts(grid, q, target, view, lookup, ks, isa, sc, fp)
+        }
+        (Quadrature::ByParts, false) => LocalIntegrals {
+            grad_p: [0.0; 3],
+            d_theta: 0.0,
+            d_psi: 0.0,
+            ..local_terms_one(grid, q, target, view, lookup, ks, isa, sc, fp)
+        },
     }
 }
 
@@ -382,72 +522,14 @@ impl CoverageField for CpuField {
         need: &[bool],
     ) -> Result<StepTerms, Error> {
         assert_eq!(need.len(), views.len(), "one flag per view");
-        // Few agents: cut each footprint into z-slabs so several cores stay
-        // busy. The cut depends on the team size only, never on the thread
-        // count, so the sums (and the run) are the same on any machine.
-        let slabs = if views.is_empty() {
-            1
+        let parts = if self.occ.is_some() {
+            self.local_terms_occluded(views, need)
         } else {
-            SLAB_TASKS.div_ceil(views.len()).clamp(1, SLAB_TASKS)
+            self.local_terms_open(views, need)
         };
-        self.slabs = slabs;
-        self.cache
-            .resize_with(views.len() * slabs, Footprint::default);
-        let tasks: Vec<(usize, (usize, usize))> = views
-            .iter()
-            .enumerate()
-            .flat_map(|(a, v)| {
-                let mut s = ball_slabs(&self.grid, v.sensor.p, v.sensor.range, slabs);
-                s.resize(slabs, (0, 0));
-                s.into_iter().map(move |ks| (a, ks))
-            })
-            .collect();
-        let (grid, q, target, isa) = (&self.grid, &self.q[..], self.target, self.isa);
-        let (lookup, quadrature) = (&self.lookup, self.quadrature);
-        let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
-            SCRATCH.with(|sc| {
-                let sc = &mut sc.borrow_mut();
-                let view = &views[a];
-                match (quadrature, need[a]) {
-                    (Quadrature::Midpoint, _) => {
-                        local_terms_one(grid, q, target, view, lookup, ks, isa, sc, fp)
-                    }
-                    (Quadrature::ByParts, true) => byparts::local_terms_one_by_parts(
-                        grid, q, target, view, lookup, ks, isa, sc, fp,
-                    ),
-                    // ê and a0 are the same voxel sums under both
-                    // quadratures: the midpoint gather is the cheaper one.
-                    (Quadrature::ByParts, false) => LocalIntegrals {
-                        grad_p: [0.0; 3],
-                        d_theta: 0.0,
-                        d_psi: 0.0,
-                        ..local_terms_one(grid, q, target, view, lookup, ks, isa, sc, fp)
-                    },
-                }
-            })
-        };
-        // Threads only pay when there is enough work: waking rayon's workers
-        // costs more than a small team's footprints (measured: 3 paper agents
-        // run faster on one thread). The tasks and their summation order are
-        // the same either way, so this choice never changes a result.
-        let voxels: f64 = views
-            .iter()
-            .map(|v| (v.sensor.range / grid.h).powi(3) * std::f64::consts::PI * 4.0 / 3.0)
-            .sum();
-        self.big_team = voxels > PARALLEL_VOXELS;
-        let parts: Vec<LocalIntegrals> =
-            if self.parallel && tasks.len() > 1 && voxels > PARALLEL_VOXELS {
-                self.cache
-                    .par_iter_mut()
-                    .zip(tasks.par_iter())
-                    .map(run)
-                    .collect()
-            } else {
-                self.cache.iter_mut().zip(tasks.iter()).map(run).collect()
-            };
         // Sum the slabs of each agent in order: deterministic.
         let agents = parts
-            .chunks(slabs)
+            .chunks(self.slabs)
             .map(|c| {
                 let mut acc = LocalIntegrals::default();
                 for p in c {
@@ -466,7 +548,14 @@ impl CoverageField for CpuField {
 
     fn recompute_error(&mut self) -> Result<f64, Error> {
         self.resync();
+        if self.occ.is_some() {
+            return Ok(self.error_full_occluded());
+        }
         Ok(error_full(&self.grid, &self.q, self.target))
+    }
+
+    fn set_clutter(&mut self, clutter: Option<Arc<Clutter>>) -> Result<(), Error> {
+        self.set_clutter_now(clutter)
     }
 
     fn subdomain_sums(&mut self, balls: &[Ball]) -> Result<Vec<SubdomainSum>, Error> {
@@ -479,7 +568,7 @@ impl CoverageField for CpuField {
                     return; // counted with an earlier ball
                 }
                 let q = self.q[idx] as f64;
-                if q < c {
+                if q < c && self.occ.as_ref().is_none_or(|o| o.occ.active(idx)) {
                     let s = self.sub_of_index(idx);
                     covered[s] += c - q;
                     under[s] -= 1;
@@ -503,6 +592,9 @@ impl CoverageField for CpuField {
         balls: &[Ball],
         candidates: &[(f64, f64)],
     ) -> Result<Vec<f64>, Error> {
+        if self.occ.is_some() {
+            return Ok(self.orientation_scores_occluded(sensor, balls, candidates));
+        }
         Ok(orientation_scores(
             &self.grid,
             &self.q,

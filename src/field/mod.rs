@@ -6,18 +6,23 @@
 
 pub mod batch_kernel;
 pub mod byparts_kernel;
+pub mod clearance;
 pub mod cpu;
 pub mod footprint;
 pub mod gpu;
 pub mod isa;
+pub mod occlusion;
 pub mod reference;
 pub mod select;
 
 pub use crate::model::coverage::SubdomainSum;
 pub use crate::model::grid::{Grid, Subdomains};
-pub use select::{open_backend, BackendKind};
+pub use select::{open_backend, open_backend_with, BackendKind};
+
+use std::sync::Arc;
 
 use crate::error::Error;
+use crate::model::clutter::Clutter;
 use crate::model::coverage::LocalIntegrals;
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
@@ -116,6 +121,15 @@ pub struct IncrementalSums {
     pub covered: Vec<f64>,
 }
 
+/// The error of a backend that cannot yet see obstacles (the GPU's, until
+/// its twin of `field::occlusion` exists): bad input, exit 2.
+pub fn no_clutter_here() -> Error {
+    Error::Argument {
+        arg: "--backend".into(),
+        msg: "obstacles need --backend cpu for now".into(),
+    }
+}
+
 /// `q[i]` for every `i` of `idx`, or an error naming the first index outside `q`.
 pub fn sample_from(q: &[f32], idx: &[usize]) -> Result<Vec<f32>, Error> {
     match idx.iter().find(|&&i| i >= q.len()) {
@@ -145,6 +159,21 @@ pub trait CoverageField {
     /// Integrate the gradient terms of every later [`CoverageField::local_terms`]
     /// with `q`.
     fn set_quadrature(&mut self, q: Quadrature);
+
+    /// Obstacles and a region of interest (docs/model.md §12,
+    /// [`occlusion`]): call it once, before the first query (before `E(0)`),
+    /// with the scene's clutter. A backend then sees through `V`, counts
+    /// only the active voxels, and sets the start field's solid voxels to
+    /// 0. `None`, a scene without obstacles or region, changes nothing (the
+    /// open box's paths run, bit for bit). The default (a backend without
+    /// occlusion, such as the GPU's today) refuses a clutter with
+    /// [`no_clutter_here`].
+    fn set_clutter(&mut self, clutter: Option<Arc<Clutter>>) -> Result<(), Error> {
+        match clutter {
+            None => Ok(()),
+            Some(_) => Err(no_clutter_here()),
+        }
+    }
 
     /// Local terms (eq. 12, 15–21, with augmentation eq. 24–26) of every agent
     /// on the current field, and the current error `E`.

@@ -3,7 +3,10 @@
 use super::cpu::CpuField;
 use super::gpu::{probe, AdapterSelector, GpuField};
 use super::{CoverageField, Grid};
+use std::sync::Arc;
+
 use crate::error::Error;
+use crate::model::clutter::Clutter;
 
 /// Which backend the user asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -15,6 +18,37 @@ pub enum BackendKind {
     Gpu,
     /// A hardware GPU when there is one, else the CPU (said on stderr).
     Auto,
+}
+
+/// [`open_backend`] with the scene's obstacles and region (docs/model.md
+/// §12; `None` for a scene with neither, which is exactly
+/// [`open_backend`]). Until the GPU backend can see obstacles, `gpu` with a
+/// clutter is refused ([`super::no_clutter_here`], exit 2) and `auto` uses
+/// the CPU backend (said on stderr).
+pub fn open_backend_with(
+    kind: BackendKind,
+    grid: Grid,
+    target: f64,
+    subdomain_side: usize,
+    initial: Option<Vec<f32>>,
+    clutter: Option<Arc<Clutter>>,
+) -> Result<Box<dyn CoverageField>, Error> {
+    let Some(c) = clutter else {
+        return open_backend(kind, grid, target, subdomain_side, initial);
+    };
+    match kind {
+        BackendKind::Gpu => Err(super::no_clutter_here()),
+        BackendKind::Cpu | BackendKind::Auto => {
+            if kind == BackendKind::Auto {
+                eprintln!(
+                    "note: --backend auto: using the CPU backend (obstacles need it for now)"
+                );
+            }
+            let mut f = CpuField::new(grid, target, subdomain_side, initial)?;
+            f.set_clutter_now(Some(c))?;
+            Ok(Box::new(f))
+        }
+    }
 }
 
 /// Open the field backend `kind` on `grid`.

@@ -25,7 +25,9 @@ impl CpuField {
                     .iter()
                     .all(|fp| fp.sensor == Some(*s))
             });
-        if !fresh {
+        if !fresh && self.occ.is_some() {
+            self.resense_occluded(sensors);
+        } else if !fresh {
             // Not the poses of the last local_terms: sense again, one slab each.
             self.slabs = 1;
             self.cache.resize_with(sensors.len(), Footprint::default);
