@@ -160,6 +160,15 @@ fn open_field(
     backend: BackendArg,
 ) -> Result<Box<dyn covsim::field::CoverageField>, Error> {
     let initial = scene.load_initial()?;
+    if scene.world()?.is_some() {
+        // The field kernels' occlusion (issue 27, item 3) is landing
+        // separately; until then a scene with obstacles is only checked.
+        return Err(Error::input(
+            &scene.source,
+            "obstacles",
+            "scenes with obstacles or a region are validated (covsim check) but cannot run yet: the field's occlusion is not in this build",
+        ));
+    }
     let grid = scene.domain.grid();
     let side = scene.subdomain_side();
     covsim::field::open_backend(backend_kind(backend), grid, scene.target, side, initial)
@@ -343,11 +352,80 @@ fn cmd_check(scene: PathBuf) -> Result<ExitCode, Error> {
     } else {
         ""
     };
+    let volume = match sc.world()? {
+        Some(w) => {
+            print_world(&sc, &w);
+            w.counts().coverable as f64 * g.cell_volume()
+        }
+        None => g.volume(),
+    };
     println!(
-        "  bound    t_90 ≥ 0.9 V_D C* / Σ∫S dV = {:.0} s{initial}",
-        0.9 * g.volume() * sc.target / rate
+        "  bound    t_90 ≥ 0.9 V C* / Σ∫S dV = {:.0} s{initial}{}",
+        0.9 * volume * sc.target / rate,
+        if sc.has_clutter() {
+            " (V: the coverable voxels)"
+        } else {
+            ""
+        }
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `covsim check`'s lines on obstacles, the region and what can be covered.
+fn print_world(sc: &Scene, w: &covsim::scene::World) {
+    let c = w.counts();
+    let g = w.grid();
+    for (i, o) in w.obstacles().iter().enumerate() {
+        println!(
+            "  obstacle {}  {} → {} voxels{}{}",
+            i + 1,
+            o.key,
+            o.voxels,
+            if o.clipped {
+                ", partly outside the domain: clipped to it"
+            } else {
+                ""
+            },
+            if o.note.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", o.note)
+            }
+        );
+    }
+    let pct = |n: usize| 100.0 * n as f64 / g.len() as f64;
+    println!(
+        "  voxels   solid {} ({:.1} %), free {}, outside the region {}, coverable {} ({:.1} %), uncoverable {}",
+        c.solid,
+        pct(c.solid),
+        c.free,
+        c.outside_region,
+        c.coverable,
+        pct(c.coverable),
+        c.uncoverable
+    );
+    // Masks (solid, active, roadmap nodes) a bit each, the distance
+    // transform and the roadmap's components 4 bytes each.
+    let bits = 3.0 * g.len() as f64 / 8.0;
+    let words = if w.clearance().is_some() {
+        8.0 * g.len() as f64
+    } else {
+        0.0
+    };
+    println!(
+        "  world    {:.1} MiB (masks, distance transform, roadmap), built in {:.2} s",
+        (bits + words) / (1 << 20) as f64,
+        w.build_seconds
+    );
+    for i in 0..sc.agents.len() {
+        if !w.agent_on_roadmap(i) {
+            println!(
+                "  note     agent {} starts where the roadmap (free space inflated by r + {} m + h√3/2) does not reach: it takes no waypoints",
+                i + 1,
+                covsim::model::navigation::CONTACT_CLEARANCE
+            );
+        }
+    }
 }
 
 fn cmd_adapters() -> Result<ExitCode, Error> {

@@ -28,14 +28,19 @@
 //! | Fig. 2 | automaton | [`automaton::guard`], [`automaton::small`], [`automaton::at_target`] | — | — |
 
 pub mod automaton;
+pub mod clearance;
 pub mod clutter;
 pub mod control;
+pub mod coverable;
 pub mod coverage;
 pub mod grid;
 pub mod kinematics;
+pub mod mesh;
 pub mod navigation;
+pub mod pathplan;
 pub mod planner;
 pub mod quadrature;
 pub mod sensing;
+pub mod shapes;
 pub mod visibility;
 pub mod voxel_mask;

@@ -2,18 +2,80 @@
 //! [`Scene`] every other part reads. Units: metres, seconds, radians inside
 //! (degrees only in the file, in keys ending in `_deg`).
 
+pub mod meshfile;
 pub mod npy;
+mod obstacles;
 pub mod overrides;
 pub mod schema;
 mod validate;
+pub mod world;
 
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
+use crate::model::shapes::Shape;
 
 pub use validate::{parse_scene, parse_toml, MAX_FIELD_BYTES};
+pub use world::World;
+
+/// One resolved `[[obstacles]]` entry (docs/model.md §11). Files are
+/// resolved against the scene file's folder.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObstacleSpec {
+    /// A box, sphere or vertical cylinder.
+    Shape(Shape),
+    /// An occupancy `.npy`: nonzero voxels are solid.
+    Occupancy(PathBuf),
+    /// A triangle mesh (`.obj`, `.stl`), scaled then moved.
+    Mesh {
+        /// The mesh file.
+        path: PathBuf,
+        /// Added to every vertex after scaling, m.
+        offset: [f64; 3],
+        /// Multiplies every vertex.
+        scale: f64,
+    },
+}
+
+impl ObstacleSpec {
+    /// The file the entry reads, if any.
+    pub fn file(&self) -> Option<&Path> {
+        match self {
+            ObstacleSpec::Shape(_) => None,
+            ObstacleSpec::Occupancy(p) | ObstacleSpec::Mesh { path: p, .. } => Some(p),
+        }
+    }
+
+    /// The entry's shape key (`box`, `sphere`, `cylinder`, `occupancy`, `mesh`).
+    pub fn key(&self) -> &'static str {
+        match self {
+            ObstacleSpec::Shape(Shape::Box { .. }) => "box",
+            ObstacleSpec::Shape(Shape::Sphere { .. }) => "sphere",
+            ObstacleSpec::Shape(Shape::Cylinder { .. }) => "cylinder",
+            ObstacleSpec::Occupancy(_) => "occupancy",
+            ObstacleSpec::Mesh { .. } => "mesh",
+        }
+    }
+}
+
+/// The region of interest (`[coverage] region`, docs/model.md §11).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RegionSpec {
+    /// Every voxel that is not solid.
+    Free,
+    /// The free voxels whose centres lie within `depth` (m) of a solid
+    /// voxel's centre.
+    Surface {
+        /// The layer's depth, m.
+        depth: f64,
+    },
+    /// The nonzero voxels of a mask `.npy` that are not solid.
+    Mask(PathBuf),
+}
 
 /// The domain `D` and its voxel grid.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -130,6 +192,16 @@ pub struct Scene {
     pub planner: Planner,
     /// Agents, in file order.
     pub agents: Vec<AgentParams>,
+    /// `[[obstacles]]`, in file order (none: the open box).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<ObstacleSpec>,
+    /// `[coverage] region`; `None` when the key is absent (every voxel).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub region: Option<RegionSpec>,
+    /// The obstacles' voxels, distances, planner and coverable set, built
+    /// once on first use ([`Scene::world`]) and shared by clones.
+    #[serde(skip)]
+    world: world::WorldCell,
     /// The TOML document as parsed, before defaults: what overrides edit.
     #[serde(skip)]
     document: toml::Table,
@@ -146,6 +218,8 @@ impl PartialEq for Scene {
             && self.time == o.time
             && self.planner == o.planner
             && self.agents == o.agents
+            && self.obstacles == o.obstacles
+            && self.region == o.region
     }
 }
 
@@ -189,6 +263,58 @@ impl Scene {
         overrides: &[(K, toml::Value)],
     ) -> Result<Scene, Error> {
         overrides::apply(self, overrides)
+    }
+
+    /// Whether the scene has obstacles or a region of interest: only then
+    /// does it have a [`World`] (and its fields a `Clutter`).
+    pub fn has_clutter(&self) -> bool {
+        !self.obstacles.is_empty() || self.region.is_some()
+    }
+
+    /// The obstacles' and the region's files, in file order (obstacles
+    /// first, then a region mask).
+    pub fn obstacle_files(&self) -> Vec<&Path> {
+        let mut out: Vec<&Path> = self.obstacles.iter().filter_map(|o| o.file()).collect();
+        if let Some(RegionSpec::Mask(p)) = &self.region {
+            out.push(p);
+        }
+        out
+    }
+
+    /// Dotted-key overrides that name every file the scene reads (the
+    /// initial field, obstacle and region files) by its absolute path, so
+    /// that the scene's text can be written into another folder (a run or
+    /// sweep member directory) and still find them.
+    pub fn absolute_file_overrides(&self) -> Result<Vec<(String, toml::Value)>, Error> {
+        let abs = |p: &Path| -> Result<toml::Value, Error> {
+            let a = std::path::absolute(p).map_err(|e| Error::io(p, e))?;
+            Ok(toml::Value::String(a.display().to_string()))
+        };
+        let mut ov = Vec::new();
+        if let Some(p) = &self.initial {
+            ov.push(("coverage.initial".to_string(), abs(p)?));
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            if let Some(p) = o.file() {
+                ov.push((format!("obstacles.{}.{}", i + 1, o.key()), abs(p)?));
+            }
+        }
+        if let Some(RegionSpec::Mask(p)) = &self.region {
+            ov.push(("coverage.region".to_string(), abs(p)?));
+        }
+        Ok(ov)
+    }
+
+    /// The scene's [`World`] (solids, distances, planner, coverable set),
+    /// built on the first call and shared by this scene's clones; `None`
+    /// for a scene without obstacles and region. Errors name the file and
+    /// the key (a mesh that cannot be read, an agent inside a solid, an
+    /// empty region, …).
+    pub fn world(&self) -> Result<Option<std::sync::Arc<World>>, Error> {
+        if !self.has_clutter() {
+            return Ok(None);
+        }
+        self.world.get_or_build(|| World::build(self)).map(Some)
     }
 
     /// Subdomain edge in voxels.

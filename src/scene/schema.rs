@@ -22,6 +22,63 @@ pub struct SceneFile {
     pub agent_defaults: Option<AgentKeys>,
     /// `[[agents]]`.
     pub agents: Option<Vec<AgentKeys>>,
+    /// `[[obstacles]]`: one solid shape each (docs/model.md §11).
+    pub obstacles: Option<Vec<ObstacleKeys>>,
+}
+
+/// One `[[obstacles]]` entry: exactly one of `box`, `sphere`, `cylinder`,
+/// `occupancy`, `mesh`; `offset` and `scale` go with `mesh` only.
+#[derive(Debug, Default, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleKeys {
+    /// `box = { min = [x, y, z], max = [x, y, z] }`, m.
+    #[serde(rename = "box")]
+    pub box_: Option<BoxKeys>,
+    /// `sphere = { centre = [x, y, z], radius = r }`, m.
+    pub sphere: Option<SphereKeys>,
+    /// `cylinder = { base = [x, y, z], radius = r, height = h }`, vertical, m.
+    pub cylinder: Option<CylinderKeys>,
+    /// An occupancy `.npy` (bool or uint8, shape `(nz, ny, nx)`; nonzero = solid),
+    /// relative to the scene file.
+    pub occupancy: Option<String>,
+    /// A mesh `.obj` or `.stl`, relative to the scene file.
+    pub mesh: Option<String>,
+    /// Added to the mesh's vertices after `scale`, m. Default [0, 0, 0].
+    pub offset: Option<Vec<f64>>,
+    /// Multiplies the mesh's vertices. Default 1.
+    pub scale: Option<f64>,
+}
+
+/// `box = { … }`.
+#[derive(Debug, Default, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxKeys {
+    /// Lower corner, m.
+    pub min: Option<Vec<f64>>,
+    /// Upper corner, m.
+    pub max: Option<Vec<f64>>,
+}
+
+/// `sphere = { … }`.
+#[derive(Debug, Default, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereKeys {
+    /// Centre, m.
+    pub centre: Option<Vec<f64>>,
+    /// Radius, m.
+    pub radius: Option<f64>,
+}
+
+/// `cylinder = { … }`.
+#[derive(Debug, Default, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderKeys {
+    /// Centre of the bottom disc, m.
+    pub base: Option<Vec<f64>>,
+    /// Radius, m.
+    pub radius: Option<f64>,
+    /// Height along +z, m.
+    pub height: Option<f64>,
 }
 
 /// `[domain]`.
@@ -46,6 +103,12 @@ pub struct CoverageKeys {
     pub initial: Option<String>,
     /// Quadrature of the gradient terms: `"byparts"` (default) or `"midpoint"`.
     pub quadrature: Option<String>,
+    /// Region of interest: `"free"` (default), `"surface"`, or a mask `.npy`
+    /// (bool or uint8, shape `(nz, ny, nx)`), relative to the scene file.
+    pub region: Option<String>,
+    /// With `region = "surface"`: the depth of the surface layer, m.
+    /// Default two voxels.
+    pub surface_depth: Option<f64>,
 }
 
 /// `[time]`.

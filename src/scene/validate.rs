@@ -13,16 +13,16 @@ use crate::error::Error;
 /// refused before anything is allocated.
 pub const MAX_FIELD_BYTES: u64 = 12 << 30;
 
-struct Ctx<'a> {
-    file: &'a Path,
+pub(super) struct Ctx<'a> {
+    pub(super) file: &'a Path,
 }
 
 impl Ctx<'_> {
-    fn err(&self, key: &str, msg: impl Into<String>) -> Error {
+    pub(super) fn err(&self, key: &str, msg: impl Into<String>) -> Error {
         Error::input(self.file, key, msg)
     }
 
-    fn finite(&self, key: &str, v: f64) -> Result<f64, Error> {
+    pub(super) fn finite(&self, key: &str, v: f64) -> Result<f64, Error> {
         if v.is_finite() {
             Ok(v)
         } else {
@@ -30,7 +30,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn positive(&self, key: &str, v: f64) -> Result<f64, Error> {
+    pub(super) fn positive(&self, key: &str, v: f64) -> Result<f64, Error> {
         let v = self.finite(key, v)?;
         if v > 0.0 {
             Ok(v)
@@ -39,7 +39,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn non_negative(&self, key: &str, v: f64) -> Result<f64, Error> {
+    pub(super) fn non_negative(&self, key: &str, v: f64) -> Result<f64, Error> {
         let v = self.finite(key, v)?;
         if v >= 0.0 {
             Ok(v)
@@ -48,7 +48,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn array<const N: usize>(&self, key: &str, v: &[f64]) -> Result<[f64; N], Error> {
+    pub(super) fn array<const N: usize>(&self, key: &str, v: &[f64]) -> Result<[f64; N], Error> {
         if v.len() != N {
             return Err(self.err(key, format!("expected {N} numbers, got {}", v.len())));
         }
@@ -59,7 +59,11 @@ impl Ctx<'_> {
         Ok(out)
     }
 
-    fn array_nonneg<const N: usize>(&self, key: &str, v: &[f64]) -> Result<[f64; N], Error> {
+    pub(super) fn array_nonneg<const N: usize>(
+        &self,
+        key: &str,
+        v: &[f64],
+    ) -> Result<[f64; N], Error> {
         let a = self.array::<N>(key, v)?;
         for (i, x) in a.iter().enumerate() {
             self.non_negative(&format!("{key}[{i}]"), *x)?;
@@ -207,10 +211,11 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
             )
         })?,
     };
-    let initial = cov.initial.map(|p| {
-        let base = file.parent().unwrap_or_else(|| Path::new("."));
-        base.join(p)
-    });
+    let base = file.parent().unwrap_or_else(|| Path::new("."));
+    let initial = cov.initial.map(|p| base.join(p));
+    let grid = domain.grid();
+    let obstacles = super::obstacles::resolve_obstacles(&c, raw.obstacles, &grid, base)?;
+    let region = super::obstacles::resolve_region(&c, cov.region, cov.surface_depth, voxel, base)?;
 
     // [time]
     let t = raw.time.unwrap_or_default();
@@ -356,6 +361,9 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         time,
         planner,
         agents,
+        obstacles,
+        region,
+        world: Default::default(),
         document: toml::Table::new(),
     })
 }

@@ -104,7 +104,9 @@ impl Fnv {
 
 /// Fingerprint of a scene's resolved parameters: everything but the file's
 /// location, the initial field's path (the checkpoint carries `Q`) and the
-/// horizon `t_max` (a resumed run may go further). Comments and layout of
+/// horizon `t_max` (a resumed run may go further); obstacle and region
+/// files count by their contents (CRC-32), wherever they lie. A scene
+/// without obstacles and region fingerprints as before they existed. Comments and layout of
 /// the file do not change it. It hashes the scene's canonical serialization
 /// (JSON of the resolved scene, fields in declaration order, floats exact),
 /// not its `Debug` text.
@@ -115,9 +117,34 @@ pub fn scene_fingerprint(scene: &Scene) -> u64 {
     s.time.t_max = 0.0;
     // Carried and checked on its own, for a message that names it.
     s.quadrature = Quadrature::default();
+    // Obstacle and region files count by their contents, not their paths.
+    let files: Vec<std::path::PathBuf> = scene
+        .obstacle_files()
+        .iter()
+        .map(|p| p.to_path_buf())
+        .collect();
+    for o in &mut s.obstacles {
+        match o {
+            crate::scene::ObstacleSpec::Occupancy(p)
+            | crate::scene::ObstacleSpec::Mesh { path: p, .. } => *p = Default::default(),
+            crate::scene::ObstacleSpec::Shape(_) => {}
+        }
+    }
+    if let Some(crate::scene::RegionSpec::Mask(p)) = &mut s.region {
+        *p = Default::default();
+    }
     let text = serde_json::to_string(&s).unwrap_or_else(|e| format!("unserializable scene: {e}"));
     let mut h = Fnv::new();
     h.update(text.as_bytes());
+    for f in files {
+        // A file that cannot be read fingerprints as its error (the world's
+        // build refuses it anyway).
+        let digest = match std::fs::read(&f) {
+            Ok(b) => crc32fast::hash(&b).to_le_bytes().to_vec(),
+            Err(e) => e.to_string().into_bytes(),
+        };
+        h.update(&digest);
+    }
     h.0
 }
 
