@@ -13,11 +13,14 @@
 //!   the run loop and the run-directory lock.
 //! - [`sweep`]: ensembles and parameter sweeps (`covsim sweep`, `covsim
 //!   collect`): members, their execution and their statistics.
+//! - [`env`]: reinforcement-learning environments over a simulation
+//!   (controllers, observations, rewards, episode scenes).
 //! - [`bench`]: the benchmark matrix of `covsim bench`.
 //! - [`viz`]: plots, slice renders, VTK export and the reproduction report.
 
 pub mod atomic;
 pub mod bench;
+pub mod env;
 pub mod error;
 pub mod field;
 pub mod model;

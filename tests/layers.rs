@@ -5,8 +5,8 @@
 
 use std::path::Path;
 
-const ORDER: [&str; 8] = [
-    "model", "scene", "field", "sim", "output", "sweep", "viz", "bench",
+const ORDER: [&str; 9] = [
+    "model", "scene", "field", "sim", "output", "sweep", "env", "viz", "bench",
 ];
 
 fn rank(m: &str) -> Option<usize> {

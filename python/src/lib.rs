@@ -14,6 +14,8 @@
 //! Nothing here panics on user input: every bad argument is an exception.
 
 mod convert;
+mod env;
+mod pool;
 mod scene;
 mod simulation;
 mod sweep;
@@ -29,6 +31,10 @@ fn _covsim(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<scene::PyScene>()?;
     m.add_class::<simulation::PySimulation>()?;
+    m.add_function(wrap_pyfunction!(simulation::_simulation_from_image, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::_scene_from_toml, m)?)?;
+    m.add_class::<env::PyEnvCore>()?;
+    m.add("CONTROLLERS", covsim::env::Controller::names())?;
     m.add_function(wrap_pyfunction!(sweep::run_sweep, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::plot, m)?)?;
     m.add_function(wrap_pyfunction!(sweep::report_sweep, m)?)?;

@@ -183,6 +183,15 @@ impl PyScene {
         (g.n[2], g.n[1], g.n[0])
     }
 
+    /// Pickling: the document as TOML text and the source it names
+    /// (``Scene.from_toml(scene.to_toml(), scene.source)`` is this scene).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let f = py.import("covsim._covsim")?.getattr("_scene_from_toml")?;
+        (f, (self.to_toml(), self.source()))
+            .into_pyobject(py)
+            .map(|t| t.into_any())
+    }
+
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         match other.cast::<PyScene>() {
             Ok(o) => o.get().scene == self.scene,
@@ -214,4 +223,10 @@ pub fn scene_arg(v: &Bound<'_, PyAny>) -> PyResult<PyScene> {
         )
     })?;
     PyScene::from_file(py, path)
+}
+
+/// A scene from its pickled parts (`Scene.__reduce__`).
+#[pyfunction]
+pub fn _scene_from_toml(py: Python<'_>, text: &str, origin: &str) -> PyResult<PyScene> {
+    PyScene::from_toml(py, text, origin)
 }

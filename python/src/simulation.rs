@@ -17,6 +17,8 @@ use covsim::field::{open_backend, BackendKind};
 use covsim::model::kinematics::{r1, Command};
 use covsim::output::columns::MetricsColumns;
 use covsim::output::summary::{StopStatus, Summary};
+use covsim::scene::Scene;
+use covsim::sim::checkpoint::image::SimImage;
 use covsim::sim::simulation::{steps_for, Simulation, StopReason};
 use covsim::viz::slice::{extract_slice, render_slice, Axis};
 use covsim::Error;
@@ -50,8 +52,8 @@ enum Phase {
 
 /// The simulation and what the Python object adds: the phase, the metrics
 /// rows, the wall time.
-struct Stepper {
-    sim: Simulation<'static>,
+pub(crate) struct Stepper {
+    pub(crate) sim: Simulation<'static>,
     phase: Phase,
     record_stride: u64,
     metrics: MetricsColumns,
@@ -68,7 +70,73 @@ unsafe impl Send for Stepper {}
 unsafe impl Sync for Stepper {}
 
 impl Stepper {
-    fn decide(&mut self) -> Result<Option<StopReason>, Error> {
+    /// A fresh run of `scene` on a new field of `kind`, recording every
+    /// `record_every` simulated seconds (checked by the caller).
+    pub(crate) fn open(
+        scene: Scene,
+        kind: BackendKind,
+        record_every: f64,
+    ) -> Result<Stepper, Error> {
+        let field = open_backend(
+            kind,
+            scene.domain.grid(),
+            scene.target,
+            scene.subdomain_side(),
+            scene.load_initial()?,
+        )?;
+        Stepper::on(scene, field, record_every)
+    }
+
+    /// A fresh run of `scene` on `field` (which holds the start field).
+    pub(crate) fn on(
+        scene: Scene,
+        field: Box<dyn covsim::field::CoverageField>,
+        record_every: f64,
+    ) -> Result<Stepper, Error> {
+        let sim = Simulation::new(scene, field)?;
+        Ok(Stepper::around(
+            sim,
+            record_every,
+            MetricsColumns::new(0),
+            0.0,
+        ))
+    }
+
+    fn around(
+        sim: Simulation<'static>,
+        record_every: f64,
+        metrics: MetricsColumns,
+        wall: f64,
+    ) -> Stepper {
+        let n = sim.agents().len();
+        let dt = sim.scene().time.dt;
+        let decided = sim
+            .state_before_decision()
+            .is_some_and(|p| p.steps == sim.steps());
+        Stepper {
+            phase: if decided {
+                Phase::Decided(sim.stop_reason())
+            } else {
+                Phase::Ready
+            },
+            record_stride: ((record_every / dt).round() as u64).max(1),
+            metrics: if metrics.agents == n {
+                metrics
+            } else {
+                MetricsColumns::new(n)
+            },
+            wall,
+            sim,
+        }
+    }
+
+    /// The image of the simulation (for pickling).
+    fn image(&mut self, source: String, record_every: f64) -> Result<SimImage, Error> {
+        let wall = self.wall;
+        self.sim.image(source, record_every, wall)
+    }
+
+    pub(crate) fn decide(&mut self) -> Result<Option<StopReason>, Error> {
         let r = self.sim.decide()?;
         if self.sim.steps().is_multiple_of(self.record_stride) || r.is_some() {
             self.metrics
@@ -78,7 +146,7 @@ impl Stepper {
         Ok(r)
     }
 
-    fn advance(&mut self) -> Result<(), Error> {
+    pub(crate) fn advance(&mut self) -> Result<(), Error> {
         self.sim.advance()?;
         self.phase = Phase::Ready;
         Ok(())
@@ -131,7 +199,7 @@ impl Stepper {
         self.sim.sample_field(idx)
     }
 
-    fn stop_reason(&self) -> Option<StopReason> {
+    pub(crate) fn stop_reason(&self) -> Option<StopReason> {
         match self.phase {
             Phase::Decided(Some(r)) if !self.may_continue(r) => Some(r),
             _ => None,
@@ -155,11 +223,11 @@ fn reason_str(r: Option<StopReason>) -> Option<&'static str> {
 /// simulated seconds and at the last decision, as ``metrics.csv`` does.
 #[pyclass(name = "Simulation", module = "covsim")]
 pub struct PySimulation {
-    inner: Stepper,
-    scene: PyScene,
+    pub(crate) inner: Stepper,
+    pub(crate) scene: PyScene,
 }
 
-fn backend_kind(py: Python<'_>, name: &str) -> PyResult<BackendKind> {
+pub(crate) fn backend_kind(py: Python<'_>, name: &str) -> PyResult<BackendKind> {
     match name {
         "cpu" => Ok(BackendKind::Cpu),
         "gpu" => Ok(BackendKind::Gpu),
@@ -179,7 +247,7 @@ impl PySimulation {
         let mut left = n.unwrap_or(u64::MAX);
         loop {
             let st = &mut self.inner;
-            let (done, out) = py.detach(|| st.steps(left, SLICE));
+            let (done, out) = crate::pool::run(py, || st.steps(left, SLICE));
             left -= done;
             match out {
                 Err(e) => return Err(to_py(py, e)),
@@ -215,32 +283,9 @@ impl PySimulation {
             ));
         }
         let sc = ps.scene.clone();
-        let sim = py
-            .detach(|| {
-                let field = open_backend(
-                    kind,
-                    sc.domain.grid(),
-                    sc.target,
-                    sc.subdomain_side(),
-                    sc.load_initial()?,
-                )?;
-                let sim = Simulation::new(sc, field)?;
-                Ok::<_, Error>(SendSim(sim))
-            })
-            .map_err(|e| to_py(py, e))?
-            .0;
-        let n = sim.agents().len();
-        let dt = sim.scene().time.dt;
-        Ok(PySimulation {
-            inner: Stepper {
-                sim,
-                phase: Phase::Ready,
-                record_stride: ((record_every / dt).round() as u64).max(1),
-                metrics: MetricsColumns::new(n),
-                wall: 0.0,
-            },
-            scene: ps,
-        })
+        let inner = crate::pool::run(py, || Stepper::open(sc, kind, record_every))
+            .map_err(|e| to_py(py, e))?;
+        Ok(PySimulation { inner, scene: ps })
     }
 
     /// Take ``n`` steps (fewer if the run stops), with the GIL released.
@@ -280,7 +325,7 @@ impl PySimulation {
             ));
         }
         let st = &mut self.inner;
-        let r = py.detach(|| st.decide()).map_err(|e| to_py(py, e))?;
+        let r = crate::pool::run(py, || st.decide()).map_err(|e| to_py(py, e))?;
         Ok(reason_str(r))
     }
 
@@ -295,7 +340,7 @@ impl PySimulation {
             )),
             Phase::Decided(_) => {
                 let st = &mut self.inner;
-                py.detach(|| st.advance()).map_err(|e| to_py(py, e))
+                crate::pool::run(py, || st.advance()).map_err(|e| to_py(py, e))
             }
             Phase::Ready => Err(to_py(py, Error::Other("advance(): decide() first".into()))),
         }
@@ -430,7 +475,7 @@ impl PySimulation {
     fn field<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
         let g = self.inner.sim.scene().domain.grid();
         let st = &mut self.inner;
-        let q = py.detach(|| st.read_field()).map_err(|e| to_py(py, e))?;
+        let q = crate::pool::run(py, || st.read_field()).map_err(|e| to_py(py, e))?;
         let a = Array3::from_shape_vec((g.n[2], g.n[1], g.n[0]), q)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?
             .into_pyarray(py);
@@ -579,7 +624,7 @@ impl PySimulation {
         let idx = views::patch_indices(&self.inner.sim, k, extent);
         let flat: Vec<usize> = idx.iter().flatten().copied().collect();
         let st = &mut self.inner;
-        let vals = py.detach(|| st.sample(&flat)).map_err(|e| to_py(py, e))?;
+        let vals = crate::pool::run(py, || st.sample(&flat)).map_err(|e| to_py(py, e))?;
         let out = views::patch_values(&idx, vals, self.inner.sim.scene().target);
         let arr = Array4::from_shape_vec((n, k, k, k), out)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
@@ -620,18 +665,51 @@ impl PySimulation {
                 / n as f64
         });
         let st = &mut self.inner;
-        let img = py
-            .detach(|| {
-                let q = st.read_field()?;
-                let slice = extract_slice(&q, &grid, ax, at)?;
-                render_slice(&slice, &agents, &opts)
-            })
-            .map_err(|e| to_py(py, e))?;
+        let img = crate::pool::run(py, || {
+            let q = st.read_field()?;
+            let slice = extract_slice(&q, &grid, ax, at)?;
+            render_slice(&slice, &agents, &opts)
+        })
+        .map_err(|e| to_py(py, e))?;
         let (w, h) = (img.image.width() as usize, img.image.height() as usize);
         let rgb = views::rgb(img.image.as_raw());
         let arr = Array3::from_shape_vec((h, w, 3), rgb)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(arr.into_pyarray(py))
+    }
+
+    /// Pickling: the scene, the backend, the record interval, the image of
+    /// the simulation (`covsim::sim::checkpoint::image`: the state, a
+    /// pending decision, the field and its sums), the metrics rows and the
+    /// wall time. The copy goes on bit for bit where this one stands (on
+    /// the CPU backend; a GPU copy gets a new field with the same `Q`).
+    fn __reduce__<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let restore = py
+            .import("covsim._covsim")?
+            .getattr("_simulation_from_image")?;
+        let backend = self.backend();
+        let every = self.inner.record_stride as f64 * self.inner.sim.scene().time.dt;
+        let st = &mut self.inner;
+        let source = self.scene.scene.source.display().to_string();
+        let img = crate::pool::run(py, || st.image(source, every)).map_err(|e| to_py(py, e))?;
+        let bytes = pyo3::types::PyBytes::new(py, &img.to_bytes());
+        let m = &self.inner.metrics;
+        let metrics = (
+            m.t.clone(),
+            m.error_norm.clone(),
+            m.min_separation_margin.clone(),
+            m.mode.clone(),
+            m.effort.clone(),
+        );
+        let args = (
+            self.scene.clone(),
+            backend,
+            self.inner.record_stride,
+            bytes,
+            metrics,
+            self.inner.wall,
+        );
+        (restore, args).into_pyobject(py).map(|t| t.into_any())
     }
 
     fn __repr__(&self) -> String {
@@ -645,7 +723,64 @@ impl PySimulation {
     }
 }
 
-/// A simulation on its way out of `detach` (see the SAFETY note of [`Stepper`]).
+/// The metrics rows of a pickled simulation: `t`, `error_norm`,
+/// `min_separation_margin`, `mode`, `effort`.
+type MetricsParts = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<u8>, Vec<f64>);
+
+/// A `Simulation` from its pickled parts (`Simulation.__reduce__`).
+#[pyfunction]
+pub fn _simulation_from_image(
+    py: Python<'_>,
+    scene: &Bound<'_, PyAny>,
+    backend: &str,
+    record_stride: u64,
+    image: &[u8],
+    metrics: MetricsParts,
+    wall: f64,
+) -> PyResult<PySimulation> {
+    let scene = scene_arg(scene)?;
+    let kind = backend_kind(py, backend)?;
+    let name = std::path::Path::new("<pickled covsim.Simulation>");
+    let img = SimImage::from_bytes(image, name).map_err(|e| to_py(py, e))?;
+    let sc = scene.scene.clone();
+    let sim = crate::pool::run(py, || {
+        let g = sc.domain.grid();
+        let field = open_backend(
+            kind,
+            g,
+            sc.target,
+            sc.subdomain_side(),
+            Some(img.checkpoint.field.clone()),
+        )?;
+        Simulation::restore(sc, field, &img, name).map(SendSim)
+    })
+    .map_err(|e| to_py(py, e))?
+    .0;
+    let n = sim.agents().len();
+    let (t, error_norm, min_separation_margin, mode, effort) = metrics;
+    let rows = t.len();
+    let ok = error_norm.len() == rows
+        && min_separation_margin.len() == rows
+        && mode.len() == rows * n
+        && effort.len() == rows * n;
+    if !ok {
+        return Err(bad_arg(py, "metrics", "columns of unequal lengths"));
+    }
+    let cols = MetricsColumns {
+        agents: n,
+        t,
+        error_norm,
+        min_separation_margin,
+        mode,
+        effort,
+    };
+    let dt = sim.scene().time.dt;
+    let inner = Stepper::around(sim, record_stride.max(1) as f64 * dt, cols, wall);
+    Ok(PySimulation { inner, scene })
+}
+
+/// A simulation on its way out of [`crate::pool::run`].
 struct SendSim(Simulation<'static>);
-// SAFETY: as for `Stepper`: the field is a `CpuField` or `GpuField`.
+// SAFETY: as for `Stepper`: the field is a `CpuField` or `GpuField` (made
+// by `open_backend`).
 unsafe impl Send for SendSim {}

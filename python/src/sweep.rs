@@ -56,7 +56,7 @@ pub fn run_sweep(
         quiet,
     };
     let stop = AtomicBool::new(false);
-    let r = py.detach(|| std::panic::catch_unwind(|| sweep(&args, &stop)));
+    let r = crate::pool::run(py, || std::panic::catch_unwind(|| sweep(&args, &stop)));
     match r {
         Ok(Ok(code)) => Ok(code),
         Ok(Err(e)) => Err(to_py(py, e)),
@@ -70,7 +70,7 @@ pub fn run_sweep(
 #[pyo3(signature = (dir, out = None))]
 pub fn plot(py: Python<'_>, dir: PathBuf, out: Option<PathBuf>) -> PyResult<Vec<String>> {
     let out = out.unwrap_or_else(|| dir.join("plots"));
-    let r = py.detach(|| covsim::viz::cli::plot_dir(&dir, &out));
+    let r = crate::pool::run(py, || covsim::viz::cli::plot_dir(&dir, &out));
     r.map(|v| v.into_iter().map(|p| p.display().to_string()).collect())
         .map_err(|e| to_py(py, e))
 }
@@ -80,7 +80,9 @@ pub fn plot(py: Python<'_>, dir: PathBuf, out: Option<PathBuf>) -> PyResult<Vec<
 /// does; returns the report's path.
 #[pyfunction]
 pub fn report_sweep(py: Python<'_>, dir: PathBuf, out: PathBuf) -> PyResult<String> {
-    py.detach(|| covsim::viz::ensemble::report::write_ensemble_report(&dir, &out))
-        .map(|r| r.report.display().to_string())
-        .map_err(|e| to_py(py, e))
+    crate::pool::run(py, || {
+        covsim::viz::ensemble::report::write_ensemble_report(&dir, &out)
+    })
+    .map(|r| r.report.display().to_string())
+    .map_err(|e| to_py(py, e))
 }

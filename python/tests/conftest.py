@@ -29,3 +29,14 @@ def run_cli(exe, *args, cwd=ROOT, check=True):
     if check and p.returncode != 0:
         raise AssertionError(f"covsim {' '.join(map(str, args))} exited {p.returncode}:\n{p.stderr}")
     return p
+
+
+def need(module: str):
+    """Import an RL library a test needs (torch, stable_baselines3, supersuit,
+    torchrl): skipped, saying why, where it is not installed, unless
+    ``COVSIM_REQUIRE_RL=1`` (set by .ci/run, which installs them)."""
+    if os.environ.get("COVSIM_REQUIRE_RL") == "1":
+        import importlib
+
+        return importlib.import_module(module)
+    return pytest.importorskip(module, reason=f"{module} is not installed (pip install torch stable-baselines3 supersuit torchrl)")

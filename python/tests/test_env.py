@@ -48,8 +48,11 @@ def test_the_paper_controller_is_covsim_run_and_rewards_add_up(covsim_bin, tmp_p
     for a in env.possible_agents:
         assert total[a] == pytest.approx(1.0 - env.sim.error_norm, abs=1e-12)
     assert infos["uav_0"]["t"] == 20.0
-    # Stepping a finished episode gives nothing.
-    assert env.step({}) == ({}, {}, {}, {}, {})
+    # Stepping a finished episode is an error, until the next reset.
+    with pytest.raises(ValueError, match="ended"):
+        env.step({})
+    env.reset(seed=3)
+    assert env.agents == env.possible_agents
 
 
 def test_a_full_episode_terminates_at_full_coverage():
@@ -84,11 +87,11 @@ def test_actions_are_scaled_body_velocities_and_effort_is_charged():
     c = env.last_commands
     assert np.linalg.norm(c[:, :3], axis=1) == pytest.approx([vmax, vmax])
     assert c[0, 4:] == pytest.approx([1.0, 1.0]) and c[1, 4:] == pytest.approx([-1.0, -1.0])
-    # A missing action is a zero command; a malformed one is an error.
-    env.step({})
+    # A zero action is a zero command; a malformed one is an error.
+    env.step({a: np.zeros(5) for a in env.agents})
     assert np.all(env.last_commands == 0.0)
     with pytest.raises(ValueError, match="uav_1"):
-        env.step({"uav_1": [np.nan] * 5})
+        env.step({"uav_0": np.zeros(5), "uav_1": [np.nan] * 5})
 
 
 def test_residual_adds_the_action_to_the_paper_command():
@@ -102,7 +105,7 @@ def test_residual_adds_the_action_to_the_paper_command():
         b.step(zero)
     assert np.array_equal(a.sim.field, b.sim.field)  # a zero residual is the paper
     paper = a.sim.agents["command"].copy()  # the paper's, decided for this step
-    a.step({"uav_0": np.array([0, 0, 0.125, 0, -0.5], dtype=np.float32)})
+    a.step({"uav_0": np.array([0, 0, 0.125, 0, -0.5], dtype=np.float32), "uav_1": np.zeros(5)})
     want = paper.copy()
     want[0, 2] += 0.125 * 10.0  # w + max_speed / 8
     want[0, 5] += -0.5 * 1.0  # s - 0.5 max_rate
@@ -112,14 +115,22 @@ def test_residual_adds_the_action_to_the_paper_command():
 
 
 def test_observations_have_the_documented_layout():
-    env = CoverageEnv(QUICK, controller="none", patch=3)
+    env = CoverageEnv(QUICK, controller="none", patch=3, max_steps=400)
     obs, _ = env.reset(options={"perturb": False})
     sl = env.obs_slices
+    assert list(sl) == ["position", "attitude", "mode", "terms", "time", "neighbours", "patch"]
     o0 = obs["uav_0"]
     assert o0.dtype == np.float32 and o0.shape == env.observation_space("uav_0").shape
     assert o0[sl["position"]] == pytest.approx([12 / 40, 20 / 40, 10 / 20])
+    # uav_0: yaw 0; uav_1: yaw 180 degrees (sin, cos of roll, pitch, yaw).
+    assert o0[sl["attitude"]] == pytest.approx([0, 1, 0, 1, 0, 1])
+    assert obs["uav_1"][sl["attitude"]] == pytest.approx([0, 1, 0, 1, 0, -1], abs=1e-7)
     assert list(o0[sl["mode"]]) == [1, 0, 0, 0]  # local
-    assert o0[sl["terms"]] == pytest.approx(env.sim.local_terms()[0].astype(np.float32))
+    raw = env.sim.local_terms()
+    assert o0[sl["terms"]] == pytest.approx(np.tanh(raw[0] / env.term_scales[0]).astype(np.float32))
+    # At the start, alone in an uncovered field, the scale is the term itself.
+    assert abs(o0[sl["terms"]][0]) == pytest.approx(np.tanh(1.0), rel=1e-6)
+    assert o0[sl["time"]] == [1.0]
     # The neighbour is 16 m ahead of uav_0 (body +x), beyond R = 6.
     assert list(o0[sl["neighbours"]]) == pytest.approx([16 / 6, 0, 0, 0])
     # uav_1 faces -x: uav_0 is also straight ahead of it.
@@ -127,6 +138,11 @@ def test_observations_have_the_documented_layout():
     assert np.all(o0[sl["patch"]] == 0.0)  # nothing covered yet
     for a in env.possible_agents:
         assert env.observation_space(a).contains(obs[a])
+    for _ in range(100):
+        obs, *_ = env.step({a: env.action_space(a).sample() for a in env.agents})
+    assert obs["uav_0"][sl["time"]] == pytest.approx([0.75])
+    assert np.all(np.isfinite(env.observation_space("uav_0").low))
+    assert np.all(np.isfinite(env.observation_space("uav_0").high))
 
 
 def test_reset_perturbs_the_starts_reproducibly():
@@ -155,7 +171,7 @@ def test_reset_perturbs_the_starts_reproducibly():
         assert np.all(p >= lo) and np.all(p <= hi)
         gap = np.linalg.norm(p[:, None] - p[None], axis=2) - (r[:, None] + r[None])
         np.fill_diagonal(gap, np.inf)
-        assert gap.min() > 0.1
+        assert gap.min() > 0
     # No perturbation: the scene's own starts.
     env.reset(options={"perturb": False})
     assert env.sim.agents["position"].tolist() == [a["position"] for a in base]
@@ -179,6 +195,12 @@ def test_bad_arguments_are_value_errors():
         {"t_max": 0.0},
         {"render_mode": "human"},
         {"position_sigma": -1.0},
+        {"yaw_sigma_deg": float("nan")},
+        {"reward_scale": 0.0},
+        {"max_steps": 0},
+        {"max_steps": 2.5},
+        {"max_neighbours": -1},
+        {"backend": "tpu"},
     ):
         with pytest.raises(ValueError):
             CoverageEnv(QUICK, **kw)

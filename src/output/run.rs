@@ -450,22 +450,14 @@ impl RunFiles {
         st: &SimState,
         bytes: [u64; 2],
     ) -> Result<Checkpoint, Error> {
-        let scene = sim.scene();
-        Ok(Checkpoint {
-            version: checkpoint::covsim_version().into(),
-            fingerprint: checkpoint::scene_fingerprint(scene),
-            quadrature: scene.quadrature,
-            scene_source: self.scene_source.clone(),
-            backend: sim.backend().backend.as_str().into(),
-            t_max: sim.t_max(),
-            record_every: self.record_every,
-            wall_seconds: self.wall_seconds(),
-            csv_bytes: bytes,
-            state: st.clone(),
-            shape: self.shape,
-            field: sim.read_field()?,
-            sums: sim.field().export_sums(),
-        })
+        Checkpoint::of(
+            sim,
+            st,
+            self.scene_source.clone(),
+            self.record_every,
+            self.wall_seconds(),
+            bytes,
+        )
     }
 }
 

@@ -149,6 +149,7 @@ pub fn scene_fingerprint(scene: &Scene) -> u64 {
 }
 
 mod codec;
+pub mod image;
 use codec::{decode_state, encode_state, Dec, Enc, R};
 
 /// Writer that hashes (CRC-32) what goes through it.
@@ -192,6 +193,38 @@ struct Head {
 }
 
 impl Checkpoint {
+    /// The checkpoint of `sim` at state `st` (its state, or the one before
+    /// its last decision) with the field as it is now: `scene_source` names
+    /// the scene as `summary.json` does, and `record_every`, `wall_seconds`
+    /// and `csv_bytes` are the run's.
+    pub fn of(
+        sim: &mut crate::sim::simulation::Simulation,
+        st: &SimState,
+        scene_source: String,
+        record_every: f64,
+        wall_seconds: f64,
+        csv_bytes: [u64; 2],
+    ) -> Result<Checkpoint, Error> {
+        let g = sim.scene().domain.grid();
+        let field = sim.read_field()?;
+        let scene = sim.scene();
+        Ok(Checkpoint {
+            version: covsim_version().into(),
+            fingerprint: scene_fingerprint(scene),
+            quadrature: scene.quadrature,
+            scene_source,
+            backend: sim.backend().backend.as_str().into(),
+            t_max: sim.t_max(),
+            record_every,
+            wall_seconds,
+            csv_bytes,
+            state: st.clone(),
+            shape: [g.n[2], g.n[1], g.n[0]],
+            field,
+            sums: sim.field().export_sums(),
+        })
+    }
+
     fn meta_and_state(&self) -> Vec<u8> {
         let mut e = Enc::default();
         e.u64(self.fingerprint);
@@ -222,39 +255,51 @@ impl Checkpoint {
 
     /// Write to `path` atomically (temporary file, then rename).
     pub fn write(&self, path: &Path) -> Result<(), Error> {
+        crate::atomic::write_atomic(path, |w| self.write_to(w))
+    }
+
+    /// The bytes of [`Checkpoint::write`]'s file, in memory (what
+    /// [`Checkpoint::from_bytes`] reads).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(64 + 4 * self.field.len());
+        // Writing into a Vec cannot fail.
+        let _ = self.write_to(&mut out);
+        out
+    }
+
+    /// The file's bytes into `w`.
+    fn write_to(&self, w: &mut impl Write) -> std::io::Result<()> {
         let head = self.meta_and_state();
         let sums = self.sums_bytes();
         let field_bytes = 24 + 4 * self.field.len() as u64;
         let body_len = 8 + head.len() as u64 + field_bytes + sums.len() as u64;
-        crate::atomic::write_atomic(path, |w| {
-            let mut hw = HashWriter {
-                w,
-                h: crc32fast::Hasher::new(),
-            };
-            hw.put(MAGIC)?;
-            hw.put(&FORMAT_VERSION.to_le_bytes())?;
-            let v = self.version.as_bytes();
-            hw.put(&(v.len() as u16).to_le_bytes())?;
-            hw.put(v)?;
-            hw.put(&body_len.to_le_bytes())?;
-            hw.put(&(head.len() as u64).to_le_bytes())?;
-            hw.put(&head)?;
-            for s in self.shape {
-                hw.put(&(s as u64).to_le_bytes())?;
+        let mut hw = HashWriter {
+            w,
+            h: crc32fast::Hasher::new(),
+        };
+        hw.put(MAGIC)?;
+        hw.put(&FORMAT_VERSION.to_le_bytes())?;
+        let v = self.version.as_bytes();
+        hw.put(&(v.len() as u16).to_le_bytes())?;
+        hw.put(v)?;
+        hw.put(&body_len.to_le_bytes())?;
+        hw.put(&(head.len() as u64).to_le_bytes())?;
+        hw.put(&head)?;
+        for s in self.shape {
+            hw.put(&(s as u64).to_le_bytes())?;
+        }
+        let mut buf = Vec::with_capacity(1 << 16);
+        for chunk in self.field.chunks(1 << 14) {
+            buf.clear();
+            for v in chunk {
+                buf.extend_from_slice(&v.to_le_bytes());
             }
-            let mut buf = Vec::with_capacity(1 << 16);
-            for chunk in self.field.chunks(1 << 14) {
-                buf.clear();
-                for v in chunk {
-                    buf.extend_from_slice(&v.to_le_bytes());
-                }
-                hw.put(&buf)?;
-            }
-            hw.put(&sums)?;
-            let sum = hw.h.finalize();
-            hw.w.write_all(&sum.to_le_bytes())?;
-            hw.w.write_all(TRAILER)
-        })
+            hw.put(&buf)?;
+        }
+        hw.put(&sums)?;
+        let sum = hw.h.finalize();
+        hw.w.write_all(&sum.to_le_bytes())?;
+        hw.w.write_all(TRAILER)
     }
 
     /// Read and structurally check the checkpoint at `path` (magic, format,

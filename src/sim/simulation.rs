@@ -12,6 +12,7 @@
 
 use std::sync::Arc;
 
+use super::checkpoint::image::{Decided, SimImage};
 use super::checkpoint::Checkpoint;
 use super::state::{AgentState, SimState};
 use super::step::{advance, augmentation_balls, decide, monitor_separation, StepContext};
@@ -125,6 +126,95 @@ impl<'f> Simulation<'f> {
             margin: f64::INFINITY,
             stopped: None,
         })
+    }
+
+    /// This simulation as it stands, decided or not ([`SimImage`]): the
+    /// state before the current decision, the field and its sums, and the
+    /// decision itself. `scene_source`, `record_every` and `wall_seconds`
+    /// go into its checkpoint as a run's would.
+    pub fn image(
+        &mut self,
+        scene_source: String,
+        record_every: f64,
+        wall_seconds: f64,
+    ) -> Result<SimImage, Error> {
+        let decided = self
+            .pre
+            .as_ref()
+            .is_some_and(|p| p.steps == self.state.steps);
+        let before = if decided {
+            self.pre.clone().unwrap_or_else(|| self.state.clone())
+        } else {
+            self.state.clone()
+        };
+        let checkpoint = Checkpoint::of(
+            self,
+            &before,
+            scene_source,
+            record_every,
+            wall_seconds,
+            [0, 0],
+        )?;
+        Ok(SimImage {
+            checkpoint,
+            interrupt: self.interrupt,
+            decided: decided.then(|| Decided {
+                state: self.state.clone(),
+                margin: self.margin,
+                stopped: self.stopped,
+            }),
+        })
+    }
+
+    /// The simulation `img` holds, on `field`, which the caller created from
+    /// the image's field (`img.checkpoint.field`); `name` stands for the
+    /// image in errors. A decided image is decided again (the same bits, as
+    /// a resumed checkpoint is) before its decided state is put back. The image is checked against `scene` as a
+    /// checkpoint is ([`Checkpoint::check_scene`]).
+    pub fn restore(
+        scene: Scene,
+        mut field: Box<dyn CoverageField>,
+        img: &SimImage,
+        name: &std::path::Path,
+    ) -> Result<Simulation<'static>, Error> {
+        let ck = &img.checkpoint;
+        ck.check_scene(name, &scene)?;
+        field.set_quadrature(scene.quadrature);
+        if let Some(s) = &ck.sums {
+            field
+                .import_sums(s)
+                .map_err(|e| Error::input(name, "sums", e.to_string()))?;
+        }
+        let scene = Arc::new(scene);
+        let mut sim = Simulation {
+            max_steps: steps_for(ck.t_max, scene.time.dt),
+            ctx: StepContext::shared(scene),
+            field: FieldSlot::Owned(field),
+            state: ck.state.clone(),
+            pre: None,
+            t_max: ck.t_max,
+            interrupt: img.interrupt,
+            margin: f64::INFINITY,
+            stopped: None,
+        };
+        if let Some(d) = &img.decided {
+            if d.state.steps != ck.state.steps || d.state.agents.len() != ck.state.agents.len() {
+                return Err(Error::input(
+                    name,
+                    "state",
+                    "the decided state is not of the checkpoint's step",
+                ));
+            }
+            // The decision again, on the state before it: a backend may keep
+            // what its local terms sensed for the deposit (the CPU backend
+            // does, and its deposit then adds the same bits); then the
+            // decided state as it stood, its commands as overridden.
+            sim.decide()?;
+            sim.state = d.state.clone();
+            sim.margin = d.margin;
+            sim.stopped = d.stopped;
+        }
+        Ok(sim)
     }
 
     fn start(scene: Arc<Scene>, mut field: FieldSlot<'f>) -> Result<Self, Error> {
@@ -330,6 +420,12 @@ impl<'f> Simulation<'f> {
     /// A copy of `Q`, `(nz, ny, nx)` C order.
     pub fn read_field(&mut self) -> Result<Vec<f32>, Error> {
         self.field.get().read_field()
+    }
+
+    /// `∫_{D_j} min(C*, Q)` and the full flag of every subdomain, without
+    /// augmentation balls (see [`CoverageField::subdomain_sums`]).
+    pub fn subdomain_sums(&mut self) -> Result<Vec<crate::field::SubdomainSum>, Error> {
+        self.field.get().subdomain_sums(&[])
     }
 
     /// `Q` at flat voxel indices (see [`CoverageField::sample`]).
