@@ -3,8 +3,11 @@
 //! reset) and `covsim.env.CoverageVecEnv`.
 //!
 //! A step takes the actions of every sub-environment as one `(B, N, 5)`
-//! array and, with the GIL released, steps all of them on every core
-//! (rayon, in the pool of [`crate::pool`]): actions to commands, advance,
+//! array and, with the GIL released, steps all of them on every core:
+//! with at least as many sub-environments as cores, each core steps a run
+//! of them, each simulation on that core alone ([`crate::pool::lanes`]);
+//! with fewer, each simulation's own parallel loops share the pool of
+//! [`crate::pool`]. A sub-environment's step is: actions to commands, advance,
 //! decide, rewards and the observation, assembled into one `(B, N, D)`
 //! `float32` array ([`covsim::env::EnvSpec`] does the per-simulation work).
 //! A sub-environment whose episode ends is reset at once (with
@@ -418,15 +421,59 @@ impl PyEnvCore {
         let mut obs = vec![0f32; b * n * d];
         let mut rewards = vec![0f64; b * n];
         let spec = &*self.spec;
-        let out: Vec<Result<Stepped, Error>> = crate::pool::run(py, || {
-            steppers
-                .par_iter_mut()
-                .zip(obs.par_chunks_mut(n * d))
-                .zip(rewards.par_chunks_mut(n))
-                .zip(flat.par_chunks(n * 5))
-                .map(|(((st, o), r), act)| step_one(spec, st, act, o, r))
-                .collect()
-        });
+        let out: Vec<Result<Stepped, Error>> = match crate::pool::lanes() {
+            // As many sub-environments as cores: each lane steps a run of
+            // them one after the other, each simulation on one core.
+            Some(lanes) if b >= lanes.len() => py.detach(|| {
+                let t = lanes.len();
+                let mut out: Vec<Option<Result<Stepped, Error>>> = (0..b).map(|_| None).collect();
+                let mut jobs: Vec<crate::pool::LaneJob<'_>> = Vec::with_capacity(t);
+                let (mut st_rest, mut o_rest, mut r_rest, mut a_rest, mut out_rest) = (
+                    &mut steppers[..],
+                    &mut obs[..],
+                    &mut rewards[..],
+                    &flat[..],
+                    &mut out[..],
+                );
+                for k in 0..t {
+                    let m = (k + 1) * b / t - k * b / t;
+                    let (st, st_r) = std::mem::take(&mut st_rest).split_at_mut(m);
+                    let (o, o_r) = std::mem::take(&mut o_rest).split_at_mut(m * n * d);
+                    let (r, r_r) = std::mem::take(&mut r_rest).split_at_mut(m * n);
+                    let (a, a_r) = a_rest.split_at(m * n * 5);
+                    let (res, out_r) = std::mem::take(&mut out_rest).split_at_mut(m);
+                    (st_rest, o_rest, r_rest, a_rest, out_rest) = (st_r, o_r, r_r, a_r, out_r);
+                    jobs.push(Box::new(move || {
+                        for (j, s) in st.iter_mut().enumerate() {
+                            res[j] = Some(step_one(
+                                spec,
+                                s,
+                                &a[j * n * 5..(j + 1) * n * 5],
+                                &mut o[j * n * d..(j + 1) * n * d],
+                                &mut r[j * n..(j + 1) * n],
+                            ));
+                        }
+                    }));
+                }
+                crate::pool::on_lanes(&lanes, jobs);
+                out.into_iter()
+                    .map(|r| {
+                        r.unwrap_or_else(|| {
+                            Err(Error::Other("a sub-environment was not stepped".into()))
+                        })
+                    })
+                    .collect()
+            }),
+            _ => crate::pool::run(py, || {
+                steppers
+                    .par_iter_mut()
+                    .zip(obs.par_chunks_mut(n * d))
+                    .zip(rewards.par_chunks_mut(n))
+                    .zip(flat.par_chunks(n * 5))
+                    .map(|(((st, o), r), act)| step_one(spec, st, act, o, r))
+                    .collect()
+            }),
+        };
         let modes: Vec<u8> = steppers
             .iter()
             .flat_map(|st| st.sim.agents().iter().map(|a| a.mode.index() as u8))

@@ -54,3 +54,63 @@ pub fn run<R: Send>(py: pyo3::Python<'_>, f: impl FnOnce() -> R + Send) -> R {
         None => f(),
     })
 }
+
+/// One-thread pools, one per core, kept as [`POOL`] is (rebuilt after a
+/// fork): for stepping many simulations side by side, each on one core,
+/// without nesting every simulation's own parallel loops in one pool.
+static LANES: Mutex<Option<(u32, Arc<Vec<ThreadPool>>)>> = Mutex::new(None);
+
+/// This process's lanes (`None` where fewer than two could be built, or
+/// with `COVSIM_LANES=0`, which benchmarks use to compare).
+pub fn lanes() -> Option<Arc<Vec<ThreadPool>>> {
+    if std::env::var_os("COVSIM_LANES").is_some_and(|v| v == "0") {
+        return None;
+    }
+    let pid = std::process::id();
+    let mut slot = LANES.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((owner, l)) = slot.as_ref() {
+        if *owner == pid {
+            return Some(l.clone());
+        }
+    }
+    if let Some((_, inherited)) = slot.take() {
+        std::mem::forget(inherited);
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cores < 2 {
+        return None;
+    }
+    let pools: Vec<ThreadPool> = (0..cores)
+        .map_while(|k| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .thread_name(move |_| format!("covsim-lane-{k}"))
+                .build()
+                .ok()
+        })
+        .collect();
+    if pools.len() < 2 {
+        return None;
+    }
+    let l = Arc::new(pools);
+    *slot = Some((pid, l.clone()));
+    Some(l)
+}
+
+/// A job for one lane.
+pub type LaneJob<'a> = Box<dyn FnOnce() + Send + 'a>;
+
+/// Run `jobs[k]` on `lanes[k]`, all at once, and return when every one has
+/// ended (at most one job per lane).
+pub fn on_lanes<'a>(lanes: &[ThreadPool], jobs: Vec<LaneJob<'a>>) {
+    fn go<'a>(lanes: &[ThreadPool], mut jobs: std::vec::IntoIter<LaneJob<'a>>) {
+        let (Some((pool, rest)), Some(job)) = (lanes.split_first(), jobs.next()) else {
+            return;
+        };
+        pool.in_place_scope(|s| {
+            s.spawn(move |_| job());
+            go(rest, jobs);
+        });
+    }
+    go(lanes, jobs.into_iter());
+}

@@ -16,7 +16,7 @@ def snippets():
 
 def test_the_readme_python_snippets_run(monkeypatch):
     blocks = snippets()
-    assert len(blocks) == 2
+    assert len(blocks) == 3
     monkeypatch.chdir(ROOT)
     lib = {}
     exec(compile(blocks[0], "README.md (library)", "exec"), lib)
@@ -26,3 +26,7 @@ def test_the_readme_python_snippets_run(monkeypatch):
     exec(compile(blocks[1], "README.md (env)", "exec"), env)
     assert env["frame"].dtype == np.uint8 and env["frame"].shape[2] == 3
     assert all(env["truncations"].values()) and env["env"].sim.t == 100.0
+    assert env["env"].state_space.contains(env["state"])
+    vec = {}
+    exec(compile(blocks[2], "README.md (vec env)", "exec"), vec)
+    assert vec["obs"].shape[:2] == (16, 2) and vec["sb3_env"].num_envs == 32

@@ -343,3 +343,21 @@ def test_bad_input_raises_value_errors_naming_the_argument():
         env.step(good)
     with pytest.raises(ValueError, match="ended"):
         env.step(good)
+
+
+def test_gpu_sub_environments_run_on_one_context_and_follow_the_cpu():
+    try:
+        gpu = CoverageVecEnv(QUICK, num_envs=3, backend="gpu", controller="residual", max_steps=40, seed=0)
+    except covsim.GpuError as e:
+        if os.environ.get("COVSIM_REQUIRE_GPU") == "1":
+            raise
+        pytest.skip(f"no GPU adapter: {e}")
+    cpu = CoverageVecEnv(QUICK, num_envs=3, backend="cpu", controller="residual", max_steps=40, seed=0)
+    og, oc = gpu.reset(), cpu.reset()
+    assert {s.backend for s in gpu.sims} == {"gpu"} and len({s.adapter for s in gpu.sims}) == 1
+    assert np.abs(og - oc).max() < 1e-6
+    zero = np.zeros((3, 2, 5))
+    for _ in range(5):  # the GPU's f32 terms drift from the CPU's over longer runs
+        og, rg, *_ = gpu.step(zero)
+        oc, rc, *_ = cpu.step(zero)
+    assert np.abs(og - oc).max() < 1e-4 and np.allclose(rg, rc, rtol=1e-4, atol=1e-9)
