@@ -160,18 +160,17 @@ fn open_field(
     backend: BackendArg,
 ) -> Result<Box<dyn covsim::field::CoverageField>, Error> {
     let initial = scene.load_initial()?;
-    if scene.world()?.is_some() {
-        // The field kernels' occlusion (issue 27, item 3) is landing
-        // separately; until then a scene with obstacles is only checked.
-        return Err(Error::input(
-            &scene.source,
-            "obstacles",
-            "scenes with obstacles or a region are validated (covsim check) but cannot run yet: the field's occlusion is not in this build",
-        ));
-    }
+    let clutter = scene.clutter()?;
     let grid = scene.domain.grid();
     let side = scene.subdomain_side();
-    covsim::field::open_backend(backend_kind(backend), grid, scene.target, side, initial)
+    covsim::field::open_backend_with(
+        backend_kind(backend),
+        grid,
+        scene.target,
+        side,
+        initial,
+        clutter,
+    )
 }
 
 fn backend_kind(b: BackendArg) -> covsim::field::BackendKind {
@@ -212,12 +211,13 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
         let mut r = covsim::output::run::load_resumable(&dir, a.scene.as_deref())?;
         let initial = Some(std::mem::take(&mut r.checkpoint.field));
         let sc = &r.scene;
-        let mut field = covsim::field::open_backend(
+        let mut field = covsim::field::open_backend_with(
             backend_kind(a.backend),
             sc.domain.grid(),
             sc.target,
             sc.subdomain_side(),
             initial,
+            sc.clutter()?,
         )?;
         let opts = RunOptions {
             out_dir: dir.clone(),

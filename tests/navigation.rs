@@ -17,7 +17,7 @@ fn two_agents_swap_places_without_contact() {
         for i in 0..2 {
             let j = 1 - i;
             let obs = [Obstacle { p: p[j], r, rz }];
-            v[i] = navigation_velocity(p[i], goal[i], r, range, &obs, u_max, dt, false);
+            v[i] = navigation_velocity(p[i], goal[i], r, range, &obs, u_max, dt, false, None);
             let speed = v[i].length();
             assert!(speed <= u_max + 1e-9, "speed {speed} above U_max");
         }
@@ -50,7 +50,7 @@ fn lone_agent_goes_straight_and_stops_on_the_waypoint() {
     let goal = DVec3::new(5.0, -3.0, 2.0);
     let mut p = DVec3::ZERO;
     for _ in 0..100 {
-        let v = navigation_velocity(p, goal, 3.5, 10.0, &[], 2.0, 0.1, false);
+        let v = navigation_velocity(p, goal, 3.5, 10.0, &[], 2.0, 0.1, false, None);
         // Straight at the waypoint.
         let to = goal - p;
         if to.length() > 1e-9 {

@@ -82,7 +82,8 @@ fn members_do_not_depend_on_jobs_or_shards_and_covsim_run_reproduces_them() {
     assert_eq!(
         rows[0],
         "config,replicate,agents.1.gamma,t_90,t_99,t_999,t_full,effort_1,effort_2,\
-         weighted_effort_1,weighted_effort_2,min_separation_margin,collisions"
+         weighted_effort_1,weighted_effort_2,min_separation_margin,collisions,\
+         min_obstacle_clearance,obstacle_collisions"
     );
     assert_eq!(rows.len(), 1 + 6);
     assert_eq!(rows, members_without_wall(&b));

@@ -74,7 +74,7 @@ def members_table(out):
         except ValueError:
             table[name] = np.array(col, dtype=str)
             continue
-        if name in ("config", "replicate", "collisions") and not np.isnan(vals).any():
+        if name in ("config", "replicate", "collisions", "obstacle_collisions") and not np.isnan(vals).any():
             vals = vals.astype(np.int64)
         table[name] = vals
     return table

@@ -55,7 +55,14 @@ impl Backing {
         let (g, c, side) = (scene.domain.grid(), scene.target, scene.subdomain_side());
         match self {
             Backing::Own(kind) => {
-                covsim::field::open_backend(*kind, g, c, side, scene.load_initial()?)
+                covsim::field::open_backend_with(
+                    *kind,
+                    g,
+                    c,
+                    side,
+                    scene.load_initial()?,
+                    scene.clutter()?,
+                )
             }
             Backing::Gpu(ctx) => Ok(Box::new(GpuField::on(
                 ctx.clone(),

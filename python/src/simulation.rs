@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use covsim::field::cpu::CpuField;
 use covsim::field::gpu::GpuField;
-use covsim::field::{open_backend, BackendKind};
+use covsim::field::{open_backend_with, BackendKind};
 use covsim::model::kinematics::{r1, Command};
 use covsim::output::columns::MetricsColumns;
 use covsim::output::summary::{StopStatus, Summary};
@@ -77,12 +77,13 @@ impl Stepper {
         kind: BackendKind,
         record_every: f64,
     ) -> Result<Stepper, Error> {
-        let field = open_backend(
+        let field = open_backend_with(
             kind,
             scene.domain.grid(),
             scene.target,
             scene.subdomain_side(),
             scene.load_initial()?,
+            scene.clutter()?,
         )?;
         Stepper::on(scene, field, record_every)
     }
@@ -745,12 +746,13 @@ pub fn _simulation_from_image(
     let sc = scene.scene.clone();
     let sim = crate::pool::run(py, || {
         let g = sc.domain.grid();
-        let field = open_backend(
+        let field = open_backend_with(
             kind,
             g,
             sc.target,
             sc.subdomain_side(),
             Some(img.checkpoint.field.clone()),
+            sc.clutter()?,
         )?;
         Simulation::restore(sc, field, &img, name).map(SendSim)
     })

@@ -126,6 +126,7 @@ fn bench_one(
             a.lambda0,
             a.lambda1,
             ag.gamma_acc,
+            |_| true,
         );
         wp.push(t0.elapsed().as_secs_f64() * 1e3);
         let p = j.map_or(ag.p, |j| ctx.centroids[j]);

@@ -77,6 +77,48 @@ pub fn nu_and_grad(
     (nu, g)
 }
 
+/// The solids as one barrier term of `ν` (docs/model.md §13): the
+/// recentered barrier `b(d) = −ln(d² − r_i²)` of the distance `d(p)` from
+/// the agent's centre to the nearest point of a solid cube, weighed by the
+/// bump `σ(d)` of eq. 35 with knots `R_z < R_out`:
+/// `σ(d(p)) (b(d(p)) − b(d(p*)))²`. With `R_out` the roadmap's inflation,
+/// it vanishes all along a planned path and acts only where an agent is
+/// closer to a solid than a path would take it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolidTerm {
+    /// The nearest point of the solids to `p`, m.
+    pub near: DVec3,
+    /// `d(p*)`: the target's distance to the solids, m.
+    pub target_dist: f64,
+    /// Inner knot `R_z` of the bump, m.
+    pub rz: f64,
+    /// Outer knot: the bump is 0 from here on, m.
+    pub r_out: f64,
+}
+
+impl SolidTerm {
+    /// `σ q²` and its gradient in `p` for an agent at `p` of body radius `ri`.
+    pub fn nu_and_grad(&self, p: DVec3, ri: f64) -> (f64, DVec3) {
+        let rel = p - self.near;
+        let d = rel.length();
+        let (sigma, dsigma) = bump(d, self.rz, self.r_out);
+        if (sigma == 0.0 && dsigma == 0.0) || d == 0.0 {
+            return (0.0, DVec3::ZERO);
+        }
+        let c = |x: f64| (x * x - ri * ri).max(C4_MIN);
+        let c_now = c(d);
+        let q = -c_now.ln() + c(self.target_dist).ln();
+        // db/dd = −2d / c4, held at 0 inside the body's ball.
+        let db = if c_now <= C4_MIN {
+            0.0
+        } else {
+            -2.0 * d / c_now
+        };
+        let dd = rel / d;
+        (sigma * q * q, dd * (dsigma * q * q + 2.0 * sigma * q * db))
+    }
+}
+
 /// `V = ν / (1 + ν)` (eq. 36).
 pub fn lyapunov(nu: f64) -> f64 {
     nu / (1.0 + nu)
@@ -84,6 +126,8 @@ pub fn lyapunov(nu: f64) -> f64 {
 
 /// World-frame navigation velocity `−U ∇V/‖∇V‖` with `U = min(U_max, ‖p − p*‖/dt)`.
 /// A deadlock leader follows `V0` alone (`leader = true`).
+/// Among obstacles, `solid` adds the solids' term to `ν` (for leaders too:
+/// the deadlock is between agents, not with walls).
 #[allow(clippy::too_many_arguments)] // the law's inputs, each with its unit
 pub fn navigation_velocity(
     p: DVec3,
@@ -94,11 +138,15 @@ pub fn navigation_velocity(
     u_max: f64,
     dt: f64,
     leader: bool,
+    solid: Option<&SolidTerm>,
 ) -> DVec3 {
     let dist = (p - target).length();
     let u = u_max.min(dist / dt);
     let obs: &[Obstacle] = if leader { &[] } else { obstacles };
-    let (_, g) = nu_and_grad(p, target, ri, range, obs);
+    let (_, mut g) = nu_and_grad(p, target, ri, range, obs);
+    if let Some(s) = solid {
+        g += s.nu_and_grad(p, ri).1;
+    }
     // ∇V = ∇ν / (1 + ν)²: same direction as ∇ν.
     let n = g.length();
     if n == 0.0 || !n.is_finite() || u == 0.0 {
@@ -154,9 +202,103 @@ pub fn contact_filter(p: DVec3, dp: DVec3, ri: f64, obstacles: &[Obstacle]) -> (
     (out, changed)
 }
 
+/// The contact filter against the solids (docs/model.md §13): a world
+/// displacement `dp` of an agent at `p` (body radius `ri`) that would bring
+/// its clearance (`near(x)`: the distance from `x` to the solids and the
+/// nearest point) below `r_i + CONTACT_CLEARANCE` while closing in loses its
+/// component towards the nearest solid point, a few times over (corners);
+/// if it still closes in, the agent stays put. So the clearance never drops
+/// below the smaller of its value before and `r_i + CONTACT_CLEARANCE`.
+/// Returns the filtered displacement and whether it changed.
+pub fn solid_contact_filter(
+    p: DVec3,
+    dp: DVec3,
+    ri: f64,
+    near: impl Fn(DVec3) -> (f64, DVec3),
+) -> (DVec3, bool) {
+    let limit = ri + CONTACT_CLEARANCE;
+    let before = near(p).0;
+    let mut out = dp;
+    let mut changed = false;
+    for _ in 0..4 {
+        let x = p + out;
+        let (d, q) = near(x);
+        if d >= limit || d >= before {
+            break;
+        }
+        let n = x - q;
+        let n = if n.length() > 0.0 {
+            n / n.length()
+        } else {
+            break;
+        };
+        let radial = out.dot(n);
+        if radial >= 0.0 {
+            break;
+        }
+        out -= radial * n;
+        changed = true;
+    }
+    let d = near(p + out).0;
+    if d < limit && d < before - 1e-12 {
+        return (DVec3::ZERO, true);
+    }
+    (out, changed)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_solid_term_vanishes_beyond_its_band_and_matches_finite_differences() {
+        let t = SolidTerm {
+            near: DVec3::new(0.0, 0.0, 0.0),
+            target_dist: 4.0,
+            rz: 1.5,
+            r_out: 2.5,
+        };
+        // The nearest point fixed: d = |p|, a smooth function of p.
+        let p = DVec3::new(1.2, 0.9, 0.4);
+        let (_, g) = t.nu_and_grad(p, 1.0);
+        for a in 0..3 {
+            let mut pp = p;
+            let mut pm = p;
+            pp[a] += 1e-6;
+            pm[a] -= 1e-6;
+            let fd = (t.nu_and_grad(pp, 1.0).0 - t.nu_and_grad(pm, 1.0).0) / 2e-6;
+            assert!(
+                (fd - g[a]).abs() < 1e-4 * (1.0 + g[a].abs()),
+                "{a}: {fd} vs {}",
+                g[a]
+            );
+        }
+        // Pointing away from the solid, and zero past r_out.
+        assert!(g.dot(p) < 0.0, "−∇ν pushes off the solid");
+        assert_eq!(
+            t.nu_and_grad(DVec3::new(2.6, 0.0, 0.0), 1.0),
+            (0.0, DVec3::ZERO)
+        );
+    }
+
+    #[test]
+    fn the_solid_filter_never_closes_in_below_the_limit() {
+        // A wall: the half-space x ≥ 0.
+        let near = |x: DVec3| {
+            let d = (-x.x).max(0.0);
+            (d, DVec3::new(x.x.max(0.0), x.y, x.z))
+        };
+        let p = DVec3::new(-1.3, 0.0, 0.0);
+        // Straight at the wall: stopped at the limit (1.1 from the wall),
+        // sliding along it is kept.
+        let (dp, ch) = solid_contact_filter(p, DVec3::new(0.5, 0.3, 0.0), 1.0, near);
+        assert!(ch);
+        assert!(near(p + dp).0 >= 1.1 - 1e-12 || near(p + dp).0 >= near(p).0);
+        assert!((dp.y - 0.3).abs() < 1e-12);
+        // Away from the wall: untouched.
+        let (dp, ch) = solid_contact_filter(p, DVec3::new(-0.5, 0.0, 0.0), 1.0, near);
+        assert!(!ch && dp.x == -0.5);
+    }
 
     #[test]
     fn bump_is_c1_at_its_knots() {

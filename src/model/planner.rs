@@ -5,8 +5,10 @@ use super::coverage::SubdomainSum;
 
 /// Energy-aware waypoint choice (eq. 31):
 /// `j̃ = argmin_j (Λ0 + Γ_i) ‖p_i − W_j‖ + Λ1 Ĉ_j` over the subdomains that are
-/// not full (`Ĉ_j = ∞` is never chosen). `None` when every one is full.
-/// Ties go to the lowest index.
+/// not full (`Ĉ_j = ∞` is never chosen) and that `allowed` admits (every
+/// one in the open box; among obstacles, those whose viewpoint the agent
+/// can reach, with the viewpoints as `centroids`). `None` when none is
+/// left. Ties go to the lowest index.
 pub fn choose_waypoint(
     p: [f64; 3],
     centroids: &[[f64; 3]],
@@ -14,10 +16,11 @@ pub fn choose_waypoint(
     lambda0: f64,
     lambda1: f64,
     gamma_acc: f64,
+    allowed: impl Fn(usize) -> bool,
 ) -> Option<usize> {
     let mut best: Option<(usize, f64)> = None;
     for (j, (w, s)) in centroids.iter().zip(sums).enumerate() {
-        if s.full {
+        if s.full || !allowed(j) {
             continue;
         }
         let d = ((p[0] - w[0]).powi(2) + (p[1] - w[1]).powi(2) + (p[2] - w[2]).powi(2)).sqrt();
@@ -70,15 +73,23 @@ mod tests {
         let s = |c: f64, full: bool| SubdomainSum { covered: c, full };
         let sums = [s(500.0, true), s(300.0, false), s(0.0, false)];
         // Λ0 = 0.5: costs 5 + 300 vs 50 + 0 → the far empty one.
-        assert_eq!(choose_waypoint([0.0; 3], &w, &sums, 0.5, 1.0, 0.0), Some(2));
+        assert_eq!(
+            choose_waypoint([0.0; 3], &w, &sums, 0.5, 1.0, 0.0, |_| true),
+            Some(2)
+        );
+        // Not allowed: the next best.
+        assert_eq!(
+            choose_waypoint([0.0; 3], &w, &sums, 0.5, 1.0, 0.0, |j| j != 2),
+            Some(1)
+        );
         // Γ = 10 makes distance expensive: 105 + 300 vs 1050.
         assert_eq!(
-            choose_waypoint([0.0; 3], &w, &sums, 0.5, 1.0, 10.0),
+            choose_waypoint([0.0; 3], &w, &sums, 0.5, 1.0, 10.0, |_| true),
             Some(1)
         );
         let all_full = [s(1.0, true), s(1.0, true), s(1.0, true)];
         assert_eq!(
-            choose_waypoint([0.0; 3], &w, &all_full, 0.5, 1.0, 0.0),
+            choose_waypoint([0.0; 3], &w, &all_full, 0.5, 1.0, 0.0, |_| true),
             None
         );
     }

@@ -608,6 +608,18 @@ fn drive(
 
 fn copy_scene(scene: &Scene, out: &Path) -> Result<(), Error> {
     let dst = out.join("scene.toml");
-    let text = std::fs::read(&scene.source).map_err(|e| Error::io(&scene.source, e))?;
+    let text = if scene.obstacle_files().is_empty() {
+        std::fs::read(&scene.source).map_err(|e| Error::io(&scene.source, e))?
+    } else {
+        // Obstacle and region files by their absolute paths, so that a
+        // resume from this directory's scene.toml finds them.
+        let abs = scene.with_overrides(&scene.absolute_file_overrides()?)?;
+        format!(
+            "# {}, with its files named by their absolute paths\n{}",
+            scene.source.display(),
+            abs.to_toml()
+        )
+        .into_bytes()
+    };
     crate::atomic::write_atomic(&dst, |w| std::io::Write::write_all(w, &text))
 }

@@ -8,7 +8,9 @@
 //!   (docs/model.md §10) and does not change.
 //! - **Reading** accepts every summary covsim has written. Keys added during
 //!   0.1 (`contact_filter_steps`, `waypoint_reselections`) and in 0.2
-//!   (`quadrature`) take a default when absent; every other key must be
+//!   (`quadrature`; the obstacle keys `min_obstacle_clearance`,
+//!   `obstacle_collisions`, `solid_voxels`, `outside_region_voxels`,
+//!   `coverable_voxels`, `uncoverable_voxels`) take a default when absent; every other key must be
 //!   present, `null` where the writer puts `null`. Unknown keys are ignored.
 //!   The values are then checked ([`Summary::check`]): a positive voxel, shape
 //!   and `C*`, one `agents_params` entry per agent, and so on.
@@ -182,6 +184,27 @@ pub struct Summary {
     /// summary written before the key existed).
     #[serde(default)]
     pub waypoint_reselections: u64,
+    /// Min over time and agents of the distance from the agent's centre to
+    /// the nearest solid voxel's cube, less its body radius (`null` without
+    /// obstacles, and when read from a summary written before the key).
+    #[serde(default)]
+    pub min_obstacle_clearance: Option<f64>,
+    /// Agent-steps at which that clearance was negative.
+    #[serde(default)]
+    pub obstacle_collisions: u64,
+    /// Solid voxels (`null` for a scene without obstacles and region).
+    #[serde(default)]
+    pub solid_voxels: Option<u64>,
+    /// Free voxels outside the region of interest (they carry no error).
+    #[serde(default)]
+    pub outside_region_voxels: Option<u64>,
+    /// Region voxels that can be covered: `E`, `t_90 … t_full` and the stop
+    /// rule are over them.
+    #[serde(default)]
+    pub coverable_voxels: Option<u64>,
+    /// Region voxels that cannot be covered (sealed, hidden, out of reach).
+    #[serde(default)]
+    pub uncoverable_voxels: Option<u64>,
     /// Rises of `E` beyond float tolerance.
     pub error_rises: u64,
     /// First rise: `{t, amount}`.
@@ -216,6 +239,8 @@ impl Summary {
     ) -> Summary {
         let g = scene.domain.grid();
         let m = &st.monitors;
+        // The world is built before any run starts; a summary cannot fail.
+        let counts = scene.world().ok().flatten().map(|w| w.counts());
         Summary {
             backend,
             adapter: adapter.into(),
@@ -239,6 +264,15 @@ impl Summary {
                 .map(|(t, i, j)| serde_json::json!({"t": t, "pair": [i, j]})),
             contact_filter_steps: m.contact_filter_steps,
             waypoint_reselections: m.waypoint_reselections,
+            min_obstacle_clearance: m
+                .min_obstacle_clearance
+                .is_finite()
+                .then_some(m.min_obstacle_clearance),
+            obstacle_collisions: m.obstacle_collisions,
+            solid_voxels: counts.map(|c| c.solid as u64),
+            outside_region_voxels: counts.map(|c| c.outside_region as u64),
+            coverable_voxels: counts.map(|c| c.coverable as u64),
+            uncoverable_voxels: counts.map(|c| c.uncoverable as u64),
             error_rises: m.error_rises,
             first_error_rise: m
                 .first_error_rise
@@ -481,6 +515,12 @@ mod tests {
   },
   "contact_filter_steps": 3,
   "waypoint_reselections": 1,
+  "min_obstacle_clearance": 0.75,
+  "obstacle_collisions": 0,
+  "solid_voxels": 120,
+  "outside_region_voxels": 0,
+  "coverable_voxels": 15800,
+  "uncoverable_voxels": 80,
   "error_rises": 1,
   "first_error_rise": {
     "amount": 1.5e-9,
@@ -576,6 +616,12 @@ mod tests {
             "contact_filter_steps",
             "waypoint_reselections",
             "quadrature",
+            "min_obstacle_clearance",
+            "obstacle_collisions",
+            "solid_voxels",
+            "outside_region_voxels",
+            "coverable_voxels",
+            "uncoverable_voxels",
         ] {
             o.remove(k).unwrap();
         }

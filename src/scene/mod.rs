@@ -317,6 +317,12 @@ impl Scene {
         self.world.get_or_build(|| World::build(self)).map(Some)
     }
 
+    /// The clutter the field backends get (`field::open_backend_with`,
+    /// `CoverageField::set_clutter`): the world's, `None` without one.
+    pub fn clutter(&self) -> Result<Option<std::sync::Arc<crate::model::clutter::Clutter>>, Error> {
+        Ok(self.world()?.map(|w| w.clutter().clone()))
+    }
+
     /// Subdomain edge in voxels.
     pub fn subdomain_side(&self) -> usize {
         (self.planner.subdomain / self.domain.voxel).round() as usize

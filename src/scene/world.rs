@@ -78,7 +78,7 @@ pub struct WorldCounts {
 /// Solids, region, distances, roadmap, viewpoints and the coverable set.
 pub struct World {
     grid: Grid,
-    clutter: Clutter,
+    clutter: Arc<Clutter>,
     counts: WorldCounts,
     obstacles: Vec<ObstacleReport>,
     clearance: Option<Clearance>,
@@ -188,8 +188,10 @@ impl World {
                 ),
             ));
         }
-        let clutter = Clutter::new(solid, active)
-            .ok_or_else(|| Error::Other("internal: a coverable voxel is solid".into()))?;
+        let clutter = Arc::new(
+            Clutter::new(solid, active)
+                .ok_or_else(|| Error::Other("internal: a coverable voxel is solid".into()))?,
+        );
         Ok(World {
             grid,
             clutter,
@@ -208,8 +210,10 @@ impl World {
         &self.grid
     }
 
-    /// The solid and the active (coverable) voxels, for the field backends.
-    pub fn clutter(&self) -> &Clutter {
+    /// The solid and the active (coverable) voxels, for the field backends
+    /// (`CoverageField::set_clutter`; the same `Arc` every time, so a field
+    /// given it twice does the work once).
+    pub fn clutter(&self) -> &Arc<Clutter> {
         &self.clutter
     }
 

@@ -108,6 +108,9 @@ impl<'f> Simulation<'f> {
         ck_path: &std::path::Path,
     ) -> Result<Self, Error> {
         field.set_quadrature(scene.quadrature);
+        // Before the sums: the clutter resyncs them (and zeroes solids,
+        // which the checkpoint's field already holds at 0).
+        field.set_clutter(scene.clutter()?)?;
         if let Some(s) = &ck.sums {
             field
                 .import_sums(s)
@@ -180,6 +183,7 @@ impl<'f> Simulation<'f> {
         let ck = &img.checkpoint;
         ck.check_scene(name, &scene)?;
         field.set_quadrature(scene.quadrature);
+        field.set_clutter(scene.clutter()?)?;
         if let Some(s) = &ck.sums {
             field
                 .import_sums(s)
@@ -219,6 +223,9 @@ impl<'f> Simulation<'f> {
 
     fn start(scene: Arc<Scene>, mut field: FieldSlot<'f>) -> Result<Self, Error> {
         field.get().set_quadrature(scene.quadrature);
+        // Obstacles and region (built once per scene, shared by its clones;
+        // a field opened with them already keeps them as they are).
+        field.get().set_clutter(scene.clutter()?)?;
         let mut state = SimState::new(&scene, 0.0);
         let e0 = initial_error(&scene, &state, field.get())?;
         state.e0 = e0;
@@ -270,6 +277,9 @@ impl<'f> Simulation<'f> {
             }
         }
         self.margin = monitor_separation(&self.ctx.scene, st);
+        if let Some(w) = &self.ctx.world {
+            super::obstacles::monitor_clearance(&self.ctx.scene, w, st);
+        }
         let reason = if en <= self.ctx.scene.time.stop_error {
             Some(StopReason::FullCoverage)
         } else if st.steps >= self.max_steps {

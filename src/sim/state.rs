@@ -47,6 +47,10 @@ pub struct AgentState {
     pub e_hat: f64,
     /// `a0..a5` at `t`.
     pub terms: [f64; 6],
+    /// Global mode among obstacles: the corners of the geodesic path still
+    /// ahead, the waypoint `p*` last (docs/model.md §13); empty in the open
+    /// box, where the agent flies straight to `p*`.
+    pub path: Vec<[f64; 3]>,
 }
 
 impl AgentState {
@@ -70,6 +74,7 @@ impl AgentState {
             cmd: Command::default(),
             e_hat: 0.0,
             terms: [0.0; 6],
+            path: Vec::new(),
         }
     }
 
@@ -104,6 +109,12 @@ pub struct Monitors {
     pub error_rises: u64,
     /// First rise: time and size.
     pub first_error_rise: Option<(f64, f64)>,
+    /// Min over time and agents of the distance from an agent's centre to
+    /// the nearest point of a solid voxel's cube, less its body radius (∞
+    /// without solids).
+    pub min_obstacle_clearance: f64,
+    /// Agent-steps at which that clearance was negative.
+    pub obstacle_collisions: u64,
 }
 
 /// The levels of `E/E0` behind `t_90`, `t_99`, `t_999` and `t_full`.
@@ -180,6 +191,8 @@ impl SimState {
                 waypoint_reselections: 0,
                 error_rises: 0,
                 first_error_rise: None,
+                min_obstacle_clearance: f64::INFINITY,
+                obstacle_collisions: 0,
             },
             rng: ChaCha8Rng::seed_from_u64(scene.seed),
         }

@@ -5,6 +5,7 @@
 
 use rand::Rng;
 
+use super::obstacles;
 use super::state::{AgentState, SimState};
 use crate::error::Error;
 use crate::field::{AgentView, Ball, CoverageField, Grid, Subdomains};
@@ -17,7 +18,9 @@ use crate::model::kinematics::distance as dist;
 use glam::DVec3;
 
 use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity, Command};
-use crate::model::navigation::{contact_filter, navigation_velocity, Obstacle, CONTACT_CLEARANCE};
+use crate::model::navigation::{
+    contact_filter, navigation_velocity, solid_contact_filter, Obstacle, CONTACT_CLEARANCE,
+};
 use crate::model::planner::{best_orientation, choose_waypoint, orientation_candidates};
 use crate::model::sensing::Sensor;
 use crate::scene::Scene;
@@ -33,6 +36,9 @@ pub struct StepContext {
     pub centroids: Vec<[f64; 3]>,
     /// Candidate orientations for eq. 32.
     pub candidates: Vec<(f64, f64)>,
+    /// The scene's obstacles, region, distances and roadmap (docs/model.md
+    /// §11, §13); `None` in the open box.
+    pub world: Option<std::sync::Arc<crate::scene::World>>,
 }
 
 impl StepContext {
@@ -48,11 +54,15 @@ impl StepContext {
         let centroids = (0..subs.len()).map(|j| subs.centroid(&grid, j)).collect();
         let [nt, np] = scene.planner.orientation_grid;
         let candidates = orientation_candidates(nt, np, scene.planner.theta_max);
+        // A world that cannot be built was refused before any run (by
+        // `Simulation`, the CLI's field opening); here it is only looked up.
+        let world = scene.world().ok().flatten();
         StepContext {
             scene,
             grid,
             centroids,
             candidates,
+            world,
         }
     }
 }
@@ -112,12 +122,15 @@ pub fn obstacles_of(scene: &Scene, agents: &[AgentState], i: usize) -> Vec<Obsta
 
 /// Waypoint selection on entry to global mode (eq. 31) and the orientation
 /// `Ω*` at the chosen waypoint (eq. 32).
+/// Among obstacles, the waypoint is a reachable subdomain's viewpoint, with
+/// a path to it, and `exclude` is left out of this choice (docs/model.md §13).
 fn enter_global(
     ctx: &StepContext,
     st: &mut SimState,
     i: usize,
     balls: &[Ball],
     field: &mut dyn CoverageField,
+    exclude: Option<usize>,
 ) -> Result<(), Error> {
     let a = &ctx.scene.agents[i];
     let sums = field.subdomain_sums(balls)?;
@@ -125,34 +138,50 @@ fn enter_global(
     ag.leader = false;
     ag.wait_clock = 0.0;
     ag.stall_ref = (ag.p, st.t);
-    ag.waypoint = choose_waypoint(
-        ag.p,
-        &ctx.centroids,
-        &sums,
-        a.lambda0,
-        a.lambda1,
-        ag.gamma_acc,
-    );
-    if let Some(j) = ag.waypoint {
-        ag.p_star = ctx.centroids[j];
-        orient_at_waypoint(ctx, st, i, balls, field)?;
+    match &ctx.world {
+        None => {
+            ag.waypoint = choose_waypoint(
+                ag.p,
+                &ctx.centroids,
+                &sums,
+                a.lambda0,
+                a.lambda1,
+                ag.gamma_acc,
+                |_| true,
+            );
+            if let Some(j) = ag.waypoint {
+                ag.p_star = ctx.centroids[j];
+            }
+        }
+        Some(w) => ag.waypoint = obstacles::choose(&ctx.scene, w, ag, i, &sums, exclude),
+    }
+    if ag.waypoint.is_some() {
+        orient_at_waypoint(ctx, st, i, balls, field, false)?;
     }
     Ok(())
 }
 
 /// The target attitude at the current waypoint (eq. 32): `Ω*` on entry to
-/// global mode, `Ω**` on entry to scan and after each hold.
+/// global mode, `Ω**` on entry to scan and after each hold. Among obstacles
+/// a scan (`at_pose`) searches from where the camera is, within `ε2` of
+/// `p*`, since that is where its line of sight starts.
 fn orient_at_waypoint(
     ctx: &StepContext,
     st: &mut SimState,
     i: usize,
     balls: &[Ball],
     field: &mut dyn CoverageField,
+    at_pose: bool,
 ) -> Result<(), Error> {
     let a = &ctx.scene.agents[i];
     let ag = &mut st.agents[i];
+    let from = if at_pose && ctx.world.is_some() {
+        ag.p
+    } else {
+        ag.p_star
+    };
     let sensor = Sensor {
-        p: ag.p_star,
+        p: from,
         ..ag.sensor(a)
     };
     let scores = field.orientation_scores(&sensor, balls, &ctx.candidates)?;
@@ -242,6 +271,18 @@ pub fn decide(
             _ => false,
         };
         let hold_done = ag.mode == Mode::Hold && ag.hold_clock >= hold_time - 1e-9;
+        if hold_done && ctx.world.is_some() && ag.e_hat == 0.0 {
+            // Among obstacles: the camera saw nothing with error left over
+            // the whole hold (its line of sight from within ε2 of p*, its
+            // attitude within ε3 of Ω**): scanning again cannot help. Give
+            // the subdomain up for this selection (docs/model.md §13).
+            let j = ag.waypoint;
+            st.agents[i].mode = Mode::Global;
+            st.agents[i].mode_switches += 1;
+            enter_global(ctx, st, i, &balls[i], field, j)?;
+            st.monitors.waypoint_reselections += 1;
+            continue;
+        }
         let mut query_err = None;
         let tr = guard(ag.mode, is_small, at, hold_done, || {
             match (ag.waypoint, field.subdomain_sums(&balls[i])) {
@@ -260,8 +301,8 @@ pub fn decide(
             st.agents[i].mode = m;
             st.agents[i].mode_switches += 1;
             match m {
-                Mode::Global => enter_global(ctx, st, i, &balls[i], field)?,
-                Mode::Scan => orient_at_waypoint(ctx, st, i, &balls[i], field)?,
+                Mode::Global => enter_global(ctx, st, i, &balls[i], field, None)?,
+                Mode::Scan => orient_at_waypoint(ctx, st, i, &balls[i], field, true)?,
                 Mode::Hold => st.agents[i].hold_clock = 0.0,
                 Mode::Local => st.agents[i].leader = false,
             }
@@ -270,12 +311,12 @@ pub fn decide(
             && st.agents[i].wait_clock >= hold_time - 1e-9
         {
             // Every subdomain was full: select again after waiting hold_time.
-            enter_global(ctx, st, i, &balls[i], field)?;
+            enter_global(ctx, st, i, &balls[i], field, None)?;
         } else if st.agents[i].mode == Mode::Global && waypoint_occupied(scene, &st.agents, i) {
             // A neighbour within range sits on the waypoint: give it up. The
             // neighbour's augmentation ball makes that subdomain full for i,
             // so the new choice differs.
-            enter_global(ctx, st, i, &balls[i], field)?;
+            enter_global(ctx, st, i, &balls[i], field, None)?;
             st.monitors.waypoint_reselections += 1;
         }
     }
@@ -283,6 +324,17 @@ pub fn decide(
     // Commands.
     for i in 0..n {
         let a = &scene.agents[i];
+        // Among obstacles the law heads for the path's next corner.
+        let (target, solid) = match (&ctx.world, st.agents[i].mode) {
+            (Some(w), Mode::Global) if st.agents[i].waypoint.is_some() => {
+                let t = obstacles::carrot(&mut st.agents[i], a.eps[1]);
+                (
+                    t,
+                    obstacles::solid_term(w, a, st.agents[i].p, t, ctx.grid.h),
+                )
+            }
+            _ => (st.agents[i].p_star, None),
+        };
         let ag = &st.agents[i];
         let cmd = match ag.mode {
             Mode::Local => local_command(&ag.terms, &a.gains),
@@ -292,13 +344,14 @@ pub fn decide(
                     let u_max = scene_u_max(scene);
                     let v = navigation_velocity(
                         ag.p.into(),
-                        ag.p_star.into(),
+                        target.into(),
                         a.body_radius,
                         a.range,
                         &obstacles,
                         u_max,
                         scene.time.dt,
                         ag.leader,
+                        solid.as_ref(),
                     );
                     Command {
                         lin: world_to_body(ag.att, v).to_array(),
@@ -357,10 +410,23 @@ pub fn advance(
         let v = world_velocity(ag.att, &ag.cmd);
         let p0 = DVec3::from(ag.p);
         let dp = clip_to_box(p0 + dt * v, lo, hi) - p0;
-        let (dp, filtered) = contact_filter(p0, dp, a.body_radius, &obstacles);
+        let (dp, mut filtered) = contact_filter(p0, dp, a.body_radius, &obstacles);
         let mut p = clip_to_box(p0 + dp, lo, hi);
         if p != p0 + dp && contact_filter(p0, p - p0, a.body_radius, &obstacles).1 {
             p = p0; // the box and a neighbour disagree: stay put
+        }
+        if let Some(w) = ctx.world.as_deref().filter(|w| w.clearance().is_some()) {
+            // The solids: filtered the same way; whatever the solids'
+            // filter leaves must pass the neighbours' and the box's too.
+            let cap = a.body_radius + CONTACT_CLEARANCE + (p - p0).length() + ctx.grid.h;
+            let near = |x: DVec3| obstacles::near(w, x.to_array(), cap);
+            let (dq, f) = solid_contact_filter(p0, p - p0, a.body_radius, near);
+            let q = clip_to_box(p0 + dq, lo, hi);
+            let ok = q == p0 + dq
+                && !contact_filter(p0, dq, a.body_radius, &obstacles).1
+                && !solid_contact_filter(p0, dq, a.body_radius, near).1;
+            filtered |= f;
+            p = if !f || ok { q } else { p0 };
         }
         let p = p.to_array();
         if filtered {
@@ -383,6 +449,9 @@ pub fn advance(
     st.steps += 1;
     st.t = st.steps as f64 * dt;
     deadlock_rule(scene, st);
+    if let Some(w) = &ctx.world {
+        obstacles::replan_stalled(scene, w, st);
+    }
     Ok(())
 }
 

@@ -284,8 +284,9 @@ fn num(v: Option<f64>) -> String {
 
 /// The text of `members.csv`: `config, replicate`, the varied keys, `t_90,
 /// t_99, t_999, t_full`, `effort_1..N`, `weighted_effort_1..N`,
-/// `min_separation_margin, collisions, wall_seconds`; empty cells for
-/// levels not reached. Numbers in their shortest exact form.
+/// `min_separation_margin, collisions, min_obstacle_clearance,
+/// obstacle_collisions, wall_seconds`; empty cells for levels not reached
+/// (and for the clearance of a scene without obstacles). Numbers in their shortest exact form.
 pub fn members_csv(plan: &Plan, rows: &[MemberRow]) -> String {
     let n = plan.agents;
     let mut head: Vec<String> = vec!["config".into(), "replicate".into()];
@@ -293,7 +294,16 @@ pub fn members_csv(plan: &Plan, rows: &[MemberRow]) -> String {
     head.extend(["t_90", "t_99", "t_999", "t_full"].map(String::from));
     head.extend((1..=n).map(|i| format!("effort_{i}")));
     head.extend((1..=n).map(|i| format!("weighted_effort_{i}")));
-    head.extend(["min_separation_margin", "collisions", "wall_seconds"].map(String::from));
+    head.extend(
+        [
+            "min_separation_margin",
+            "collisions",
+            "min_obstacle_clearance",
+            "obstacle_collisions",
+            "wall_seconds",
+        ]
+        .map(String::from),
+    );
     let mut out = head.join(",");
     out.push('\n');
     for r in rows {
@@ -307,6 +317,8 @@ pub fn members_csv(plan: &Plan, rows: &[MemberRow]) -> String {
         c.extend((0..n).map(|i| num(s.agents.get(i).map(|a| a.weighted_effort))));
         c.push(num(s.min_separation_margin));
         c.push(s.collisions.to_string());
+        c.push(num(s.min_obstacle_clearance));
+        c.push(s.obstacle_collisions.to_string());
         c.push(s.wall_seconds.to_string());
         out.push_str(&c.join(","));
         out.push('\n');

@@ -27,7 +27,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use super::MemberTask;
 use crate::error::Error;
-use crate::field::{open_backend, BackendKind, CoverageField};
+use crate::field::{open_backend_with, BackendKind, CoverageField};
 use crate::output::lock::RunLock;
 use crate::output::run::{load_resumable_locked, resume, run_locked, Resumable, RunOptions};
 use crate::output::summary::Summary;
@@ -198,12 +198,13 @@ pub fn run_member(
     }
     let start = prepared.take_start_field(task)?;
     let sc = &task.scene;
-    let mut field = open_backend(
+    let mut field = open_backend_with(
         o.backend,
         sc.domain.grid(),
         sc.target,
         sc.subdomain_side(),
         start,
+        sc.clutter()?,
     )?;
     run_prepared(task, prepared, field.as_mut(), o, stop)
 }

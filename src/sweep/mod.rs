@@ -129,9 +129,9 @@ impl Sweep {
     }
 
     /// Member `m`'s scene in `out/runs/<name>/`: its configuration with the
-    /// perturbed start of its replicate, as text and parsed. An initial
-    /// field is named by its absolute path, so that the text can live in
-    /// the member's folder.
+    /// perturbed start of its replicate, as text and parsed. The files it
+    /// reads (an initial field, obstacle and region files) are named by
+    /// their absolute paths, so that the text can live in the member's folder.
     pub fn task(&self, m: &Member, out: &Path) -> Result<MemberTask, Error> {
         let cfg = &self.configs[m.config];
         let mut ov = perturb::overrides(&cfg.scene, &self.perturb, m.config, m.replicate)
@@ -145,13 +145,8 @@ impl Sweep {
                     ),
                 )
             })?;
-        if let Some(p) = &cfg.scene.initial {
-            let abs = std::path::absolute(p).map_err(|e| Error::io(p, e))?;
-            ov.push((
-                "coverage.initial".into(),
-                toml::Value::String(abs.display().to_string()),
-            ));
-        }
+        // Files (initial field, obstacles, region) by their absolute paths.
+        ov.extend(cfg.scene.absolute_file_overrides()?);
         let scene = cfg
             .scene
             .with_overrides(&ov)

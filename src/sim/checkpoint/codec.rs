@@ -141,6 +141,7 @@ pub(super) fn encode_agent(e: &mut Enc, a: &AgentState) {
         cmd,
         e_hat,
         terms,
+        path,
     } = a;
     let Command { lin, rates } = cmd;
     e.f64s(p);
@@ -163,6 +164,10 @@ pub(super) fn encode_agent(e: &mut Enc, a: &AgentState) {
     e.f64s(rates);
     e.f64(*e_hat);
     e.f64s(terms);
+    e.u64(path.len() as u64);
+    for c in path {
+        e.f64s(c);
+    }
 }
 
 pub(super) fn decode_agent(d: &mut Dec) -> R<AgentState> {
@@ -195,6 +200,10 @@ pub(super) fn decode_agent(d: &mut Dec) -> R<AgentState> {
         },
         e_hat: d.f64()?,
         terms: d.f64s()?,
+        path: {
+            let n = d.len(24)?;
+            (0..n).map(|_| d.f64s()).collect::<R<Vec<[f64; 3]>>>()?
+        },
     })
 }
 
@@ -224,6 +233,8 @@ pub(super) fn encode_state(e: &mut Enc, st: &SimState) {
         waypoint_reselections,
         error_rises,
         first_error_rise,
+        min_obstacle_clearance,
+        obstacle_collisions,
     } = monitors;
     e.f64(*t);
     e.u64(*steps);
@@ -250,6 +261,8 @@ pub(super) fn encode_state(e: &mut Enc, st: &SimState) {
     let (rt, ra) = first_error_rise.unwrap_or((0.0, 0.0));
     e.f64(rt);
     e.f64(ra);
+    e.f64(*min_obstacle_clearance);
+    e.u64(*obstacle_collisions);
     e.0.extend_from_slice(&rng.get_seed());
     e.u64(rng.get_stream());
     e.u128(rng.get_word_pos());
@@ -284,6 +297,8 @@ pub(super) fn decode_state(d: &mut Dec) -> R<SimState> {
     let error_rises = d.u64()?;
     let has_r = d.bool()?;
     let r = (d.f64()?, d.f64()?);
+    let min_obstacle_clearance = d.f64()?;
+    let obstacle_collisions = d.u64()?;
     let monitors = Monitors {
         min_separation_margin,
         collisions,
@@ -293,6 +308,8 @@ pub(super) fn decode_state(d: &mut Dec) -> R<SimState> {
         waypoint_reselections,
         error_rises,
         first_error_rise: has_r.then_some(r),
+        min_obstacle_clearance,
+        obstacle_collisions,
     };
     let seed: [u8; 32] = d.arr()?;
     let stream = d.u64()?;

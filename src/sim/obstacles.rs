@@ -1,0 +1,155 @@
+//! The step among obstacles (docs/model.md §13): what `sim::step` does
+//! differently when the scene has a world (`scene::World`). Without one,
+//! none of this runs and a step is the open box's, bit for bit.
+//!
+//! - **Clearance** of every agent at each decision: `min_obstacle_clearance`
+//!   and `obstacle_collisions` (`monitor_clearance`).
+//! - **Waypoints**: eq. 31 over the subdomains whose viewpoint the agent
+//!   can reach, `‖p_i − v_j‖` for `‖p_i − W_j‖`; the path to it is planned
+//!   on entry (`choose`), followed corner by corner (`carrot`), and planned
+//!   again when the agent stalls (`replan_stalled`).
+//! - **Barrier and contact filter**: the solids' term of `ν` and the solid
+//!   contact filter (`model::navigation`), fed by the exact distance.
+
+use glam::DVec3;
+
+use super::state::{AgentState, SimState};
+use crate::model::automaton::Mode;
+use crate::model::clearance::Near;
+use crate::model::coverage::SubdomainSum;
+use crate::model::kinematics::distance as dist;
+use crate::model::navigation::SolidTerm;
+use crate::model::planner::choose_waypoint;
+use crate::scene::world::plan_radius;
+use crate::scene::{AgentParams, Scene, World};
+
+/// The cap of exact clearance queries for an agent: farther solids matter
+/// neither to its barrier (zero beyond the roadmap's inflation) nor to its
+/// filter; its range bounds what the monitors report exactly.
+fn cap(a: &AgentParams, h: f64) -> f64 {
+    a.range + a.body_radius + 2.0 * h
+}
+
+/// The distance from `p` to the solids and the nearest point (the point
+/// itself where the distance is not exact, which only happens beyond `cap`).
+pub fn near(world: &World, p: [f64; 3], cap: f64) -> (f64, DVec3) {
+    match world.clearance() {
+        None => (f64::INFINITY, DVec3::from(p)),
+        Some(c) => {
+            let Near { dist, nearest } = c.at(p, cap);
+            (dist, DVec3::from(nearest.unwrap_or(p)))
+        }
+    }
+}
+
+/// Update the clearance monitors with the state at `st.t`.
+pub fn monitor_clearance(scene: &Scene, world: &World, st: &mut SimState) {
+    if world.clearance().is_none() {
+        return;
+    }
+    let h = scene.domain.voxel;
+    for (i, ag) in st.agents.iter().enumerate() {
+        let a = &scene.agents[i];
+        let c = near(world, ag.p, cap(a, h)).0 - a.body_radius;
+        st.monitors.min_obstacle_clearance = st.monitors.min_obstacle_clearance.min(c);
+        if c < 0.0 {
+            st.monitors.obstacle_collisions += 1;
+        }
+    }
+}
+
+/// Waypoint selection among obstacles (eq. 31 over the viewpoints agent `i`
+/// can reach, `exclude` left out) and the path to it. Returns the chosen
+/// subdomain; sets `p_star` and `path`.
+pub fn choose(
+    scene: &Scene,
+    world: &World,
+    ag: &mut AgentState,
+    i: usize,
+    sums: &[SubdomainSum],
+    exclude: Option<usize>,
+) -> Option<usize> {
+    let a = &scene.agents[i];
+    let points: Vec<[f64; 3]> = (0..sums.len())
+        .map(|j| world.viewpoint(j).unwrap_or([f64::NAN; 3]))
+        .collect();
+    let j = choose_waypoint(
+        ag.p,
+        &points,
+        sums,
+        a.lambda0,
+        a.lambda1,
+        ag.gamma_acc,
+        |j| Some(j) != exclude && world.reachable(i, j),
+    )?;
+    ag.p_star = points[j];
+    ag.path = plan_path(world, ag.p, a.body_radius, j, ag.p_star);
+    Some(j)
+}
+
+/// The corners from `p` to subdomain `j`'s viewpoint `p_star`: the
+/// roadmap's, else straight.
+fn plan_path(world: &World, p: [f64; 3], r: f64, j: usize, p_star: [f64; 3]) -> Vec<[f64; 3]> {
+    if world.clearance().is_none() {
+        return Vec::new();
+    }
+    world.plan(p, r, j).unwrap_or_else(|| vec![p_star])
+}
+
+/// The point the navigation law heads for: the first corner of the path
+/// still ahead, dropping corners already reached (within `ε2`); `p*` at the
+/// end or without a path.
+pub fn carrot(ag: &mut AgentState, eps2: f64) -> [f64; 3] {
+    while ag.path.len() > 1 && dist(ag.p, ag.path[0]) <= eps2 {
+        ag.path.remove(0);
+    }
+    ag.path.first().copied().unwrap_or(ag.p_star)
+}
+
+/// The solids' barrier term for agent `a` at `p` heading for `target`.
+pub fn solid_term(
+    world: &World,
+    a: &AgentParams,
+    p: [f64; 3],
+    target: [f64; 3],
+    h: f64,
+) -> Option<SolidTerm> {
+    world.clearance()?;
+    let r_out = plan_radius(a.body_radius, h);
+    let (d, q) = near(world, p, r_out + h);
+    if d >= r_out {
+        return None;
+    }
+    Some(SolidTerm {
+        near: q,
+        target_dist: near(world, target, r_out + h).0,
+        rz: (a.body_radius + r_out) / 2.0,
+        r_out,
+    })
+}
+
+/// Global agents that have stalled (moved less than `stall_distance` over
+/// `stall_time`, away from their waypoint, not leading) plan their path
+/// again from where they are, and restart the stall clock.
+pub fn replan_stalled(scene: &Scene, world: &World, st: &mut SimState) {
+    if world.clearance().is_none() {
+        return;
+    }
+    let pl = &scene.planner;
+    let t = st.t;
+    for (i, ag) in st.agents.iter_mut().enumerate() {
+        let a = &scene.agents[i];
+        let (Mode::Global, Some(j)) = (ag.mode, ag.waypoint) else {
+            continue;
+        };
+        if ag.leader || dist(ag.p, ag.p_star) < a.eps[1] {
+            continue;
+        }
+        if t - ag.stall_ref.1 >= pl.stall_time - 1e-9
+            && dist(ag.p, ag.stall_ref.0) < pl.stall_distance
+        {
+            ag.path = plan_path(world, ag.p, a.body_radius, j, ag.p_star);
+            ag.stall_ref = (ag.p, t);
+        }
+    }
+}

@@ -1,0 +1,245 @@
+//! Motion among obstacles and what can be covered (issue 27 items 5, 6, 9):
+//! an agent inside a U reaches a waypoint behind it; a small obstacle scene
+//! reaches full coverage of its coverable set with no body ever overlapping
+//! a solid; a run with obstacles resumes bit for bit; the clearance monitor
+//! agrees with a brute-force distance over the recorded trajectory.
+
+mod trust_util;
+
+use std::path::{Path, PathBuf};
+
+use covsim::field::{open_backend, BackendKind};
+use covsim::model::automaton::Mode;
+use covsim::scene::Scene;
+use covsim::sim::simulation::Simulation;
+use trust_util::*;
+
+/// Write a `.npy` of booleans, shape (nz, ny, nx).
+fn write_mask(p: &Path, n: [usize; 3], on: impl Fn(usize, usize, usize) -> bool) {
+    let mut h = format!(
+        "{{'descr': '|b1', 'fortran_order': False, 'shape': ({}, {}, {}), }}",
+        n[2], n[1], n[0]
+    );
+    while !(10 + h.len() + 1).is_multiple_of(64) {
+        h.push(' ');
+    }
+    h.push('\n');
+    let mut b = b"\x93NUMPY\x01\x00".to_vec();
+    b.extend_from_slice(&(h.len() as u16).to_le_bytes());
+    b.extend_from_slice(h.as_bytes());
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                b.push(u8::from(on(i, j, k)));
+            }
+        }
+    }
+    std::fs::write(p, b).unwrap();
+}
+
+/// A 60 × 40 × 10 m box; a U of 1 m walls (x from 20 to 36, y from 8 to 32,
+/// full height) open towards −x; the agent deep in its pocket, facing its
+/// back wall; the region only behind the back wall, which it cannot see.
+fn u_scene(dir: &Path) -> PathBuf {
+    write_mask(&dir.join("behind.npy"), [60, 40, 10], |i, j, _| {
+        (44..50).contains(&i) && (16..24).contains(&j)
+    });
+    let text = r#"seed = 5
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [60.0, 40.0, 10.0]
+[coverage]
+region = "behind.npy"
+[time]
+t_max = 200.0
+[planner]
+subdomain = 10.0
+orientation_grid = [5, 12]
+[agent_defaults]
+range = 10.0
+body_radius = 1.5
+[[agents]]
+position = [31.0, 20.0, 5.0]
+[[obstacles]]
+box = { min = [35.0, 8.0, 0.0], max = [36.0, 32.0, 10.0] }
+[[obstacles]]
+box = { min = [20.0, 8.0, 0.0], max = [36.0, 9.0, 10.0] }
+[[obstacles]]
+box = { min = [20.0, 31.0, 0.0], max = [36.0, 32.0, 10.0] }
+"#;
+    let p = dir.join("u.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn sim_of(p: &Path) -> Simulation<'static> {
+    let sc = Scene::load(p).unwrap();
+    let g = sc.domain.grid();
+    let f = open_backend(BackendKind::Cpu, g, sc.target, sc.subdomain_side(), None).unwrap();
+    Simulation::new(sc, f).unwrap()
+}
+
+#[test]
+fn an_agent_in_a_u_reaches_its_waypoint_behind_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut sim = sim_of(&u_scene(tmp.path()));
+    let w = sim.scene().world().unwrap().unwrap();
+    let c = w.counts();
+    assert!(c.coverable > 0 && c.coverable <= 6 * 8 * 10, "{c:?}");
+    // Straight at the waypoint means into the back wall: the path goes out
+    // of the U's mouth (x < 20) and round an arm.
+    let mut left_the_pocket = false;
+    let mut reached = None;
+    let mut waypoint = None;
+    while sim.time() < 200.0 {
+        if sim.step().unwrap().is_some() {
+            break;
+        }
+        let a = &sim.agents()[0];
+        if a.mode == Mode::Global && a.waypoint.is_some() {
+            waypoint = Some(a.p_star);
+        }
+        left_the_pocket |= a.p[0] < 20.0;
+        if reached.is_none() && matches!(a.mode, Mode::Scan | Mode::Hold) {
+            reached = Some(sim.time());
+        }
+        assert!(!(a.p[0] > 35.0 - 1.5 && a.p[0] < 36.0 + 1.5 && (8.0..32.0).contains(&a.p[1])));
+    }
+    let wp = waypoint.expect("a waypoint was chosen");
+    assert!(wp[0] > 36.0, "the waypoint lies behind the U: {wp:?}");
+    let t = reached.expect("the agent reached its waypoint");
+    eprintln!(
+        "U: waypoint {wp:?} reached at {t} s, min clearance {}",
+        sim.state().monitors.min_obstacle_clearance
+    );
+    // Out of the pocket and round an arm: about 50 m at 2 m/s, and the
+    // turns; far less than a wall-hugging search.
+    assert!(t < 90.0, "reached at {t} s");
+    assert!(left_the_pocket);
+    let m = &sim.state().monitors;
+    assert!(
+        m.min_obstacle_clearance > 0.0,
+        "{}",
+        m.min_obstacle_clearance
+    );
+    assert_eq!(m.obstacle_collisions, 0);
+    // It covers what it came for.
+    assert!(sim.error_norm() < 1e-10, "E/E0 = {}", sim.error_norm());
+}
+
+/// A 40 × 40 × 20 m box with a building, a ball and a tower, two agents.
+fn small_scene(dir: &Path) -> PathBuf {
+    let text = r#"seed = 2
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [40.0, 40.0, 20.0]
+[time]
+t_max = 3000.0
+[planner]
+subdomain = 10.0
+orientation_grid = [7, 16]
+[agent_defaults]
+range = 10.0
+body_radius = 1.0
+gains = [0.15, 0.15, 0.15, 0.05, 0.05]
+[[agents]]
+position = [5.0, 5.0, 5.0]
+[[agents]]
+position = [35.0, 35.0, 5.0]
+attitude_deg = [0.0, 0.0, 180.0]
+[[obstacles]]
+box = { min = [15.0, 15.0, 0.0], max = [25.0, 25.0, 12.0] }
+[[obstacles]]
+sphere = { centre = [35.0, 8.0, 15.0], radius = 5.0 }
+[[obstacles]]
+cylinder = { base = [8.0, 30.0, 0.0], radius = 3.0, height = 15.0 }
+"#;
+    let p = dir.join("small.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The distance from `p` to the nearest solid cube, by brute force.
+fn brute_clearance(sc: &Scene, p: [f64; 3]) -> f64 {
+    let w = sc.world().unwrap().unwrap();
+    let g = sc.domain.grid();
+    let mut best = f64::INFINITY;
+    for idx in w.clutter().solid().ones() {
+        let v = [
+            idx % g.n[0],
+            (idx / g.n[0]) % g.n[1],
+            idx / (g.n[0] * g.n[1]),
+        ];
+        let c = g.centre(v[0], v[1], v[2]);
+        let d2: f64 = (0..3)
+            .map(|a| ((p[a] - c[a]).abs() - g.h / 2.0).max(0.0).powi(2))
+            .sum();
+        best = best.min(d2.sqrt());
+    }
+    best
+}
+
+#[test]
+fn a_small_obstacle_scene_reaches_full_coverage_of_its_coverable_set() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = small_scene(tmp.path());
+    let out = tmp.path().join("run");
+    run_ok(&p, &out, &["--record-every", "0.1"]);
+    let s = summary(&out);
+    assert_eq!(s["stop_reason"], "full_coverage", "{s}");
+    assert!(s["t_full"].is_number());
+    assert_eq!(s["obstacle_collisions"], 0);
+    assert_eq!(s["collisions"], 0);
+    let clear = s["min_obstacle_clearance"].as_f64().unwrap();
+    assert!(clear > 0.0, "{clear}");
+    let (cov, unc) = (
+        s["coverable_voxels"].as_u64().unwrap(),
+        s["uncoverable_voxels"].as_u64().unwrap(),
+    );
+    assert!(cov > 25_000 && unc > 0 && unc < 2_000, "{cov} {unc}");
+    // The monitor is the exact minimum over the recorded poses (it sees
+    // every step; the record every 0.1 s is every step here).
+    let sc = Scene::load(&p).unwrap();
+    let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut min = f64::INFINITY;
+    for line in text.lines().skip(1) {
+        let f: Vec<f64> = line
+            .split(',')
+            .map(|x| x.parse().unwrap_or(f64::NAN))
+            .collect();
+        min = min.min(brute_clearance(&sc, [f[3], f[4], f[5]]) - 1.0);
+    }
+    assert!(
+        (min - clear).abs() < 1e-9,
+        "brute force {min} vs monitor {clear}"
+    );
+}
+
+#[test]
+fn a_run_with_obstacles_resumes_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = small_scene(tmp.path());
+    let one = tmp.path().join("one");
+    let two = tmp.path().join("two");
+    run_ok(&p, &one, &["--t-max", "160", "--record-every", "0.5"]);
+    run_ok(&p, &two, &["--t-max", "70", "--record-every", "0.5"]);
+    // The copied scene names its files absolutely (none here) and resumes
+    // from its own directory.
+    resume_ok(&two, &["--t-max", "160"]);
+    assert_same_outputs(&one, &two);
+    // A checkpoint of the scene without its obstacles is refused.
+    let other = tmp.path().join("other.toml");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let cut = text.split("[[obstacles]]").next().unwrap().to_string();
+    std::fs::write(&other, cut).unwrap();
+    let o = covsim(&[
+        "run",
+        "--resume",
+        &two.display().to_string(),
+        &other.display().to_string(),
+        "--backend",
+        "cpu",
+        "--quiet",
+    ]);
+    assert_refused(&o, &["another scene"], "resume without obstacles");
+}
