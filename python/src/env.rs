@@ -54,16 +54,14 @@ impl Backing {
     fn field(&self, scene: &Scene) -> Result<Box<dyn CoverageField>, Error> {
         let (g, c, side) = (scene.domain.grid(), scene.target, scene.subdomain_side());
         match self {
-            Backing::Own(kind) => {
-                covsim::field::open_backend_with(
-                    *kind,
-                    g,
-                    c,
-                    side,
-                    scene.load_initial()?,
-                    scene.clutter()?,
-                )
-            }
+            Backing::Own(kind) => covsim::field::open_backend_with(
+                *kind,
+                g,
+                c,
+                side,
+                scene.load_initial()?,
+                scene.clutter()?,
+            ),
             Backing::Gpu(ctx) => Ok(Box::new(GpuField::on(
                 ctx.clone(),
                 g,
