@@ -88,3 +88,42 @@ impl Error {
         }
     }
 }
+
+/// A key path with agents counted from 1, as in override keys and
+/// `summary.json`'s `effort_1`: `agents[0].range` → `agents.1.range`
+/// (serde and array paths count from 0; messages never do).
+pub fn agents_from_one(key: &str) -> String {
+    let mut out = String::with_capacity(key.len());
+    let mut rest = key;
+    while let Some(i) = rest.find("agents[") {
+        // Only the `agents` key itself, not `x_agents[`.
+        let whole = i == 0 || !rest[..i].ends_with(|c: char| c.is_alphanumeric() || c == '_');
+        let tail = &rest[i + 7..];
+        match tail.find(']').map(|j| (j, tail[..j].parse::<usize>())) {
+            Some((j, Ok(n))) if whole => {
+                out.push_str(&rest[..i]);
+                out.push_str(&format!("agents.{}", n + 1));
+                rest = &tail[j + 1..];
+            }
+            _ => {
+                out.push_str(&rest[..i + 7]);
+                rest = tail;
+            }
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn agents_count_from_one_in_keys() {
+        use super::agents_from_one as f;
+        assert_eq!(f("agents[0].range"), "agents.1.range");
+        assert_eq!(f("agents[11].position[2]"), "agents.12.position[2]");
+        assert_eq!(f("agents_params[0].range"), "agents_params[0].range");
+        assert_eq!(f("vary[0].values[1]"), "vary[0].values[1]");
+        assert_eq!(f("agents"), "agents");
+    }
+}

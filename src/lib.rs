@@ -20,6 +20,7 @@
 
 pub mod atomic;
 pub mod bench;
+pub mod digest;
 pub mod env;
 pub mod error;
 pub mod field;

@@ -140,6 +140,13 @@ struct RunArgs {
     /// Also export the final field: `vti` writes OUT/field.vti (VTK ImageData, for ParaView).
     #[arg(long, value_enum)]
     export: Option<ExportArg>,
+    /// Replace a run already in the --out directory (finished or not); without
+    /// it such a directory is refused (`--resume DIR` continues the run there).
+    #[arg(long, conflicts_with = "resume")]
+    overwrite: bool,
+    /// Run even when the memory estimate exceeds what this machine has available.
+    #[arg(long)]
+    ignore_memory: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -153,6 +160,33 @@ fn positive_arg(name: &str, v: Option<f64>) -> Result<(), Error> {
         }),
         _ => Ok(()),
     }
+}
+
+/// `--t-max` must allow a step and stay within the step cap
+/// ([`covsim::scene::MAX_STEPS`]).
+fn check_t_max(scene: &Scene, t_max: Option<f64>) -> Result<(), Error> {
+    let Some(t) = t_max else { return Ok(()) };
+    let dt = scene.time.dt;
+    let bad = |msg: String| {
+        Err(Error::Argument {
+            arg: "--t-max".into(),
+            msg,
+        })
+    };
+    if t < dt {
+        return bad(format!(
+            "{t} s is less than one step (time.dt = {dt} s of {}): the run would still take a whole step",
+            scene.source.display()
+        ));
+    }
+    let steps = (t / dt).ceil();
+    if steps > covsim::scene::MAX_STEPS as f64 {
+        return bad(format!(
+            "{t} s is {steps:.3e} steps of {dt} s, more than {:.0e}",
+            covsim::scene::MAX_STEPS as f64
+        ));
+    }
+    Ok(())
 }
 
 fn open_field(
@@ -209,6 +243,8 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
     let stop = stop_flag()?;
     let (out, res) = if let Some(dir) = a.resume {
         let mut r = covsim::output::run::load_resumable(&dir, a.scene.as_deref())?;
+        covsim::output::run::check_memory(&r.scene, 1, a.ignore_memory)?;
+        check_t_max(&r.scene, a.t_max)?;
         let initial = Some(std::mem::take(&mut r.checkpoint.field));
         let sc = &r.scene;
         let mut field = covsim::field::open_backend_with(
@@ -227,16 +263,19 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
             checkpoint_every: a.checkpoint_every,
             snapshot_every: a.snapshot_every,
             export_vti: a.export == Some(ExportArg::Vti),
+            overwrite: false,
         };
         let res = covsim::output::run::resume(r, field.as_mut(), &opts, &stop)?;
         (dir, res)
     } else {
         let scene = a.scene.unwrap_or_default();
         let sc = Scene::load(&scene)?;
-        covsim::output::run::check_memory(&sc)?;
+        covsim::output::run::check_memory(&sc, 1, a.ignore_memory)?;
+        check_t_max(&sc, a.t_max)?;
         let out = a
             .out
             .unwrap_or_else(|| PathBuf::from("runs").join(scene.file_stem().unwrap_or_default()));
+        covsim::output::run::claim_out(&out, a.overwrite)?;
         let mut field = open_field(&sc, a.backend)?;
         let opts = RunOptions {
             out_dir: out.clone(),
@@ -246,6 +285,7 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode, Error> {
             checkpoint_every: a.checkpoint_every,
             snapshot_every: a.snapshot_every,
             export_vti: a.export == Some(ExportArg::Vti),
+            overwrite: a.overwrite,
         };
         (out, run(&sc, field.as_mut(), &opts, &stop)?)
     };
@@ -333,9 +373,27 @@ fn cmd_check(scene: PathBuf) -> Result<ExitCode, Error> {
         "  coverage C* {}, gradient quadrature {}",
         sc.target, sc.quadrature
     );
+    let need = covsim::output::run::memory_need(&sc);
+    let avail = covsim::output::run::available_memory();
+    println!(
+        "  memory   about {:.2} GiB for a run{}",
+        need as f64 / (1u64 << 30) as f64,
+        match avail {
+            Some(a) if need > a => format!(
+                ", more than the {:.2} GiB available: `covsim run` refuses it (--ignore-memory)",
+                a as f64 / (1u64 << 30) as f64
+            ),
+            Some(a) => format!(" ({:.2} GiB available)", a as f64 / (1u64 << 30) as f64),
+            None => String::new(),
+        }
+    );
     let mut rate = 0.0;
+    // Agents mostly share their sensor: one integral per (R, α).
+    let mut integrals = std::collections::HashMap::new();
     for (i, a) in sc.agents.iter().enumerate() {
-        let fi = footprint_integral(a.range, a.half_angle, g.h);
+        let fi = *integrals
+            .entry((a.range.to_bits(), a.half_angle.to_bits()))
+            .or_insert_with(|| footprint_integral(a.range, a.half_angle));
         rate += fi;
         println!(
             "  agent {}  at {:?} m, R {} m, r {} m, α {}°, ∫S dV = {:.0}",

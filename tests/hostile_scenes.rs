@@ -248,7 +248,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
                 "attitude_deg = [0.0, 0.0, 0.0]",
                 "attitude_deg = [0.0, 95.0, 0.0]",
             ),
-            v(&["agents[0].attitude_deg"]),
+            v(&["agents.1.attitude_deg"]),
         ),
         (
             "yaw beyond 180",
@@ -256,7 +256,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
                 "attitude_deg = [0.0, 0.0, 180.0]",
                 "attitude_deg = [0.0, 0.0, 720.0]",
             ),
-            v(&["agents[1].attitude_deg"]),
+            v(&["agents.2.attitude_deg"]),
         ),
         (
             "hold_time zero",
@@ -301,7 +301,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         (
             "position nan",
             with("position = [5.0, 10.0, 5.0]", "position = [5.0, nan, 5.0]"),
-            v(&["agents[0].position[1]"]),
+            v(&["agents.1.position[1]"]),
         ),
         (
             "attitude inf",
@@ -309,7 +309,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
                 "attitude_deg = [0.0, 0.0, 0.0]",
                 "attitude_deg = [0.0, 0.0, inf]",
             ),
-            v(&["agents[0].attitude_deg[2]"]),
+            v(&["agents.1.attitude_deg[2]"]),
         ),
         (
             "gain nan",
@@ -405,7 +405,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         (
             "no position",
             with("position = [15.0, 10.0, 5.0]", ""),
-            v(&["agents[1].position", "required"]),
+            v(&["agents.2.position", "required"]),
         ),
         (
             "no agents",
@@ -427,7 +427,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         (
             "position of 2",
             with("position = [5.0, 10.0, 5.0]", "position = [5.0, 10.0]"),
-            v(&["agents[0].position"]),
+            v(&["agents.1.position"]),
         ),
         (
             "gains of 4",
@@ -454,7 +454,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
                 "position = [5.0, 10.0, 5.0]",
                 "position = [25.0, 10.0, 5.0]",
             ),
-            v(&["agents[0].position", "outside"]),
+            v(&["agents.1.position", "outside"]),
         ),
         (
             "agent below",
@@ -462,7 +462,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
                 "position = [5.0, 10.0, 5.0]",
                 "position = [5.0, 10.0, -0.5]",
             ),
-            v(&["agents[0].position", "outside"]),
+            v(&["agents.1.position", "outside"]),
         ),
         (
             "agents overlap",
@@ -470,7 +470,7 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
                 "position = [15.0, 10.0, 5.0]",
                 "position = [6.5, 10.0, 5.0]",
             ),
-            v(&["agents[1].position", "overlaps"]),
+            v(&["agents.2.position", "overlaps"]),
         ),
         (
             "subdomain too large",

@@ -1,7 +1,7 @@
 //! The layers only point down (ARCHITECTURE.md): model ← scene ← field ←
 //! sim ← output ← sweep ← viz ← bench, cli. No module of `src/` names a module of a
 //! layer above its own through a `crate::` path in code (comments may point
-//! anywhere); `error` and `atomic` are shared utilities below every layer.
+//! anywhere); `error`, `atomic` and `digest` are shared utilities below every layer.
 
 use std::path::Path;
 
@@ -41,7 +41,7 @@ fn no_module_imports_from_a_layer_above_it() {
             .to_string_lossy();
         let layer = layer.trim_end_matches(".rs");
         let Some(own) = rank(layer) else {
-            continue; // lib.rs, main.rs (the CLI, on top), error.rs, atomic.rs
+            continue; // lib.rs, main.rs (the CLI, on top), error.rs, atomic.rs, digest.rs
         };
         checked += 1;
         let text = std::fs::read_to_string(f).unwrap();

@@ -304,7 +304,10 @@ fn an_interrupted_sweep_resumes_to_the_uninterrupted_result() {
 #[test]
 fn a_member_another_process_holds_is_refused_and_the_rest_run() {
     let tmp = tempfile::tempdir().unwrap();
-    let sw = sweep_file(tmp.path(), "replicates = 2\n[time]\nt_max = 100.0\n");
+    let sw = sweep_file(
+        tmp.path(),
+        "replicates = 2\n[perturb]\nposition_sigma = 0.5\n[time]\nt_max = 100.0\n",
+    );
     let s = sw.to_str().unwrap();
     let out = tmp.path().join("o");
     let held = out.join("runs/0-1");
@@ -378,11 +381,15 @@ fn bad_sweep_files_and_changed_sweeps_are_one_line_errors() {
     // A directory of one sweep refuses another.
     let sw = sweep_file(tmp.path(), "[time]\nt_max = 50.0\n");
     sweep_ok(&[sw.to_str().unwrap(), "--out", o]);
-    let other = sweep_file(tmp.path(), "replicates = 2\n[time]\nt_max = 50.0\n");
+    let other = sweep_file(
+        tmp.path(),
+        "replicates = 2\n[perturb]\nposition_sigma = 0.5\n[time]\nt_max = 50.0\n",
+    );
     let r = sweep(&[other.to_str().unwrap(), "--out", o]);
     assert_eq!(r.status.code(), Some(2));
     assert!(
-        stderr(&r).contains("plan.json: -: was written by another sweep"),
+        stderr(&r).contains("sweep.toml: replicates: 2, but the sweep in")
+            && stderr(&r).contains("another --out"),
         "{}",
         stderr(&r)
     );
@@ -391,7 +398,7 @@ fn bad_sweep_files_and_changed_sweeps_are_one_line_errors() {
     let r = sweep(&[longer.to_str().unwrap(), "--out", o]);
     assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
     assert!(
-        stderr(&r).contains("scene.toml: -: is not the scene the sweep gives"),
+        stderr(&r).contains("quick.toml: time.t_max: 60.0, but the sweep in"),
         "{}",
         stderr(&r)
     );

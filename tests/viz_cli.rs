@@ -175,7 +175,7 @@ fn corrupt_summary_json_is_one_line_naming_file_and_key() {
         // Malformed: a key of the wrong type, deep inside.
         (
             good.replacen("\"mode_switches\": 10", "\"mode_switches\": \"ten\"", 1),
-            "summary.json: agents[0].mode_switches: invalid type".into(),
+            "summary.json: agents.1.mode_switches: invalid type".into(),
         ),
         (
             good.replace("\"voxel\": 2", "\"voxel\": -2"),

@@ -351,12 +351,21 @@ impl PySimulation {
     /// the rows of ``commands`` (``(N, 6)``: ``u v w`` in m/s and ``q r s``
     /// in rad/s, body frame), each capped to the agent's ``max_speed`` and
     /// ``max_rate``. Rows with a NaN in the first column are left alone.
-    fn override_commands(
-        &mut self,
-        py: Python<'_>,
-        commands: PyReadonlyArray2<'_, f64>,
-    ) -> PyResult<()> {
+    /// Any array-like of numbers is taken (integer arrays are converted to
+    /// float64); anything else raises ``InputError``.
+    fn override_commands(&mut self, py: Python<'_>, commands: &Bound<'_, PyAny>) -> PyResult<()> {
         let n = self.n();
+        let converted = py
+            .import("numpy")?
+            .call_method1("asarray", (commands, "float64"))
+            .map_err(|e| bad_arg(py, "commands", format!("not an array of numbers ({e})")))?;
+        let commands: PyReadonlyArray2<'_, f64> = converted.extract().map_err(|_| {
+            bad_arg(
+                py,
+                "commands",
+                format!("expected a 2-D array of shape ({n}, 6)"),
+            )
+        })?;
         let a = commands.as_array();
         if a.shape() != [n, 6] {
             return Err(bad_arg(
@@ -610,12 +619,13 @@ impl PySimulation {
     fn patches<'py>(
         &mut self,
         py: Python<'py>,
-        k: usize,
+        k: i64,
         extent: Option<f64>,
     ) -> PyResult<Bound<'py, numpy::PyArray4<f32>>> {
         if !(1..=64).contains(&k) {
             return Err(bad_arg(py, "k", format!("must be in 1..=64, got {k}")));
         }
+        let k = k as usize;
         if let Some(e) = extent {
             if !(e > 0.0 && e.is_finite()) {
                 return Err(bad_arg(py, "extent", format!("must be positive, got {e}")));

@@ -54,6 +54,8 @@ pub fn run_sweep(
         checkpoint_every: covsim::output::run::DEFAULT_CHECKPOINT_EVERY,
         no_collect: false,
         quiet,
+        ignore_disk: false,
+        ignore_memory: false,
     };
     let stop = AtomicBool::new(false);
     let r = crate::pool::run(py, || std::panic::catch_unwind(|| sweep(&args, &stop)));

@@ -161,6 +161,15 @@ def test_decide_advance_and_override_commands():
         sim.override_commands(np.zeros((3, 6)))
     # step() finishes a pending decision.
     assert sim.step() is None and not sim.decided
+    # Integer arrays are converted (issue 32); non-numbers are InputErrors.
+    sim.decide()
+    sim.override_commands(np.array([[0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, 0]], dtype=np.int64))
+    assert list(sim.agents["command"][1]) == [1.0, 0, 0, 0, 0, 0]
+    with pytest.raises(covsim.InputError, match="commands"):
+        sim.override_commands([["a"] * 6] * 2)
+    with pytest.raises(covsim.InputError, match="commands"):
+        sim.override_commands(np.zeros(6))
+    sim.advance()
 
 
 def test_patches_are_min_q_over_target_in_the_body_frame():
@@ -183,6 +192,11 @@ def test_patches_are_min_q_over_target_in_the_body_frame():
         i, j, k = (int(np.floor(pos[a, d])) for d in range(3))
         assert pk[a, 0, 0, 0] == np.float32(min(q[k, j, i], tgt) / tgt)
     assert 0.0 <= sim.patches().min() and sim.patches().max() <= 1.0
+    # A bad size is an InputError (a ValueError), not an OverflowError.
+    for k in [-1, 0, 65]:
+        with pytest.raises(covsim.InputError, match="k"):
+            sim.patches(k)
+    assert issubclass(covsim.InputError, ValueError)
 
 
 def test_render_slice_is_an_rgb_picture():

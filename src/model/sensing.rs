@@ -248,29 +248,97 @@ pub fn sensing_grad_parts(f: &SensorFrame, r: [f64; 3], d2: f64, d: f64, mu: f64
     }
 }
 
-/// `∫ S dV` of one footprint by midpoint quadrature on a grid of edge `h`
-/// centred on the apex (used by `covsim check` and the efficiency bound of docs/model.md §9).
-pub fn footprint_integral(range: f64, half_angle: f64, h: f64) -> f64 {
-    let sensor = Sensor {
-        p: [0.0; 3],
-        theta: 0.0,
-        psi: 0.0,
-        range,
-        half_angle,
-    };
-    let n = (range / h).ceil() as i64 + 1;
+/// `∫ S dV` of one footprint, the continuum integral (used by `covsim check`
+/// and the efficiency bound of docs/model.md §9): in spherical coordinates
+/// about the camera axis, `2π R³ ∫₀¹ ∫₀^min(α,π) S(Ru, φ) u² sin φ dφ du`,
+/// by a 64 × 64-point Gauss–Legendre product rule. Its cost does not depend
+/// on `R` or on the voxels (a voxel sum over a ball of `R = 1000 m` at 1 m
+/// would take 4·10⁹ evaluations); against the midpoint voxel sum at
+/// `h = R/40` it agrees to 0.1 % (`tests` below).
+pub fn footprint_integral(range: f64, half_angle: f64) -> f64 {
+    let (x, w) = gauss_legendre(64);
+    let phi_max = half_angle.min(std::f64::consts::PI);
+    let r2 = range * range;
     let mut sum = 0.0;
-    for k in -n..n {
-        for j in -n..n {
-            for i in -n..n {
-                let x = [
-                    (i as f64 + 0.5) * h,
-                    (j as f64 + 0.5) * h,
-                    (k as f64 + 0.5) * h,
-                ];
-                sum += sensing(&sensor, x);
-            }
+    for (xu, wu) in x.iter().zip(&w) {
+        let u = 0.5 * (xu + 1.0);
+        let c1 = r2 * (1.0 - u * u);
+        for (xp, wp) in x.iter().zip(&w) {
+            let phi = 0.5 * phi_max * (xp + 1.0);
+            let s = sector_combine(c1, half_angle - phi, half_angle + phi);
+            sum += wu * wp * s * u * u * phi.sin();
         }
     }
-    sum * h * h * h
+    // The two half-interval Jacobians: ½ for u, ½ φ_max for φ.
+    2.0 * std::f64::consts::PI * range.powi(3) * sum * 0.25 * phi_max
+}
+
+/// Nodes and weights of the `n`-point Gauss–Legendre rule on `[−1, 1]`
+/// (Newton's iteration on `P_n` from Chebyshev starting points).
+fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let (mut x, mut w) = (vec![0.0; n], vec![0.0; n]);
+    for i in 0..n {
+        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (n as f64 + 0.5)).cos();
+        let mut dp = 1.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, z);
+            for k in 2..=n {
+                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                (p0, p1) = (p1, p2);
+            }
+            dp = n as f64 * (z * p1 - p0) / (z * z - 1.0);
+            let dz = p1 / dp;
+            z -= dz;
+            if dz.abs() < 1e-15 {
+                break;
+            }
+        }
+        x[i] = z;
+        w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
+    }
+    (x, w)
+}
+
+#[cfg(test)]
+mod footprint_tests {
+    use super::*;
+
+    /// The midpoint voxel sum of `S` over a grid of edge `h` about the apex.
+    fn voxel_sum(range: f64, half_angle: f64, h: f64) -> f64 {
+        let sensor = Sensor {
+            p: [0.0; 3],
+            theta: 0.0,
+            psi: 0.0,
+            range,
+            half_angle,
+        };
+        let n = (range / h).ceil() as i64 + 1;
+        let mut sum = 0.0;
+        for k in -n..n {
+            for j in -n..n {
+                for i in -n..n {
+                    let x = [i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5].map(|c| c * h);
+                    sum += sensing(&sensor, x);
+                }
+            }
+        }
+        sum * h * h * h
+    }
+
+    #[test]
+    fn the_continuum_integral_is_the_limit_of_the_voxel_sums() {
+        for deg in [45.0f64, 90.0, 180.0] {
+            let a = deg.to_radians();
+            let exact = footprint_integral(10.0, a);
+            let fine = voxel_sum(10.0, a, 0.25);
+            assert!(
+                (exact - fine).abs() < 1e-3 * exact,
+                "{deg}°: {exact} vs {fine}"
+            );
+        }
+        // Scale: S(d, φ) with R² − d² = R²(1 − u²) grows like R² near the
+        // apex, so ∫S dV grows like R⁵ when 1/C1 dominates.
+        let big = footprint_integral(1e9, std::f64::consts::FRAC_PI_2);
+        assert!(big.is_finite() && big > 0.0);
+    }
 }

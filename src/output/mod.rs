@@ -8,6 +8,8 @@ pub mod lock;
 pub mod npy;
 pub mod records;
 pub mod run;
+pub mod rundir;
 pub mod snapshots;
 pub mod summary;
+pub mod verify;
 pub mod vti;

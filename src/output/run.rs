@@ -51,6 +51,9 @@ pub struct RunOptions {
     pub snapshot_every: Option<f64>,
     /// Also write `field.vti` (VTK ImageData) next to `field.npy`.
     pub export_vti: bool,
+    /// Replace a run already in `out_dir` (`--overwrite`); without it a new
+    /// run there is refused ([`super::rundir::claim_for_run`]).
+    pub overwrite: bool,
 }
 
 impl RunOptions {
@@ -65,6 +68,7 @@ impl RunOptions {
             checkpoint_every: DEFAULT_CHECKPOINT_EVERY,
             snapshot_every: None,
             export_vti: false,
+            overwrite: false,
         }
     }
 }
@@ -89,19 +93,46 @@ fn mode_counts(st: &SimState) -> String {
         .join(" ")
 }
 
-/// Refuse a scene whose field this machine cannot hold, before anything is
-/// allocated: the run keeps `Q` and, for its outputs and checkpoints, one copy.
-pub fn check_memory(scene: &Scene) -> Result<(), Error> {
-    let need = scene.domain.grid().len() as u64 * 4 * 2;
+/// The memory one run of `scene` needs at most, bytes: the field `Q` and,
+/// for its outputs and checkpoints, one copy (4 bytes a voxel each), the
+/// per-agent state and records (~4 KiB an agent), and each worker thread's
+/// footprint buffers (~48 bytes a voxel of the largest sensing ball, or of
+/// the domain when that is smaller; the CPU backend gathers one agent's
+/// footprint at a time per thread).
+pub fn memory_need(scene: &Scene) -> u64 {
+    let voxels = scene.domain.grid().len() as u64;
+    let h3 = scene.domain.voxel.powi(3);
+    let ball = scene
+        .agents
+        .iter()
+        .map(|a| 4.19 * a.range.powi(3) / h3)
+        .fold(0.0, f64::max)
+        .min(voxels as f64) as u64;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
+    8 * voxels + 4096 * scene.agents.len() as u64 + threads * 48 * ball + (16 << 20)
+}
+
+/// Refuse a scene whose run (`runs` of them at once: a sweep's `--jobs`)
+/// this machine cannot hold, before anything is allocated
+/// ([`memory_need`] against `MemAvailable`), unless `ignore`
+/// (`--ignore-memory`).
+pub fn check_memory(scene: &Scene, runs: usize, ignore: bool) -> Result<(), Error> {
+    let need = memory_need(scene).saturating_mul(runs.max(1) as u64);
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
     if let Some(avail) = available_memory() {
-        if need > avail {
+        if need > avail && !ignore {
+            let each = if runs > 1 {
+                format!(" ({runs} runs at once)")
+            } else {
+                String::new()
+            };
             return Err(Error::input(
                 &scene.source,
                 "domain.voxel",
                 format!(
-                    "the field and its output copy need {need} bytes ({:.2} GiB); this machine has {avail} bytes ({:.2} GiB) available",
-                    need as f64 / (1u64 << 30) as f64,
-                    avail as f64 / (1u64 << 30) as f64
+                    "the run needs about {need} bytes ({:.2} GiB: the field and its output copy, agents, footprint buffers){each}; this machine has {avail} bytes ({:.2} GiB) available; use larger voxels or fewer agents, or --ignore-memory to try anyway",
+                    gib(need),
+                    gib(avail)
                 ),
             ));
         }
@@ -110,7 +141,7 @@ pub fn check_memory(scene: &Scene) -> Result<(), Error> {
 }
 
 /// `MemAvailable` of `/proc/meminfo`, bytes, where there is one.
-fn available_memory() -> Option<u64> {
+pub fn available_memory() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/meminfo").ok()?;
     let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
@@ -119,8 +150,10 @@ fn available_memory() -> Option<u64> {
 
 /// Run `scene` on `field`, writing into `opts.out_dir`, which this process
 /// locks for the run ([`RunLock`]; a directory another live run holds is
-/// refused with [`Error::Locked`]). `stop` ends the run early (after the
-/// current step, with a checkpoint and every output written).
+/// refused with [`Error::Locked`]). A directory that holds a run or a sweep
+/// is refused unless `opts.overwrite` (runs only; [`super::rundir`]).
+/// `stop` ends the run early (after the current step, with a checkpoint and
+/// every output written).
 pub fn run(
     scene: &Scene,
     field: &mut dyn CoverageField,
@@ -128,9 +161,20 @@ pub fn run(
     stop: &AtomicBool,
 ) -> Result<RunOutcome, Error> {
     let out = &opts.out_dir;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    super::rundir::open_out(out)?;
     let lock = RunLock::acquire(out)?;
+    super::rundir::claim_for_run(out, opts.overwrite)?;
     run_locked(scene, field, opts, stop, &lock)
+}
+
+/// What [`run`] checks of `out` before it writes: usable, not locked by
+/// another run, holding no run (unless `overwrite`, which removes it) and no
+/// sweep. The CLI calls it before it opens a field, so that a refusal comes
+/// first.
+pub fn claim_out(out: &Path, overwrite: bool) -> Result<(), Error> {
+    super::rundir::open_out(out)?;
+    let _lock = RunLock::acquire(out)?;
+    super::rundir::claim_for_run(out, overwrite)
 }
 
 /// [`run`] into a directory whose lock the caller holds (`lock` is that of
@@ -200,7 +244,6 @@ pub fn load_resumable_locked(lock: RunLock, scene: Option<&Path>) -> Result<Resu
         .map(Path::to_path_buf)
         .unwrap_or_else(|| dir.join("scene.toml"));
     let sc = Scene::load(&scene_path)?;
-    check_memory(&sc)?;
     let ck = Checkpoint::read(&path)?;
     ck.check_scene(&path, &sc)?;
     Ok(Resumable {
@@ -543,13 +586,17 @@ impl RunObserver for RunFiles {
         let ck_path = self.out.join(checkpoint::FILE_NAME);
         let grid = sim.scene().domain.grid();
         let (out, shape, vti) = (&self.out, &self.shape, self.export_vti);
+        // The files written now, whose checksums summary.json records.
+        let mut written = vec!["metrics.csv", "trajectory.csv"];
         let (ck_res, field_res) = std::thread::scope(|scope| {
             let ck_job = ck.as_ref().map(|c| scope.spawn(|| c.write(&ck_path)));
             let mut field_res = Vec::new();
             // The field only if finite: nothing non-finite is written as data.
             if let Some(q) = field.filter(|q| q.iter().all(|v| v.is_finite())) {
+                written.push("field.npy");
                 field_res.push(write_f32(&out.join("field.npy"), shape, q));
                 if vti {
+                    written.push("field.vti");
                     let (min, h) = (grid.min, grid.h);
                     let p = out.join("field.vti");
                     field_res.push(super::vti::write_vti(&p, q, min, h, *shape));
@@ -565,6 +612,13 @@ impl RunObserver for RunFiles {
         ck_res.into_iter().chain(field_res).for_each(&mut keep);
         let mut summary = Summary::of(sim, self.wall_seconds(), reason);
         summary.scene = self.scene_source.clone();
+        match super::verify::checksums(&self.out) {
+            Ok(mut files) => {
+                files.retain(|name, _| written.contains(&name.as_str()));
+                summary.files = files;
+            }
+            Err(e) => keep(Err(e)),
+        }
         keep(summary.write(&self.out.join("summary.json")));
         self.summary = Some(summary);
         match first_err {

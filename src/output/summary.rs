@@ -15,7 +15,7 @@
 //!   The values are then checked ([`Summary::check`]): a positive voxel, shape
 //!   and `C*`, one `agents_params` entry per agent, and so on.
 //! - **Errors** are [`Error::Input`] naming the file, the key as a path
-//!   (`agents[1].time_in_mode.scan`, `grid.voxel`) or `-`, and the problem:
+//!   (`agents.2.time_in_mode.scan`, agents counted from 1; `grid.voxel`) or `-`, and the problem:
 //!   one line, never a panic.
 
 use std::path::Path;
@@ -225,6 +225,12 @@ pub struct Summary {
     pub agents_params: Vec<AgentParamsSummary>,
     /// Per-agent totals.
     pub agents: Vec<AgentSummary>,
+    /// The size and SHA-256 of each output file as written
+    /// (`field.npy`, `metrics.csv`, `trajectory.csv`, `field.vti`), which
+    /// the readers check ([`super::verify`]); empty when read from a
+    /// summary written before the key existed.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub files: std::collections::BTreeMap<String, super::verify::FileCheck>,
 }
 
 impl Summary {
@@ -309,6 +315,7 @@ impl Summary {
                     mode_switches: a.mode_switches,
                 })
                 .collect(),
+            files: Default::default(),
         }
     }
 
@@ -478,20 +485,24 @@ fn json_error(path: &Path, e: serde_path_to_error::Error<serde_json::Error>) -> 
         let key = if at.is_empty() {
             name.to_string()
         } else {
-            format!("{at}.{name}")
+            format!("{}.{name}", crate::error::agents_from_one(&at))
         };
         return Error::input(path, key, "missing");
     }
-    let key = if at.is_empty() { "-".to_string() } else { at };
+    let key = if at.is_empty() {
+        "-".to_string()
+    } else {
+        crate::error::agents_from_one(&at)
+    };
     Error::input(path, key, msg)
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A summary as `covsim run` writes it, with every optional value set.
-    const WRITTEN: &str = r#"{
+    pub(crate) const WRITTEN: &str = r#"{
   "backend": "cpu",
   "adapter": "Intel(R) Xeon(R) Processor (2 threads)",
   "scene": "scenes/quick.toml",
@@ -652,14 +663,11 @@ mod tests {
         assert!(m.contains(": -: not valid JSON"), "{m}");
         let m = err(&WRITTEN.replacen("\"scan\": 176.29999999999427", "\"scan\": null", 1));
         assert!(
-            m.contains(": agents[1].time_in_mode.scan: invalid type: null"),
+            m.contains(": agents.2.time_in_mode.scan: invalid type: null"),
             "{m}"
         );
         let m = err(&WRITTEN.replacen("\"mode_switches\": 85", "\"mode_switches\": -1", 1));
-        assert!(
-            m.contains(": agents[1].mode_switches: invalid value"),
-            "{m}"
-        );
+        assert!(m.contains(": agents.2.mode_switches: invalid value"), "{m}");
         let m = err(&WRITTEN.replacen("      \"range\": 6.0,\n", "", 1));
         assert!(m.contains(": agents_params[0].range: missing"), "{m}");
         let m = err(&WRITTEN.replace("\"full_coverage\"", "\"bored\""));

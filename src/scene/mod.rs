@@ -17,7 +17,10 @@ use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 use crate::model::shapes::Shape;
 
-pub use validate::{parse_scene, parse_toml, MAX_FIELD_BYTES};
+pub use validate::{
+    parse_scene, parse_toml, MAX_AGENTS, MAX_FIELD_BYTES, MAX_STEPS, MAX_STEP_OF_RANGE,
+    MAX_TURN_OF_HALF_ANGLE,
+};
 pub use world::World;
 
 /// One resolved `[[obstacles]]` entry (docs/model.md §11). Files are
@@ -281,28 +284,19 @@ impl Scene {
         out
     }
 
-    /// Dotted-key overrides that name every file the scene reads (the
-    /// initial field, obstacle and region files) by its absolute path, so
-    /// that the scene's text can be written into another folder (a run or
-    /// sweep member directory) and still find them.
+    /// Dotted-key overrides that name every file the scene reads
+    /// ([`Scene::referenced_files`]: the initial field, obstacle and region
+    /// files) by its absolute path, so that the scene's text can be written
+    /// into another folder (a run or sweep member directory) and still find
+    /// them.
     pub fn absolute_file_overrides(&self) -> Result<Vec<(String, toml::Value)>, Error> {
-        let abs = |p: &Path| -> Result<toml::Value, Error> {
-            let a = std::path::absolute(p).map_err(|e| Error::io(p, e))?;
-            Ok(toml::Value::String(a.display().to_string()))
-        };
-        let mut ov = Vec::new();
-        if let Some(p) = &self.initial {
-            ov.push(("coverage.initial".to_string(), abs(p)?));
-        }
-        for (i, o) in self.obstacles.iter().enumerate() {
-            if let Some(p) = o.file() {
-                ov.push((format!("obstacles.{}.{}", i + 1, o.key()), abs(p)?));
-            }
-        }
-        if let Some(RegionSpec::Mask(p)) = &self.region {
-            ov.push(("coverage.region".to_string(), abs(p)?));
-        }
-        Ok(ov)
+        self.referenced_files()
+            .into_iter()
+            .map(|(key, p)| {
+                let a = std::path::absolute(&p).map_err(|e| Error::io(&p, e))?;
+                Ok((key, toml::Value::String(a.display().to_string())))
+            })
+            .collect()
     }
 
     /// The scene's [`World`] (solids, distances, planner, coverable set),
@@ -321,6 +315,48 @@ impl Scene {
     /// `CoverageField::set_clutter`): the world's, `None` without one.
     pub fn clutter(&self) -> Result<Option<std::sync::Arc<crate::model::clutter::Clutter>>, Error> {
         Ok(self.world()?.map(|w| w.clutter().clone()))
+    }
+
+    /// Every file the scene references, with the dotted key that names it,
+    /// in file order: `coverage.initial`, each `obstacles.N.occupancy` or
+    /// `obstacles.N.mesh` (N from 1), `coverage.region` (a mask). A new
+    /// file-valued key is added here and nowhere else: the content hash of
+    /// sweep members ([`Scene::content_hash`], `plan.json`) and the
+    /// absolute paths of member scenes ([`Scene::absolute_file_overrides`])
+    /// then cover it.
+    pub fn referenced_files(&self) -> Vec<(String, PathBuf)> {
+        let mut v = Vec::new();
+        if let Some(p) = &self.initial {
+            v.push(("coverage.initial".to_string(), p.clone()));
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            if let Some(p) = o.file() {
+                v.push((format!("obstacles.{}.{}", i + 1, o.key()), p.to_path_buf()));
+            }
+        }
+        if let Some(RegionSpec::Mask(p)) = &self.region {
+            v.push(("coverage.region".to_string(), p.clone()));
+        }
+        v
+    }
+
+    /// The content hash of this scene (SHA-256, hex): its text as TOML
+    /// ([`Scene::to_toml`]: the resolved document, comments and layout
+    /// dropped) and the bytes of every file it references
+    /// ([`Scene::referenced_files`]), each under its key. Two scenes with
+    /// one hash run alike; editing a value or a referenced file changes it.
+    /// `files` reads each file once for many scenes (a sweep's members).
+    /// An unreadable file is an input error naming its key.
+    pub fn content_hash(&self, files: &mut crate::digest::FileDigests) -> Result<String, Error> {
+        let mut h = crate::digest::Hasher::new();
+        h.part(b"covsim scene 1").part(self.to_toml().as_bytes());
+        for (key, path) in self.referenced_files() {
+            let d = files
+                .get(&path)
+                .map_err(|e| Error::input(&self.source, &key, format!("{}: {e}", path.display())))?;
+            h.part(key.as_bytes()).part(d.as_bytes());
+        }
+        Ok(h.finish())
     }
 
     /// Subdomain edge in voxels.

@@ -13,6 +13,23 @@ use crate::error::Error;
 /// refused before anything is allocated.
 pub const MAX_FIELD_BYTES: u64 = 12 << 30;
 
+/// The most steps a run may take (`t_max / dt`): beyond, a run would take
+/// years (at ~10⁵ steps/s for the smallest scenes).
+pub const MAX_STEPS: u64 = 10_000_000_000;
+
+/// The most agents a scene may have: each step tests every pair of agents
+/// (neighbours within range, the separation monitor), so a step's cost
+/// grows as N²: 1.25·10⁹ pair tests at this cap.
+pub const MAX_AGENTS: usize = 50_000;
+
+/// The largest distance an agent may move in one step, as a fraction of
+/// its range `R` (docs/model.md §8, "The time step").
+pub const MAX_STEP_OF_RANGE: f64 = 0.5;
+
+/// The largest angle an agent may turn in one step, as a fraction of its
+/// half-angle `α` (and at most half a radian).
+pub const MAX_TURN_OF_HALF_ANGLE: f64 = 0.5;
+
 pub(super) struct Ctx<'a> {
     pub(super) file: &'a Path,
 }
@@ -112,7 +129,11 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &Path) -> Re
     let de = toml::de::Deserializer::parse(text).map_err(|e| toml_error(file, text, &e, ""))?;
     serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
-        let key = if key == "." { String::new() } else { key };
+        let key = if key == "." {
+            String::new()
+        } else {
+            crate::error::agents_from_one(&key)
+        };
         toml_error(file, text, e.inner(), &key)
     })
 }
@@ -224,6 +245,25 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         t_max: c.positive("time.t_max", t.t_max.unwrap_or(30000.0))?,
         stop_error: c.non_negative("time.stop_error", t.stop_error.unwrap_or(1e-10))?,
     };
+    if time.t_max < time.dt {
+        return Err(c.err(
+            "time.dt",
+            format!(
+                "{} s is longer than the horizon time.t_max = {} s: the run would step past it",
+                time.dt, time.t_max
+            ),
+        ));
+    }
+    let steps = (time.t_max / time.dt).ceil();
+    if steps > MAX_STEPS as f64 {
+        return Err(c.err(
+            "time.dt",
+            format!(
+                "{} s steps to time.t_max = {} s are {steps:.3e} steps, more than {:.0e}",
+                time.dt, time.t_max, MAX_STEPS as f64
+            ),
+        ));
+    }
 
     // [planner]
     let p = raw.planner.unwrap_or_default();
@@ -304,38 +344,22 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         agents.push(resolve_agent(&c, i, e, &defaults, &domain, &planner)?);
     }
 
-    // Pairwise: no overlap at the start; R_z inside (r_i + r_j, R_i).
-    for i in 0..agents.len() {
-        for j in 0..agents.len() {
-            if i == j {
-                continue;
-            }
-            let (a, b) = (&agents[i], &agents[j]);
-            let rr = a.body_radius + b.body_radius;
-            if j > i {
-                let d = dist(a.position, b.position);
-                if d <= rr {
-                    return Err(c.err(
-                        &format!("agents[{j}].position"),
-                        format!(
-                            "overlaps agent {} (distance {d:.3} m ≤ r_i + r_j = {rr} m)",
-                            i + 1
-                        ),
-                    ));
-                }
-            }
-            let rz = a.rz_with(b.body_radius);
-            if !(rz > rr && rz < a.range) {
-                return Err(c.err(
-                    &format!("agents[{i}].rz"),
-                    format!(
-                        "R_z = {rz} m must lie strictly between r_i + r_j = {rr} m and R_i = {} m",
-                        a.range
-                    ),
-                ));
-            }
-        }
+    if agents.len() > MAX_AGENTS {
+        let n = agents.len() as f64;
+        return Err(c.err(
+            "agents",
+            format!(
+                "{} agents: every step tests all N(N−1)/2 = {:.2e} pairs (neighbours, separation), {:.0}× the {:.2e} of {MAX_AGENTS} agents; at most {MAX_AGENTS}",
+                agents.len(),
+                n * (n - 1.0) / 2.0,
+                (n * (n - 1.0)) / (MAX_AGENTS as f64 * (MAX_AGENTS as f64 - 1.0)),
+                MAX_AGENTS as f64 * (MAX_AGENTS as f64 - 1.0) / 2.0
+            ),
+        ));
     }
+    check_separation(&c, &agents)?;
+    check_rz(&c, &agents)?;
+    check_time_step(&c, &time, &agents)?;
 
     // Reachability of every subdomain cube (docs/model.md §6): the farthest voxel
     // centre from a centroid must lie strictly within the smallest range.
@@ -379,7 +403,7 @@ fn resolve_agent(
     // A key's name: the agent's own when it sets it, else the default's.
     let key = |k: &str, own: bool| {
         if own {
-            format!("agents[{i}].{k}")
+            format!("agents.{}.{k}", i + 1)
         } else {
             format!("agent_defaults.{k}")
         }
@@ -396,12 +420,12 @@ fn resolve_agent(
     let pos_v = e
         .position
         .as_deref()
-        .ok_or_else(|| c.err(&format!("agents[{i}].position"), "is required"))?;
-    let position = c.array::<3>(&format!("agents[{i}].position"), pos_v)?;
+        .ok_or_else(|| c.err(&format!("agents.{}.position", i + 1), "is required"))?;
+    let position = c.array::<3>(&format!("agents.{}.position", i + 1), pos_v)?;
     for a in 0..3 {
         if position[a] < domain.min[a] || position[a] > domain.max[a] {
             return Err(c.err(
-                &format!("agents[{i}].position"),
+                &format!("agents.{}.position", i + 1),
                 format!(
                     "{position:?} lies outside the domain {:?}–{:?}",
                     domain.min, domain.max
@@ -410,7 +434,7 @@ fn resolve_agent(
         }
     }
     let att_v = e.attitude_deg.clone().unwrap_or_else(|| vec![0.0; 3]);
-    let akey = format!("agents[{i}].attitude_deg");
+    let akey = format!("agents.{}.attitude_deg", i + 1);
     let att = c.array::<3>(&akey, &att_v)?;
     let tmax = planner.theta_max.to_degrees();
     if att[1].abs() > tmax {
@@ -478,4 +502,128 @@ fn resolve_agent(
         max_rate,
         rz,
     })
+}
+
+/// No two agents overlap at the start: `d_ij > r_i + r_j`. Agents are
+/// binned into a uniform grid of cells of the largest `2 r`, so each is
+/// compared with those in its own and the 26 neighbouring cells: linear
+/// time for scenes of bounded density (the pairwise loop took 6 s for
+/// 40,000 agents). The error names the later agent of the first pair in
+/// file order, counting from 1.
+fn check_separation(c: &Ctx, agents: &[AgentParams]) -> Result<(), Error> {
+    use std::collections::HashMap;
+    let cell = 2.0 * agents.iter().map(|a| a.body_radius).fold(0.0, f64::max);
+    let key = |p: [f64; 3]| p.map(|x| (x / cell).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (i, a) in agents.iter().enumerate() {
+        grid.entry(key(a.position)).or_default().push(i);
+    }
+    // The first overlapping pair (j, i) with i < j, by j then i.
+    let mut first: Option<(usize, usize, f64, f64)> = None;
+    for (j, b) in agents.iter().enumerate() {
+        let k = key(b.position);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let Some(v) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) else {
+                        continue;
+                    };
+                    for &i in v.iter().filter(|&&i| i < j) {
+                        let a = &agents[i];
+                        let rr = a.body_radius + b.body_radius;
+                        let d = dist(a.position, b.position);
+                        if d <= rr && first.is_none_or(|(fj, fi, _, _)| (j, i) < (fj, fi)) {
+                            first = Some((j, i, d, rr));
+                        }
+                    }
+                }
+            }
+        }
+        if first.is_some_and(|(fj, ..)| fj == j) {
+            break;
+        }
+    }
+    match first {
+        Some((j, i, d, rr)) => Err(c.err(
+            &format!("agents.{}.position", j + 1),
+            format!(
+                "overlaps agent {} (distance {d:.3} m ≤ r_i + r_j = {rr} m)",
+                i + 1
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// `R_z` of every pair lies strictly inside `(r_i + r_j, R_i)`. Agent `i`'s
+/// `R_z` depends on the neighbour only through `r_j`, and both bounds are
+/// hardest for the largest `r_j` (an explicit `R_z` must exceed `r_i + r_j`;
+/// the default `(r_i + r_j + R_i)/2` lies inside exactly when `r_i + r_j <
+/// R_i`), so checking the largest radius among the others checks every
+/// pair: linear time.
+fn check_rz(c: &Ctx, agents: &[AgentParams]) -> Result<(), Error> {
+    if agents.len() < 2 {
+        return Ok(());
+    }
+    // The two largest radii, for "the largest of the others".
+    let mut top = [(f64::NEG_INFINITY, usize::MAX); 2];
+    for (j, a) in agents.iter().enumerate() {
+        if a.body_radius > top[0].0 {
+            top = [(a.body_radius, j), top[0]];
+        } else if a.body_radius > top[1].0 {
+            top[1] = (a.body_radius, j);
+        }
+    }
+    for (i, a) in agents.iter().enumerate() {
+        let r_j = if top[0].1 == i { top[1].0 } else { top[0].0 };
+        let rr = a.body_radius + r_j;
+        let rz = a.rz_with(r_j);
+        if !(rz > rr && rz < a.range) {
+            return Err(c.err(
+                &format!("agents.{}.rz", i + 1),
+                format!(
+                    "R_z = {rz} m must lie strictly between r_i + r_j = {rr} m and R_i = {} m",
+                    a.range
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The time step must keep each step's motion small against the footprint
+/// (docs/model.md §8, "The time step"): for every agent, `max_speed · dt ≤
+/// R / 2` and `max_rate · dt ≤ min(α / 2, 0.5 rad)`. The deposit puts `dt S`
+/// at the pose of the step's start, so a step that moves the apex more than
+/// half the range, or turns the cone by more than half its half-angle,
+/// leaves gaps between consecutive footprints that no finer voxel closes.
+fn check_time_step(c: &Ctx, time: &Time, agents: &[AgentParams]) -> Result<(), Error> {
+    let dt = time.dt;
+    for (i, a) in agents.iter().enumerate() {
+        let reach = MAX_STEP_OF_RANGE * a.range;
+        if a.max_speed * dt > reach {
+            return Err(c.err(
+                "time.dt",
+                format!(
+                    "{dt} s lets agent {} move max_speed·dt = {} m a step, more than R/2 = {reach} m (docs/model.md §8); use time.dt ≤ {} s",
+                    i + 1,
+                    a.max_speed * dt,
+                    reach / a.max_speed
+                ),
+            ));
+        }
+        let turn = (MAX_TURN_OF_HALF_ANGLE * a.half_angle).min(0.5);
+        if a.max_rate * dt > turn {
+            return Err(c.err(
+                "time.dt",
+                format!(
+                    "{dt} s lets agent {} turn max_rate·dt = {} rad a step, more than min(α/2, 0.5 rad) = {turn} rad (docs/model.md §8); use time.dt ≤ {} s",
+                    i + 1,
+                    a.max_rate * dt,
+                    turn / a.max_rate
+                ),
+            ));
+        }
+    }
+    Ok(())
 }

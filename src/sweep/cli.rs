@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::collect::{collect as collect_dir, table};
 use super::{
-    run_sweep, GpuBatchExecutor, MemberRunOptions, PoolExecutor, Shard, Sweep, SweepExecutor,
-    SweepOptions,
+    run_sweep, GpuBatchExecutor, MemberRunOptions, PlanOptions, PoolExecutor, Shard, Sweep,
+    SweepExecutor, SweepOptions,
 };
 use crate::error::Error;
 use crate::field::gpu::AdapterSelector;
@@ -62,6 +62,14 @@ pub struct SweepArgs {
     /// No progress bar and no line per member.
     #[arg(long)]
     pub quiet: bool,
+    /// Go on when the filesystem lacks the space the plan's disk estimate says
+    /// the members may take.
+    #[arg(long)]
+    pub ignore_disk: bool,
+    /// Run even when the members running at once may need more memory than
+    /// this machine has available.
+    #[arg(long)]
+    pub ignore_memory: bool,
 }
 
 fn positive(arg: &str, v: f64) -> Result<(), Error> {
@@ -126,8 +134,16 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         None => Shard { index: 0, count: 1 },
     };
     let sw = Sweep::load(&a.sweep)?;
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let at_once = if a.backend == BackendArg::Cpu {
+        jobs.min(sw.len())
+    } else {
+        a.gpu_batch.min(sw.len())
+    };
     for c in &sw.configs {
-        crate::output::run::check_memory(&c.scene)?;
+        crate::output::run::check_memory(&c.scene, at_once, a.ignore_memory)?;
     }
     // The CPU backend's instruction set (COVSIM_ISA), before any member
     // starts rather than in each.
@@ -136,9 +152,6 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(a.sweep.file_stem().unwrap_or_default()));
-    let jobs = a
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let member = MemberRunOptions {
         backend: resolve_backend(a.backend),
         record_every: a.record_every,
@@ -165,6 +178,11 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         out: out.clone(),
         shard,
         quiet: a.quiet,
+        run: PlanOptions {
+            record_every: a.record_every,
+            checkpoint_every: a.checkpoint_every,
+        },
+        ignore_disk: a.ignore_disk,
     };
     let started = std::time::Instant::now();
     let res = run_sweep(&sw, &opts, exec.as_ref(), stop)?;
@@ -173,8 +191,16 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
     } else {
         String::new()
     };
+    let redone = if res.redone > 0 {
+        format!(
+            " ({} of them run again: an output was missing or corrupt)",
+            res.redone
+        )
+    } else {
+        String::new()
+    };
     eprintln!(
-        "{}: {} members{of}: {} ran, {} resumed, {} already done, {} interrupted, {} failed; {:.1} s with {how}",
+        "{}: {} members{of}: {} ran{redone}, {} resumed, {} already done, {} interrupted, {} failed; {:.1} s with {how}",
         out.display(),
         res.members,
         res.ran,
@@ -184,6 +210,12 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         res.failed.len(),
         started.elapsed().as_secs_f64()
     );
+    // Every member's error, before anything else can fail (a collect).
+    if a.quiet {
+        for (name, e) in &res.failed {
+            eprintln!("{name}: error: {e}");
+        }
+    }
     if res.interrupted > 0 && stop.load(Ordering::Relaxed) {
         eprintln!(
             "interrupted: running members were checkpointed; the same command continues them"
@@ -191,7 +223,11 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         return Ok(130);
     }
     if !a.no_collect {
-        print!("{}", table(&collect_dir(&out)?.report));
+        match collect_dir(&out) {
+            Ok(c) => print!("{}", table(&c.report)),
+            Err(e) if res.failed.is_empty() => return Err(e),
+            Err(e) => eprintln!("error: collect: {e}"),
+        }
     }
     if let Some((name, e)) = res.failed.first() {
         eprintln!("error: member {name}: {e}");

@@ -134,7 +134,9 @@ pub fn collect(dir: &Path) -> Result<Collected, Error> {
 }
 
 /// [`collect`] without writing: the plan, the finished members' rows and
-/// their statistics.
+/// their statistics. A finished member whose outputs do not match the
+/// checksums its `summary.json` records is refused (an input error naming
+/// the file and how to recover), never counted.
 pub fn gather(dir: &Path) -> Result<Collected, Error> {
     let plan = Plan::read(dir)?;
     let mut rows = Vec::new();
@@ -147,6 +149,11 @@ pub fn gather(dir: &Path) -> Result<Collected, Error> {
         } else {
             None
         };
+        if let Some(s) = s.as_ref().filter(|s| s.finished()) {
+            let mdir = dir.join("runs").join(name);
+            crate::output::verify::verify_all(&mdir, s)
+                .map_err(|c| crate::output::verify::corrupt_error(&mdir, &c))?;
+        }
         match s {
             Some(s) if s.finished() => rows.push(MemberRow {
                 config: k / r,
@@ -459,6 +466,10 @@ mod tests {
             configs: (0..configs).map(|c| vec![c.to_string()]).collect(),
             members: (0..2 * configs).map(|k| format!("m{k}")).collect(),
             agents: 1,
+            options: None,
+            scenes: vec![],
+            files: vec![],
+            base_scene: String::new(),
         }
     }
 

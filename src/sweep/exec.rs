@@ -31,6 +31,7 @@ use crate::field::{open_backend_with, BackendKind, CoverageField};
 use crate::output::lock::RunLock;
 use crate::output::run::{load_resumable_locked, resume, run_locked, Resumable, RunOptions};
 use crate::output::summary::Summary;
+use crate::output::verify::verify_all;
 use crate::sim::checkpoint;
 
 /// How each member runs.
@@ -45,7 +46,7 @@ pub struct MemberRunOptions {
 }
 
 /// What became of a member.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum MemberStatus {
     /// It had finished before: nothing ran.
     Skipped,
@@ -53,6 +54,9 @@ pub enum MemberStatus {
     Ran,
     /// Continued from its checkpoint.
     Resumed,
+    /// Run again from the start: it had finished, but an output it
+    /// recorded was missing or corrupt (why).
+    Redone(String),
 }
 
 /// A member's status and `summary.json`.
@@ -85,11 +89,16 @@ pub enum Prepared {
     Fresh(RunLock),
     /// Continue it from its checkpoint.
     Resume(Box<Resumable>),
+    /// Start it again: it had finished, but an output it recorded is
+    /// missing or corrupt (why), and its outputs were removed.
+    Redo(RunLock, String),
 }
 
 /// Lock `task`'s directory and decide: [`Prepared::Finished`] if its
-/// `summary.json` says it ended by its own rules, [`Prepared::Resume`] if it
-/// has a checkpoint, else [`Prepared::Fresh`]. A `scene.toml` already there
+/// `summary.json` says it ended by its own rules and every output it
+/// recorded matches its checksum ([`crate::output::verify`]),
+/// [`Prepared::Redo`] if one does not (or the summary does not read),
+/// [`Prepared::Resume`] if it has a checkpoint, else [`Prepared::Fresh`]. A `scene.toml` already there
 /// must be the task's (else the sweep changed under the directory: an
 /// input error); a missing one is written.
 pub fn prepare(task: &MemberTask) -> Result<Prepared, Error> {
@@ -115,9 +124,26 @@ pub fn prepare(task: &MemberTask) -> Result<Prepared, Error> {
     }
     let summary = dir.join("summary.json");
     if summary.exists() {
-        let s = Summary::read(&summary)?;
-        if s.finished() {
-            return Ok(Prepared::Finished(Box::new(s)));
+        // A finished member is trusted only when every output it recorded
+        // is there as it was written; else it is run again.
+        let why = match Summary::read(&summary) {
+            Ok(s) if s.finished() => match verify_all(dir, &s) {
+                Ok(()) => return Ok(Prepared::Finished(Box::new(s))),
+                Err(c) => Some(format!(
+                    "{}: {}",
+                    c.file.file_name().unwrap_or_default().to_string_lossy(),
+                    c.what
+                )),
+            },
+            Ok(_) => None,
+            Err(e) => Some(format!("summary.json unreadable ({e})")),
+        };
+        if let Some(why) = why {
+            crate::output::rundir::remove_run(dir)?;
+            crate::atomic::write_atomic(&scene_path, |w| {
+                std::io::Write::write_all(w, task.text.as_bytes())
+            })?;
+            return Ok(Prepared::Redo(lock, why));
         }
     }
     if dir.join(checkpoint::FILE_NAME).exists() {
@@ -143,7 +169,7 @@ impl Prepared {
     pub fn take_start_field(&mut self, task: &MemberTask) -> Result<Option<Vec<f32>>, Error> {
         match self {
             Prepared::Finished(_) => Ok(None),
-            Prepared::Fresh(_) => task.scene.load_initial(),
+            Prepared::Fresh(_) | Prepared::Redo(..) => task.scene.load_initial(),
             Prepared::Resume(r) => Ok(Some(std::mem::take(&mut r.checkpoint.field))),
         }
     }
@@ -168,6 +194,14 @@ pub fn run_prepared(
             let res = run_locked(&task.scene, field, &opts, stop, &lock)?;
             Ok(MemberOutcome {
                 status: MemberStatus::Ran,
+                summary: res.summary,
+            })
+        }
+        Prepared::Redo(lock, why) => {
+            let opts = run_options(&task.dir, o.record_every, o.checkpoint_every);
+            let res = run_locked(&task.scene, field, &opts, stop, &lock)?;
+            Ok(MemberOutcome {
+                status: MemberStatus::Redone(why),
                 summary: res.summary,
             })
         }

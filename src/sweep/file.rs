@@ -130,6 +130,9 @@ pub struct Sweep {
     pub names: Vec<String>,
     /// The configurations, in order.
     pub configs: Vec<Config>,
+    /// The base scene with the sweep's `[time]` overrides (what every
+    /// configuration varies).
+    pub base_scene: Scene,
 }
 
 /// At most this many members (a typo such as `replicates = 100000` is an
@@ -199,6 +202,14 @@ impl Sweep {
             seed: seed as u64,
             common: p.common.unwrap_or(false),
         };
+        if replicates > 1 && perturb.position_sigma == 0.0 && perturb.yaw_sigma_deg == 0.0 {
+            return Err(err(
+                "replicates",
+                format!(
+                    "{replicates} replicates with no perturbation (no [perturb], or both sigmas 0) are {replicates} identical runs, whose spread would read as a confidence interval; set [perturb] position_sigma or yaw_sigma_deg, or replicates = 1"
+                ),
+            ));
+        }
 
         // [time] overrides, applied to every configuration first.
         let mut fixed: Vec<(String, toml::Value)> = Vec::new();
@@ -219,6 +230,14 @@ impl Sweep {
                     "is required (a dotted scene key)".into(),
                 )
             })?;
+            if let Some((fk, _)) = fixed.iter().find(|(k, _)| *k == key) {
+                return Err(err(
+                    &format!("vary[{i}].key"),
+                    format!(
+                        "`{key}` is varied and also set in [time] ({fk}); give it in one place"
+                    ),
+                ));
+            }
             if keys.contains(&key) {
                 return Err(err(
                     &format!("vary[{i}].key"),
@@ -258,6 +277,26 @@ impl Sweep {
         }
         if let Some(i) = names.iter().position(|n| n.trim().is_empty()) {
             return Err(err(&format!("names[{i}]"), "is empty".into()));
+        }
+        if let Some(i) = names
+            .iter()
+            .position(|n| n.chars().any(|c| c.is_control() || c == '"'))
+        {
+            return Err(err(
+                &format!("names[{i}]"),
+                format!(
+                    "{:?} holds a control character or a quote; names are printed in tables and plots",
+                    names[i]
+                ),
+            ));
+        }
+        for (i, n) in names.iter().enumerate() {
+            if let Some(j) = names[..i].iter().position(|m| m == n) {
+                return Err(err(
+                    &format!("names[{i}]"),
+                    format!("{n:?} is also names[{j}]; configurations need distinct names"),
+                ));
+            }
         }
 
         // Resolve every configuration now: a bad value fails before any run.
@@ -301,6 +340,7 @@ impl Sweep {
             keys,
             names,
             configs,
+            base_scene: fixed_scene,
         })
     }
 

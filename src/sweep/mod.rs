@@ -23,9 +23,11 @@
 pub mod batch;
 pub mod cli;
 pub mod collect;
+pub mod estimate;
 pub mod exec;
 pub mod file;
 pub mod perturb;
+pub mod plan;
 pub mod stats;
 
 use std::path::{Path, PathBuf};
@@ -33,7 +35,6 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::output::summary::StopStatus;
@@ -41,6 +42,7 @@ use crate::scene::Scene;
 pub use batch::GpuBatchExecutor;
 pub use exec::{MemberOutcome, MemberRunOptions, MemberStatus, PoolExecutor, SweepExecutor};
 pub use file::{Combine, Config, Perturb, Sweep};
+pub use plan::{Plan, PlanOptions};
 
 /// One member: a configuration and a replicate.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -183,101 +185,6 @@ impl Sweep {
             scene,
         })
     }
-
-    /// What `plan.json` says of this sweep.
-    pub fn plan(&self) -> Plan {
-        Plan {
-            format: 1,
-            base: self.base.display().to_string(),
-            replicates: self.replicates,
-            combine: self.combine,
-            perturb: self.perturb,
-            keys: self.keys.clone(),
-            names: self.names.clone(),
-            configs: self.configs.iter().map(Config::labels).collect(),
-            members: self.members().into_iter().map(|m| m.name).collect(),
-            agents: self
-                .configs
-                .iter()
-                .map(|c| c.scene.agents.len())
-                .max()
-                .unwrap_or(0),
-        }
-    }
-}
-
-/// `DIR/plan.json`: what a sweep directory holds, written by every shard
-/// (the same text) and read by `collect`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Plan {
-    /// Format version (1).
-    pub format: u32,
-    /// The base scene, as the sweep file names it.
-    pub base: String,
-    /// Members per configuration.
-    pub replicates: usize,
-    /// How the lists combined.
-    pub combine: Combine,
-    /// The perturbation.
-    pub perturb: Perturb,
-    /// Varied keys.
-    pub keys: Vec<String>,
-    /// Configuration names (`names = [...]`), or none.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub names: Vec<String>,
-    /// Per configuration, the value of each key (inline TOML).
-    pub configs: Vec<Vec<String>>,
-    /// Member names, in order.
-    pub members: Vec<String>,
-    /// The most agents of any configuration.
-    pub agents: usize,
-}
-
-impl Plan {
-    /// The file in a sweep directory.
-    pub const FILE_NAME: &'static str = "plan.json";
-
-    /// Read `dir/plan.json`.
-    pub fn read(dir: &Path) -> Result<Plan, Error> {
-        let p = dir.join(Plan::FILE_NAME);
-        let text = std::fs::read_to_string(&p).map_err(|e| {
-            Error::input(
-                &p,
-                "-",
-                format!("{e} (is {} a sweep directory?)", dir.display()),
-            )
-        })?;
-        serde_json::from_str(&text).map_err(|e| Error::input(&p, "-", e.to_string()))
-    }
-
-    /// Write `dir/plan.json`, or check that the one there is this plan.
-    /// Shards starting at once race to create it: the file is created
-    /// whole or not at all (a hard link of a complete temporary file), and
-    /// the losers check the winner's.
-    pub fn write_or_check(&self, dir: &Path) -> Result<(), Error> {
-        let p = dir.join(Plan::FILE_NAME);
-        if !p.exists() {
-            let text =
-                serde_json::to_string_pretty(self).map_err(|e| Error::Other(e.to_string()))?;
-            let tmp = dir.join(format!(".plan.json.{}.tmp", std::process::id()));
-            std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
-            let linked = std::fs::hard_link(&tmp, &p);
-            let _ = std::fs::remove_file(&tmp);
-            match linked {
-                Ok(()) => return Ok(()),
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-                Err(e) => return Err(Error::io(&p, e)),
-            }
-        }
-        if &Plan::read(dir)? != self {
-            return Err(Error::input(
-                &p,
-                "-",
-                "was written by another sweep (keys, values, replicates or perturbation differ); use another --out",
-            ));
-        }
-        Ok(())
-    }
 }
 
 /// Options of `covsim sweep`.
@@ -289,6 +196,10 @@ pub struct SweepOptions {
     pub shard: Shard,
     /// No progress bar and no line per member.
     pub quiet: bool,
+    /// The members' run options that shape their outputs (in `plan.json`).
+    pub run: PlanOptions,
+    /// Go on when the filesystem lacks the space the plan estimates.
+    pub ignore_disk: bool,
 }
 
 /// What a sweep (or one shard) did.
@@ -302,6 +213,9 @@ pub struct SweepOutcome {
     pub resumed: usize,
     /// Already finished.
     pub skipped: usize,
+    /// Of those run, how many had finished before but had a missing or
+    /// corrupt output (run again from the start).
+    pub redone: usize,
     /// Stopped by a signal (checkpointed) or never started because of it.
     pub interrupted: usize,
     /// Members that failed, with why.
@@ -317,15 +231,28 @@ pub fn run_sweep(
     exec: &dyn SweepExecutor,
     stop: &AtomicBool,
 ) -> Result<SweepOutcome, Error> {
-    let tasks = sweep
+    // Every member's scene, for the plan's hashes; this shard runs its own.
+    let all = sweep
         .members()
         .iter()
-        .filter(|m| o.shard.holds(m.index))
         .map(|m| sweep.task(m, &o.out))
         .collect::<Result<Vec<_>, _>>()?;
+    let plan = sweep.full_plan(&all, o.run)?;
+    let tasks: Vec<MemberTask> = all
+        .into_iter()
+        .filter(|t| o.shard.holds(t.member.index))
+        .collect();
+    crate::output::rundir::open_out(&o.out)?;
+    crate::output::rundir::check_sweep_out(&o.out)?;
+    if o.out.join(Plan::FILE_NAME).exists() {
+        // Compare before anything is written.
+        plan.write_or_check(&o.out, sweep)?;
+    }
+    estimate::check_disk(sweep, &tasks, o)?;
+    // The plan first: a runs/ with members then always has one.
+    plan.write_or_check(&o.out, sweep)?;
     let runs = o.out.join("runs");
     std::fs::create_dir_all(&runs).map_err(|e| Error::io(&runs, e))?;
-    sweep.plan().write_or_check(&o.out)?;
     let bar = if o.quiet {
         ProgressBar::hidden()
     } else {
@@ -353,11 +280,24 @@ pub fn run_sweep(
             Ok(m) => {
                 let s = &m.summary;
                 let interrupted = s.stop_reason == StopStatus::Interrupted;
-                match (m.status, interrupted) {
+                match (&m.status, interrupted) {
                     (_, true) => out.interrupted += 1,
                     (MemberStatus::Skipped, _) => out.skipped += 1,
                     (MemberStatus::Ran, _) => out.ran += 1,
+                    (MemberStatus::Redone(_), _) => {
+                        out.ran += 1;
+                        out.redone += 1;
+                    }
                     (MemberStatus::Resumed, _) => out.resumed += 1,
+                }
+                if let MemberStatus::Redone(why) = &m.status {
+                    // Said even with --quiet: a finished member was thrown away.
+                    let line = format!("{}: run again: {why}", t.member.name);
+                    if bar.is_hidden() {
+                        eprintln!("{line}");
+                    } else {
+                        bar.println(line);
+                    }
                 }
                 if m.status != MemberStatus::Skipped {
                     let t90 = s.t_90.map_or("—".into(), |v| format!("{v:.1} s"));

@@ -439,7 +439,7 @@ fn render_markdown(
             .summary
             .agents_params
             .iter()
-            .map(|p| footprint_integral(p.range, p.half_angle_deg.to_radians(), grid.voxel))
+            .map(|p| footprint_integral(p.range, p.half_angle_deg.to_radians()))
             .sum();
         if total_s > 0.0 {
             let bound = 0.9 * vd * target / total_s;

@@ -154,7 +154,12 @@ fn run_member(scene: &Scene, opts: &RunOptions) -> Result<(), Error> {
         scene.subdomain_side(),
         scene.load_initial()?,
     )?;
-    run(scene, field.as_mut(), opts, &AtomicBool::new(false))?;
+    // Not done: whatever an earlier, stopped study left there is replaced.
+    let opts = RunOptions {
+        overwrite: true,
+        ..opts.clone()
+    };
+    run(scene, field.as_mut(), &opts, &AtomicBool::new(false))?;
     // The field and checkpoint of a fine grid are large and not needed here.
     for f in ["field.npy", "checkpoint"] {
         let _ = std::fs::remove_file(opts.out_dir.join(f));

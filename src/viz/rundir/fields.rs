@@ -39,6 +39,7 @@ pub fn read_npy_field(path: &Path) -> Result<(Vec<f32>, [usize; 3]), Error> {
 
 /// Read `DIR/field.npy`, checking its shape against `grid` when given.
 pub fn read_field(dir: &Path, grid: Option<&GridSummary>) -> Result<Vec<f32>, Error> {
+    crate::output::verify::check_read(dir, "field.npy")?;
     let path = required_file(dir, "field.npy")?;
     let (values, shape) = read_npy_field(&path)?;
     if let Some(g) = grid {

@@ -31,6 +31,7 @@ impl Metrics {
 
 /// Read `DIR/metrics.csv`.
 pub fn read_metrics(dir: &Path) -> Result<Metrics, Error> {
+    crate::output::verify::check_read(dir, "metrics.csv")?;
     let path = required_file(dir, "metrics.csv")?;
     read_metrics_file(&path)
 }

@@ -12,6 +12,10 @@
 //!   read by [`crate::scene::npy`], the one npy reader.
 //! - [`list_snapshots`]: `snapshots/field_t*.npy`, sorted by time.
 //!
+//! The CSV files and `field.npy` are checked against the checksums
+//! `summary.json` records before they are read (`output::verify`): a
+//! corrupt file is an input error naming it and the way to recover.
+//!
 //! By file: the directory and `summary.json` here; `metrics.rs`,
 //! `trajectory.rs` and the CSV reading they share (`csv.rs`); `fields.rs`
 //! for `field.npy` and the snapshots.

@@ -100,6 +100,7 @@ impl Trajectory {
 
 /// Read `DIR/trajectory.csv`.
 pub fn read_trajectory(dir: &Path) -> Result<Trajectory, Error> {
+    crate::output::verify::check_read(dir, "trajectory.csv")?;
     let path = required_file(dir, "trajectory.csv")?;
     read_trajectory_file(&path)
 }
