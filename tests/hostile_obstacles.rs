@@ -204,12 +204,12 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
         (
             "agent inside a solid",
             BASE.replace("position = [17.0, 10.0, 5.0]", "position = [10.0, 10.0, 3.0]"),
-            v(&["agents[1].position", "agent 2"]),
+            v(&["agents.2.position", "agent 2"]),
         ),
         (
             "agent within r of a solid",
             BASE.replace("position = [17.0, 10.0, 5.0]", "position = [12.6, 10.0, 3.0]"),
-            v(&["agents[1].position", "agent 2", "body radius"]),
+            v(&["agents.2.position", "agent 2", "body radius"]),
         ),
         (
             "occupancy of the wrong shape",

@@ -351,9 +351,9 @@ impl Scene {
         let mut h = crate::digest::Hasher::new();
         h.part(b"covsim scene 1").part(self.to_toml().as_bytes());
         for (key, path) in self.referenced_files() {
-            let d = files
-                .get(&path)
-                .map_err(|e| Error::input(&self.source, &key, format!("{}: {e}", path.display())))?;
+            let d = files.get(&path).map_err(|e| {
+                Error::input(&self.source, &key, format!("{}: {e}", path.display()))
+            })?;
             h.part(key.as_bytes()).part(d.as_bytes());
         }
         Ok(h.finish())

@@ -132,7 +132,7 @@ impl World {
                 if near.dist <= a.body_radius {
                     return Err(Error::input(
                         file,
-                        format!("agents[{i}].position"),
+                        format!("agents.{}.position", i + 1),
                         format!(
                             "agent {} at {:?} is {:.3} m from a solid voxel, within its body radius {} m",
                             i + 1,

@@ -125,7 +125,7 @@ impl Sweep {
                         .get(Path::new(&path))
                         .map_err(|e| Error::io(&path, e))?;
                     files.push(PlanFile {
-                        key: key.into(),
+                        key,
                         path,
                         sha256,
                     });
