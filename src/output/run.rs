@@ -172,6 +172,11 @@ pub fn run(
 /// sweep. The CLI calls it before it opens a field, so that a refusal comes
 /// first.
 pub fn claim_out(out: &Path, overwrite: bool) -> Result<(), Error> {
+    if !out.exists() {
+        // Nothing there to refuse; [`run`] creates it once the field opens,
+        // so a scene refused before then leaves no directory behind.
+        return Ok(());
+    }
     super::rundir::open_out(out)?;
     let _lock = RunLock::acquire(out)?;
     super::rundir::claim_for_run(out, overwrite)

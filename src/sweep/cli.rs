@@ -137,7 +137,13 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let at_once = if a.backend == BackendArg::Cpu {
+    let member = MemberRunOptions {
+        backend: resolve_backend(a.backend),
+        record_every: a.record_every,
+        checkpoint_every: a.checkpoint_every,
+    };
+    // Members held in memory at once: --jobs on the CPU, a batch on the GPU.
+    let at_once = if member.backend == BackendKind::Cpu {
         jobs.min(sw.len())
     } else {
         a.gpu_batch.min(sw.len())
@@ -152,11 +158,6 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(a.sweep.file_stem().unwrap_or_default()));
-    let member = MemberRunOptions {
-        backend: resolve_backend(a.backend),
-        record_every: a.record_every,
-        checkpoint_every: a.checkpoint_every,
-    };
     let pool = PoolExecutor { jobs, member };
     let batched = |selector| GpuBatchExecutor {
         batch: a.gpu_batch,

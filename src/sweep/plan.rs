@@ -124,11 +124,7 @@ impl Sweep {
                     let sha256 = digests
                         .get(Path::new(&path))
                         .map_err(|e| Error::io(&path, e))?;
-                    files.push(PlanFile {
-                        key,
-                        path,
-                        sha256,
-                    });
+                    files.push(PlanFile { key, path, sha256 });
                 }
             }
         }
