@@ -32,6 +32,43 @@ def fmt(m, lo, hi, d=3):
     return f"{m:.{d}f} [{lo:.{d}f}, {hi:.{d}f}]"
 
 
+def what_mattered(runs, rng):
+    """Lines comparing the runs that differ in their settings, from their numbers."""
+    by = {n: (p, e) for n, p, e in runs}
+    out = []
+    if "residual-sb3-defaults" in by and "residual" in by:
+        (pd, ed), (pt, et) = by["residual-sb3-defaults"], by["residual"]
+        ts = pd["curve"][-1]["timesteps"]
+        rd = pd["curve"][-1]["episode_return"]
+        rt = float(np.interp(ts, [c["timesteps"] for c in pt["curve"]], [c["episode_return"] for c in pt["curve"]]))
+        kw = ", ".join(f"{k}={v}" for k, v in pt["meta"]["ppo"].items()) if pt["meta"]["ppo"] != "defaults" else "defaults"
+        out += [
+            "## What mattered",
+            "",
+            f"- **PPO's defaults learn slowly here.** With stable-baselines3's defaults and the rewards "
+            f"unscaled (a step's team reward is 1e-5 to 1e-3), {ts:,} agent-steps reached a training return "
+            f"of {rd:.2f} (deterministic evaluation {fmt(*ci(ed['trained']['coverage'], rng))}, "
+            f"random actions {np.mean(ed['random']['coverage']):.3f}); with the rewards × "
+            f"{pt['meta']['reward_scale']:g} and {kw}, the same budget reached {rt:.2f}. The two runs change "
+            "several settings at once (the reward scale, the rollout length and so the number of updates, "
+            "the batch, the epochs, γ), so they do not say which one mattered most.",
+        ]
+        eff = sorted((p["meta"].get("effort_weight", 0.0), n) for n, (p, e) in by.items()
+                     if n.startswith("residual") and n != "residual-sb3-defaults")
+        if len(eff) > 1:
+            parts = []
+            for w, n in eff:
+                e = by[n][1]["trained"]
+                parts.append(f"{w:g}: coverage {np.mean(e['coverage']):.3f}, effort {np.mean(e.get('effort', [np.nan])):.0f}, "
+                             f"chatter {np.mean(e['chatter']):.2f} m/s")
+            out += [
+                "- **An effort penalty** (`effort_weight`, per unit of `∫ |u|+…|s| dt`) against the same "
+                "residual runs: " + "; ".join(parts) + ".",
+            ]
+        out += [""]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", default=str(ROOT / "runs" / "rl"))
@@ -65,11 +102,40 @@ def main() -> None:
     paper = np.mean(runs[0][2]["paper"]["coverage"])
     ax.axhline(paper, color="k", ls="--", lw=1, label="paper's controller (eval mean)")
     ax.set_xlabel("agent-steps of training")
-    ax.set_ylabel("episode coverage 1 - E/E0 (training episodes)")
+    ax.set_ylabel("training return / reward scale")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(img, dpi=110)
+
+    # Behaviour: the first evaluation seed's tracks, trained against the paper.
+    tracked = [(n, e) for n, p, e in runs if "track" in e["trained"]]
+    track_img = img.with_name("rl-tracks.png")
+    if tracked:
+        fig, axes = plt.subplots(1, len(tracked) + 1, figsize=(3.2 * (len(tracked) + 1), 3.4), sharey=True)
+        panels = [("paper's controller", tracked[0][1]["paper"]["track"])]
+        panels += [(f"{n} (trained)", e["trained"]["track"]) for n, e in tracked]
+        try:
+            import covsim
+
+            sc = covsim.Scene.from_file(runs[0][1]["meta"]["scene"])
+            box = (sc.domain_min, sc.domain_max)
+        except Exception:  # the scene moved: the tracks' own extent
+            box = None
+        for ax, (title, tr) in zip(np.atleast_1d(axes), panels):
+            if box:
+                ax.set_xlim(box[0][0], box[1][0])
+                ax.set_ylim(box[0][1], box[1][1])
+            t = np.asarray(tr)
+            for i in range(t.shape[1]):
+                ax.plot(t[:, i, 0], t[:, i, 1], lw=0.8)
+                ax.plot(t[0, i, 0], t[0, i, 1], "ko", ms=3)
+            ax.set_title(title, fontsize=8)
+            ax.set_aspect("equal")
+            ax.set_xlabel("x, m")
+        np.atleast_1d(axes)[0].set_ylabel("y, m")
+        fig.tight_layout()
+        fig.savefig(track_img, dpi=110)
 
     meta0 = runs[0][1]["meta"]
     lines = [
@@ -87,32 +153,35 @@ def main() -> None:
         f"({meta0['max_steps'] * 0.1:.0f} s); score: the coverage `1 - E/E0` at the "
         "episode's end (1 is full coverage). Intervals are 95 % percentile-bootstrap "
         "intervals of the mean over the evaluation seeds; \"vs paper\" is the mean of the "
-        "paired differences seed by seed.",
+        "paired differences seed by seed. The policies are trained and judged on the coverage after "
+        f"{meta0['max_steps'] * 0.1:.0f} s only; the paper's controller is built for the whole mission "
+        "(energy-aware, to full coverage), not for this horizon.",
         "",
     ]
     lines += [n for n in args.note] + ([""] if args.note else [])
     lines += [
         "## Runs",
         "",
-        "| run | controller | agent-steps | simulations × agents | reward scale | PPO | training wall time |",
-        "|---|---|---:|---|---:|---|---:|",
+        "| run | controller | agent-steps | simulations × agents | reward scale | effort weight | PPO | training wall time |",
+        "|---|---|---:|---|---:|---:|---|---:|",
     ]
     for name, p, e in runs:
         m = p["meta"]
         ppo = "SB3 defaults" if m["ppo"] == "defaults" else ", ".join(f"{k}={v}" for k, v in m["ppo"].items())
         lines.append(
             f"| {name} | {m['controller']} | {m['timesteps']:,} | {m['num_envs']} × 2 | "
-            f"{m['reward_scale']:g} | {ppo} | {m['train_seconds'] / 60:.1f} min |"
+            f"{m['reward_scale']:g} | {m.get('effort_weight', 0.0):g} | {ppo} | {m['train_seconds'] / 60:.1f} min |"
         )
     lines += ["", "## Learning curves", "", f"![learning curves]({img.relative_to(out.parent).as_posix()})", ""]
     lines += [
-        "Mean coverage of the training episodes finished in each rollout (the",
-        "policy explores: these are stochastic actions).",
+        "Mean return of the training episodes finished in each rollout over the",
+        "reward scale: the coverage `1 - E/E0` they reached, less the effort",
+        "weight times the agent's effort (the policy explores: stochastic actions).",
         "",
         "## Evaluation",
         "",
-        "| run | policy | n | coverage at the end | vs paper (paired) | command chatter, m/s per step |",
-        "|---|---|---:|---|---|---:|",
+        "| run | policy | n | coverage at the end | vs paper (paired) | command chatter, m/s per step | effort per agent |",
+        "|---|---|---:|---|---|---:|---:|",
     ]
     verdicts = []
     for name, p, e in runs:
@@ -122,25 +191,37 @@ def main() -> None:
             d = ci(c - pap, rng) if who != "paper" else None
             vs = fmt(*d) if d is not None else "—"
             lines.append(
-                f"| {name} | {who} | {len(c)} | {fmt(*ci(c, rng))} | {vs} | {np.mean(e[who]['chatter']):.3f} |"
+                f"| {name} | {who} | {len(c)} | {fmt(*ci(c, rng))} | {vs} | {np.mean(e[who]['chatter']):.3f} | "
+                f"{np.mean(e[who].get('effort', [np.nan])):.0f} |"
             )
             if who == "trained":
                 m, lo, hi = d
+                chat = np.mean(e["trained"]["chatter"]) / max(np.mean(e["paper"]["chatter"]), 1e-12)
+                eff = (np.mean(e["trained"].get("effort", [np.nan]))
+                       / max(np.mean(e["paper"].get("effort", [np.nan])), 1e-12))
+                cost = f" It chatters {chat:.1f}× as much as the paper's controller and spends {eff:.1f}× its effort."
                 if lo > 0:
                     verdicts.append(f"- **{name}**: the trained policy beats the paper's controller "
-                                    f"(+{m:.3f} coverage, interval [{lo:.3f}, {hi:.3f}] above 0).")
+                                    f"(+{m:.3f} coverage, interval [{lo:.3f}, {hi:.3f}] above 0)." + cost)
                 elif hi < 0:
                     verdicts.append(f"- **{name}**: the trained policy is worse than the paper's controller "
-                                    f"({m:.3f}, interval [{lo:.3f}, {hi:.3f}] below 0).")
+                                    f"({m:.3f}, interval [{lo:.3f}, {hi:.3f}] below 0)." + cost)
                 else:
                     verdicts.append(f"- **{name}**: no difference from the paper's controller can be told "
-                                    f"({m:+.3f}, interval [{lo:.3f}, {hi:.3f}] includes 0).")
+                                    f"({m:+.3f}, interval [{lo:.3f}, {hi:.3f}] includes 0)." + cost)
     lines += [
         "",
         "The chatter is the mean change of the linear command `(u, v, w)` from one",
         "step to the next, averaged over agents and steps: a policy that flips its",
-        "command every step shows it here even when its coverage looks fine.",
+        "command every step shows it here even when its coverage looks fine. The",
+        "effort is `∫ |u|+|v|+|w|+|r|+|s| dt` over the episode, per agent.",
         "",
+        *(["## Behaviour", "",
+            f"![tracks]({track_img.relative_to(out.parent).as_posix()})", "",
+            "The x-y tracks of both agents over the first evaluation seed's episode",
+            "(dots: the starts), the paper's controller and each trained policy.", ""]
+          if tracked else []),
+        *what_mattered(runs, rng),
         "## Does anything beat the paper's controller?",
         "",
         *verdicts,

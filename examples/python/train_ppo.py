@@ -44,8 +44,10 @@ def evaluate(scene, controller, policy, seeds, max_steps, reward_scale):
     obs = vec.reset(seed=seeds[0])
     prev = None
     b = vec.num_envs
-    jerk, steps = np.zeros(b), np.zeros(b)
+    dt = vec.base_scene.dt
+    jerk, steps, effort = np.zeros(b), np.zeros(b), np.zeros(b)
     coverage = np.full(b, np.nan)
+    track = [vec.sims[0].agents["position"].tolist()]  # the first seed's episode, step by step
     while np.isnan(coverage).any():
         act = np.zeros((b, vec.n_agents, 5)) if policy is None else policy(obs)
         obs, _, term, trunc, info = vec.step(act)
@@ -55,12 +57,19 @@ def evaluate(scene, controller, policy, seeds, max_steps, reward_scale):
             jerk += live * np.linalg.norm(lin - prev, axis=2).mean(axis=1)
             steps += live
         prev = lin
+        # The effort rate |u|+|v|+|w|+|r|+|s| of the applied commands, per agent.
+        c = info["command"]
+        effort += live * dt * (np.abs(c[:, :, :3]).sum(axis=2) + np.abs(c[:, :, 4:]).sum(axis=2)).mean(axis=1)
         ended = (term | trunc) & live
+        if live[0] and not ended[0]:
+            track.append(vec.sims[0].agents["position"].tolist())
         coverage[ended] = 1.0 - info["error_norm"][ended]
     return {
         "seeds": list(seeds),
         "coverage": coverage.tolist(),
         "chatter": (jerk / np.maximum(steps, 1)).tolist(),
+        "effort": effort.tolist(),
+        "track": track,
     }
 
 
@@ -72,6 +81,8 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=8, help="simulations stepped together")
     ap.add_argument("--max-steps", type=int, default=400, help="steps per episode")
     ap.add_argument("--reward-scale", type=float, default=100.0)
+    ap.add_argument("--effort-weight", type=float, default=0.0, help="reward penalty per unit of effort")
+    ap.add_argument("--eval-only", action="store_true", help="evaluate --out's model.zip again")
     ap.add_argument("--n-steps", type=int, default=128, help="PPO rollout length per slot")
     ap.add_argument("--defaults", action="store_true", help="PPO's default hyper-parameters (n_steps 2048 …)")
     ap.add_argument("--seed", type=int, default=0)
@@ -93,7 +104,8 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     vec = CoverageVecEnv(args.scene, num_envs=args.num_envs, controller=args.controller,
-                         max_steps=args.max_steps, reward_scale=args.reward_scale, seed=args.seed)
+                         max_steps=args.max_steps, reward_scale=args.reward_scale,
+                         effort_weight=args.effort_weight, seed=args.seed)
     venv = VecMonitor(vec.to_sb3())
     curve = []
 
@@ -116,11 +128,16 @@ def main() -> None:
     else:
         kw = dict(n_steps=args.n_steps, batch_size=256, n_epochs=5, gamma=0.995, gae_lambda=0.95,
                   learning_rate=3e-4, ent_coef=0.0)
-    model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0, **kw)
-    t0 = time.perf_counter()
-    model.learn(args.timesteps, callback=Curve())
-    train_s = time.perf_counter() - t0
-    model.save(out / "model.zip")
+    if args.eval_only:
+        model = PPO.load(out / "model.zip", device="cpu")
+        old = json.loads((out / "progress.json").read_text())
+        curve, train_s = old["curve"], old["meta"]["train_seconds"]
+    else:
+        model = PPO("MlpPolicy", venv, seed=args.seed, device="cpu", verbose=0, **kw)
+        t0 = time.perf_counter()
+        model.learn(args.timesteps, callback=Curve())
+        train_s = time.perf_counter() - t0
+        model.save(out / "model.zip")
 
     def policy(obs):
         flat = obs.reshape(-1, obs.shape[-1])
@@ -136,16 +153,20 @@ def main() -> None:
                            seeds, args.max_steps, 1.0),
         "paper": evaluate(args.scene, "paper", None, seeds, args.max_steps, 1.0),
     }
-    meta = {k: v for k, v in vars(args).items()}
-    meta.update(train_seconds=train_s, eval_seconds=time.perf_counter() - t1, cpus=os.cpu_count(),
-                ppo=kw or "defaults")
+    if args.eval_only:
+        meta = old["meta"]
+        meta.update(eval_seconds=time.perf_counter() - t1)
+    else:
+        meta = {k: v for k, v in vars(args).items()}
+        meta.update(train_seconds=train_s, eval_seconds=time.perf_counter() - t1, cpus=os.cpu_count(),
+                    ppo=kw or "defaults")
     (out / "progress.json").write_text(json.dumps({"meta": meta, "curve": curve}, indent=1))
     (out / "eval.json").write_text(json.dumps(ev, indent=1))
     for k, v in ev.items():
         c = np.array(v["coverage"])
         print(f"{k:8s} coverage {c.mean():.3f} ± {c.std(ddof=1) if len(c) > 1 else 0:.3f} "
-              f"(n={len(c)}), chatter {np.mean(v['chatter']):.3f} m/s")
-    print(f"trained {args.timesteps} agent-steps in {train_s:.0f} s -> {out}")
+              f"(n={len(c)}), chatter {np.mean(v['chatter']):.3f} m/s, effort {np.mean(v['effort']):.1f}")
+    print(f"trained {meta['timesteps']} agent-steps in {train_s:.0f} s -> {out}")
 
 
 if __name__ == "__main__":

@@ -3,11 +3,12 @@
 //! reset) and `covsim.env.CoverageVecEnv`.
 //!
 //! A step takes the actions of every sub-environment as one `(B, N, 5)`
-//! array and, with the GIL released, steps all of them on every core:
-//! with at least as many sub-environments as cores, each core steps a run
-//! of them, each simulation on that core alone ([`crate::pool::lanes`]);
-//! with fewer, each simulation's own parallel loops share the pool of
-//! [`crate::pool`]. A sub-environment's step is: actions to commands, advance,
+//! array and, with the GIL released, steps all of them on every core: the
+//! sub-environments and each simulation's own parallel loops share the
+//! pool of [`crate::pool`] (rayon's work stealing spreads them); with
+//! `COVSIM_LANES=1` and at least as many sub-environments as cores, each
+//! core steps a run of them instead, each simulation on that core alone
+//! ([`crate::pool::lanes`]). A sub-environment's step is: actions to commands, advance,
 //! decide, rewards and the observation, assembled into one `(B, N, D)`
 //! `float32` array ([`covsim::env::EnvSpec`] does the per-simulation work).
 //! A sub-environment whose episode ends is reset at once (with

@@ -60,10 +60,13 @@ pub fn run<R: Send>(py: pyo3::Python<'_>, f: impl FnOnce() -> R + Send) -> R {
 /// without nesting every simulation's own parallel loops in one pool.
 static LANES: Mutex<Option<(u32, Arc<Vec<ThreadPool>>)>> = Mutex::new(None);
 
-/// This process's lanes (`None` where fewer than two could be built, or
-/// with `COVSIM_LANES=0`, which benchmarks use to compare).
+/// This process's lanes, with `COVSIM_LANES=1` only (`None` otherwise, or
+/// where fewer than two could be built). Not the default: on the shared
+/// 2-vCPU machine, B = 16 quick and paper-control batches ran as fast or
+/// faster with every simulation's loops in the one pool
+/// (`python/bench/vec_env.py` compares both).
 pub fn lanes() -> Option<Arc<Vec<ThreadPool>>> {
-    if std::env::var_os("COVSIM_LANES").is_some_and(|v| v == "0") {
+    if std::env::var_os("COVSIM_LANES").is_none_or(|v| v != "1") {
         return None;
     }
     let pid = std::process::id();

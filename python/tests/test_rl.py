@@ -92,7 +92,9 @@ def _wait(pid, limit=120.0):
     return "hung"
 
 
-def test_a_process_forked_after_1000_steps_can_step_covsim():
+@pytest.mark.parametrize("lanes", ["0", "1"])
+def test_a_process_forked_after_1000_steps_can_step_covsim(lanes, monkeypatch):
+    monkeypatch.setenv("COVSIM_LANES", lanes)  # "1": the per-core pools are rebuilt too
     sim = covsim.Simulation(SCENES / "paper-control.toml", backend="cpu")
     sim.step(1000)  # the thread pool has long started
     env = CoverageVecEnv(QUICK, num_envs=2, controller="residual", max_steps=100, seed=0)
@@ -142,8 +144,9 @@ def test_supersuit_with_two_processes_matches_one():
 # -- the batched environment ------------------------------------------------
 
 
-@pytest.mark.parametrize("controller", ["none", "residual", "paper"])
-def test_sub_environment_b_is_the_single_environment_seeded_s_plus_b(controller):
+@pytest.mark.parametrize("controller,lanes", [("none", "0"), ("residual", "0"), ("paper", "0"), ("residual", "1")])
+def test_sub_environment_b_is_the_single_environment_seeded_s_plus_b(controller, lanes, monkeypatch):
+    monkeypatch.setenv("COVSIM_LANES", lanes)  # "1": each core steps a run of the sub-environments
     b_n, seed, steps = 3, 20, 60
     vec = CoverageVecEnv(QUICK, num_envs=b_n, controller=controller, max_steps=steps, seed=seed)
     singles = [CoverageEnv(QUICK, controller=controller, max_steps=steps) for _ in range(b_n)]
