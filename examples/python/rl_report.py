@@ -136,6 +136,10 @@ def main() -> None:
         np.atleast_1d(axes)[0].set_ylabel("y, m")
         fig.tight_layout()
         fig.savefig(track_img, dpi=110)
+        speeds = ", ".join(
+            f"{title} {np.linalg.norm(np.diff(np.asarray(tr), axis=0), axis=2).mean() / 0.1:.1f} m/s"
+            for title, tr in panels
+        )
 
     meta0 = runs[0][1]["meta"]
     lines = [
@@ -219,7 +223,8 @@ def main() -> None:
         *(["## Behaviour", "",
             f"![tracks]({track_img.relative_to(out.parent).as_posix()})", "",
             "The x-y tracks of both agents over the first evaluation seed's episode",
-            "(dots: the starts), the paper's controller and each trained policy.", ""]
+            "(dots: the starts), the paper's controller and each trained policy; the",
+            f"agents' mean speeds over it: {speeds} (`max_speed` 10 m/s).", ""]
           if tracked else []),
         *what_mattered(runs, rng),
         "## Does anything beat the paper's controller?",
