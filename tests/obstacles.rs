@@ -243,3 +243,58 @@ fn a_run_with_obstacles_resumes_bit_for_bit() {
     ]);
     assert_refused(&o, &["another scene"], "resume without obstacles");
 }
+
+#[test]
+fn sweeps_can_vary_obstacle_keys_and_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = small_scene(tmp.path());
+    let sc = Scene::load(&p).unwrap();
+    let base = sc.world().unwrap().unwrap().counts();
+    // A taller building: more solid, and the fingerprint follows.
+    let v = toml::Value::Array(vec![25.0.into(), 25.0.into(), 18.0.into()]);
+    let taller = sc.with_overrides(&[("obstacles.1.box.max", v)]).unwrap();
+    let c = taller.world().unwrap().unwrap().counts();
+    assert_eq!(c.solid, base.solid + 10 * 10 * 6);
+    use covsim::sim::checkpoint::scene_fingerprint;
+    assert_ne!(scene_fingerprint(&taller), scene_fingerprint(&sc));
+    // A file: the occupancy's contents, not its path, are the scene.
+    write_mask(&tmp.path().join("a.npy"), [40, 40, 20], |i, j, k| {
+        i < 2 && j < 2 && k < 2
+    });
+    std::fs::copy(tmp.path().join("a.npy"), tmp.path().join("b.npy")).unwrap();
+    let with = |f: &str| {
+        let text =
+            std::fs::read_to_string(&p).unwrap() + &format!("[[obstacles]]\noccupancy = \"{f}\"\n");
+        let q = tmp.path().join(format!("{f}.toml"));
+        std::fs::write(&q, text).unwrap();
+        Scene::load(&q).unwrap()
+    };
+    let (a, b) = (with("a.npy"), with("b.npy"));
+    assert_eq!(scene_fingerprint(&a), scene_fingerprint(&b));
+    assert_eq!(a.world().unwrap().unwrap().counts().solid, base.solid + 8);
+    let ov = toml::Value::String(tmp.path().join("b.npy").display().to_string());
+    let moved = a.with_overrides(&[("obstacles.4.occupancy", ov)]).unwrap();
+    assert_eq!(scene_fingerprint(&moved), scene_fingerprint(&a));
+    // A sweep over the building's height runs both members.
+    let sweep = tmp.path().join("sweep.toml");
+    std::fs::write(
+        &sweep,
+        "base = \"small.toml\"\n[time]\nt_max = 20.0\n[[vary]]\nkey = \"obstacles.1.box.max\"\nvalues = [[25.0, 25.0, 12.0], [25.0, 25.0, 18.0]]\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("sw");
+    let o = covsim(&[
+        "sweep",
+        &sweep.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+        "--jobs",
+        "1",
+        "--backend",
+        "cpu",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("members.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(csv.lines().next().unwrap().contains("obstacle_collisions"));
+}

@@ -6,7 +6,8 @@
 //!   in; else, of the nearest such node centre to `W_j` and the nearest one
 //!   beyond `W_j` along each of `±x, ±y, ±z` (within the smallest range),
 //!   the one that sees the most region voxels of `D_j` (the nearest on a
-//!   tie); none when no node lies within range.
+//!   tie, and the nearest alone when it sees 90 % of them); none when no
+//!   node lies within range.
 //! - **Coverable**: a region voxel of `D_j` whose centre the camera at
 //!   `v_j` sees: within the range less `ε2` (the arrival tolerance), inside
 //!   the cone, less `ε3` (the attitude tolerance), of one of eq. 32's
@@ -51,7 +52,26 @@ impl ViewRule {
         }
         let d = d2.sqrt();
         let u = [r[0] / d, r[1] / d, r[2] / d];
+        // Without trigonometry where the answer is certain: within the
+        // pitch limit, the nearest candidate axis is at most half a grid
+        // cell (its half-diagonal, `slack`) away.
+        if u[2].abs() <= self.theta_max.sin() && self.slack() < self.half_angle - 1e-9 {
+            return true;
+        }
         self.best_mu(u) > self.half_angle.cos()
+    }
+
+    /// An upper bound on the angle from a direction within the pitch limit
+    /// to the nearest candidate axis: the half-diagonal of a grid cell.
+    fn slack(&self) -> f64 {
+        use std::f64::consts::PI;
+        let yaw = PI / self.n_psi as f64;
+        let pitch = if self.n_theta > 1 {
+            self.theta_max / (self.n_theta - 1) as f64
+        } else {
+            self.theta_max
+        };
+        (yaw * yaw + pitch * pitch).sqrt()
     }
 
     /// `max μ = r̂·x̂_B` over the candidate grid (`model::planner::orientation_candidates`):
@@ -102,6 +122,7 @@ pub fn viewpoints(
     roadmap: &Roadmap,
     agent_components: &[u32],
     count_seen: impl Fn(usize, [f64; 3]) -> usize + Sync,
+    region_in: impl Fn(usize) -> usize + Sync,
     range: f64,
 ) -> Vec<Option<([f64; 3], usize)>> {
     use rayon::prelude::*;
@@ -180,6 +201,11 @@ pub fn viewpoints(
                 let n = count_seen(j, roadmap.centre(idx));
                 if best.is_none_or(|(_, b)| n > b) {
                     best = Some((idx, n));
+                }
+                // The nearest node seeing all but a tenth of what it could
+                // see at most: good enough, skip the others (their cost).
+                if seen_nodes.len() == 1 && n * 10 >= 9 * region_in(j) {
+                    break;
                 }
             }
             best.map(|(idx, _)| (roadmap.centre(idx), idx))

@@ -165,6 +165,7 @@ impl World {
                 &roadmap,
                 &comps,
                 |j, v| seen_from(&grid, &subs, j, v, &region, &solid, &rule).len(),
+                |j| region_in(&grid, &subs, &region, j),
                 rule.range,
             );
             (Some(clearance), Some(roadmap), views)
@@ -268,6 +269,25 @@ impl World {
         let (goal, node) = self.views[j]?;
         rm.plan(c, p, r, goal, node)
     }
+}
+
+/// Region voxels of subdomain `j`.
+fn region_in(grid: &Grid, subs: &Subdomains, region: &VoxelMask, j: usize) -> usize {
+    let s = subs.side;
+    let (sx, sy, sz) = (
+        j % subs.m[0],
+        (j / subs.m[0]) % subs.m[1],
+        j / (subs.m[0] * subs.m[1]),
+    );
+    let mut n = 0;
+    for k in sz * s..(sz + 1) * s {
+        for jj in sy * s..(sy + 1) * s {
+            for i in sx * s..(sx + 1) * s {
+                n += usize::from(region.get(grid.index(i, jj, k)));
+            }
+        }
+    }
+    n
 }
 
 /// The roadmap's inflation: `r + CONTACT_CLEARANCE + h√3/2` (docs/model.md §13).
