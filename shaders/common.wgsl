@@ -30,7 +30,12 @@ struct Grid {
 // local_terms, the box with the ghost layer, voxel v of it being voxel v - 1 of
 // the grid: ghost_box in src/field/gpu/layout.rs), the member whose field it
 // sees (member_base) and the workgroups its box is spread over (local_terms,
-// deposit: those of a dispatch beyond them exit at once).
+// deposit: those of a dispatch beyond them exit at once). Among obstacles
+// (visibility.wgsl; unused by the open box's kernels): the camera as the
+// fixed-point grid position V is seen from (model::visibility::fixed_point),
+// where its table of V starts in its kernel's table buffer (or SIGHT_OPEN,
+// SIGHT_NO_TABLE), and the squared radius, in voxels, of its sight region
+// about the anchor (in_sight_region).
 // Keep in sync with AgentRec in src/field/gpu/layout.rs.
 struct AgentRec {
     sensor: Sensor,
@@ -42,6 +47,12 @@ struct AgentRec {
     member: u32,
     bn: vec3<u32>,
     wg: u32,
+    apex: vec3<u32>,
+    vis_at: u32,
+    sight_r2: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // A closed augmentation ball (eq. 24-26), centre as anchor + frac like AgentRec.
@@ -63,6 +74,11 @@ struct ItemParams {
     dt: f32,
     // Quadrature::code() of the gradient terms (local_terms only).
     quadrature: u32,
+    // Workgroups per agent of local_terms_visibility (among obstacles).
+    vis_wg: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // Parameters of the kernels over subdomains (error_full, subdomain_sums).

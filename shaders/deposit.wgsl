@@ -8,6 +8,12 @@
 // The agents of one member (its field: member_base) are consecutive, and only
 // they meet in a voxel. Dispatch (wg_per_item, n_agents, 1): agent a takes its
 // first agents[a].wg workgroups.
+//
+// Among obstacles (the occluded variant, docs/model.md 12; twin of
+// deposit_reference in src/field/reference.rs): Q <- Q + dt sum_i S_i V_i, V
+// by the DDA (visible_fixed) at each voxel an agent's S reaches, unless the
+// host found the agent's reach free (SIGHT_OPEN). A solid voxel is never
+// seen, so it keeps its 0.
 
 @group(0) @binding(0) var<uniform> params: ItemParams;
 @group(0) @binding(1) var<storage, read> agents: array<AgentRec>;
@@ -56,7 +62,11 @@ fn deposit(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_inde
                 continue;
             }
             let s = sensing(o.sensor, offset_to(o.anchor, o.frac, g));
+//#if occluded
+            if (s > 0.0 && (o.vis_at == SIGHT_OPEN || visible_fixed(o.apex, g))) {
+//#else
             if (s > 0.0) {
+//#endif
                 q = q + params.dt * s;
                 changed = true;
             }

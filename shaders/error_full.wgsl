@@ -6,6 +6,10 @@
 // every touched subdomain is summed afresh, so E carries no drift) or over all
 // of them (the full recomputation). One workgroup per listed subdomain, or one
 // invocation with params.serial; the host sums the subdomains in f64.
+// Among obstacles (the occluded variant; error_reference and
+// subdomain_sums_reference in src/field/reference.rs) only the active voxels
+// count: a voxel that is not active adds nothing to e and is never under,
+// so it adds C* to the coverage and never keeps its subdomain from being full.
 
 @group(0) @binding(0) var<uniform> params: ListParams;
 @group(0) @binding(1) var<storage, read> list: array<u32>;
@@ -38,12 +42,21 @@ fn error_serial(J: u32) -> SubStat {
         var pe = 0.0;
         var pq = 0.0;
         for (var y = 0u; y < s; y++) {
+//#if occluded
+            let row = voxel_index(o + vec3<u32>(0u, y, z));
+            let base = mb + row;
+//#else
             let base = mb + voxel_index(o + vec3<u32>(0u, y, z));
+//#endif
             var re = 0.0;
             var rq = 0.0;
             for (var x = 0u; x < s; x++) {
                 let q = q_load(base + x);
+//#if occluded
+                if (active_at(row + x) && is_under(q)) {
+//#else
                 if (is_under(q)) {
+//#endif
                     re += penalty(deficit(q));
                     rq += q;
                     un += 1u;
@@ -79,9 +92,16 @@ fn error_full(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_i
         let nv = grid.side * grid.side * grid.side;
         var walk = box_walk(sub_extent(), lid, WG);
         for (var v = lid; v < nv; v += WG) {
+//#if occluded
+            let idx = voxel_index(o + walk.at);
+            let q = q_load(mb + idx);
+            box_walk_next(&walk);
+            if (active_at(idx) && is_under(q)) {
+//#else
             let q = q_load(mb + voxel_index(o + walk.at));
             box_walk_next(&walk);
             if (is_under(q)) {
+//#endif
                 e += penalty(deficit(q));
                 uq += q;
                 un += 1u;

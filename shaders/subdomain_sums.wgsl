@@ -5,7 +5,9 @@
 // so that sum min(C*, Q'_i) = under_q + (side^3 - under) C* and the subdomain is
 // full (C^_j = inf, eq. 29) when under = 0. The other subdomains are answered
 // from the host's per-subdomain sums. One workgroup per listed subdomain, or
-// one invocation with params.serial.
+// one invocation with params.serial. Among obstacles (the occluded variant;
+// subdomain_sums_reference in src/field/reference.rs) a voxel that is not
+// active is skipped as a ball's are: it adds C* and is never under.
 
 @group(0) @binding(0) var<uniform> params: ListParams;
 @group(0) @binding(1) var<storage, read> list: array<u32>;
@@ -51,6 +53,11 @@ fn sums_serial(J: u32) -> SubStat {
                 if (in_any_ball(g)) {
                     continue;
                 }
+//#if occluded
+                if (!active_at(voxel_index(g))) {
+                    continue;
+                }
+//#endif
                 let q = q_load(mb + voxel_index(g));
                 if (is_under(q)) {
                     rq += q;
@@ -89,6 +96,11 @@ fn subdomain_sums(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
             if (in_any_ball(g)) {
                 continue;
             }
+//#if occluded
+            if (!active_at(voxel_index(g))) {
+                continue;
+            }
+//#endif
             let q = q_load(mb + voxel_index(g));
             if (is_under(q)) {
                 uq += q;

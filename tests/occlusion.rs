@@ -2,7 +2,8 @@
 //! CPU backend given a `Clutter` against the plain reference loops of
 //! `field::reference` (local terms under both quadratures, deposit, error,
 //! subdomain sums, orientation scores), exact zeros in solid voxels and in
-//! voxels no pose sees, and the GPU backend's refusal until its twin exists.
+//! voxels no pose sees; every backend takes a clutter (the GPU's twin is
+//! tested in tests/gpu_occlusion.rs).
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 mod common;
@@ -325,7 +326,10 @@ fn solids_and_unseen_voxels_hold_exact_zeros() {
 }
 
 #[test]
-fn a_backend_without_occlusion_refuses_a_clutter() {
+fn every_backend_takes_a_clutter() {
+    // The CPU and GPU backends both see obstacles (the GPU's twin:
+    // tests/gpu_occlusion.rs); a backend without occlusion would refuse
+    // with the trait's default, a one-line input error.
     let g = Grid {
         min: [0.0; 3],
         h: 1.0,
@@ -333,27 +337,27 @@ fn a_backend_without_occlusion_refuses_a_clutter() {
     };
     let solid = VoxelMask::from_fn(g.n, |i, _, _| i == 0);
     let c = Arc::new(Clutter::new(solid.clone(), solid.complement()).unwrap());
-    for (name, mut f) in common::all_backends(&g, 0.5, 4, None) {
+    for (name, mut f) in common::all_backends(&g, 0.5, 4, Some(vec![0.25; g.len()])) {
         assert!(f.set_clutter(None).is_ok());
-        let r = f.set_clutter(Some(c.clone()));
-        if name == "gpu" {
-            let e = r.unwrap_err();
-            assert!(e.is_input(), "{e}");
-            assert!(e.to_string().contains("--backend cpu"), "{e}");
-        } else {
-            r.unwrap();
-        }
+        f.set_clutter(Some(c.clone())).unwrap();
+        // E(0) over the active voxels, the solid ones set to 0.
+        let e = f.recompute_error().unwrap();
+        assert!(close(e, 448.0 * 0.25f64.powi(3), e, 1e-6), "{name}: {e}");
+        assert_eq!(f.read_field().unwrap()[0].to_bits(), 0, "{name}");
     }
-    let e = covsim::field::open_backend_with(
+    if let Ok(mut f) = covsim::field::open_backend_with(
         covsim::field::BackendKind::Gpu,
         g.clone(),
         0.5,
         4,
-        None,
+        Some(vec![0.25; g.len()]),
         Some(c.clone()),
-    )
-    .err()
-    .expect("refused");
+    ) {
+        assert_eq!(f.read_field().unwrap()[8].to_bits(), 0);
+        assert_eq!(f.read_field().unwrap()[9], 0.25);
+    }
+    let e = covsim::field::no_clutter_here();
+    assert!(e.is_input());
     assert_eq!(
         e.to_string(),
         "argument --backend: obstacles need --backend cpu for now"

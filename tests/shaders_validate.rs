@@ -1,7 +1,9 @@
 //! Every kernel source (sensing.wgsl and common.wgsl prepended, field bindings
-//! generated for 1, 3 and 8 chunks) parses and validates with naga; the WGSL
-//! records have the sizes and member offsets of their `#[repr(C)]` twins in
-//! `src/field/gpu/layout.rs`. The render shaders (`render3d.wgsl`,
+//! generated for 1, 3 and 8 chunks), in both variants (the open box's, and
+//! the occluded one with the masks' bindings, visibility.wgsl and the tables
+//! of `V`), parses and validates with naga; the WGSL records have the sizes
+//! and member offsets of their `#[repr(C)]` twins in
+//! `src/field/gpu/layout.rs`, in both variants. The render shaders (`render3d.wgsl`,
 //! `slice.wgsl`) likewise, against `src/viz/render3d/gpu.rs` and
 //! `src/viz/gpu_slice.rs`. No GPU needed.
 
@@ -11,7 +13,7 @@ use covsim::field::gpu::layout::{
     AgentRec, BallRec, CandRec, GridUniform, ItemParams, ListParams, OrientParams, SensorRec,
     SubStat,
 };
-use covsim::field::gpu::source::{kernel_source, Kernel};
+use covsim::field::gpu::source::{kernel_source, variant_source, variant_text, Kernel, Variant};
 
 fn validate(src: &str, what: &str) -> naga::Module {
     let module = naga::front::wgsl::parse_str(src)
@@ -25,33 +27,137 @@ fn validate(src: &str, what: &str) -> naga::Module {
     module
 }
 
+const VARIANTS: [Variant; 2] = [Variant::Open, Variant::Occluded];
+
 #[test]
 fn every_kernel_parses_and_validates() {
     for k in Kernel::ALL {
-        for (chunks, len) in [(1usize, 1_000_000u32), (3, 4096), (8, 1 << 24)] {
-            let src = kernel_source(k, chunks, len);
-            let what = format!("{} with {chunks} chunks", k.entry());
-            let m = validate(&src, &what);
-            let ep = m
-                .entry_points
-                .iter()
-                .find(|e| e.name == k.entry())
-                .unwrap_or_else(|| panic!("{what}: no entry point {}", k.entry()));
-            assert_eq!(ep.stage, naga::ShaderStage::Compute);
-            assert_eq!(ep.workgroup_size, [256, 1, 1], "{what}");
-            // Exactly the generated field bindings in group 1.
-            let field_bindings = m
-                .global_variables
-                .iter()
-                .filter(|(_, g)| {
+        for variant in VARIANTS {
+            for (chunks, len) in [(1usize, 1_000_000u32), (3, 4096), (8, 1 << 24)] {
+                let src = variant_source(k, chunks, len, variant);
+                let what = format!("{} ({variant:?}) with {chunks} chunks", k.entry());
+                let m = validate(&src, &what);
+                let entries: Vec<&str> = std::iter::once(k.entry())
+                    .chain(k.sight_entry().filter(|_| variant == Variant::Occluded))
+                    .collect();
+                for entry in &entries {
+                    let ep = m
+                        .entry_points
+                        .iter()
+                        .find(|e| e.name == *entry)
+                        .unwrap_or_else(|| panic!("{what}: no entry point {entry}"));
+                    assert_eq!(ep.stage, naga::ShaderStage::Compute);
+                    assert_eq!(ep.workgroup_size, [256, 1, 1], "{what}");
+                }
+                assert_eq!(m.entry_points.len(), entries.len(), "{what}");
+                // Exactly the generated field bindings in group 1, and the
+                // two masks in the occluded variant.
+                let field_bindings = m
+                    .global_variables
+                    .iter()
+                    .filter(|(_, g)| {
+                        g.binding
+                            .as_ref()
+                            .is_some_and(|b| b.group == 1 && b.binding > 0)
+                    })
+                    .count();
+                let masks = variant.mask_bindings() as usize;
+                assert_eq!(field_bindings, chunks + masks, "{what}");
+                // The table of V at binding 4 of group 0 where there is one.
+                let vis = m.global_variables.iter().any(|(_, g)| {
                     g.binding
                         .as_ref()
-                        .is_some_and(|b| b.group == 1 && b.binding > 0)
-                })
-                .count();
-            assert_eq!(field_bindings, chunks, "{what}");
+                        .is_some_and(|b| b.group == 0 && b.binding == 4)
+                });
+                assert_eq!(vis, entries.len() == 2, "{what}");
+                // Storage buffers per stage: at most the variant's count
+                // besides the chunks (the store's limit check counts on it).
+                let storage = m
+                    .global_variables
+                    .iter()
+                    .filter(|(_, g)| matches!(g.space, naga::AddressSpace::Storage { .. }))
+                    .count();
+                assert!(
+                    storage <= chunks + variant.storage_buffers() as usize,
+                    "{what}: {storage} storage buffers"
+                );
+            }
         }
     }
+}
+
+#[test]
+fn the_open_variant_holds_none_of_the_obstacles_lines() {
+    // A field without obstacles runs the kernels it ran before they existed:
+    // no mask, no table, no DDA in its source (the records of common.wgsl
+    // carry the fields, unread), and the directives gone.
+    // Code without the comments (which may speak of obstacles).
+    let code = |src: &str| -> String {
+        src.lines()
+            .map(|l| l.split("//").next().unwrap_or(""))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    for k in Kernel::ALL {
+        let whole = kernel_source(k, 1, 1);
+        assert!(!code(&whole).contains("visible_fixed") && !whole.contains("//#"));
+        let open = code(&variant_text(k.body(), Variant::Open));
+        for word in [
+            "solid_bits",
+            "active_bits",
+            "visible_fixed",
+            "vis_at",
+            "SIGHT_",
+            "vis[",
+        ] {
+            assert!(!open.contains(word), "{}: {word}", k.entry());
+        }
+        let occ = variant_source(k, 1, 1, Variant::Occluded);
+        assert!(occ.contains("fn visible_fixed") && !occ.contains("//#"));
+        // Every line of the open variant is in the file as written.
+        let body = k.body();
+        let text = variant_text(body, Variant::Open);
+        let mut rest = body.lines();
+        for line in text.lines() {
+            assert!(
+                rest.any(|l| l == line),
+                "{}: the open variant reorders {line:?}",
+                k.entry()
+            );
+        }
+    }
+    let s = "a\n//#if occluded\nb\n//#else\nc\n//#endif\nd\n";
+    assert_eq!(variant_text(s, Variant::Open), "a\nc\nd\n");
+    assert_eq!(variant_text(s, Variant::Occluded), "a\nb\nd\n");
+}
+
+#[test]
+fn the_dda_mirrors_the_rust_module() {
+    // visible_fixed (traverse and visible_fixed of src/model/visibility.rs),
+    // its fixed-point unit and the sight region, in every occluded kernel.
+    let m = validate(
+        &variant_source(Kernel::Deposit, 1, 1, Variant::Occluded),
+        "deposit (occluded)",
+    );
+    let names: Vec<&str> = m
+        .functions
+        .iter()
+        .filter_map(|(_, f)| f.name.as_deref())
+        .collect();
+    for f in ["visible_fixed", "solid_at", "active_at", "in_sight_region"] {
+        assert!(names.contains(&f), "missing WGSL function {f}: {names:?}");
+    }
+    let vis = covsim::field::gpu::source::VISIBILITY_WGSL;
+    assert!(vis.contains(&format!(
+        "const FRAC_BITS: u32 = {}u;",
+        covsim::model::visibility::FRAC_BITS
+    )));
+    assert!(vis.contains("src/model/visibility.rs"));
+    use covsim::field::gpu::layout::{SIGHT_NO_TABLE, SIGHT_OPEN};
+    assert!(vis.contains(&format!("const SIGHT_OPEN: u32 = 0x{SIGHT_OPEN:08x}u;")));
+    assert!(vis.contains(&format!(
+        "const SIGHT_NO_TABLE: u32 = 0x{SIGHT_NO_TABLE:08x}u;"
+    )));
 }
 
 #[test]
@@ -130,12 +236,21 @@ type Case<'a> = (&'a naga::Module, &'a str, usize, &'a [(&'a str, usize)]);
 
 #[test]
 fn records_match_their_rust_twins() {
-    let lt = validate(&kernel_source(Kernel::LocalTerms, 1, 1), "local_terms");
+    for variant in VARIANTS {
+        records_match_in(variant);
+    }
+}
+
+fn records_match_in(variant: Variant) {
+    let lt = validate(
+        &variant_source(Kernel::LocalTerms, 1, 1, variant),
+        "local_terms",
+    );
     let or = validate(
-        &kernel_source(Kernel::OrientationScores, 1, 1),
+        &variant_source(Kernel::OrientationScores, 1, 1, variant),
         "orientation_scores",
     );
-    let dep = validate(&kernel_source(Kernel::Deposit, 1, 1), "deposit");
+    let dep = validate(&variant_source(Kernel::Deposit, 1, 1, variant), "deposit");
     let cases: [Case; 10] = [
         (
             &lt,
@@ -179,6 +294,10 @@ fn records_match_their_rust_twins() {
                 ("ball_count", 92),
                 ("b0", 96),
                 ("bn", 112),
+                ("wg", 124),
+                ("apex", 128),
+                ("vis_at", 140),
+                ("sight_r2", 144),
             ],
         ),
         (
@@ -202,6 +321,7 @@ fn records_match_their_rust_twins() {
                 ("wg_per_item", 4),
                 ("dt", 8),
                 ("quadrature", 12),
+                ("vis_wg", 16),
             ],
         ),
         (
@@ -213,10 +333,14 @@ fn records_match_their_rust_twins() {
                 ("wg_per_item", 4),
                 ("dt", 8),
                 ("quadrature", 12),
+                ("vis_wg", 16),
             ],
         ),
         (
-            &validate(&kernel_source(Kernel::ErrorFull, 1, 1), "error_full"),
+            &validate(
+                &variant_source(Kernel::ErrorFull, 1, 1, variant),
+                "error_full",
+            ),
             "ListParams",
             size_of::<ListParams>(),
             &[
@@ -232,10 +356,11 @@ fn records_match_their_rust_twins() {
             size_of::<OrientParams>(),
             &[
                 ("agent", 0),
-                ("n_cand", 128),
-                ("wg_per_cand", 132),
-                ("y_groups", 136),
-                ("n_balls", 140),
+                ("n_cand", 160),
+                ("wg_per_cand", 164),
+                ("y_groups", 168),
+                ("n_balls", 172),
+                ("vis_wg", 176),
             ],
         ),
         (&or, "CandRec", size_of::<CandRec>(), &[("axis", 0)]),
@@ -255,7 +380,8 @@ fn records_match_their_rust_twins() {
     assert_eq!(std::mem::offset_of!(SensorRec, pitch), 56);
     assert_eq!(std::mem::offset_of!(ItemParams, quadrature), 12);
     assert_eq!(std::mem::offset_of!(AgentRec, frac), 80);
-    assert_eq!(std::mem::offset_of!(OrientParams, n_balls), 140);
+    assert_eq!(std::mem::offset_of!(OrientParams, n_balls), 172);
+    assert_eq!(std::mem::offset_of!(AgentRec, vis_at), 140);
     assert_eq!(std::mem::offset_of!(GridUniform, c_up), 44);
 }
 

@@ -121,8 +121,9 @@ pub struct IncrementalSums {
     pub covered: Vec<f64>,
 }
 
-/// The error of a backend that cannot yet see obstacles (the GPU's, until
-/// its twin of `field::occlusion` exists): bad input, exit 2.
+/// The error of a backend that cannot see obstacles (the default of
+/// [`CoverageField::set_clutter`]; the CPU and GPU backends both can): bad
+/// input, exit 2.
 pub fn no_clutter_here() -> Error {
     Error::Argument {
         arg: "--backend".into(),
@@ -166,7 +167,7 @@ pub trait CoverageField {
     /// only the active voxels, and sets the start field's solid voxels to
     /// 0. `None`, a scene without obstacles or region, changes nothing (the
     /// open box's paths run, bit for bit). The default (a backend without
-    /// occlusion, such as the GPU's today) refuses a clutter with
+    /// occlusion; the CPU and GPU backends have it) refuses a clutter with
     /// [`no_clutter_here`].
     fn set_clutter(&mut self, clutter: Option<Arc<Clutter>>) -> Result<(), Error> {
         match clutter {

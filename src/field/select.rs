@@ -22,9 +22,9 @@ pub enum BackendKind {
 
 /// [`open_backend`] with the scene's obstacles and region (docs/model.md
 /// §12; `None` for a scene with neither, which is exactly
-/// [`open_backend`]). Until the GPU backend can see obstacles, `gpu` with a
-/// clutter is refused ([`super::no_clutter_here`], exit 2) and `auto` uses
-/// the CPU backend (said on stderr).
+/// [`open_backend`]): the backend is opened as `open_backend` opens it,
+/// then given the clutter (`CoverageField::set_clutter`), its start field's
+/// solid voxels set to 0.
 pub fn open_backend_with(
     kind: BackendKind,
     grid: Grid,
@@ -36,19 +36,16 @@ pub fn open_backend_with(
     let Some(c) = clutter else {
         return open_backend(kind, grid, target, subdomain_side, initial);
     };
-    match kind {
-        BackendKind::Gpu => Err(super::no_clutter_here()),
-        BackendKind::Cpu | BackendKind::Auto => {
-            if kind == BackendKind::Auto {
-                eprintln!(
-                    "note: --backend auto: using the CPU backend (obstacles need it for now)"
-                );
-            }
-            let mut f = CpuField::new(grid, target, subdomain_side, initial)?;
-            f.set_clutter_now(Some(c))?;
-            Ok(Box::new(f))
+    // The solid voxels of the start field are 0 before it is uploaded.
+    let initial = initial.map(|mut q| {
+        if q.len() == grid.len() {
+            c.solid().ones().for_each(|i| q[i] = 0.0);
         }
-    }
+        q
+    });
+    let mut f = open_backend(kind, grid, target, subdomain_side, initial)?;
+    f.set_clutter(Some(c))?;
+    Ok(f)
 }
 
 /// Open the field backend `kind` on `grid`.

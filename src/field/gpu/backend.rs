@@ -2,15 +2,18 @@
 //! field alone in it, so a field gives the same bits alone as batched with
 //! others on its context.
 
+use std::sync::Arc;
+
 use super::field::GpuField;
 use crate::error::Error;
 use crate::field::{AgentView, Backend, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
+use crate::model::clutter::Clutter;
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 
 /// Largest piece of the field copied back at once by `read_field`.
-const READ_PIECE: u64 = 32 << 20;
+pub(super) const READ_PIECE: u64 = 32 << 20;
 
 impl CoverageField for GpuField {
     fn info(&self) -> BackendInfo {
@@ -30,6 +33,10 @@ impl CoverageField for GpuField {
 
     fn set_quadrature(&mut self, q: Quadrature) {
         self.host.quadrature = q;
+    }
+
+    fn set_clutter(&mut self, clutter: Option<Arc<Clutter>>) -> Result<(), Error> {
+        self.set_clutter_now(clutter)
     }
 
     fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {

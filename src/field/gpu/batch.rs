@@ -13,6 +13,15 @@
 //! (plus one per member for sums and scores), submits it once, reads it
 //! back once, and hands each member its bytes.
 //!
+//! Among obstacles a group's members share one clutter (its masks live in
+//! the group's buffers): members with different clutters, or none, are in
+//! different groups. A member given its clutter after it was served
+//! (`CoverageField::set_clutter` before its first query, as a simulation
+//! does) reads its field back, zeroes its solid voxels and asks the server
+//! to move it, with that field, into a group of its clutter
+//! ([`Query::SetClutter`](super::group::Query)); the members that ask in one
+//! round share the new groups, and a group left without members is freed.
+//!
 //! So a round costs a few wgpu calls and one command buffer whatever the
 //! number of members, and the host work per member (its records and
 //! answers) is done where the member runs. Each member answers exactly
@@ -33,10 +42,8 @@ pub use member::BatchedField;
 
 use super::context::GpuContext;
 use super::field::GpuField;
-use super::group::{Ask, GpuGroup, Reply};
-use super::host::FieldHost;
-use super::layout::GridUniform;
-use super::passes::WorkgroupSpread;
+use super::group::{Ask, GpuGroup, Query, Reply, Shape};
+use super::source::Variant;
 use super::store::FieldStore;
 use super::GpuOptions;
 use crate::error::Error;
@@ -140,11 +147,43 @@ impl BatchServer {
 /// member its buffers hold in one group.
 const CPU_ADAPTER_GROUP: usize = 16;
 
-/// What members must share to be in one group.
-fn group_key(host: &FieldHost) -> (GridUniform, WorkgroupSpread) {
-    (
-        GridUniform::new(&host.grid, host.target, host.subs.side),
-        host.spread,
+/// The groups of `shapes` (one per member, in order): per group, its
+/// shape and its members (indices into `shapes`), in order, each group at
+/// most as large as one store holds on `ctx` (and [`CPU_ADAPTER_GROUP`] on a
+/// CPU adapter).
+fn plan_groups(ctx: &GpuContext, shapes: &[&Shape]) -> Vec<(Shape, Vec<usize>)> {
+    let mut keys: Vec<(Shape, Vec<usize>)> = Vec::new();
+    for (i, s) in shapes.iter().enumerate() {
+        match keys.iter_mut().find(|(k, _)| k.fits(s)) {
+            Some((_, members)) => members.push(i),
+            None => keys.push(((*s).clone(), vec![i])),
+        }
+    }
+    let mut out = Vec::new();
+    for (shape, members) in keys {
+        let variant = Variant::of(shape.clutter.is_some());
+        let mut cap =
+            FieldStore::capacity(ctx, &shape.grid, &GpuOptions::default(), variant).max(1);
+        if !ctx.adapter().hardware {
+            cap = cap.min(CPU_ADAPTER_GROUP);
+        }
+        for run in members.chunks(cap) {
+            out.push((shape.clone(), run.to_vec()));
+        }
+    }
+    out
+}
+
+/// A store for `members` fields of `shape` on `ctx`.
+fn group_store(ctx: &GpuContext, shape: &Shape, members: usize) -> Result<FieldStore, Error> {
+    FieldStore::new(
+        ctx,
+        &shape.grid,
+        shape.target,
+        shape.side,
+        members,
+        &GpuOptions::default(),
+        shape.clutter.clone(),
     )
 }
 
@@ -207,54 +246,36 @@ fn serve_one(
     let mut parts = Vec::with_capacity(fields.len());
     for f in fields {
         let (_, store, host) = f.into_parts()?;
-        parts.push((Some(store), host));
+        let shape = Shape::of(&host);
+        parts.push((Some(store), host, shape));
     }
-    // Members of one key, in order, in groups as large as the adapter holds.
-    let mut keys: Vec<(GridUniform, WorkgroupSpread)> = Vec::new();
-    let mut key_of = Vec::with_capacity(parts.len());
-    for (_, host) in &parts {
-        let k = group_key(host);
-        let i = keys.iter().position(|x| *x == k).unwrap_or_else(|| {
-            keys.push(k);
-            keys.len() - 1
-        });
-        key_of.push(i);
-    }
-    let mut groups: Vec<GpuGroup> = Vec::new();
+    // Members of one shape (clutter included), in order, in groups as large
+    // as the adapter holds.
+    let shapes: Vec<&Shape> = parts.iter().map(|p| &p.2).collect();
+    let plan = plan_groups(&ctx, &shapes);
+    let mut groups: Vec<Option<GpuGroup>> = Vec::new();
     let mut slot_of = vec![(0usize, 0usize); parts.len()];
-    for key in 0..keys.len() {
-        let members: Vec<usize> = (0..parts.len()).filter(|&i| key_of[i] == key).collect();
-        let host = &parts[members[0]].1;
-        let mut cap = FieldStore::capacity(&ctx, &host.grid, &GpuOptions::default()).max(1);
-        if !ctx.adapter().hardware {
-            cap = cap.min(CPU_ADAPTER_GROUP);
-        }
-        for run in members.chunks(cap) {
-            let h = &parts[run[0]].1;
-            let (grid, target, side) = (h.grid.clone(), h.target, h.subs.side);
-            let (n_subs, serial) = (h.subs.len(), h.serial_sums(0));
-            let store =
-                FieldStore::new(&ctx, &grid, target, side, run.len(), &GpuOptions::default())?;
-            let mut enc = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("covsim batch fields"),
-                });
-            for (slot, &i) in run.iter().enumerate() {
-                if let Some(src) = &parts[i].0 {
-                    store.copy_in(&mut enc, src, slot);
-                }
-                slot_of[i] = (groups.len(), slot);
+    for (shape, run) in plan {
+        let store = group_store(&ctx, &shape, run.len())?;
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("covsim batch fields"),
+            });
+        for (slot, &i) in run.iter().enumerate() {
+            if let Some(src) = &parts[i].0 {
+                store.copy_in(&mut enc, src, slot);
             }
-            ctx.queue.submit([enc.finish()]);
-            // The fields' own buffers go once copied: at most one group's
-            // worth of fields is held twice.
-            ctx.wait()?;
-            for &i in run {
-                parts[i].0 = None;
-            }
-            groups.push(GpuGroup::new(&ctx, store, n_subs, serial));
+            slot_of[i] = (groups.len(), slot);
         }
+        ctx.queue.submit([enc.finish()]);
+        // The fields' own buffers go once copied: at most one group's
+        // worth of fields is held twice.
+        ctx.wait()?;
+        for &i in &run {
+            parts[i].0 = None;
+        }
+        groups.push(Some(GpuGroup::new(&ctx, store, shape.n_subs, shape.serial)));
     }
     ctx.wait()?;
     ctx.check()?;
@@ -263,7 +284,7 @@ fn serve_one(
     let proxies = parts
         .into_iter()
         .enumerate()
-        .map(|(member, (_, host))| {
+        .map(|(member, (_, host, _))| {
             let info = BackendInfo {
                 backend: Backend::Gpu,
                 adapter: label.clone(),
@@ -281,7 +302,8 @@ fn serve_one(
 
 struct Server {
     ctx: Arc<GpuContext>,
-    groups: Vec<GpuGroup>,
+    /// The groups; `None` once every member has left or moved out.
+    groups: Vec<Option<GpuGroup>>,
     /// Per member: its group and its slot there.
     slot_of: Vec<(usize, usize)>,
     live: Vec<bool>,
@@ -296,7 +318,7 @@ struct Server {
 impl Server {
     fn new(
         ctx: Arc<GpuContext>,
-        groups: Vec<GpuGroup>,
+        groups: Vec<Option<GpuGroup>>,
         slot_of: Vec<(usize, usize)>,
         members: usize,
     ) -> Server {
@@ -326,7 +348,10 @@ impl Server {
                     }
                     self.waiting.extend(list);
                 }
-                Request::Leave(member) => self.live[member] = false,
+                Request::Leave(member) => {
+                    self.live[member] = false;
+                    self.free_empty_groups();
+                }
             }
             if !self.waiting.is_empty() && self.waiting.len() >= self.live_count() {
                 self.round();
@@ -368,11 +393,54 @@ impl Server {
         }
     }
 
+    /// Free the groups no live member is in.
+    fn free_empty_groups(&mut self) {
+        for (g, group) in self.groups.iter_mut().enumerate() {
+            let used = (0..self.live.len()).any(|m| self.live[m] && self.slot_of[m].0 == g);
+            if !used {
+                *group = None;
+            }
+        }
+    }
+
+    /// Move the members of `waiting` that ask [`Query::SetClutter`] into new
+    /// groups of their shapes (those asking in one round share them), their
+    /// fields written there; the groups left empty are freed.
+    fn regroup(&mut self, waiting: &[(usize, Box<Ask>)]) -> Result<(), Error> {
+        let moving: Vec<(usize, &Shape, &[f32])> = waiting
+            .iter()
+            .filter_map(|(m, a)| match &a.query {
+                Query::SetClutter { shape, field } => Some((*m, &**shape, &field[..])),
+                _ => None,
+            })
+            .collect();
+        if moving.is_empty() {
+            return Ok(());
+        }
+        let shapes: Vec<&Shape> = moving.iter().map(|x| x.1).collect();
+        for (shape, run) in plan_groups(&self.ctx, &shapes) {
+            let store = group_store(&self.ctx, &shape, run.len())?;
+            let group = GpuGroup::new(&self.ctx, store, shape.n_subs, shape.serial);
+            for (slot, &i) in run.iter().enumerate() {
+                let (m, _, field) = moving[i];
+                group.write_field(&self.ctx, slot, field);
+                self.slot_of[m] = (self.groups.len(), slot);
+            }
+            self.groups.push(Some(group));
+        }
+        self.free_empty_groups();
+        Ok(())
+    }
+
     fn encode_submit(&mut self, waiting: &[(usize, Box<Ask>)]) -> Result<Vec<Reply>, Error> {
         self.ctx.check()?;
+        self.regroup(waiting)?;
         let mut rec = self.ctx.recording();
         let mut encoded = Vec::with_capacity(self.groups.len());
         for (g, group) in self.groups.iter_mut().enumerate() {
+            let Some(group) = group else {
+                continue;
+            };
             let asks: Vec<(usize, usize, &Ask)> = waiting
                 .iter()
                 .enumerate()

@@ -15,8 +15,10 @@
 //! [`GpuContext::submit_all`] (the GPU batch: `super::batch`).
 //!
 //! Pipelines depend on how the field is split into chunk buffers (the kernel
-//! source is generated for the chunk count and length), so the context keeps
-//! one [`KernelSet`] per [`ChunkPlan`] and fields with the same plan share it.
+//! source is generated for the chunk count and length) and on whether it has
+//! obstacles ([`Variant`]), so the context keeps one [`KernelSet`] per
+//! [`ChunkPlan`] and variant, and fields with the same plan and variant
+//! share it.
 
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -25,7 +27,7 @@ use std::sync::{Arc, Mutex};
 use super::adapter::{self, AdapterDesc, AdapterSelector};
 use super::chunks::ChunkPlan;
 use super::passes::{storage_entry, uniform_entry, KernelSpec};
-use super::source::{kernel_source, Kernel};
+use super::source::{variant_source, Kernel, Variant};
 use super::WG;
 use crate::error::Error;
 
@@ -40,12 +42,17 @@ struct Sink {
 pub(super) struct CompiledKernel {
     pub pipeline: wgpu::ComputePipeline,
     pub bgl: wgpu::BindGroupLayout,
+    /// The occluded variant's table fill ([`Kernel::sight_entry`]), with
+    /// the same layout.
+    pub sight: Option<wgpu::ComputePipeline>,
 }
 
-/// Every kernel compiled for one chunk plan, with the layout of the field's
-/// bind group 1 (the grid uniform and the chunk buffers).
+/// Every kernel compiled for one chunk plan and variant, with the layout of
+/// the field's bind group 1 (the grid uniform, the chunk buffers and, in the
+/// occluded variant, the solid and active masks).
 pub(super) struct KernelSet {
     plan: ChunkPlan,
+    variant: Variant,
     pub field_bgl: wgpu::BindGroupLayout,
     /// Indexed by [`Kernel::index`].
     kernels: Vec<CompiledKernel>,
@@ -182,13 +189,17 @@ impl GpuContext {
         Ok(())
     }
 
-    /// The kernels for `plan`, compiled on first use.
-    pub(super) fn kernel_set(&self, plan: ChunkPlan) -> Result<Arc<KernelSet>, Error> {
+    /// The kernels for `plan` in `variant`, compiled on first use.
+    pub(super) fn kernel_set(
+        &self,
+        plan: ChunkPlan,
+        variant: Variant,
+    ) -> Result<Arc<KernelSet>, Error> {
         let mut sets = self
             .kernels
             .lock()
             .map_err(|_| Error::Gpu("the kernel cache was poisoned by a panic".into()))?;
-        if let Some(k) = sets.iter().find(|k| k.plan == plan) {
+        if let Some(k) = sets.iter().find(|k| k.plan == plan && k.variant == variant) {
             return Ok(k.clone());
         }
         let device = &self.device;
@@ -196,6 +207,11 @@ impl GpuContext {
         let mut field_entries = vec![uniform_entry(0)];
         for c in 0..plan.chunks {
             field_entries.push(storage_entry(c as u32 + 1, false));
+        }
+        if variant == Variant::Occluded {
+            // The solid and active masks (source::mask_bindings).
+            field_entries.push(storage_entry(plan.chunks as u32 + 1, true));
+            field_entries.push(storage_entry(plan.chunks as u32 + 2, true));
         }
         let field_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("covsim field"),
@@ -206,14 +222,16 @@ impl GpuContext {
             .map(|&kernel| {
                 let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
                     label: Some(kernel.entry()),
-                    source: wgpu::ShaderSource::Wgsl(Cow::Owned(kernel_source(
+                    source: wgpu::ShaderSource::Wgsl(Cow::Owned(variant_source(
                         kernel,
                         plan.chunks,
                         plan.chunk_len as u32,
+                        variant,
                     ))),
                 });
                 let mut layout_entries = vec![uniform_entry(0)];
-                for (i, &(_, read_only)) in KernelSpec::of(kernel).bufs.iter().enumerate() {
+                let spec = KernelSpec::of(kernel, variant);
+                for (i, &(_, read_only)) in spec.bufs.iter().enumerate() {
                     layout_entries.push(storage_entry(i as u32 + 1, read_only));
                 }
                 let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -225,15 +243,26 @@ impl GpuContext {
                     bind_group_layouts: &[Some(&bgl), Some(&field_bgl)],
                     immediate_size: 0,
                 });
-                let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(kernel.entry()),
-                    layout: Some(&layout),
-                    module: &module,
-                    entry_point: Some(kernel.entry()),
-                    compilation_options: Default::default(),
-                    cache: None,
-                });
-                CompiledKernel { pipeline, bgl }
+                let build = |entry: &str| {
+                    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(entry),
+                        layout: Some(&layout),
+                        module: &module,
+                        entry_point: Some(entry),
+                        compilation_options: Default::default(),
+                        cache: None,
+                    })
+                };
+                let pipeline = build(kernel.entry());
+                let sight = kernel
+                    .sight_entry()
+                    .filter(|_| variant == Variant::Occluded)
+                    .map(build);
+                CompiledKernel {
+                    pipeline,
+                    bgl,
+                    sight,
+                }
             })
             .collect();
         if let Some(e) = pollster::block_on(val.pop()) {
@@ -244,6 +273,7 @@ impl GpuContext {
         }
         let set = Arc::new(KernelSet {
             plan,
+            variant,
             field_bgl,
             kernels,
         });

@@ -12,17 +12,21 @@ use std::sync::Arc;
 
 mod queries;
 
-pub use queries::{LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
+pub use queries::{
+    LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket, VisibilityTable,
+};
 
 use super::chunks::ChunkPlan;
 use super::context::{GpuContext, ReadId, Readback, Recording};
 use super::host::{DepositAsk, FieldHost};
 use super::layout::{ItemParams, SubStat};
 use super::passes::{Pass, WorkgroupSpread};
-use super::source::Kernel;
+use super::source::{Kernel, Variant};
 use super::store::FieldStore;
 use super::GpuOptions;
 use crate::error::Error;
+use crate::field::occlusion::Occluder;
+use crate::model::clutter::Clutter;
 use crate::model::grid::Grid;
 use crate::model::sensing::Sensor;
 
@@ -49,10 +53,32 @@ const SUBDOMAIN_SUMS: u8 = 2;
 const ORIENTATION_SCORES: u8 = 4;
 const MAINTENANCE: u8 = 8;
 
+/// One field's resources for each kernel, of one variant.
+struct Passes {
+    lt: Pass,
+    dep: Pass,
+    error_full: Pass,
+    sums: Pass,
+    orient: Pass,
+}
+
+impl Passes {
+    fn new(device: &wgpu::Device, variant: Variant) -> Passes {
+        Passes {
+            lt: Pass::new(device, Kernel::LocalTerms, variant),
+            dep: Pass::new(device, Kernel::Deposit, variant),
+            error_full: Pass::new(device, Kernel::ErrorFull, variant),
+            sums: Pass::new(device, Kernel::SubdomainSums, variant),
+            orient: Pass::new(device, Kernel::OrientationScores, variant),
+        }
+    }
+}
+
 /// The GPU field backend.
 pub struct GpuField {
     ctx: Arc<GpuContext>,
     store: FieldStore,
+    options: GpuOptions,
     lt: Pass,
     dep: Pass,
     error_full: Pass,
@@ -87,7 +113,7 @@ impl GpuField {
                 )));
             }
         }
-        let store = FieldStore::new(&ctx, &grid, target, subdomain_side, 1, options)?;
+        let store = FieldStore::new(&ctx, &grid, target, subdomain_side, 1, options, None)?;
         if let Some(q) = &initial {
             store.write(&ctx, 0, q);
         }
@@ -95,15 +121,22 @@ impl GpuField {
             .spread
             .unwrap_or_else(|| WorkgroupSpread::for_adapter(ctx.adapter().hardware));
         let max_dim = ctx.limits.max_compute_workgroups_per_dimension;
-        let device = &ctx.device;
+        let Passes {
+            lt,
+            dep,
+            error_full,
+            sums,
+            orient,
+        } = Passes::new(&ctx.device, Variant::Open);
         let mut f = GpuField {
-            lt: Pass::new(device, Kernel::LocalTerms),
-            dep: Pass::new(device, Kernel::Deposit),
-            error_full: Pass::new(device, Kernel::ErrorFull),
-            sums: Pass::new(device, Kernel::SubdomainSums),
-            orient: Pass::new(device, Kernel::OrientationScores),
+            lt,
+            dep,
+            error_full,
+            sums,
+            orient,
             host: FieldHost::new(grid, target, subdomain_side, spread, max_dim),
             store,
+            options: options.clone(),
             ctx,
             pending: None,
             resum: None,
@@ -111,6 +144,57 @@ impl GpuField {
         };
         f.recompute_error_now()?;
         Ok(f)
+    }
+
+    /// Give the field obstacles and a region of interest (docs/model.md
+    /// §12; `CoverageField::set_clutter`), or take them away: its start
+    /// field's solid voxels are set to 0, its buffers and kernels become
+    /// those of the occluded variant (the masks bound beside the field),
+    /// and `E` is summed again over the active voxels. The clutter it
+    /// already has (the same masks) changes nothing.
+    pub fn set_clutter_now(&mut self, clutter: Option<Arc<Clutter>>) -> Result<(), Error> {
+        if same_clutter(self.store.clutter.as_ref(), clutter.as_ref()) {
+            return Ok(());
+        }
+        if let Some(c) = &clutter {
+            if c.solid().n() != self.host.grid.n {
+                return Err(Error::Other(format!(
+                    "obstacle masks of {:?} voxels for a grid of {:?}",
+                    c.solid().n(),
+                    self.host.grid.n
+                )));
+            }
+        }
+        let mut q = self.read_field_now(super::backend::READ_PIECE)?;
+        if let Some(c) = &clutter {
+            for idx in c.solid().ones() {
+                q[idx] = 0.0;
+            }
+        }
+        let (grid, target, side) = (&self.host.grid, self.host.target, self.host.subs.side);
+        let store = FieldStore::new(
+            &self.ctx,
+            grid,
+            target,
+            side,
+            1,
+            &self.options,
+            clutter.clone(),
+        )?;
+        store.write(&self.ctx, 0, &q);
+        let p = Passes::new(&self.ctx.device, store.variant);
+        (self.lt, self.dep, self.error_full, self.sums, self.orient) =
+            (p.lt, p.dep, p.error_full, p.sums, p.orient);
+        self.store = store;
+        self.host
+            .set_occluder(clutter.map(|c| Arc::new(Occluder::new(c))));
+        self.recompute_error_now()?;
+        Ok(())
+    }
+
+    /// The clutter the field sees through, if any.
+    pub fn clutter(&self) -> Option<&Arc<Clutter>> {
+        self.store.clutter.as_ref()
     }
 
     /// Take this field apart for a group: its context, its buffers and its
@@ -242,6 +326,8 @@ impl GpuField {
                 dt,
                 // Unused by deposit.
                 quadrature: 0,
+                vis_wg: 0,
+                _pad: [0; 3],
             },
             &[bytemuck::cast_slice(&recs)],
         )?;
@@ -363,5 +449,14 @@ impl GpuField {
         }
         ctx.check()?;
         Ok(out)
+    }
+}
+
+/// Whether `a` and `b` are the same clutter (or both none): the same masks.
+pub(super) fn same_clutter(a: Option<&Arc<Clutter>>, b: Option<&Arc<Clutter>>) -> bool {
+    match (a, b) {
+        (None, None) => true,
+        (Some(a), Some(b)) => Arc::ptr_eq(a, b) || **a == **b,
+        _ => false,
     }
 }

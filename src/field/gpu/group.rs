@@ -13,14 +13,24 @@
 //! The records are built by each member's [`FieldHost`] (on the member's
 //! thread); the group only concatenates them, numbers the members and
 //! slices what comes back ([`super::batch`] drives it).
+//!
+//! Among obstacles the members of a group share one clutter (its masks are
+//! the store's, and the batch keys its groups by it): the group runs the
+//! occluded kernels, each `local_terms` and `orientation_scores` dispatch
+//! after the fill of its agents' tables of `V`, laid out one member after
+//! another.
+
+use std::sync::Arc;
 
 use super::context::{GpuContext, ReadId, Readback, Recording};
 use super::host::{DepositAsk, LocalTermsAsk, OrientAsk};
-use super::layout::{AgentRec, BallRec, ItemParams, ListParams, SubStat};
-use super::passes::Pass;
-use super::source::Kernel;
+use super::layout::{AgentRec, BallRec, ItemParams, ListParams, SubStat, SIGHT_NO_TABLE};
+use super::passes::{Pass, VIS_TABLE};
+use super::source::{Kernel, Variant};
 use super::store::FieldStore;
 use crate::error::Error;
+use crate::model::clutter::Clutter;
+use crate::model::grid::Grid;
 
 /// What a member asks of a round: the deposit it recorded since its last
 /// round (encoded first, then the subdomains it touched re-summed), and a
@@ -49,6 +59,47 @@ pub(super) enum Query {
     FullError,
     /// The whole field, after the deposit.
     ReadField,
+    /// The member's field becomes `field` among the obstacles and region of
+    /// `shape.clutter` (or none), in a group of that clutter; then every
+    /// subdomain is re-summed, as [`Query::FullError`].
+    SetClutter { shape: Box<Shape>, field: Vec<f32> },
+}
+
+/// What a group's members share: the grid, target and subdomains, the
+/// workgroup spread, whether sums run serially, and the clutter.
+#[derive(Clone, Debug)]
+pub(super) struct Shape {
+    pub grid: Grid,
+    pub target: f64,
+    pub side: usize,
+    pub n_subs: usize,
+    pub serial: bool,
+    pub spread: super::passes::WorkgroupSpread,
+    pub clutter: Option<Arc<Clutter>>,
+}
+
+impl Shape {
+    /// The shape of a field whose host is `host`.
+    pub fn of(host: &super::host::FieldHost) -> Shape {
+        Shape {
+            grid: host.grid.clone(),
+            target: host.target,
+            side: host.subs.side,
+            n_subs: host.subs.len(),
+            serial: host.serial_sums(0),
+            spread: host.spread,
+            clutter: host.occ.as_ref().map(|o| o.clutter().clone()),
+        }
+    }
+
+    /// Whether fields of `self` and `other` may share a group.
+    pub fn fits(&self, other: &Shape) -> bool {
+        use super::layout::GridUniform;
+        GridUniform::new(&self.grid, self.target, self.side)
+            == GridUniform::new(&other.grid, other.target, other.side)
+            && self.spread == other.spread
+            && super::field::same_clutter(self.clutter.as_ref(), other.clutter.as_ref())
+    }
 }
 
 /// What a round gives a member back.
@@ -65,14 +116,16 @@ pub(super) struct Reply {
 /// A kernel's resources, one [`Pass`] per dispatch of a round.
 struct PassPool {
     kernel: Kernel,
+    variant: Variant,
     passes: Vec<Pass>,
     used: usize,
 }
 
 impl PassPool {
-    fn new(kernel: Kernel) -> PassPool {
+    fn new(kernel: Kernel, variant: Variant) -> PassPool {
         PassPool {
             kernel,
+            variant,
             passes: Vec::new(),
             used: 0,
         }
@@ -80,7 +133,8 @@ impl PassPool {
 
     fn next(&mut self, device: &wgpu::Device) -> &mut Pass {
         if self.used == self.passes.len() {
-            self.passes.push(Pass::new(device, self.kernel));
+            self.passes
+                .push(Pass::new(device, self.kernel, self.variant));
         }
         self.used += 1;
         &mut self.passes[self.used - 1]
@@ -122,17 +176,23 @@ impl GpuGroup {
     /// A group over `store`, whose fields have `n_subs` subdomains each,
     /// re-summed serially with `serial`.
     pub fn new(ctx: &GpuContext, store: FieldStore, n_subs: usize, serial: bool) -> GpuGroup {
+        let v = store.variant;
         GpuGroup {
             store,
             n_subs: n_subs as u32,
             serial,
             max_dim: ctx.limits.max_compute_workgroups_per_dimension,
-            dep: PassPool::new(Kernel::Deposit),
-            error_full: PassPool::new(Kernel::ErrorFull),
-            lt: PassPool::new(Kernel::LocalTerms),
-            sums: PassPool::new(Kernel::SubdomainSums),
-            orient: PassPool::new(Kernel::OrientationScores),
+            dep: PassPool::new(Kernel::Deposit, v),
+            error_full: PassPool::new(Kernel::ErrorFull, v),
+            lt: PassPool::new(Kernel::LocalTerms, v),
+            sums: PassPool::new(Kernel::SubdomainSums, v),
+            orient: PassPool::new(Kernel::OrientationScores, v),
         }
+    }
+
+    /// Write `q` as member `slot`'s field (queued before the next submission).
+    pub fn write_field(&self, ctx: &GpuContext, slot: usize, q: &[f32]) {
+        self.store.write(ctx, slot, q);
     }
 
     /// Members `[start, end)` of `sizes` (items per member) in runs of at
@@ -200,6 +260,9 @@ impl GpuGroup {
                     let bytes = params.n_cand as u64 * params.wg_per_cand as u64 * 4;
                     let p = self.orient.next(d);
                     p.ensure(ctx, 2, bytes)?;
+                    if o.vis_words > 0 {
+                        p.ensure(ctx, VIS_TABLE, o.vis_words * 4)?;
+                    }
                     p.stage(
                         ctx,
                         &params,
@@ -208,6 +271,9 @@ impl GpuGroup {
                             bytemuck::cast_slice(&o.balls),
                         ],
                     )?;
+                    if o.vis_words > 0 {
+                        self.store.dispatch_sight(p, d, rec, (params.vis_wg, 1, 1));
+                    }
                     self.store.dispatch(p, d, rec, o.dims);
                     takes[k] = Take::Whole(rec.read(p.output(2), bytes));
                 }
@@ -268,6 +334,8 @@ impl GpuGroup {
                         wg_per_item: wg,
                         dt: f32::from_bits(dt),
                         quadrature: 0,
+                        vis_wg: 0,
+                        _pad: [0; 3],
                     },
                     &[bytemuck::cast_slice(&recs)],
                 )?;
@@ -291,7 +359,7 @@ impl GpuGroup {
         let mut ranges = Vec::with_capacity(asks.len());
         for (slot, a) in asks {
             let start = list.len();
-            if matches!(a.query, Query::FullError) {
+            if matches!(a.query, Query::FullError | Query::SetClutter { .. }) {
                 list.extend((0..self.n_subs).map(|j| self.global(*slot, j)));
             } else if let Some(d) = &a.deposit {
                 list.extend(d.touched.iter().map(|&j| self.global(*slot, j)));
@@ -338,22 +406,40 @@ impl GpuGroup {
             for (a, b) in GpuGroup::runs(&sizes, self.max_dim as usize) {
                 let run = &class[a..b];
                 let wg = run.iter().map(|(_, _, l)| l.wg).max().unwrap_or(1);
+                let vis_wg = run.iter().map(|(_, _, l)| l.vis_wg).max().unwrap_or(1);
                 let mut recs: Vec<AgentRec> = Vec::new();
                 let mut balls: Vec<BallRec> = Vec::new();
                 let mut firsts = Vec::with_capacity(run.len());
+                // Each member's tables of V after the previous member's.
+                let mut vis_words = 0u64;
                 for (_, slot, l) in run {
                     firsts.push(recs.len());
                     let b0 = balls.len() as u32;
+                    let v0 = vis_words as u32;
                     recs.extend(l.recs.iter().map(|r| AgentRec {
                         member: *slot as u32,
                         ball_start: r.ball_start + b0,
+                        vis_at: if r.vis_at < SIGHT_NO_TABLE {
+                            r.vis_at + v0
+                        } else {
+                            r.vis_at
+                        },
                         ..*r
                     }));
                     balls.extend_from_slice(&l.balls);
+                    vis_words += l.vis_words;
+                }
+                if vis_words >= SIGHT_NO_TABLE as u64 {
+                    return Err(Error::Gpu(format!(
+                        "a group's tables of V need {vis_words} words, the kernels index fewer"
+                    )));
                 }
                 let bytes = recs.len() as u64 * wg as u64 * 32;
                 let p = self.lt.next(&ctx.device);
                 p.ensure(ctx, 2, bytes)?;
+                if vis_words > 0 {
+                    p.ensure(ctx, VIS_TABLE, vis_words * 4)?;
+                }
                 p.stage(
                     ctx,
                     &ItemParams {
@@ -361,11 +447,17 @@ impl GpuGroup {
                         wg_per_item: wg,
                         dt: 0.0,
                         quadrature: q,
+                        vis_wg,
+                        _pad: [0; 3],
                     },
                     &[bytemuck::cast_slice(&recs), bytemuck::cast_slice(&balls)],
                 )?;
-                self.store
-                    .dispatch(p, &ctx.device, rec, (wg, recs.len() as u32, 1));
+                let n = recs.len() as u32;
+                if vis_words > 0 {
+                    self.store
+                        .dispatch_sight(p, &ctx.device, rec, (vis_wg, n, 1));
+                }
+                self.store.dispatch(p, &ctx.device, rec, (wg, n, 1));
                 let read = rec.read(p.output(2), bytes);
                 for ((k, _, l), first) in run.iter().zip(firsts) {
                     takes[*k] = Take::Partials {

@@ -4,13 +4,24 @@
 //! (built here, whoever dispatches them), and the answers made from what the
 //! kernels read back. A field alone and a group's member build the same
 //! records and read the same partials, so they answer the same bits.
+//!
+//! Among obstacles the host also holds the field's [`Occluder`]: each pose
+//! whose reach is free and active (`Occluder::open_around`, the CPU's own
+//! test) gets [`SIGHT_OPEN`] and runs the open box's lines of the kernels;
+//! the others get a table of `V` in `local_terms` and `orientation_scores`
+//! (its words laid out here) or the DDA inline in `deposit`.
 
 mod lookup;
 
-use super::layout::{AgentRec, BallRec, CandRec, ListParams, OrientParams, PoseRec, SubStat};
-use super::passes::{dims_for, serial_fits, wg_for, WorkgroupSpread};
+use std::sync::Arc;
+
+use super::layout::{
+    AgentRec, BallRec, CandRec, ListParams, OrientParams, PoseRec, SubStat, SIGHT_OPEN,
+};
+use super::passes::{dims_for, serial_fits, vis_wg_for, wg_for, WorkgroupSpread};
 use super::sum_tree::SumTree;
 use crate::error::Error;
+use crate::field::occlusion::Occluder;
 use crate::field::{AgentView, Ball, StepTerms, SubdomainSum, Subdomains};
 use crate::model::coverage::LocalIntegrals;
 use crate::model::grid::Grid;
@@ -41,6 +52,10 @@ pub(super) struct LocalTermsAsk {
     pub wg: u32,
     /// [`Quadrature::code`].
     pub quadrature: u32,
+    /// Among obstacles: the words of the agents' tables of `V` (0 without a
+    /// table), and the workgroups per agent of their fill.
+    pub vis_words: u64,
+    pub vis_wg: u32,
 }
 
 /// The records of an orientation search (eq. 32).
@@ -52,6 +67,8 @@ pub(super) struct OrientAsk {
     pub balls: Vec<BallRec>,
     /// Dispatch `(wg, y, z)`.
     pub dims: (u32, u32, u32),
+    /// Among obstacles: the words of the table of `V` (0 without one).
+    pub vis_words: u64,
 }
 
 /// The host's half of a GPU field.
@@ -77,7 +94,13 @@ pub(super) struct FieldHost {
     pub spread: WorkgroupSpread,
     /// The adapter's largest dispatch along one dimension.
     pub max_dim: u32,
+    /// The field's obstacles and region, with their clearance fields.
+    pub occ: Option<Arc<Occluder>>,
 }
+
+/// The most `|d_a|` (fixed-point units) for which the kernels' `u32` DDA is
+/// exact ([`AgentRec::ray_span`]).
+const MAX_RAY_SPAN: u64 = u16::MAX as u64;
 
 impl FieldHost {
     /// The host's half of a field on `grid` (a whole number of subdomains of
@@ -104,7 +127,53 @@ impl FieldHost {
             quadrature: Quadrature::default(),
             spread,
             max_dim,
+            occ: None,
         }
+    }
+
+    /// Give the host the field's obstacles and region (or none): poses are
+    /// rebuilt, and records get their sight.
+    pub fn set_occluder(&mut self, occ: Option<Arc<Occluder>>) {
+        self.occ = occ;
+        self.poses.clear();
+    }
+
+    /// Among obstacles, whether the kernels' DDA is exact for `recs` (their
+    /// rays short enough for `u32` products): an error naming the agent.
+    fn check_rays(&self, recs: &[AgentRec]) -> Result<(), Error> {
+        if self.occ.is_none() {
+            return Ok(());
+        }
+        for (k, r) in recs.iter().enumerate() {
+            if r.vis_at != SIGHT_OPEN && r.ray_span() > MAX_RAY_SPAN {
+                return Err(Error::Argument {
+                    arg: "--backend".into(),
+                    msg: format!(
+                        "agent {}: among obstacles the GPU's line of sight reaches at most 255 \
+                         voxels along an axis, and a range of {} m on {} m voxels needs {:.0} \
+                         (use --backend cpu)",
+                        k + 1,
+                        r.sensor.range,
+                        self.grid.h,
+                        r.ray_span() as f64 / 256.0
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Among obstacles, the most DDA steps a kernel may make for one voxel
+    /// of any of `recs` (0 without obstacles).
+    fn dda_steps(&self, recs: &[AgentRec]) -> u64 {
+        if self.occ.is_none() {
+            return 0;
+        }
+        recs.iter()
+            .filter(|r| r.vis_at != SIGHT_OPEN)
+            .map(AgentRec::dda_steps)
+            .max()
+            .unwrap_or(0)
     }
 
     /// `E`, from the per-subdomain sums.
@@ -146,7 +215,12 @@ impl FieldHost {
         if let Some(p) = self.poses.get(k).filter(|p| p.is_of(s)) {
             return *p;
         }
-        let p = PoseRec::new(&self.grid, s);
+        let mut p = PoseRec::new(&self.grid, s);
+        if let Some(occ) = &self.occ {
+            // The CPU's own test (cpu/occluded.rs): the footprint and the
+            // by-parts stencil lie within R/h + 2 voxels of the camera.
+            p.open = occ.open_around(&self.grid, s.p, s.range / self.grid.h + 2.0);
+        }
         if k < self.poses.len() {
             self.poses[k] = p;
         } else {
@@ -182,9 +256,12 @@ impl FieldHost {
             let pose = self.pose(k, s);
             recs.push(AgentRec::for_deposit(&self.grid, &pose));
         }
+        self.check_rays(&recs)?;
         let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
-        // Each voxel tests every agent's box (ownership, then the deposit).
-        let wg = wg_for(nb, self.spread.per_agent, n as u64);
+        // Each voxel tests every agent's box (ownership, then the deposit),
+        // among obstacles with a DDA for each agent that senses it.
+        let dda = self.dda_steps(&recs);
+        let wg = wg_for(nb, self.spread.per_agent, n as u64 * (1 + dda));
         for r in &mut recs {
             r.wg = wg;
         }
@@ -224,10 +301,31 @@ impl FieldHost {
         if balls.is_empty() {
             balls.push(BallRec::default());
         }
+        // Among obstacles, each agent's table of V after the last one's.
+        let mut vis_words = 0u64;
+        let mut vis_wg = 1;
+        if self.occ.is_some() {
+            self.check_rays(&recs)?;
+            let dda = self.dda_steps(&recs);
+            let mut most = 0;
+            for r in recs.iter_mut().filter(|r| r.vis_at != SIGHT_OPEN) {
+                r.vis_at = vis_words as u32;
+                vis_words += r.table_words();
+                most = most.max(r.table_words());
+            }
+            if vis_words >= super::layout::SIGHT_NO_TABLE as u64 {
+                return Err(Error::Gpu(format!(
+                    "the agents' tables of V need {vis_words} words, the kernels index fewer"
+                )));
+            }
+            vis_wg = vis_wg_for(most, self.spread.per_agent, dda);
+        }
         let nb = recs.iter().map(AgentRec::box_len).max().unwrap_or(0);
-        // By parts reads h' at 7 voxels, each testing the agent's balls.
+        // By parts reads h' at 7 voxels, each testing the agent's balls
+        // (among obstacles, and at worst a DDA each).
         let most_balls = views.iter().map(|v| v.balls.len()).max().unwrap_or(0) as u64;
-        let wg = wg_for(nb, self.spread.per_agent, 7 * most_balls);
+        let dda = self.dda_steps(&recs);
+        let wg = wg_for(nb, self.spread.per_agent, 7 * (most_balls + dda));
         for r in &mut recs {
             r.wg = wg;
         }
@@ -236,6 +334,8 @@ impl FieldHost {
             balls,
             wg,
             quadrature: self.quadrature.code(),
+            vis_words,
+            vis_wg,
         }))
     }
 
@@ -297,8 +397,16 @@ impl FieldHost {
         if n == 0 {
             return Ok(None);
         }
-        let agent = AgentRec::new(&self.grid, sensor, 0, 0);
+        let agent = self.orient_rec(sensor);
+        self.check_rays(std::slice::from_ref(&agent))?;
         let wg = self.orient_wg(sensor, balls.len());
+        let (vis_words, vis_wg) = if self.occ.is_some() && agent.vis_at != SIGHT_OPEN {
+            let words = agent.table_words();
+            let wg = vis_wg_for(words, self.spread.per_agent, agent.dda_steps());
+            (words, wg)
+        } else {
+            (0, 1)
+        };
         let cands: Vec<CandRec> = candidates
             .iter()
             .map(|&(t, p)| CandRec::new(t, p))
@@ -315,17 +423,37 @@ impl FieldHost {
                 wg_per_cand: wg,
                 y_groups: y,
                 n_balls,
+                vis_wg,
+                _pad: [0; 3],
             },
             cands,
             balls: brecs,
             dims: (wg, y, z),
+            vis_words,
         }))
+    }
+
+    /// The record of an orientation search at `sensor.p`: its ball's box
+    /// and, among obstacles, its sight (the table of `V` at word 0, or
+    /// [`SIGHT_OPEN`]).
+    pub fn orient_rec(&self, sensor: &Sensor) -> AgentRec {
+        let mut agent = AgentRec::new(&self.grid, sensor, 0, 0);
+        if let Some(occ) = &self.occ {
+            let open = occ.open_around(&self.grid, sensor.p, sensor.range / self.grid.h + 2.0);
+            agent.vis_at = if open { SIGHT_OPEN } else { 0 };
+        }
+        agent
     }
 
     /// Workgroups per candidate of an orientation search of `sensor`.
     pub fn orient_wg(&self, sensor: &Sensor, n_balls: usize) -> u32 {
-        let agent = AgentRec::new(&self.grid, sensor, 0, 0);
-        wg_for(agent.box_len(), self.spread.per_candidate, n_balls as u64)
+        let agent = self.orient_rec(sensor);
+        let dda = self.dda_steps(std::slice::from_ref(&agent));
+        wg_for(
+            agent.box_len(),
+            self.spread.per_candidate,
+            n_balls as u64 + dda,
+        )
     }
 
     /// The scores of `n` candidates from their `wg` partials each.

@@ -8,6 +8,16 @@ use bytemuck::{Pod, Zeroable};
 use crate::field::{Ball, Grid};
 use crate::model::quadrature::{pitch_axis, Quadrature};
 use crate::model::sensing::{camera_axis, Sensor};
+use crate::model::visibility::fixed_point;
+
+/// [`AgentRec::vis_at`] of a record whose reach the host found free and
+/// active: `V = A = 1` on every voxel its kernels read. Keep in sync with
+/// `SIGHT_OPEN` in shaders/visibility.wgsl.
+pub const SIGHT_OPEN: u32 = u32::MAX;
+/// [`AgentRec::vis_at`] of a record without a table of `V` (the kernel runs
+/// the DDA where it needs `V`). Keep in sync with `SIGHT_NO_TABLE` in
+/// shaders/visibility.wgsl.
+pub const SIGHT_NO_TABLE: u32 = u32::MAX - 1;
 
 /// The grid and target. Keep in sync with `struct Grid` in shaders/common.wgsl.
 #[repr(C)]
@@ -156,6 +166,14 @@ pub struct PoseRec {
     anchor: [i32; 3],
     frac: [f32; 3],
     reach: [(f64, f64); 3],
+    /// The camera as `V` is seen from ([`fixed_point`]).
+    pub apex: [u32; 3],
+    /// [`AgentRec::sight_r2`].
+    sight_r2: u32,
+    /// Among obstacles: whether every voxel within the footprint's reach
+    /// is free and active (set by the field's host; its records then get
+    /// [`SIGHT_OPEN`]).
+    pub open: bool,
 }
 
 impl PoseRec {
@@ -168,6 +186,9 @@ impl PoseRec {
             anchor,
             frac,
             reach: footprint_reach(grid.h, s),
+            apex: fixed_point(grid, s.p).map(|v| v as u32),
+            sight_r2: sight_r2(grid, s),
+            open: false,
         }
     }
 
@@ -214,6 +235,32 @@ pub struct AgentRec {
     /// Workgroups the box is spread over (`local_terms`, `deposit`; the
     /// dispatch's others exit at once).
     pub wg: u32,
+    /// Among obstacles: the camera as `V` is seen from, the fixed-point grid
+    /// position of `model::visibility::fixed_point`.
+    pub apex: [u32; 3],
+    /// Among obstacles: the first word of the record's table of `V` in its
+    /// kernel's table buffer, [`SIGHT_OPEN`] or [`SIGHT_NO_TABLE`].
+    pub vis_at: u32,
+    /// Among obstacles: the squared radius, in voxels, of the sight region
+    /// about `anchor` where tables of `V` are filled and read
+    /// (`in_sight_region` in shaders/visibility.wgsl): `(⌈R/h⌉ + 2)²`.
+    pub sight_r2: u32,
+    /// Padding.
+    pub _pad: [u32; 3],
+}
+
+/// [`AgentRec::sight_r2`] of `s`: every voxel a kernel reads `V` at (the
+/// footprint, within `R` of the apex, and the by-parts stencil one voxel
+/// further) lies within `R/h + 1 + √3/2` voxels of the apex's anchor voxel.
+pub fn sight_r2(grid: &Grid, s: &Sensor) -> u32 {
+    let r = (s.range / grid.h).ceil();
+    let r = if r.is_finite() {
+        r.clamp(0.0, 60_000.0)
+    } else {
+        0.0
+    } as u32
+        + 2;
+    r * r
 }
 
 impl AgentRec {
@@ -231,6 +278,10 @@ impl AgentRec {
             member: 0,
             bn,
             wg: 1,
+            apex: fixed_point(grid, s.p).map(|v| v as u32),
+            vis_at: SIGHT_NO_TABLE,
+            sight_r2: sight_r2(grid, s),
+            _pad: [0; 3],
         }
     }
 
@@ -246,6 +297,14 @@ impl AgentRec {
             member: 0,
             bn,
             wg: 1,
+            apex: pose.apex,
+            vis_at: if pose.open {
+                SIGHT_OPEN
+            } else {
+                SIGHT_NO_TABLE
+            },
+            sight_r2: pose.sight_r2,
+            _pad: [0; 3],
         }
     }
 
@@ -279,6 +338,41 @@ impl AgentRec {
     /// Voxels in the box.
     pub fn box_len(&self) -> u64 {
         self.bn.iter().map(|&n| n as u64).product()
+    }
+
+    /// Words of its table of `V` (a bit per box voxel).
+    pub fn table_words(&self) -> u64 {
+        self.box_len().div_ceil(32)
+    }
+
+    /// The most steps of a DDA from its apex to a voxel of its box or one
+    /// voxel beyond it (`visible_fixed` makes at most `|t − v|₁ + 1`).
+    pub fn dda_steps(&self) -> u64 {
+        let apex_voxel = self.apex.map(|a| (a >> 8) as i64);
+        (0..3)
+            .map(|a| {
+                let lo = self.b0[a] as i64 - 2;
+                let hi = self.b0[a] as i64 + self.bn[a] as i64 + 1;
+                (apex_voxel[a] - lo).abs().max((hi - apex_voxel[a]).abs()) as u64
+            })
+            .sum::<u64>()
+            + 2
+    }
+
+    /// The largest `|d_a|` (fixed-point units) of a segment from its apex
+    /// to the centre of a voxel of its box or one voxel beyond it: the DDA's
+    /// products stay exact in `u32` while it is at most `u16::MAX`.
+    pub fn ray_span(&self) -> u64 {
+        (0..3)
+            .map(|a| {
+                let centre = |v: i64| (2 * v + 1) * 128;
+                let lo = centre(self.b0[a] as i64 - 2);
+                let hi = centre(self.b0[a] as i64 + self.bn[a] as i64 + 1);
+                let p = self.apex[a] as i64;
+                (p - lo).abs().max((hi - p).abs()) as u64
+            })
+            .max()
+            .unwrap_or(0)
     }
 }
 
@@ -339,6 +433,10 @@ pub struct ItemParams {
     /// [`Quadrature::code`] of the gradient terms (local_terms; unused by
     /// deposit).
     pub quadrature: u32,
+    /// Workgroups per agent of `local_terms_visibility` (among obstacles).
+    pub vis_wg: u32,
+    /// Padding.
+    pub _pad: [u32; 3],
 }
 
 /// Parameters of `error_full` and `subdomain_sums`. Keep in sync with
@@ -406,6 +504,10 @@ pub struct OrientParams {
     pub y_groups: u32,
     /// Augmentation balls.
     pub n_balls: u32,
+    /// Workgroups of `orientation_scores_visibility` (among obstacles).
+    pub vis_wg: u32,
+    /// Padding.
+    pub _pad: [u32; 3],
 }
 
 /// One candidate orientation. Keep in sync with `struct CandRec` in
@@ -441,21 +543,26 @@ mod tests {
         assert_eq!(offset_of!(SensorRec, cos_half), 44);
         assert_eq!(offset_of!(SensorRec, range_sq_lo), 52);
         assert_eq!(offset_of!(SensorRec, pitch), 56);
-        assert_eq!(size_of::<AgentRec>(), 128);
+        assert_eq!(size_of::<AgentRec>(), 160);
         assert_eq!(offset_of!(AgentRec, anchor), 64);
         assert_eq!(offset_of!(AgentRec, frac), 80);
         assert_eq!(offset_of!(AgentRec, b0), 96);
         assert_eq!(offset_of!(AgentRec, bn), 112);
+        assert_eq!(offset_of!(AgentRec, apex), 128);
+        assert_eq!(offset_of!(AgentRec, vis_at), 140);
+        assert_eq!(offset_of!(AgentRec, sight_r2), 144);
         assert_eq!(size_of::<BallRec>(), 32);
         assert_eq!(offset_of!(BallRec, frac), 16);
         assert_eq!(offset_of!(BallRec, r2_lo), 28);
         assert_eq!(size_of::<SubStat>(), 16);
-        assert_eq!(size_of::<ItemParams>(), 16);
+        assert_eq!(size_of::<ItemParams>(), 32);
         assert_eq!(offset_of!(ItemParams, quadrature), 12);
+        assert_eq!(offset_of!(ItemParams, vis_wg), 16);
         assert_eq!(size_of::<ListParams>(), 32);
         assert_eq!(offset_of!(ListParams, serial), 16);
-        assert_eq!(size_of::<OrientParams>(), 144);
-        assert_eq!(offset_of!(OrientParams, n_cand), 128);
+        assert_eq!(size_of::<OrientParams>(), 192);
+        assert_eq!(offset_of!(OrientParams, n_cand), 160);
+        assert_eq!(offset_of!(OrientParams, vis_wg), 176);
         assert_eq!(size_of::<CandRec>(), 16);
     }
 

@@ -56,7 +56,9 @@ use std::sync::Arc;
 pub use adapter::{list_adapters, probe, AdapterDesc, AdapterSelector};
 pub use chunks::ChunkPlan;
 pub use context::{Finished, GpuContext, Mapped, Readback, Recording};
-pub use field::{GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket};
+pub use field::{
+    GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket, VisibilityTable,
+};
 pub use passes::WorkgroupSpread;
 
 use super::{AgentView, StepTerms};
@@ -65,8 +67,6 @@ use crate::model::grid::Grid;
 
 /// Invocations per workgroup (`WG` in shaders/common.wgsl).
 const WG: u64 = 256;
-/// Storage buffers a kernel binds besides the field chunks (at most).
-const KERNEL_STORAGE_BUFFERS: u32 = 3;
 
 /// Tuning knobs of [`GpuField::with_options`].
 #[derive(Clone, Debug, Default, PartialEq, Eq)]

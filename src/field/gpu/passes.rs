@@ -4,7 +4,7 @@
 
 use super::context::{GpuContext, KernelSet};
 use super::layout::{ItemParams, ListParams, OrientParams};
-use super::source::Kernel;
+use super::source::{Kernel, Variant};
 use super::WG;
 use crate::error::Error;
 
@@ -16,13 +16,36 @@ pub(super) struct KernelSpec {
     pub bufs: &'static [(&'static str, bool)],
 }
 
+/// Binding of the table of `V` in `local_terms` and `orientation_scores`
+/// (the occluded variant), as an output index of their [`Pass`].
+pub(super) const VIS_TABLE: usize = 3;
+
 impl KernelSpec {
-    /// The bindings of `kernel` (keep in sync with the `@group(0)` declarations
-    /// of its shader).
-    pub fn of(kernel: Kernel) -> KernelSpec {
+    /// The bindings of `kernel` in `variant` (keep in sync with the
+    /// `@group(0)` declarations of its shader).
+    pub fn of(kernel: Kernel, variant: Variant) -> KernelSpec {
         let item = std::mem::size_of::<ItemParams>();
         let list = std::mem::size_of::<ListParams>();
+        let occluded = variant == Variant::Occluded;
         match kernel {
+            Kernel::LocalTerms if occluded => KernelSpec {
+                params_size: item,
+                bufs: &[
+                    ("local_terms agents", true),
+                    ("local_terms balls", true),
+                    ("local_terms partials", false),
+                    ("local_terms visibility", false),
+                ],
+            },
+            Kernel::OrientationScores if occluded => KernelSpec {
+                params_size: std::mem::size_of::<OrientParams>(),
+                bufs: &[
+                    ("orientation_scores candidates", true),
+                    ("orientation_scores balls", true),
+                    ("orientation_scores partials", false),
+                    ("orientation_scores visibility", false),
+                ],
+            },
             Kernel::LocalTerms => KernelSpec {
                 params_size: item,
                 bufs: &[
@@ -101,6 +124,13 @@ pub(super) fn wg_for(nb: u64, cap: u64, inner: u64) -> u32 {
     nb.div_ceil(WG)
         .clamp(1, cap)
         .max(nb.div_ceil(WG * per_invocation)) as u32
+}
+
+/// Workgroups per item of a table fill (`local_terms_visibility`,
+/// `orientation_scores_visibility`) of `words` words, each of 32 voxels with
+/// one DDA of at most `dda` steps: within [`LOOP_BUDGET`].
+pub(super) fn vis_wg_for(words: u64, cap: u64, dda: u64) -> u32 {
+    wg_for(words, cap, 32 * (2 + dda))
 }
 
 /// Whether one invocation may sum a whole subdomain of `voxels` voxels with
@@ -346,9 +376,9 @@ pub(super) struct Pass {
 }
 
 impl Pass {
-    /// The resources of `kernel` as [`KernelSpec::of`] lists them.
-    pub fn new(device: &wgpu::Device, kernel: Kernel) -> Pass {
-        let spec = KernelSpec::of(kernel);
+    /// The resources of `kernel` in `variant` as [`KernelSpec::of`] lists them.
+    pub fn new(device: &wgpu::Device, kernel: Kernel, variant: Variant) -> Pass {
+        let spec = KernelSpec::of(kernel, variant);
         let mut n_inputs = 0;
         let slots = spec
             .bufs
@@ -442,6 +472,29 @@ impl Pass {
     ) {
         let bg = self.bind_group(device, set);
         cp.set_pipeline(&set.get(self.kernel).pipeline);
+        cp.set_bind_group(0, &bg, &[]);
+        cp.set_bind_group(1, field_bg, &[]);
+        cp.dispatch_workgroups(x, y, z);
+    }
+
+    /// Encode the kernel's table fill ([`Kernel::sight_entry`], the
+    /// occluded variant) with dispatch `(x, y, z)`, over the same bindings.
+    pub fn dispatch_sight(
+        &mut self,
+        device: &wgpu::Device,
+        set: &KernelSet,
+        field_bg: &wgpu::BindGroup,
+        cp: &mut wgpu::ComputePass<'static>,
+        (x, y, z): (u32, u32, u32),
+    ) {
+        let bg = self.bind_group(device, set);
+        let Some(pipeline) = &set.get(self.kernel).sight else {
+            panic!(
+                "{} has no table of V in this kernel set",
+                self.kernel.entry()
+            );
+        };
+        cp.set_pipeline(pipeline);
         cp.set_bind_group(0, &bg, &[]);
         cp.set_bind_group(1, field_bg, &[]);
         cp.dispatch_workgroups(x, y, z);

@@ -1,6 +1,15 @@
 //! Kernel sources: `shaders/sensing.wgsl` and `shaders/common.wgsl` prepended to
 //! every kernel, with the field bindings generated for the chunk count.
 //!
+//! Each kernel comes in two [`Variant`]s: the open box's, and that of a field
+//! with obstacles (docs/model.md §12), which also binds the solid and active
+//! masks and prepends `shaders/visibility.wgsl` (the DDA). A kernel file marks
+//! the lines of one variant only with `//#if occluded`, `//#else` and
+//! `//#endif` on lines of their own (not nested); [`variant_text`] keeps
+//! those of the variant asked for. The open variant is thus exactly the
+//! kernel without the obstacles' lines, so a field without obstacles runs
+//! the kernels it ran before they existed (the same bits, the same speed).
+//!
 //! The field `Q` lives in `K` storage buffers ("chunks") of a whole number of
 //! z-slabs each, bound at `@group(1) @binding(1..=K)`, so that a grid larger
 //! than the adapter's `max_storage_buffer_binding_size` still fits. Kernels
@@ -11,6 +20,90 @@
 pub const SENSING_WGSL: &str = include_str!("../../../shaders/sensing.wgsl");
 /// Grid uniform, records, coverage penalty and voxel helpers.
 pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
+/// `V` by the exact integer DDA and the masks' accessors (the occluded variant).
+pub const VISIBILITY_WGSL: &str = include_str!("../../../shaders/visibility.wgsl");
+
+/// Which kernels a field runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Variant {
+    /// The open box: no obstacles, no region of interest.
+    Open,
+    /// A field with a `Clutter` (obstacles and/or a region of interest):
+    /// `V` and the active mask in every kernel (docs/model.md §12).
+    Occluded,
+}
+
+impl Variant {
+    /// The variant of a field with (`true`) or without a clutter.
+    pub fn of(occluded: bool) -> Variant {
+        if occluded {
+            Variant::Occluded
+        } else {
+            Variant::Open
+        }
+    }
+
+    /// Storage buffers the kernels of this variant bind besides the field
+    /// chunks, at most: `local_terms`' records, balls and partials, and in
+    /// the occluded variant its table of `V` and the two masks.
+    pub fn storage_buffers(self) -> u32 {
+        match self {
+            Variant::Open => 3,
+            Variant::Occluded => 6,
+        }
+    }
+
+    /// Bindings of the field's bind group besides its uniform and chunks:
+    /// the solid and active masks of the occluded variant.
+    pub fn mask_bindings(self) -> u32 {
+        match self {
+            Variant::Open => 0,
+            Variant::Occluded => 2,
+        }
+    }
+}
+
+/// The lines of `src` for `variant`: those between `//#if occluded` and
+/// `//#else` (or `//#endif`) only in the occluded variant, those between
+/// `//#else` and `//#endif` only in the open one, every other line in both.
+pub fn variant_text(src: &str, variant: Variant) -> String {
+    #[derive(PartialEq)]
+    enum At {
+        Both,
+        Occluded,
+        Open,
+    }
+    let mut at = At::Both;
+    let mut out = String::with_capacity(src.len());
+    for line in src.split_inclusive('\n') {
+        match line.trim() {
+            "//#if occluded" => {
+                assert!(at == At::Both, "nested //#if occluded");
+                at = At::Occluded;
+            }
+            "//#else" => {
+                assert!(at == At::Occluded, "//#else outside //#if occluded");
+                at = At::Open;
+            }
+            "//#endif" => {
+                assert!(at != At::Both, "//#endif outside //#if occluded");
+                at = At::Both;
+            }
+            _ => {
+                let keep = match at {
+                    At::Both => true,
+                    At::Occluded => variant == Variant::Occluded,
+                    At::Open => variant == Variant::Open,
+                };
+                if keep {
+                    out.push_str(line);
+                }
+            }
+        }
+    }
+    assert!(at == At::Both, "//#if occluded without //#endif");
+    out
+}
 
 /// The compute kernels, twins of the CPU functions of the same names.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -54,7 +147,17 @@ impl Kernel {
         }
     }
 
-    /// The kernel's own source file in `shaders/`.
+    /// The entry point of the occluded variant that fills the kernel's
+    /// table of `V` (in the same module, with the same bindings), if any.
+    pub fn sight_entry(self) -> Option<&'static str> {
+        match self {
+            Kernel::LocalTerms => Some("local_terms_visibility"),
+            Kernel::OrientationScores => Some("orientation_scores_visibility"),
+            _ => None,
+        }
+    }
+
+    /// The kernel's own source file in `shaders/`, both variants.
     pub fn body(self) -> &'static str {
         match self {
             Kernel::LocalTerms => include_str!("../../../shaders/local_terms.wgsl"),
@@ -105,12 +208,38 @@ pub fn field_bindings(chunks: usize, chunk_len: u32) -> String {
     s
 }
 
-/// The full WGSL source of `kernel` for a field in `chunks` buffers of
-/// `chunk_len` voxels: sensing.wgsl, common.wgsl, the field bindings, the kernel.
-pub fn kernel_source(kernel: Kernel, chunks: usize, chunk_len: u32) -> String {
+/// The bindings of the solid and active masks (`VoxelMask::words_u32`) of
+/// a field with obstacles, after its `chunks` chunk bindings in group 1.
+pub fn mask_bindings(chunks: usize) -> String {
     format!(
-        "{SENSING_WGSL}\n{COMMON_WGSL}\n{}\n{}",
-        field_bindings(chunks, chunk_len),
-        kernel.body()
+        "// Generated by src/field/gpu/source.rs: the solid and active masks.\n\
+         @group(1) @binding({}) var<storage, read> solid_bits: array<u32>;\n\
+         @group(1) @binding({}) var<storage, read> active_bits: array<u32>;\n",
+        chunks + 1,
+        chunks + 2
     )
+}
+
+/// The full WGSL source of `kernel` for a field in `chunks` buffers of
+/// `chunk_len` voxels: sensing.wgsl, common.wgsl, the field bindings, the
+/// kernel (the open variant).
+pub fn kernel_source(kernel: Kernel, chunks: usize, chunk_len: u32) -> String {
+    variant_source(kernel, chunks, chunk_len, Variant::Open)
+}
+
+/// [`kernel_source`] of `variant`: the occluded one adds the masks'
+/// bindings and visibility.wgsl after the field bindings.
+pub fn variant_source(kernel: Kernel, chunks: usize, chunk_len: u32, variant: Variant) -> String {
+    let body = variant_text(kernel.body(), variant);
+    match variant {
+        Variant::Open => format!(
+            "{SENSING_WGSL}\n{COMMON_WGSL}\n{}\n{body}",
+            field_bindings(chunks, chunk_len),
+        ),
+        Variant::Occluded => format!(
+            "{SENSING_WGSL}\n{COMMON_WGSL}\n{}\n{}\n{VISIBILITY_WGSL}\n{body}",
+            field_bindings(chunks, chunk_len),
+            mask_bindings(chunks),
+        ),
+    }
 }

@@ -2,7 +2,10 @@
 //! of a [`group`](super::group), one field after another (member `m`'s voxel
 //! `i` at index `m n + i`, `member_base` in shaders/common.wgsl), split into
 //! chunk bindings of whole z-slabs ([`ChunkPlan`]), with the grid uniform and
-//! the bind group every kernel takes as group 1.
+//! the bind group every kernel takes as group 1. Among obstacles the store
+//! also holds the solid and active masks (`VoxelMask::words_u32`), one copy
+//! shared by its members, who therefore all have the same clutter (the
+//! batch's groups are keyed by it).
 
 use std::sync::Arc;
 
@@ -10,8 +13,10 @@ use super::chunks::ChunkPlan;
 use super::context::{GpuContext, KernelSet, Recording};
 use super::layout::GridUniform;
 use super::passes::Pass;
-use super::{GpuOptions, KERNEL_STORAGE_BUFFERS};
+use super::source::Variant;
+use super::GpuOptions;
 use crate::error::Error;
+use crate::model::clutter::Clutter;
 use crate::model::grid::Grid;
 
 /// The field buffers of one or more fields of one grid.
@@ -24,11 +29,31 @@ pub(super) struct FieldStore {
     pub members: usize,
     /// Voxels of one field.
     pub voxels: u64,
+    /// The kernels' variant: [`Variant::Occluded`] with a clutter.
+    pub variant: Variant,
+    /// The clutter whose masks it holds (its members').
+    pub clutter: Option<Arc<Clutter>>,
+    /// The solid and active masks' buffers.
+    _masks: Option<[wgpu::Buffer; 2]>,
+}
+
+/// Chunk bindings a kernel of `variant` may have on `ctx`.
+fn max_chunks(ctx: &GpuContext, variant: Variant) -> usize {
+    let limits = &ctx.limits;
+    limits
+        .max_storage_buffers_per_shader_stage
+        .saturating_sub(variant.storage_buffers())
+        .min(
+            limits
+                .max_bindings_per_bind_group
+                .saturating_sub(1 + variant.mask_bindings()),
+        ) as usize
 }
 
 impl FieldStore {
     /// Buffers for `members` fields on `grid` with target `target` and
-    /// subdomains of `side` voxels (must divide every count), all zero.
+    /// subdomains of `side` voxels (must divide every count), all zero, and
+    /// the masks of `clutter` (of `grid`), the members' obstacles.
     pub fn new(
         ctx: &GpuContext,
         grid: &Grid,
@@ -36,6 +61,7 @@ impl FieldStore {
         side: usize,
         members: usize,
         options: &GpuOptions,
+        clutter: Option<Arc<Clutter>>,
     ) -> Result<FieldStore, Error> {
         if grid.is_empty() || side == 0 || grid.n.iter().any(|&n| n % side != 0) {
             return Err(Error::Gpu(format!(
@@ -51,17 +77,34 @@ impl FieldStore {
                 u32::MAX
             )));
         }
-        let limits = &ctx.limits;
         let label = ctx.adapter().label();
         let mut max_binding = ctx.binding_limit();
         if let Some(cap) = options.max_binding_bytes {
             max_binding = max_binding.min(cap);
         }
-        let max_chunks = limits
-            .max_storage_buffers_per_shader_stage
-            .saturating_sub(KERNEL_STORAGE_BUFFERS)
-            .min(limits.max_bindings_per_bind_group.saturating_sub(1))
-            as usize;
+        let variant = Variant::of(clutter.is_some());
+        if let Some(c) = &clutter {
+            if c.solid().n() != grid.n {
+                return Err(Error::Gpu(format!(
+                    "obstacle masks of {:?} voxels for a grid of {:?}",
+                    c.solid().n(),
+                    grid.n
+                )));
+            }
+            // One bit per voxel: a binding of its own each.
+            let bytes = (voxels.div_ceil(32) * 4).max(4);
+            if bytes > ctx.binding_limit() {
+                return Err(Error::Gpu(format!(
+                    "the obstacle masks of the {}×{}×{} grid need {bytes} bytes each, the adapter \
+                     binds at most {} bytes",
+                    grid.n[0],
+                    grid.n[1],
+                    grid.n[2],
+                    ctx.binding_limit()
+                )));
+            }
+        }
+        let max_chunks = max_chunks(ctx, variant);
         // The members stacked along z: chunks of whole z-slabs of one field.
         let stacked = Grid {
             n: [grid.n[0], grid.n[1], grid.n[2] * members.max(1)],
@@ -86,6 +129,23 @@ impl FieldStore {
                 })
             })
             .collect();
+        let masks = clutter.as_ref().map(|c| {
+            [c.solid(), c.active()].map(|m| {
+                let mut words = m.words_u32();
+                if words.is_empty() {
+                    words.push(0);
+                }
+                let buf = device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("covsim obstacle mask"),
+                    size: words.len() as u64 * 4,
+                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                ctx.queue
+                    .write_buffer(&buf, 0, bytemuck::cast_slice(&words));
+                buf
+            })
+        });
         let e_val = pollster::block_on(val.pop());
         let e_oom = pollster::block_on(oom.pop());
         if let Some(e) = e_oom.or(e_val) {
@@ -115,12 +175,12 @@ impl FieldStore {
         ctx.queue
             .write_buffer(&grid_buf, 0, bytemuck::bytes_of(&grid_u));
 
-        let kernels = ctx.kernel_set(plan)?;
+        let kernels = ctx.kernel_set(plan, variant)?;
         let mut entries = vec![wgpu::BindGroupEntry {
             binding: 0,
             resource: grid_buf.as_entire_binding(),
         }];
-        for (c, b) in chunks.iter().enumerate() {
+        for (c, b) in chunks.iter().chain(masks.iter().flatten()).enumerate() {
             entries.push(wgpu::BindGroupEntry {
                 binding: c as u32 + 1,
                 resource: b.as_entire_binding(),
@@ -138,24 +198,27 @@ impl FieldStore {
             field_bg,
             members: members.max(1),
             voxels,
+            variant,
+            clutter,
+            _masks: masks,
         })
     }
 
-    /// How many fields of `grid` one store may hold on `ctx`: below 2³²
-    /// voxels in all, and within the adapter's chunk bindings.
-    pub fn capacity(ctx: &GpuContext, grid: &Grid, options: &GpuOptions) -> usize {
+    /// How many fields of `grid` one store of `variant` may hold on `ctx`:
+    /// below 2³² voxels in all, and within the adapter's chunk bindings.
+    pub fn capacity(
+        ctx: &GpuContext,
+        grid: &Grid,
+        options: &GpuOptions,
+        variant: Variant,
+    ) -> usize {
         let voxels = (grid.len() as u64).max(1);
         let by_index = u32::MAX as u64 / voxels;
         let mut max_binding = ctx.binding_limit();
         if let Some(cap) = options.max_binding_bytes {
             max_binding = max_binding.min(cap);
         }
-        let limits = &ctx.limits;
-        let max_chunks = limits
-            .max_storage_buffers_per_shader_stage
-            .saturating_sub(KERNEL_STORAGE_BUFFERS)
-            .min(limits.max_bindings_per_bind_group.saturating_sub(1))
-            as u64;
+        let max_chunks = max_chunks(ctx, variant) as u64;
         let slab = (grid.n[0] * grid.n[1]) as u64 * 4;
         let slabs = (max_binding / slab.max(1)) * max_chunks;
         let by_chunks = slabs / (grid.n[2] as u64).max(1);
@@ -172,6 +235,24 @@ impl FieldStore {
         dims: (u32, u32, u32),
     ) {
         pass.dispatch(
+            device,
+            &self.kernels,
+            &self.field_bg,
+            rec.compute_pass(),
+            dims,
+        );
+    }
+
+    /// Encode `pass`'s table fill ([`Pass::dispatch_sight`]) with dispatch
+    /// `dims` over these fields, in `rec`'s compute pass.
+    pub fn dispatch_sight(
+        &self,
+        pass: &mut Pass,
+        device: &wgpu::Device,
+        rec: &mut Recording,
+        dims: (u32, u32, u32),
+    ) {
+        pass.dispatch_sight(
             device,
             &self.kernels,
             &self.field_bg,

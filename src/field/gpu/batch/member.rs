@@ -14,15 +14,19 @@
 //! the member's own either way.
 
 use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::Arc;
 
 use corosensei::Yielder;
 
 use super::{Message, Replies, Request};
 use crate::error::Error;
-use crate::field::gpu::group::{Ask, Query, Reply};
+use crate::field::gpu::field::same_clutter;
+use crate::field::gpu::group::{Ask, Query, Reply, Shape};
 use crate::field::gpu::host::{DepositAsk, FieldHost};
 use crate::field::gpu::layout::{BallRec, SubStat};
+use crate::field::occlusion::Occluder;
 use crate::field::{AgentView, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
+use crate::model::clutter::Clutter;
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
@@ -60,7 +64,7 @@ impl Member {
     /// read-back) is an error, before any of it is used.
     fn ask(&mut self, query: Query, bytes: usize, send: &mut SendAsk) -> Result<Reply, Error> {
         let deposit = self.pending.take();
-        let full = matches!(query, Query::FullError);
+        let full = matches!(query, Query::FullError | Query::SetClutter { .. });
         let touched = deposit.as_ref().map(|d| d.touched.clone());
         let r = send(Box::new(Ask { deposit, query }))?;
         let stats = if full {
@@ -161,6 +165,41 @@ impl Member {
         let bytes = self.host.grid.len() * 4;
         let r = self.ask(Query::ReadField, bytes, send)?;
         Ok(bytemuck::pod_collect_to_vec(&r.data))
+    }
+
+    /// `CoverageField::set_clutter` of a served field (as `GpuField::
+    /// set_clutter_now`): the field read back with its solid voxels set to
+    /// 0 moves into a group of `clutter`, and `E` is summed again. The
+    /// clutter it has changes nothing.
+    fn set_clutter(
+        &mut self,
+        clutter: Option<Arc<Clutter>>,
+        send: &mut SendAsk,
+    ) -> Result<(), Error> {
+        let now = self.host.occ.as_ref().map(|o| o.clutter());
+        if same_clutter(now, clutter.as_ref()) {
+            return Ok(());
+        }
+        if let Some(c) = &clutter {
+            if c.solid().n() != self.host.grid.n {
+                return Err(Error::Other(format!(
+                    "obstacle masks of {:?} voxels for a grid of {:?}",
+                    c.solid().n(),
+                    self.host.grid.n
+                )));
+            }
+        }
+        let mut field = self.read_field(send)?;
+        if let Some(c) = &clutter {
+            for idx in c.solid().ones() {
+                field[idx] = 0.0;
+            }
+        }
+        self.host
+            .set_occluder(clutter.map(|c| Arc::new(Occluder::new(c))));
+        let shape = Box::new(Shape::of(&self.host));
+        self.ask(Query::SetClutter { shape, field }, 0, send)?;
+        Ok(())
     }
 }
 
@@ -285,6 +324,11 @@ macro_rules! batched_coverage_field {
 
             fn set_quadrature(&mut self, q: Quadrature) {
                 self.core.host.quadrature = q;
+            }
+
+            fn set_clutter(&mut self, clutter: Option<Arc<Clutter>>) -> Result<(), Error> {
+                let (m, mut send) = self.parts();
+                m.set_clutter(clutter, &mut send)
             }
 
             fn local_terms(&mut self, views: &[AgentView]) -> Result<StepTerms, Error> {

@@ -5,7 +5,9 @@
 
 use super::super::context::{ReadId, Readback, Recording};
 use super::super::host::{LocalTermsAsk, OrientAsk};
+use super::super::layout::SIGHT_OPEN;
 use super::super::layout::{BallRec, ItemParams, SubStat};
+use super::super::passes::VIS_TABLE;
 use super::{GpuField, LOCAL_TERMS, ORIENTATION_SCORES, SUBDOMAIN_SUMS};
 use crate::error::Error;
 use crate::field::{AgentView, Ball, StepTerms, SubdomainSum};
@@ -58,6 +60,8 @@ impl GpuField {
             balls,
             wg,
             quadrature,
+            vis_words,
+            vis_wg,
         }) = ask
         else {
             return Ok(ticket);
@@ -66,6 +70,9 @@ impl GpuField {
         let ctx = &*self.ctx;
         let pbytes = n as u64 * wg as u64 * 32;
         self.lt.ensure(ctx, 2, pbytes)?;
+        if vis_words > 0 {
+            self.lt.ensure(ctx, VIS_TABLE, vis_words * 4)?;
+        }
         self.lt.stage(
             ctx,
             &ItemParams {
@@ -73,9 +80,16 @@ impl GpuField {
                 wg_per_item: wg,
                 dt: 0.0,
                 quadrature,
+                vis_wg,
+                _pad: [0; 3],
             },
             &[bytemuck::cast_slice(&recs), bytemuck::cast_slice(&balls)],
         )?;
+        if vis_words > 0 {
+            // Each agent's table of V, then the terms that read it.
+            self.store
+                .dispatch_sight(&mut self.lt, &ctx.device, rec, (vis_wg, n as u32, 1));
+        }
         self.store
             .dispatch(&mut self.lt, &ctx.device, rec, (wg, n as u32, 1));
         ticket.read = Some(rec.read(self.lt.output(2), pbytes));
@@ -170,6 +184,7 @@ impl GpuField {
             cands,
             balls,
             dims,
+            vis_words,
         }) = ask
         else {
             return Ok(ticket);
@@ -177,11 +192,20 @@ impl GpuField {
         let ctx = &*self.ctx;
         let pbytes = ticket.n as u64 * ticket.wg as u64 * 4;
         self.orient.ensure(ctx, 2, pbytes)?;
+        if vis_words > 0 {
+            self.orient.ensure(ctx, VIS_TABLE, vis_words * 4)?;
+        }
         self.orient.stage(
             ctx,
             &params,
             &[bytemuck::cast_slice(&cands), bytemuck::cast_slice(&balls)],
         )?;
+        if vis_words > 0 {
+            // The table of V from p, then every candidate's score.
+            let d = &ctx.device;
+            self.store
+                .dispatch_sight(&mut self.orient, d, rec, (params.vis_wg, 1, 1));
+        }
         self.store
             .dispatch(&mut self.orient, &ctx.device, rec, dims);
         ticket.read = Some(rec.read(self.orient.output(2), pbytes));
@@ -200,4 +224,60 @@ impl GpuField {
             .map_or_else(Vec::new, |r| bytemuck::pod_collect_to_vec(out.get(r)));
         Ok(self.host.orientation_scores_of(&part, t.n, t.wg))
     }
+
+    /// `V` from `sensor.p` as the kernels see it: the table the
+    /// orientation search fills (`orientation_scores_visibility`, the DDA
+    /// of shaders/visibility.wgsl) over the box `(b0, bn)` of the sensing
+    /// ball, a bit per voxel in `box_coords` order. Filled (and read by
+    /// the kernels) only in the sight region and where the voxel is active
+    /// and under `C*`; `false` elsewhere. `None` without obstacles, or
+    /// where the host finds the reach free (no table: `V = 1`). For tests.
+    pub fn visibility_table(&mut self, sensor: &Sensor) -> Result<Option<VisibilityTable>, Error> {
+        if self.store.clutter.is_none() {
+            return Ok(None);
+        }
+        let agent = self.host.orient_rec(sensor);
+        if agent.vis_at == SIGHT_OPEN || agent.box_len() == 0 {
+            return Ok(None);
+        }
+        let words = agent.table_words();
+        let cand = [(sensor.theta, sensor.psi)];
+        let bits = self.alone(
+            |f, rec| {
+                let t = f.encode_orientation_scores(rec, sensor, &[], &cand)?;
+                let read = rec.read(f.orient.output(VIS_TABLE), words * 4);
+                Ok((t, read))
+            },
+            |f, out, (t, read)| {
+                let w: Vec<u32> = bytemuck::pod_collect_to_vec(out.get(read));
+                f.collect_orientation_scores(out, t)?;
+                Ok(w)
+            },
+        )?;
+        let seen = (0..agent.box_len() as usize)
+            .map(|i| (bits[i / 32] >> (i % 32)) & 1 == 1)
+            .collect();
+        Ok(Some(VisibilityTable {
+            b0: agent.b0,
+            bn: agent.bn,
+            sight_r2: agent.sight_r2,
+            anchor: agent.anchor,
+            seen,
+        }))
+    }
+}
+
+/// A table of `V` read back from the GPU ([`GpuField::visibility_table`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct VisibilityTable {
+    /// The box's first voxel.
+    pub b0: [u32; 3],
+    /// The box's size, voxels.
+    pub bn: [u32; 3],
+    /// The squared radius of the sight region about `anchor`, voxels².
+    pub sight_r2: u32,
+    /// The camera's anchor voxel.
+    pub anchor: [i32; 3],
+    /// `V` per box voxel, x fastest.
+    pub seen: Vec<bool>,
 }
