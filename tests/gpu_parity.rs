@@ -17,7 +17,10 @@
 //! - E, incremental each step and full: relative 1e-6 (5e-8), including a field
 //!   at E/E0 ≈ 4e-11;
 //! - subdomain sums: covered relative 2e-6 (2e-7), full flags identical;
-//! - orientation scores, a 19 × 36 batch: |Δ| ≤ 2e-6 × the batch's best (1e-7).
+//! - orientation scores, a 19 × 36 batch: |Δ| ≤ 2e-6 × the batch's best (1e-7);
+//! - Lloyd's cell moments (`voronoi_moments`), whole cells and limited
+//!   ranges: |Δ| ≤ 2e-5 of the cell's need times its extent (masses: of the
+//!   need), and the nearest need's distance within 1e-4 m.
 //!
 //! Without an adapter the tests print why they skip (see
 //! `covsim::field::gpu::test_adapter_or_skip`); with `COVSIM_REQUIRE_GPU=1` they fail.
@@ -30,6 +33,7 @@ use covsim::field::gpu::{test_adapter_or_skip, GpuField, GpuOptions, WorkgroupSp
 use covsim::field::reference::{centre_of, deficit, grad_h_prime, in_grid};
 use covsim::field::{AgentView, Ball, CoverageField, Grid, StepTerms};
 use covsim::model::coverage::{penalty_prime, penalty_second, LocalIntegrals};
+use covsim::model::lloyd::{CellMoments, Site};
 use covsim::model::quadrature::{by_parts_terms, pitch_axis, Quadrature};
 use covsim::model::sensing::{sensing, sensing_grad, Sensor};
 use rand::{Rng, SeedableRng};
@@ -45,6 +49,9 @@ const RTOL_E: f64 = 1e-6;
 const RTOL_COVERED: f64 = 2e-6;
 /// Orientation scores, relative to the best score of the batch (worst seen: 1e-7).
 const RTOL_SCORES: f64 = 2e-6;
+/// Lloyd's moments, relative to the cell's need (and its extent for first
+/// moments).
+const RTOL_VORONOI: f64 = 2e-5;
 
 fn grid(n: [usize; 3], h: f64, min: [f64; 3]) -> Grid {
     Grid { min, h, n }
@@ -446,12 +453,82 @@ fn run_parity(what: &str, g: &Grid, target: f64, side: usize, seed: u64, opts: &
     let balls: Vec<Ball> = v[0].balls.iter().chain(&v[1].balls).cloned().collect();
     let ws = compare_sums(what, &mut cpu, &mut gpu, &balls);
     let wo = compare_orientation(what, &mut cpu, &mut gpu, &v[1].sensor, &v[1].balls);
+    let wv = compare_voronoi(what, &mut cpu, &mut gpu, &ag);
     eprintln!(
         "{what}: worst rel. local terms {wt:.2e}, E {we:.2e} (full {wef:.2e}), |ΔQ| {wf:.2e}, \
-         covered {ws:.2e}, orientation {wo:.2e}; chunks {:?}",
+         covered {ws:.2e}, orientation {wo:.2e}, Lloyd {wv:.2e}; chunks {:?}",
         gpu.chunk_plan()
     );
     eprintln!("{what}: worst rel. local terms {}", worst.report());
+}
+
+/// Lloyd's assignment with the agents as sites (whole cells and limited
+/// ranges), GPU against CPU; returns the worst relative difference.
+fn compare_voronoi(
+    what: &str,
+    cpu: &mut CpuField,
+    gpu: &mut GpuField,
+    ag: &[(Sensor, f64)],
+) -> f64 {
+    let sites: Vec<Site> = ag
+        .iter()
+        .enumerate()
+        .map(|(i, (s, _))| Site {
+            p: s.p,
+            near: s.range * (0.6 + 0.3 * i as f64),
+            view: s.range,
+        })
+        .collect();
+    let ext = |m: &CellMoments| m.mass.max(m.near_mass);
+    let mut worst = 0.0f64;
+    for whole in [true, false] {
+        let c = cpu.voronoi_moments(&sites, whole).unwrap();
+        let g = gpu.voronoi_moments(&sites, whole).unwrap();
+        assert!(
+            c.iter().any(|m| m.near_mass > 0.0),
+            "{what}: no need near any site"
+        );
+        for (i, (a, b)) in c.iter().zip(&g).enumerate() {
+            let span = 100.0 * ext(a) + 1e-9;
+            let pairs = [
+                (a.mass, b.mass, ext(a) + 1e-9),
+                (a.near_mass, b.near_mass, ext(a) + 1e-9),
+                (a.first[0], b.first[0], span),
+                (a.first[1], b.first[1], span),
+                (a.first[2], b.first[2], span),
+                (a.near_first[0], b.near_first[0], span),
+                (a.near_first[1], b.near_first[1], span),
+                (a.near_first[2], b.near_first[2], span),
+                (a.view[0], b.view[0], ext(a) + 1e-9),
+                (a.view[1], b.view[1], ext(a) + 1e-9),
+                (a.view[2], b.view[2], ext(a) + 1e-9),
+            ];
+            for (k, (x, y, scale)) in pairs.into_iter().enumerate() {
+                let rel = (x - y).abs() / scale;
+                worst = worst.max(rel);
+                assert!(
+                    rel <= RTOL_VORONOI,
+                    "{what}: site {i} moment {k} (whole {whole}): cpu {x} gpu {y}"
+                );
+            }
+            match (a.nearest, b.nearest) {
+                (Some(x), Some(y)) => {
+                    let d = |v: [f64; 3]| {
+                        (0..3)
+                            .map(|k| (v[k] - sites[i].p[k]).powi(2))
+                            .sum::<f64>()
+                            .sqrt()
+                    };
+                    assert!(
+                        (d(x) - d(y)).abs() < 1e-4,
+                        "{what}: site {i} nearest {x:?} vs {y:?}"
+                    );
+                }
+                (x, y) => assert_eq!(x, y, "{what}: site {i} nearest"),
+            }
+        }
+    }
+    worst
 }
 
 fn compare_sums(what: &str, cpu: &mut CpuField, gpu: &mut GpuField, balls: &[Ball]) -> f64 {

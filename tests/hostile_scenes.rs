@@ -120,6 +120,69 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
             v(&["coverage.quadrature", "simpson", "byparts", "midpoint"]),
         ),
         (
+            "unknown controller",
+            with(
+                "seed = 3",
+                "seed = 3\n[controller]\nkind = \"boustrophedon\"",
+            ),
+            v(&[
+                "controller.kind",
+                "boustrophedon",
+                "lawnmower",
+                "lloyd",
+                "global_only",
+            ]),
+        ),
+        (
+            "unknown controller key",
+            with(
+                "seed = 3",
+                "seed = 3\n[controller]\nkind = \"lloyd\"\nperiod = 2.0",
+            ),
+            v(&["controller", "period"]),
+        ),
+        (
+            "unknown lawnmower key",
+            with(
+                "seed = 3",
+                "seed = 3\n[controller.lawnmower]\nlane_width = 2.0",
+            ),
+            v(&["controller.lawnmower", "lane_width"]),
+        ),
+        (
+            "negative lane spacing",
+            with(
+                "seed = 3",
+                "seed = 3\n[controller.lawnmower]\nlane_spacing = -2.0",
+            ),
+            v(&["controller.lawnmower.lane_spacing", "positive"]),
+        ),
+        (
+            "lawnmower faster than the airframe",
+            with("seed = 3", "seed = 3\n[controller.lawnmower]\nspeed = 40.0"),
+            v(&["controller.lawnmower.speed", "max_speed"]),
+        ),
+        (
+            "lloyd gain that overshoots",
+            with("seed = 3", "seed = 3\n[controller.lloyd]\ngain = 50.0"),
+            v(&["controller.lloyd.gain", "overshoot"]),
+        ),
+        (
+            "lloyd period zero",
+            with("seed = 3", "seed = 3\n[controller.lloyd]\nperiod = 0.0"),
+            v(&["controller.lloyd.period"]),
+        ),
+        (
+            "random seed negative",
+            with("seed = 3", "seed = 3\n[controller.random]\nseed = -1"),
+            v(&["controller.random.seed", "negative"]),
+        ),
+        (
+            "controller kind not a string",
+            with("seed = 3", "seed = 3\n[controller]\nkind = 4"),
+            v(&["controller.kind"]),
+        ),
+        (
             "quadrature not a string",
             with("target = 0.5", "target = 0.5\nquadrature = 1"),
             v(&["coverage.quadrature"]),

@@ -10,8 +10,8 @@
 use std::mem::size_of;
 
 use covsim::field::gpu::layout::{
-    AgentRec, BallRec, CandRec, GridUniform, ItemParams, ListParams, OrientParams, SensorRec,
-    SubStat,
+    AgentRec, BallRec, CandRec, GridUniform, ItemParams, ListParams, MomentRec, OrientParams,
+    SensorRec, SiteRec, SubStat, VoronoiItem, VoronoiParams,
 };
 use covsim::field::gpu::source::{kernel_source, variant_source, variant_text, Kernel, Variant};
 
@@ -251,7 +251,11 @@ fn records_match_in(variant: Variant) {
         "orientation_scores",
     );
     let dep = validate(&variant_source(Kernel::Deposit, 1, 1, variant), "deposit");
-    let cases: [Case; 10] = [
+    let vor = validate(
+        &variant_source(Kernel::VoronoiMoments, 1, 1, variant),
+        "voronoi_moments",
+    );
+    let cases: [Case; 14] = [
         (
             &lt,
             "Grid",
@@ -364,6 +368,44 @@ fn records_match_in(variant: Variant) {
             ],
         ),
         (&or, "CandRec", size_of::<CandRec>(), &[("axis", 0)]),
+        (
+            &vor,
+            "SiteRec",
+            size_of::<SiteRec>(),
+            &[("anchor", 0), ("near2", 12), ("frac", 16), ("view2", 28)],
+        ),
+        (
+            &vor,
+            "VoronoiItem",
+            size_of::<VoronoiItem>(),
+            &[
+                ("sub", 0),
+                ("site", 4),
+                ("cand_start", 8),
+                ("cand_count", 12),
+            ],
+        ),
+        (
+            &vor,
+            "VoronoiParams",
+            size_of::<VoronoiParams>(),
+            &[("n_items", 0), ("x_groups", 4), ("serial", 8)],
+        ),
+        (
+            &vor,
+            "MomentRec",
+            size_of::<MomentRec>(),
+            &[
+                ("mass", 0),
+                ("fx", 4),
+                ("near_mass", 16),
+                ("nx", 20),
+                ("vx", 32),
+                ("vz", 40),
+                ("nearest_d2", 44),
+                ("nearest", 48),
+            ],
+        ),
     ];
     for (m, name, rust_size, offsets) in cases {
         let (size, members) = wgsl_layout(m, name);
@@ -383,6 +425,8 @@ fn records_match_in(variant: Variant) {
     assert_eq!(std::mem::offset_of!(OrientParams, n_balls), 172);
     assert_eq!(std::mem::offset_of!(AgentRec, vis_at), 140);
     assert_eq!(std::mem::offset_of!(GridUniform, c_up), 44);
+    assert_eq!(std::mem::offset_of!(MomentRec, nearest), 48);
+    assert_eq!(std::mem::offset_of!(SiteRec, view2), 28);
 }
 
 #[test]

@@ -126,6 +126,13 @@ impl CoverageField for Timed {
     ) -> Result<Vec<f64>, Error> {
         self.time(|f| f.orientation_scores(sensor, balls, candidates))
     }
+    fn voronoi_moments(
+        &mut self,
+        sites: &[crate::model::lloyd::Site],
+        whole: bool,
+    ) -> Result<Vec<crate::model::lloyd::CellMoments>, Error> {
+        self.time(|f| f.voronoi_moments(sites, whole))
+    }
     fn read_field(&mut self) -> Result<Vec<f32>, Error> {
         self.time(|f| f.read_field())
     }

@@ -27,6 +27,9 @@ mod gather;
 mod occluded;
 mod resume;
 mod split;
+mod voronoi;
+
+pub use voronoi::voronoi_moments;
 
 pub use gather::local_terms_one;
 
@@ -604,6 +607,28 @@ impl CoverageField for CpuField {
             candidates,
             self.isa,
             self.parallel,
+        ))
+    }
+
+    fn voronoi_moments(
+        &mut self,
+        sites: &[crate::model::lloyd::Site],
+        whole: bool,
+    ) -> Result<Vec<crate::model::lloyd::CellMoments>, Error> {
+        let under = &self.sub_under;
+        let plan = super::voronoi::plan(&self.grid, &self.subs, |j| under[j] > 0, sites, whole);
+        let sums = voronoi_moments(
+            &self.grid,
+            &self.subs,
+            &self.q,
+            self.target,
+            sites,
+            &plan,
+            self.occ.as_ref().map(|o| o.occ.clutter().active()),
+            self.parallel,
+        );
+        Ok(super::voronoi::reduce(
+            &self.grid, &self.subs, &plan, &sums, sites,
         ))
     }
 

@@ -14,6 +14,7 @@ pub mod isa;
 pub mod occlusion;
 pub mod reference;
 pub mod select;
+pub mod voronoi;
 
 pub use crate::model::coverage::SubdomainSum;
 pub use crate::model::grid::{Grid, Subdomains};
@@ -24,6 +25,7 @@ use std::sync::Arc;
 use crate::error::Error;
 use crate::model::clutter::Clutter;
 use crate::model::coverage::LocalIntegrals;
+use crate::model::lloyd::{CellMoments, Site};
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 
@@ -212,6 +214,13 @@ pub trait CoverageField {
         balls: &[Ball],
         candidates: &[(f64, f64)],
     ) -> Result<Vec<f64>, Error>;
+
+    /// Lloyd's voxel assignment (docs/model.md §14.4, [`voronoi`]): each
+    /// voxel with `Q < C*` goes to its nearest site, and each site gets the
+    /// moments of the need `(C* − Q)+` over its cell: within its radius `ρ`
+    /// and its view range always, over the whole cell when `whole` (else
+    /// `mass` and `first` are 0). Only subdomains with need are visited.
+    fn voronoi_moments(&mut self, sites: &[Site], whole: bool) -> Result<Vec<CellMoments>, Error>;
 
     /// A copy of `Q`, `(nz, ny, nx)` C order.
     fn read_field(&mut self) -> Result<Vec<f32>, Error>;

@@ -35,6 +35,8 @@ pub mod coverable;
 pub mod coverage;
 pub mod grid;
 pub mod kinematics;
+pub mod lawnmower;
+pub mod lloyd;
 pub mod mesh;
 pub mod navigation;
 pub mod pathplan;

@@ -8,7 +8,7 @@
 //!   (docs/model.md §10) and does not change.
 //! - **Reading** accepts every summary covsim has written. Keys added during
 //!   0.1 (`contact_filter_steps`, `waypoint_reselections`) and in 0.2
-//!   (`quadrature`; the obstacle keys `min_obstacle_clearance`,
+//!   (`quadrature`, `controller`; the obstacle keys `min_obstacle_clearance`,
 //!   `obstacle_collisions`, `solid_voxels`, `outside_region_voxels`,
 //!   `coverable_voxels`, `uncoverable_voxels`) take a default when absent; every other key must be
 //!   present, `null` where the writer puts `null`. Unknown keys are ignored.
@@ -219,6 +219,10 @@ pub struct Summary {
     /// midpoint rule.
     #[serde(default)]
     pub quadrature: String,
+    /// The controller kind (`"paper"`, `"lawnmower"`, …, docs/model.md
+    /// §14); `"paper"` when read from a summary written before the key existed.
+    #[serde(default = "paper_kind")]
+    pub controller: String,
     /// The grid of `field.npy`.
     pub grid: GridSummary,
     /// Agent parameters.
@@ -231,6 +235,10 @@ pub struct Summary {
     /// summary written before the key existed.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub files: std::collections::BTreeMap<String, super::verify::FileCheck>,
+}
+
+fn paper_kind() -> String {
+    "paper".into()
 }
 
 impl Summary {
@@ -286,6 +294,7 @@ impl Summary {
             stop_reason,
             target: scene.target,
             quadrature: scene.quadrature.name().into(),
+            controller: scene.controller.kind().name().into(),
             grid: GridSummary {
                 min: g.min,
                 voxel: g.h,
@@ -540,6 +549,7 @@ pub(crate) mod tests {
   "stop_reason": "full_coverage",
   "target": 0.5,
   "quadrature": "byparts",
+  "controller": "paper",
   "grid": {
     "min": [
       0.0,
@@ -633,6 +643,7 @@ pub(crate) mod tests {
             "outside_region_voxels",
             "coverable_voxels",
             "uncoverable_voxels",
+            "controller",
         ] {
             o.remove(k).unwrap();
         }
@@ -647,6 +658,7 @@ pub(crate) mod tests {
             ),
             (0, 0, "")
         );
+        assert_eq!(s.controller, "paper");
         assert_eq!(s.stop_reason, StopStatus::TMax);
         // Unknown keys (a later version's) are ignored.
         let later = WRITTEN.replacen("{\n", "{\n  \"new_key\": [1, 2],\n", 1);

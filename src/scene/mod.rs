@@ -2,6 +2,7 @@
 //! [`Scene`] every other part reads. Units: metres, seconds, radians inside
 //! (degrees only in the file, in keys ending in `_deg`).
 
+pub mod controller;
 pub mod meshfile;
 pub mod npy;
 mod obstacles;
@@ -16,6 +17,7 @@ use crate::error::Error;
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 use crate::model::shapes::Shape;
+pub use controller::{Controller, ControllerKind};
 
 pub use validate::{
     parse_scene, parse_toml, MAX_AGENTS, MAX_FIELD_BYTES, MAX_STEPS, MAX_STEP_OF_RANGE,
@@ -205,6 +207,10 @@ pub struct Scene {
     /// once on first use ([`Scene::world`]) and shared by clones.
     #[serde(skip)]
     world: world::WorldCell,
+    /// Which law flies the agents (`[controller]`); left out of the
+    /// serialization (and so of the checkpoint's fingerprint) for the paper's.
+    #[serde(skip_serializing_if = "Controller::is_paper")]
+    pub controller: Controller,
     /// The TOML document as parsed, before defaults: what overrides edit.
     #[serde(skip)]
     document: toml::Table,
@@ -223,6 +229,7 @@ impl PartialEq for Scene {
             && self.agents == o.agents
             && self.obstacles == o.obstacles
             && self.region == o.region
+            && self.controller == o.controller
     }
 }
 

@@ -24,6 +24,8 @@ pub struct SceneFile {
     pub agents: Option<Vec<AgentKeys>>,
     /// `[[obstacles]]`: one solid shape each (docs/model.md §11).
     pub obstacles: Option<Vec<ObstacleKeys>>,
+    /// `[controller]` (`super::controller`).
+    pub controller: Option<super::controller::ControllerKeys>,
 }
 
 /// One `[[obstacles]]` entry: exactly one of `box`, `sphere`, `cylinder`,

@@ -375,6 +375,13 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         ));
     }
 
+    let max_speed = agents
+        .iter()
+        .map(|a| a.max_speed)
+        .fold(f64::INFINITY, f64::min);
+    let controller =
+        super::controller::resolve(raw.controller, file, seed as u64, time.dt, max_speed)?;
+
     Ok(Scene {
         source: file.to_path_buf(),
         seed: seed as u64,
@@ -388,6 +395,7 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         obstacles,
         region,
         world: Default::default(),
+        controller,
         document: toml::Table::new(),
     })
 }

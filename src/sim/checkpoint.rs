@@ -11,9 +11,11 @@
 //! interval). Format 2 added the quadrature; format 3 replaced the FNV-1a 64
 //! checksum (a byte at a time: ~20 ms per 16 MB field, several per cent of
 //! a run that checkpoints every 600 s) with CRC-32; format 4 added each
-//! agent's geodesic path and the obstacle clearance monitors (issue 27).
-//! Files of formats 1 (version 0.1, midpoint only) to 3 are refused by the
-//! format check.
+//! agent's geodesic path and the obstacle clearance monitors (issue 27);
+//! format 5 appends the controller's own state
+//! (`sim::controller::ControlState`: a lawnmower's segments, the random
+//! waypoints' generator, issue 28). Files of formats 1 (version 0.1,
+//! midpoint only) to 4 are refused by the format check.
 //!
 //! Layout (all integers and floats little-endian, floats as their IEEE bits):
 //!
@@ -47,7 +49,7 @@ pub const FILE_NAME: &str = "checkpoint";
 /// Magic bytes at the start of every checkpoint.
 pub const MAGIC: &[u8; 8] = b"COVSIMCK";
 /// Version of the layout; bumped on any change of it.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 const TRAILER: &[u8; 4] = b"END.";
 
 /// The covsim version this build writes and accepts.

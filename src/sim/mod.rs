@@ -4,6 +4,7 @@
 //! ([`run`]), and checkpoints to resume a run ([`checkpoint`]).
 
 pub mod checkpoint;
+pub mod controller;
 pub mod obstacles;
 pub mod simulation;
 pub mod state;

@@ -169,6 +169,8 @@ pub struct SimState {
     pub monitors: Monitors,
     /// Seeded RNG (deadlock leader draw).
     pub rng: ChaCha8Rng,
+    /// The controller's own state (`sim::controller`).
+    pub control: super::controller::ControlState,
 }
 
 impl SimState {
@@ -195,6 +197,7 @@ impl SimState {
                 obstacle_collisions: 0,
             },
             rng: ChaCha8Rng::seed_from_u64(scene.seed),
+            control: super::controller::ControlState::new(scene),
         }
     }
 

@@ -1,17 +1,20 @@
 //! One step of the simulation (docs/model.md §8), in two phases:
-//! [`decide`] computes every agent's terms from `Q(t)`, runs the automaton's
-//! guards and entry actions, and sets the commands; [`advance`] deposits
-//! `dt Σ S(q_i(t), ·)` and integrates the kinematics to `t + dt`.
+//! [`decide`] computes every agent's terms from `Q(t)`, runs the scene's
+//! controller (`sim::controller`: the automaton's guards and entry actions,
+//! or a baseline's) and sets the capped commands; [`advance`] deposits
+//! `dt Σ S(q_i(t), ·)` and integrates the kinematics to `t + dt`, with the
+//! contact filters and the deadlock rule, for every controller alike.
 
 use rand::Rng;
 
+use super::controller;
 use super::obstacles;
 use super::state::{AgentState, SimState};
 use crate::error::Error;
 use crate::field::{AgentView, Ball, CoverageField, Grid, Subdomains};
-use crate::model::automaton::{at_target, guard, small, Mode, Transition};
+use crate::model::automaton::Mode;
 use crate::model::control::{
-    attitude_rates, cap, effort_rate, local_command, weighted_effort_rate, world_to_body,
+    attitude_rates, cap, effort_rate, weighted_effort_rate, world_to_body,
 };
 use crate::model::coverage::command_coefficients;
 use crate::model::kinematics::distance as dist;
@@ -21,7 +24,7 @@ use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity, Comma
 use crate::model::navigation::{
     contact_filter, navigation_velocity, solid_contact_filter, Obstacle, CONTACT_CLEARANCE,
 };
-use crate::model::planner::{best_orientation, choose_waypoint, orientation_candidates};
+use crate::model::planner::orientation_candidates;
 use crate::model::sensing::Sensor;
 use crate::scene::Scene;
 
@@ -39,6 +42,8 @@ pub struct StepContext {
     /// The scene's obstacles, region, distances and roadmap (docs/model.md
     /// §11, §13); `None` in the open box.
     pub world: Option<std::sync::Arc<crate::scene::World>>,
+    /// What the scene's controller derives once (a lawnmower's lanes).
+    pub control: controller::Tables,
 }
 
 impl StepContext {
@@ -57,12 +62,14 @@ impl StepContext {
         // A world that cannot be built was refused before any run (by
         // `Simulation`, the CLI's field opening); here it is only looked up.
         let world = scene.world().ok().flatten();
+        let control = controller::Tables::new(&scene);
         StepContext {
             scene,
             grid,
             centroids,
             candidates,
             world,
+            control,
         }
     }
 }
@@ -120,73 +127,41 @@ pub fn obstacles_of(scene: &Scene, agents: &[AgentState], i: usize) -> Vec<Obsta
         .collect()
 }
 
-/// Waypoint selection on entry to global mode (eq. 31) and the orientation
-/// `Ω*` at the chosen waypoint (eq. 32).
-/// Among obstacles, the waypoint is a reachable subdomain's viewpoint, with
-/// a path to it, and `exclude` is left out of this choice (docs/model.md §13).
-fn enter_global(
-    ctx: &StepContext,
-    st: &mut SimState,
-    i: usize,
-    balls: &[Ball],
-    field: &mut dyn CoverageField,
-    exclude: Option<usize>,
-) -> Result<(), Error> {
-    let a = &ctx.scene.agents[i];
-    let sums = field.subdomain_sums(balls)?;
-    let ag = &mut st.agents[i];
-    ag.leader = false;
-    ag.wait_clock = 0.0;
-    ag.stall_ref = (ag.p, st.t);
-    match &ctx.world {
-        None => {
-            ag.waypoint = choose_waypoint(
-                ag.p,
-                &ctx.centroids,
-                &sums,
-                a.lambda0,
-                a.lambda1,
-                ag.gamma_acc,
-                |_| true,
-            );
-            if let Some(j) = ag.waypoint {
-                ag.p_star = ctx.centroids[j];
-            }
+/// The navigation command of agent `i` to its target `p_star` (eq. 33–36,
+/// speed `U = min(u_max, ‖p − p*‖/dt)`, the other agents as obstacles) with
+/// the attitude law towards `att_star` (eq. 37): the global mode's command,
+/// and every controller's that flies to a target. Among obstacles the law
+/// heads for the path's next corner, with the solids' barrier term.
+pub fn navigate(ctx: &StepContext, st: &mut SimState, i: usize, u_max: f64) -> Command {
+    let scene = &*ctx.scene;
+    let a = &scene.agents[i];
+    let (target, solid) = match &ctx.world {
+        Some(w) => {
+            let t = obstacles::carrot(&mut st.agents[i], a.eps[1]);
+            (
+                t,
+                obstacles::solid_term(w, a, st.agents[i].p, t, ctx.grid.h),
+            )
         }
-        Some(w) => ag.waypoint = obstacles::choose(&ctx.scene, w, ag, i, &sums, exclude),
-    }
-    if ag.waypoint.is_some() {
-        orient_at_waypoint(ctx, st, i, balls, field, false)?;
-    }
-    Ok(())
-}
-
-/// The target attitude at the current waypoint (eq. 32): `Ω*` on entry to
-/// global mode, `Ω**` on entry to scan and after each hold. Among obstacles
-/// a scan (`at_pose`) searches from where the camera is, within `ε2` of
-/// `p*`, since that is where its line of sight starts.
-fn orient_at_waypoint(
-    ctx: &StepContext,
-    st: &mut SimState,
-    i: usize,
-    balls: &[Ball],
-    field: &mut dyn CoverageField,
-    at_pose: bool,
-) -> Result<(), Error> {
-    let a = &ctx.scene.agents[i];
-    let ag = &mut st.agents[i];
-    let from = if at_pose && ctx.world.is_some() {
-        ag.p
-    } else {
-        ag.p_star
+        None => (st.agents[i].p_star, None),
     };
-    let sensor = Sensor {
-        p: from,
-        ..ag.sensor(a)
-    };
-    let scores = field.orientation_scores(&sensor, balls, &ctx.candidates)?;
-    ag.att_star = best_orientation(&ctx.candidates, &scores);
-    Ok(())
+    let ag = &st.agents[i];
+    let obstacles = obstacles_of(scene, &st.agents, i);
+    let v = navigation_velocity(
+        ag.p.into(),
+        target.into(),
+        a.body_radius,
+        a.range,
+        &obstacles,
+        u_max,
+        scene.time.dt,
+        ag.leader,
+        solid.as_ref(),
+    );
+    Command {
+        lin: world_to_body(ag.att, v).to_array(),
+        rates: attitude_rates(ag.att_star, ag.att),
+    }
 }
 
 fn check_finite(vals: &[f64], quantity: &str, agent: usize, t: f64) -> Result<(), Error> {
@@ -201,8 +176,7 @@ fn check_finite(vals: &[f64], quantity: &str, agent: usize, t: f64) -> Result<()
     }
 }
 
-/// Phase 1 at time `t`: terms from `Q(t)`, guards and entry actions, commands.
-#[allow(clippy::needless_range_loop)] // agent i's state, parameters and balls side by side
+/// Phase 1 at time `t`: terms from `Q(t)`, the controller, commands.
 /// Sets `st.error = E(t)` and every agent's `e_hat`, `terms`, `mode`, `cmd`.
 pub fn decide(
     ctx: &StepContext,
@@ -220,19 +194,9 @@ pub fn decide(
             balls: balls[i].clone(),
         })
         .collect();
-    // a1..a5 only matter in local mode, or where a guard can enter it this
-    // step (global and scan enter local only at their target).
+    // a1..a5 only matter where the controller uses them (the paper's local mode).
     let need: Vec<bool> = (0..n)
-        .map(|i| {
-            let (ag, a) = (&st.agents[i], &scene.agents[i]);
-            let at = || at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2]);
-            match ag.mode {
-                Mode::Local => true,
-                Mode::Global => ag.waypoint.is_some() && at(),
-                Mode::Scan => at(),
-                Mode::Hold => false,
-            }
-        })
+        .map(|i| controller::needs_gradient(ctx, st, i))
         .collect();
     let terms = field.local_terms_where(&views, &need)?;
     if !terms.error.is_finite() {
@@ -256,117 +220,13 @@ pub fn decide(
         ag.terms = command_coefficients(li, ag.att);
     }
 
-    // Guards and entry actions (Fig. 2).
-    let hold_time = scene.planner.hold_time;
-    for i in 0..n {
-        let a = &scene.agents[i];
-        let ag = &st.agents[i];
-        let is_small = small(ag.e_hat, a.eps[0]);
-        let at = match ag.mode {
-            Mode::Global => {
-                ag.waypoint.is_some()
-                    && at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2])
-            }
-            Mode::Scan => at_target(ag.p, ag.att, ag.p_star, ag.att_star, a.eps[1], a.eps[2]),
-            _ => false,
-        };
-        let hold_done = ag.mode == Mode::Hold && ag.hold_clock >= hold_time - 1e-9;
-        if hold_done && ctx.world.is_some() && ag.e_hat == 0.0 {
-            // Among obstacles: the camera saw nothing with error left over
-            // the whole hold (its line of sight from within ε2 of p*, its
-            // attitude within ε3 of Ω**): scanning again cannot help. Give
-            // the subdomain up for this selection (docs/model.md §13).
-            let j = ag.waypoint;
-            st.agents[i].mode = Mode::Global;
-            st.agents[i].mode_switches += 1;
-            enter_global(ctx, st, i, &balls[i], field, j)?;
-            st.monitors.waypoint_reselections += 1;
-            continue;
-        }
-        let mut query_err = None;
-        let tr = guard(ag.mode, is_small, at, hold_done, || {
-            match (ag.waypoint, field.subdomain_sums(&balls[i])) {
-                (Some(j), Ok(s)) => s[j].full,
-                (None, _) => true,
-                (_, Err(e)) => {
-                    query_err = Some(e);
-                    false
-                }
-            }
-        });
-        if let Some(e) = query_err {
-            return Err(e);
-        }
-        if let Transition::To(m) = tr {
-            st.agents[i].mode = m;
-            st.agents[i].mode_switches += 1;
-            match m {
-                Mode::Global => enter_global(ctx, st, i, &balls[i], field, None)?,
-                Mode::Scan => orient_at_waypoint(ctx, st, i, &balls[i], field, true)?,
-                Mode::Hold => st.agents[i].hold_clock = 0.0,
-                Mode::Local => st.agents[i].leader = false,
-            }
-        } else if st.agents[i].mode == Mode::Global
-            && st.agents[i].waypoint.is_none()
-            && st.agents[i].wait_clock >= hold_time - 1e-9
-        {
-            // Every subdomain was full: select again after waiting hold_time.
-            enter_global(ctx, st, i, &balls[i], field, None)?;
-        } else if st.agents[i].mode == Mode::Global && waypoint_occupied(scene, &st.agents, i) {
-            // A neighbour within range sits on the waypoint: give it up. The
-            // neighbour's augmentation ball makes that subdomain full for i,
-            // so the new choice differs.
-            enter_global(ctx, st, i, &balls[i], field, None)?;
-            st.monitors.waypoint_reselections += 1;
-        }
-    }
+    // Modes, targets and entry actions (Fig. 2 for the paper's automaton).
+    controller::plan(ctx, st, field, &balls)?;
 
-    // Commands.
+    // Commands, capped.
     for i in 0..n {
         let a = &scene.agents[i];
-        // Among obstacles the law heads for the path's next corner.
-        let (target, solid) = match (&ctx.world, st.agents[i].mode) {
-            (Some(w), Mode::Global) if st.agents[i].waypoint.is_some() => {
-                let t = obstacles::carrot(&mut st.agents[i], a.eps[1]);
-                (
-                    t,
-                    obstacles::solid_term(w, a, st.agents[i].p, t, ctx.grid.h),
-                )
-            }
-            _ => (st.agents[i].p_star, None),
-        };
-        let ag = &st.agents[i];
-        let cmd = match ag.mode {
-            Mode::Local => local_command(&ag.terms, &a.gains),
-            Mode::Global => match ag.waypoint {
-                Some(_) => {
-                    let obstacles = obstacles_of(scene, &st.agents, i);
-                    let u_max = scene_u_max(scene);
-                    let v = navigation_velocity(
-                        ag.p.into(),
-                        target.into(),
-                        a.body_radius,
-                        a.range,
-                        &obstacles,
-                        u_max,
-                        scene.time.dt,
-                        ag.leader,
-                        solid.as_ref(),
-                    );
-                    Command {
-                        lin: world_to_body(ag.att, v).to_array(),
-                        rates: attitude_rates(ag.att_star, ag.att),
-                    }
-                }
-                None => Command::default(),
-            },
-            Mode::Scan => Command {
-                lin: [0.0; 3],
-                rates: attitude_rates(ag.att_star, ag.att),
-            },
-            Mode::Hold => Command::default(),
-        };
-        let cmd = cap(cmd, a.max_speed, a.max_rate);
+        let cmd = cap(controller::command(ctx, st, i), a.max_speed, a.max_rate);
         if !cmd.is_finite() {
             return Err(Error::NonFinite {
                 quantity: "command".into(),
@@ -380,7 +240,7 @@ pub fn decide(
 }
 
 /// `U_max`: the planner's navigation speed, never above the slowest agent's cap.
-fn scene_u_max(scene: &Scene) -> f64 {
+pub fn scene_u_max(scene: &Scene) -> f64 {
     scene
         .agents
         .iter()

@@ -73,6 +73,17 @@ impl CoverageField for GpuField {
         )
     }
 
+    fn voronoi_moments(
+        &mut self,
+        sites: &[crate::model::lloyd::Site],
+        whole: bool,
+    ) -> Result<Vec<crate::model::lloyd::CellMoments>, Error> {
+        self.alone(
+            |f, rec| f.encode_voronoi_moments(rec, sites, whole),
+            |f, out, t| f.collect_voronoi_moments(out, t),
+        )
+    }
+
     fn read_field(&mut self) -> Result<Vec<f32>, Error> {
         self.read_field_now(READ_PIECE)
     }

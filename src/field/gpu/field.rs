@@ -14,6 +14,7 @@ mod queries;
 
 pub use queries::{
     LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket, VisibilityTable,
+    VoronoiMomentsTicket,
 };
 
 use super::chunks::ChunkPlan;
@@ -52,6 +53,7 @@ const LOCAL_TERMS: u8 = 1;
 const SUBDOMAIN_SUMS: u8 = 2;
 const ORIENTATION_SCORES: u8 = 4;
 const MAINTENANCE: u8 = 8;
+const VORONOI_MOMENTS: u8 = 16;
 
 /// One field's resources for each kernel, of one variant.
 struct Passes {
@@ -60,6 +62,7 @@ struct Passes {
     error_full: Pass,
     sums: Pass,
     orient: Pass,
+    voronoi: Pass,
 }
 
 impl Passes {
@@ -70,6 +73,7 @@ impl Passes {
             error_full: Pass::new(device, Kernel::ErrorFull, variant),
             sums: Pass::new(device, Kernel::SubdomainSums, variant),
             orient: Pass::new(device, Kernel::OrientationScores, variant),
+            voronoi: Pass::new(device, Kernel::VoronoiMoments, variant),
         }
     }
 }
@@ -84,6 +88,7 @@ pub struct GpuField {
     error_full: Pass,
     sums: Pass,
     orient: Pass,
+    voronoi: Pass,
     pub(super) host: FieldHost,
     pending: Option<Pending>,
     resum: Option<Resum>,
@@ -127,6 +132,7 @@ impl GpuField {
             error_full,
             sums,
             orient,
+            voronoi,
         } = Passes::new(&ctx.device, Variant::Open);
         let mut f = GpuField {
             lt,
@@ -134,6 +140,7 @@ impl GpuField {
             error_full,
             sums,
             orient,
+            voronoi,
             host: FieldHost::new(grid, target, subdomain_side, spread, max_dim),
             store,
             options: options.clone(),
@@ -183,8 +190,8 @@ impl GpuField {
         )?;
         store.write(&self.ctx, 0, &q);
         let p = Passes::new(&self.ctx.device, store.variant);
-        (self.lt, self.dep, self.error_full, self.sums, self.orient) =
-            (p.lt, p.dep, p.error_full, p.sums, p.orient);
+        (self.lt, self.dep, self.error_full, self.sums, self.orient, self.voronoi) =
+            (p.lt, p.dep, p.error_full, p.sums, p.orient, p.voronoi);
         self.store = store;
         self.host
             .set_occluder(clutter.map(|c| Arc::new(Occluder::new(c))));

@@ -23,8 +23,10 @@
 use std::sync::Arc;
 
 use super::context::{GpuContext, ReadId, Readback, Recording};
-use super::host::{DepositAsk, LocalTermsAsk, OrientAsk};
-use super::layout::{AgentRec, BallRec, ItemParams, ListParams, SubStat, SIGHT_NO_TABLE};
+use super::host::{DepositAsk, LocalTermsAsk, OrientAsk, VoronoiAsk};
+use super::layout::{
+    AgentRec, BallRec, ItemParams, ListParams, MomentRec, SubStat, VoronoiItem, SIGHT_NO_TABLE,
+};
 use super::passes::{Pass, VIS_TABLE};
 use super::source::{Kernel, Variant};
 use super::store::FieldStore;
@@ -53,6 +55,8 @@ pub(super) enum Query {
     },
     /// An orientation search (eq. 32); `None` without candidates.
     OrientationScores(Option<OrientAsk>),
+    /// Lloyd's voxel assignment (docs/model.md §14.4).
+    VoronoiMoments(Box<VoronoiAsk>),
     /// Only the deposit and its re-sum.
     Flush,
     /// Every subdomain re-summed (after the deposit).
@@ -109,7 +113,8 @@ pub(super) struct Reply {
     /// subdomain after [`Query::FullError`].
     pub resum: Vec<SubStat>,
     /// The query's bytes: local-terms partials (each agent's first `wg`
-    /// workgroups), subdomain stats, orientation partials, or the field.
+    /// workgroups), subdomain stats, orientation partials, Lloyd's item
+    /// records, or the field.
     pub data: Vec<u8>,
 }
 
@@ -170,6 +175,7 @@ pub(super) struct GpuGroup {
     lt: PassPool,
     sums: PassPool,
     orient: PassPool,
+    voronoi: PassPool,
 }
 
 impl GpuGroup {
@@ -187,6 +193,7 @@ impl GpuGroup {
             lt: PassPool::new(Kernel::LocalTerms, v),
             sums: PassPool::new(Kernel::SubdomainSums, v),
             orient: PassPool::new(Kernel::OrientationScores, v),
+            voronoi: PassPool::new(Kernel::VoronoiMoments, v),
         }
     }
 
@@ -228,6 +235,7 @@ impl GpuGroup {
         self.lt.used = 0;
         self.sums.used = 0;
         self.orient.used = 0;
+        self.voronoi.used = 0;
         let n = asks.len();
         self.encode_deposits(ctx, rec, asks)?;
         let resums = self.encode_resums(ctx, rec, asks)?;
@@ -276,6 +284,30 @@ impl GpuGroup {
                     }
                     self.store.dispatch(p, d, rec, o.dims);
                     takes[k] = Take::Whole(rec.read(p.output(2), bytes));
+                }
+                Query::VoronoiMoments(v) if !v.items.is_empty() => {
+                    let items: Vec<VoronoiItem> = v
+                        .items
+                        .iter()
+                        .map(|it| VoronoiItem {
+                            sub: self.global(*slot, it.sub),
+                            ..*it
+                        })
+                        .collect();
+                    let bytes = items.len() as u64 * std::mem::size_of::<MomentRec>() as u64;
+                    let p = self.voronoi.next(d);
+                    p.ensure(ctx, 3, bytes)?;
+                    p.stage(
+                        ctx,
+                        &v.params,
+                        &[
+                            bytemuck::cast_slice(&items),
+                            bytemuck::cast_slice(&v.cands),
+                            bytemuck::cast_slice(&v.sites),
+                        ],
+                    )?;
+                    self.store.dispatch(p, d, rec, (v.dims.0, v.dims.1, 1));
+                    takes[k] = Take::Whole(rec.read(p.output(3), bytes));
                 }
                 Query::ReadField => {
                     let reads = self

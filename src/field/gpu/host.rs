@@ -16,15 +16,18 @@ mod lookup;
 use std::sync::Arc;
 
 use super::layout::{
-    AgentRec, BallRec, CandRec, ListParams, OrientParams, PoseRec, SubStat, SIGHT_OPEN,
+    AgentRec, BallRec, CandRec, ListParams, MomentRec, OrientParams, PoseRec, SiteRec, SubStat,
+    VoronoiItem, VoronoiParams, SIGHT_OPEN,
 };
 use super::passes::{dims_for, serial_fits, vis_wg_for, wg_for, WorkgroupSpread};
 use super::sum_tree::SumTree;
 use crate::error::Error;
 use crate::field::occlusion::Occluder;
+use crate::field::voronoi::{plan, reduce, Plan};
 use crate::field::{AgentView, Ball, StepTerms, SubdomainSum, Subdomains};
 use crate::model::coverage::LocalIntegrals;
 use crate::model::grid::Grid;
+use crate::model::lloyd::{CellMoments, Site};
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
 
@@ -69,6 +72,21 @@ pub(super) struct OrientAsk {
     pub dims: (u32, u32, u32),
     /// Among obstacles: the words of the table of `V` (0 without one).
     pub vis_words: u64,
+}
+
+/// The records of a Lloyd query (docs/model.md §14.4).
+#[derive(Clone, Debug)]
+pub(super) struct VoronoiAsk {
+    /// The plan the items come from (kept for the reduction).
+    pub plan: Plan,
+    pub params: VoronoiParams,
+    /// One per item, subdomains numbered within the field.
+    pub items: Vec<VoronoiItem>,
+    /// The candidate lists (one dummy when there are none).
+    pub cands: Vec<u32>,
+    pub sites: Vec<SiteRec>,
+    /// Dispatch `(x, y)`.
+    pub dims: (u32, u32),
 }
 
 /// The host's half of a GPU field.
@@ -174,6 +192,11 @@ impl FieldHost {
             .map(AgentRec::dda_steps)
             .max()
             .unwrap_or(0)
+    }
+
+    /// Whether subdomain `j` has a voxel with `Q < C*` (by the host's sums).
+    pub fn has_need(&self, j: usize) -> bool {
+        self.sub_under[j].1 > 0
     }
 
     /// `E`, from the per-subdomain sums.
@@ -469,6 +492,72 @@ impl FieldHost {
                     * v
             })
             .collect()
+    }
+
+    /// The records of Lloyd's assignment for `sites` (`whole`: every
+    /// subdomain with need, else those within reach of a site); the plan
+    /// uses the host's sums, which may lag a recorded deposit by one step and
+    /// so list a subdomain that has just been covered, never miss one.
+    pub fn voronoi_ask(&self, sites: &[Site], whole: bool) -> Result<VoronoiAsk, Error> {
+        let plan = plan(&self.grid, &self.subs, |j| self.has_need(j), sites, whole);
+        let items: Vec<VoronoiItem> = plan
+            .items
+            .iter()
+            .map(|it| VoronoiItem {
+                sub: it.sub,
+                site: it.site,
+                cand_start: it.cand_start,
+                cand_count: it.cand_count,
+            })
+            .collect();
+        let most = items.iter().map(|i| i.cand_count).max().unwrap_or(1) as u64;
+        let voxels = (self.subs.side as u64).pow(3);
+        // Each voxel runs the candidates' loop: within LOOP_BUDGET per invocation.
+        let serial = self.spread.serial_subdomains && serial_fits(voxels, most);
+        if !serial && voxels.div_ceil(super::WG) * (1 + most) > super::passes::LOOP_BUDGET {
+            return Err(Error::Gpu(format!(
+                "Lloyd's assignment: subdomains of {voxels} voxels with {most} candidates exceed a workgroup's loop budget"
+            )));
+        }
+        let groups = if serial {
+            items.len().div_ceil(super::WG as usize)
+        } else {
+            items.len()
+        };
+        let dims = dims_for(groups, self.max_dim);
+        if dims.1 > self.max_dim {
+            return Err(Error::Gpu(format!(
+                "{} Lloyd items exceed the dispatch limit",
+                items.len()
+            )));
+        }
+        let mut cands = plan.cands.clone();
+        if cands.is_empty() {
+            cands.push(0);
+        }
+        let mut srecs: Vec<SiteRec> = sites.iter().map(|s| SiteRec::new(&self.grid, s)).collect();
+        if srecs.is_empty() {
+            srecs.push(SiteRec::default());
+        }
+        Ok(VoronoiAsk {
+            params: VoronoiParams {
+                n_items: items.len() as u32,
+                x_groups: dims.0,
+                serial: serial as u32,
+                _pad0: 0,
+            },
+            plan,
+            items,
+            cands,
+            sites: srecs,
+            dims,
+        })
+    }
+
+    /// Each site's moments from the items' records.
+    pub fn voronoi_of(&self, plan: &Plan, recs: &[MomentRec], sites: &[Site]) -> Vec<CellMoments> {
+        let sums: Vec<_> = recs.iter().map(MomentRec::sums).collect();
+        reduce(&self.grid, &self.subs, plan, &sums, sites)
     }
 
     /// The list parameters and dispatch of a re-sum of `n` listed

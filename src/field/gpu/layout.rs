@@ -529,6 +529,107 @@ impl CandRec {
     }
 }
 
+/// One Lloyd site (docs/model.md §14.4): its position as anchor + frac (as
+/// [`BallRec`]), `ρ²` and `R²`. Keep in sync with `struct SiteRec` in
+/// shaders/voronoi_moments.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct SiteRec {
+    /// Voxel anchor of the position.
+    pub anchor: [i32; 3],
+    /// `ρ²`, m².
+    pub near2: f32,
+    /// Offset from the anchor's centre, m.
+    pub frac: [f32; 3],
+    /// `R²`, m².
+    pub view2: f32,
+}
+
+impl SiteRec {
+    /// The record of `s` on `grid`.
+    pub fn new(grid: &Grid, s: &crate::model::lloyd::Site) -> SiteRec {
+        let (anchor, frac) = anchor_of(grid, s.p);
+        SiteRec {
+            anchor,
+            near2: (s.near * s.near) as f32,
+            frac,
+            view2: (s.view * s.view) as f32,
+        }
+    }
+}
+
+/// One item of a Lloyd query (`field::voronoi::Item`). Keep in sync with
+/// `struct VoronoiItem` in shaders/voronoi_moments.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct VoronoiItem {
+    /// The listed subdomain (of a group: `J = m M + j`).
+    pub sub: u32,
+    /// The site the item sums for.
+    pub site: u32,
+    /// First of its subdomain's candidates in the candidate list.
+    pub cand_start: u32,
+    /// How many candidates.
+    pub cand_count: u32,
+}
+
+/// Parameters of `voronoi_moments`. Keep in sync with `struct
+/// VoronoiParams` in shaders/voronoi_moments.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct VoronoiParams {
+    /// Items.
+    pub n_items: u32,
+    /// Dispatch width along x.
+    pub x_groups: u32,
+    /// 1: one invocation per item, no barrier.
+    pub serial: u32,
+    /// Padding.
+    pub _pad0: u32,
+}
+
+/// One item's sums (`field::voronoi::ItemSums` in f32). Keep in sync with
+/// `struct MomentRec` in shaders/voronoi_moments.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct MomentRec {
+    /// `Σ φ`.
+    pub mass: f32,
+    /// `Σ φ (x − o)`.
+    pub first: [f32; 3],
+    /// `Σ φ` within `ρ`.
+    pub near_mass: f32,
+    /// `Σ φ (x − o)` within `ρ`.
+    pub near_first: [f32; 3],
+    /// `Σ φ r̂` within `R`.
+    pub view: [f32; 3],
+    /// Squared distance of the nearest voxel with need (≥ 1e38: none).
+    pub nearest_d2: f32,
+    /// Its linear index (`u32::MAX`: none).
+    pub nearest: u32,
+    /// Padding.
+    pub _pad: [u32; 3],
+}
+
+impl MomentRec {
+    /// The sums in f64.
+    pub fn sums(&self) -> crate::field::voronoi::ItemSums {
+        let f = |v: [f32; 3]| v.map(|x| x as f64);
+        crate::field::voronoi::ItemSums {
+            mass: self.mass as f64,
+            first: f(self.first),
+            near_mass: self.near_mass as f64,
+            near_first: f(self.near_first),
+            view: f(self.view),
+            nearest: if self.nearest == u32::MAX {
+                (f64::INFINITY, u32::MAX)
+            } else {
+                (self.nearest_d2 as f64, self.nearest)
+            },
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -564,6 +665,16 @@ mod tests {
         assert_eq!(offset_of!(OrientParams, n_cand), 160);
         assert_eq!(offset_of!(OrientParams, vis_wg), 176);
         assert_eq!(size_of::<CandRec>(), 16);
+        assert_eq!(size_of::<SiteRec>(), 32);
+        assert_eq!(offset_of!(SiteRec, frac), 16);
+        assert_eq!(offset_of!(SiteRec, view2), 28);
+        assert_eq!(size_of::<VoronoiItem>(), 16);
+        assert_eq!(size_of::<VoronoiParams>(), 16);
+        assert_eq!(size_of::<MomentRec>(), 64);
+        assert_eq!(offset_of!(MomentRec, near_mass), 16);
+        assert_eq!(offset_of!(MomentRec, view), 32);
+        assert_eq!(offset_of!(MomentRec, nearest_d2), 44);
+        assert_eq!(offset_of!(MomentRec, nearest), 48);
     }
 
     #[test]

@@ -58,6 +58,7 @@ pub use chunks::ChunkPlan;
 pub use context::{Finished, GpuContext, Mapped, Readback, Recording};
 pub use field::{
     GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket, VisibilityTable,
+    VoronoiMomentsTicket,
 };
 pub use passes::WorkgroupSpread;
 

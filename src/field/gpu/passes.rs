@@ -3,7 +3,7 @@
 //! kernel binds and the dispatch helpers.
 
 use super::context::{GpuContext, KernelSet};
-use super::layout::{ItemParams, ListParams, OrientParams};
+use super::layout::{ItemParams, ListParams, OrientParams, VoronoiParams};
 use super::source::{Kernel, Variant};
 use super::WG;
 use crate::error::Error;
@@ -76,6 +76,15 @@ impl KernelSpec {
                     ("orientation_scores candidates", true),
                     ("orientation_scores balls", true),
                     ("orientation_scores partials", false),
+                ],
+            },
+            Kernel::VoronoiMoments => KernelSpec {
+                params_size: std::mem::size_of::<VoronoiParams>(),
+                bufs: &[
+                    ("voronoi_moments items", true),
+                    ("voronoi_moments candidates", true),
+                    ("voronoi_moments sites", true),
+                    ("voronoi_moments moments", false),
                 ],
             },
         }

@@ -119,16 +119,19 @@ pub enum Kernel {
     SubdomainSums,
     /// Eq. 32's objective for a batch of candidate orientations.
     OrientationScores,
+    /// Lloyd's voxel assignment and the moments of each cell (docs/model.md §14.4).
+    VoronoiMoments,
 }
 
 impl Kernel {
     /// Every kernel.
-    pub const ALL: [Kernel; 5] = [
+    pub const ALL: [Kernel; 6] = [
         Kernel::LocalTerms,
         Kernel::Deposit,
         Kernel::ErrorFull,
         Kernel::SubdomainSums,
         Kernel::OrientationScores,
+        Kernel::VoronoiMoments,
     ];
 
     /// Its position in [`Kernel::ALL`].
@@ -144,6 +147,7 @@ impl Kernel {
             Kernel::ErrorFull => "error_full",
             Kernel::SubdomainSums => "subdomain_sums",
             Kernel::OrientationScores => "orientation_scores",
+            Kernel::VoronoiMoments => "voronoi_moments",
         }
     }
 
@@ -165,6 +169,7 @@ impl Kernel {
             Kernel::ErrorFull => include_str!("../../../shaders/error_full.wgsl"),
             Kernel::SubdomainSums => include_str!("../../../shaders/subdomain_sums.wgsl"),
             Kernel::OrientationScores => include_str!("../../../shaders/orientation_scores.wgsl"),
+            Kernel::VoronoiMoments => include_str!("../../../shaders/voronoi_moments.wgsl"),
         }
     }
 }

@@ -7,6 +7,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::model::automaton::Mode;
 use crate::model::kinematics::Command;
+use crate::sim::controller::ControlState;
 use crate::sim::state::{AgentState, Milestones, Monitors, SimState};
 
 /// Little-endian encoder into a byte buffer.
@@ -217,6 +218,7 @@ pub(super) fn encode_state(e: &mut Enc, st: &SimState) {
         milestones,
         monitors,
         rng,
+        control,
     } = st;
     let Milestones {
         t_90,
@@ -263,13 +265,60 @@ pub(super) fn encode_state(e: &mut Enc, st: &SimState) {
     e.f64(ra);
     e.f64(*min_obstacle_clearance);
     e.u64(*obstacle_collisions);
-    e.0.extend_from_slice(&rng.get_seed());
-    e.u64(rng.get_stream());
-    e.u128(rng.get_word_pos());
+    encode_rng(e, rng);
     e.u64(agents.len() as u64);
     for a in agents {
         encode_agent(e, a);
     }
+    encode_control(e, control);
+}
+
+/// The controller's state: a tag (0 none, 1 lawnmower, 2 random), then its data.
+fn encode_control(e: &mut Enc, c: &ControlState) {
+    match c {
+        ControlState::None => e.u8(0),
+        ControlState::Lawnmower(seg) => {
+            e.u8(1);
+            e.u64(seg.len() as u64);
+            for &s in seg {
+                e.u64(s);
+            }
+        }
+        ControlState::Random(rng) => {
+            e.u8(2);
+            encode_rng(e, rng);
+        }
+    }
+}
+
+fn decode_control(d: &mut Dec) -> R<ControlState> {
+    match d.u8()? {
+        0 => Ok(ControlState::None),
+        1 => {
+            let n = d.len(8)?;
+            Ok(ControlState::Lawnmower(
+                (0..n).map(|_| d.u64()).collect::<R<Vec<u64>>>()?,
+            ))
+        }
+        2 => Ok(ControlState::Random(Box::new(decode_rng(d)?))),
+        t => Err(format!("controller state tag {t} is not a controller's")),
+    }
+}
+
+fn encode_rng(e: &mut Enc, rng: &ChaCha8Rng) {
+    e.0.extend_from_slice(&rng.get_seed());
+    e.u64(rng.get_stream());
+    e.u128(rng.get_word_pos());
+}
+
+fn decode_rng(d: &mut Dec) -> R<ChaCha8Rng> {
+    let seed: [u8; 32] = d.arr()?;
+    let stream = d.u64()?;
+    let word_pos = d.u128()?;
+    let mut rng = ChaCha8Rng::from_seed(seed);
+    rng.set_stream(stream);
+    rng.set_word_pos(word_pos);
+    Ok(rng)
 }
 
 pub(super) fn decode_state(d: &mut Dec) -> R<SimState> {
@@ -311,12 +360,7 @@ pub(super) fn decode_state(d: &mut Dec) -> R<SimState> {
         min_obstacle_clearance,
         obstacle_collisions,
     };
-    let seed: [u8; 32] = d.arr()?;
-    let stream = d.u64()?;
-    let word_pos = d.u128()?;
-    let mut rng = ChaCha8Rng::from_seed(seed);
-    rng.set_stream(stream);
-    rng.set_word_pos(word_pos);
+    let rng = decode_rng(d)?;
     let n = d.len(1)?;
     let mut agents = Vec::with_capacity(n);
     for _ in 0..n {
@@ -331,5 +375,6 @@ pub(super) fn decode_state(d: &mut Dec) -> R<SimState> {
         milestones,
         monitors,
         rng,
+        control: decode_control(d)?,
     })
 }

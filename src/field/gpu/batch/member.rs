@@ -161,6 +161,20 @@ impl Member {
         Ok(self.host.orientation_scores_of(&part, candidates.len(), wg))
     }
 
+    fn voronoi_moments(
+        &mut self,
+        sites: &[crate::model::lloyd::Site],
+        whole: bool,
+        send: &mut SendAsk,
+    ) -> Result<Vec<crate::model::lloyd::CellMoments>, Error> {
+        let ask = self.host.voronoi_ask(sites, whole)?;
+        let plan = ask.plan.clone();
+        let bytes = ask.items.len() * std::mem::size_of::<crate::field::gpu::layout::MomentRec>();
+        let r = self.ask(Query::VoronoiMoments(Box::new(ask)), bytes, send)?;
+        let recs: Vec<_> = bytemuck::pod_collect_to_vec(&r.data);
+        Ok(self.host.voronoi_of(&plan, &recs, sites))
+    }
+
     fn read_field(&mut self, send: &mut SendAsk) -> Result<Vec<f32>, Error> {
         let bytes = self.host.grid.len() * 4;
         let r = self.ask(Query::ReadField, bytes, send)?;
@@ -359,6 +373,15 @@ macro_rules! batched_coverage_field {
             ) -> Result<Vec<f64>, Error> {
                 let (m, mut send) = self.parts();
                 m.orientation_scores(sensor, balls, candidates, &mut send)
+            }
+
+            fn voronoi_moments(
+                &mut self,
+                sites: &[crate::model::lloyd::Site],
+                whole: bool,
+            ) -> Result<Vec<crate::model::lloyd::CellMoments>, Error> {
+                let (m, mut send) = self.parts();
+                m.voronoi_moments(sites, whole, &mut send)
             }
 
             fn read_field(&mut self) -> Result<Vec<f32>, Error> {

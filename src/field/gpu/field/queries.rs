@@ -1,16 +1,18 @@
-//! The three queries of a [`GpuField`], each split into `encode_*` (into a
+//! The queries of a [`GpuField`], each split into `encode_*` (into a
 //! [`Recording`]) and `collect_*` (from its [`Readback`]): the local terms
-//! (eq. 12, 15–21), the subdomain sums (eq. 29) and the orientation scores
-//! (eq. 32).
+//! (eq. 12, 15–21), the subdomain sums (eq. 29), the orientation scores
+//! (eq. 32) and Lloyd's voxel assignment (docs/model.md §14.4).
 
 use super::super::context::{ReadId, Readback, Recording};
-use super::super::host::{LocalTermsAsk, OrientAsk};
+use super::super::host::{LocalTermsAsk, OrientAsk, VoronoiAsk};
 use super::super::layout::SIGHT_OPEN;
-use super::super::layout::{BallRec, ItemParams, SubStat};
+use super::super::layout::{BallRec, ItemParams, MomentRec, SubStat};
 use super::super::passes::VIS_TABLE;
-use super::{GpuField, LOCAL_TERMS, ORIENTATION_SCORES, SUBDOMAIN_SUMS};
+use super::{GpuField, LOCAL_TERMS, ORIENTATION_SCORES, SUBDOMAIN_SUMS, VORONOI_MOMENTS};
 use crate::error::Error;
+use crate::field::voronoi::Plan;
 use crate::field::{AgentView, Ball, StepTerms, SubdomainSum};
+use crate::model::lloyd::{CellMoments, Site};
 use crate::model::sensing::Sensor;
 
 /// The local terms asked of a field in a recording.
@@ -37,6 +39,15 @@ pub struct OrientationScoresTicket {
     read: Option<ReadId>,
     n: usize,
     wg: u32,
+}
+
+/// Lloyd's assignment asked of a field in a recording.
+#[must_use = "collect it from the recording's read-back"]
+pub struct VoronoiMomentsTicket {
+    recording: u64,
+    read: Option<ReadId>,
+    plan: Plan,
+    sites: Vec<Site>,
 }
 
 impl GpuField {
@@ -264,6 +275,70 @@ impl GpuField {
             anchor: agent.anchor,
             seen,
         }))
+    }
+
+    /// Record Lloyd's assignment of `sites` (docs/model.md §14.4) into `rec`.
+    pub fn encode_voronoi_moments(
+        &mut self,
+        rec: &mut Recording,
+        sites: &[Site],
+        whole: bool,
+    ) -> Result<VoronoiMomentsTicket, Error> {
+        let VoronoiAsk {
+            plan,
+            params,
+            items,
+            cands,
+            sites: srecs,
+            dims,
+        } = self.host.voronoi_ask(sites, whole)?;
+        self.begin(rec, VORONOI_MOMENTS)?;
+        self.encode_pending(rec, true);
+        let mut ticket = VoronoiMomentsTicket {
+            recording: rec.id(),
+            read: None,
+            plan,
+            sites: sites.to_vec(),
+        };
+        if items.is_empty() {
+            return Ok(ticket);
+        }
+        let ctx = &*self.ctx;
+        let bytes = items.len() as u64 * std::mem::size_of::<MomentRec>() as u64;
+        self.voronoi.ensure(ctx, 3, bytes)?;
+        self.voronoi.stage(
+            ctx,
+            &params,
+            &[
+                bytemuck::cast_slice(&items),
+                bytemuck::cast_slice(&cands),
+                bytemuck::cast_slice(&srecs),
+            ],
+        )?;
+        self.store
+            .dispatch(&mut self.voronoi, &ctx.device, rec, (dims.0, dims.1, 1));
+        ticket.read = Some(rec.read(self.voronoi.output(3), bytes));
+        Ok(ticket)
+    }
+
+    /// The cells' moments of a submitted recording.
+    pub fn collect_voronoi_moments(
+        &mut self,
+        out: &Readback,
+        t: VoronoiMomentsTicket,
+    ) -> Result<Vec<CellMoments>, Error> {
+        self.begin_collect(out, t.recording)?;
+        let recs: Vec<MomentRec> = t
+            .read
+            .map_or_else(Vec::new, |r| bytemuck::pod_collect_to_vec(out.get(r)));
+        if recs.len() != t.plan.items.len() {
+            return Err(Error::Gpu(format!(
+                "voronoi_moments read back {} records for {} items",
+                recs.len(),
+                t.plan.items.len()
+            )));
+        }
+        Ok(self.host.voronoi_of(&t.plan, &recs, &t.sites))
     }
 }
 
