@@ -21,8 +21,11 @@ struct SiteRec {
 }
 
 // One item: a listed subdomain J (of a group: split_subdomain), the site it
-// sums for, and its subdomain's candidates cands[cand_start ..][.. cand_count].
-// Keep in sync with VoronoiItem in src/field/gpu/layout.rs.
+// sums for, and its subdomain's candidates list[cand_start ..][.. cand_count].
+// Keep in sync with VoronoiItem in src/field/gpu/layout.rs. The items and the
+// candidate lists share one buffer (list: the items' four words each, then
+// the candidates; the host offsets cand_start past the items), so that the
+// kernel binds no more storage buffers than the others (Variant::storage_buffers).
 struct VoronoiItem {
     sub: u32,
     site: u32,
@@ -63,10 +66,15 @@ struct MomentRec {
 }
 
 @group(0) @binding(0) var<uniform> params: VoronoiParams;
-@group(0) @binding(1) var<storage, read> items: array<VoronoiItem>;
-@group(0) @binding(2) var<storage, read> cands: array<u32>;
-@group(0) @binding(3) var<storage, read> sites: array<SiteRec>;
-@group(0) @binding(4) var<storage, read_write> moments: array<MomentRec>;
+@group(0) @binding(1) var<storage, read> list: array<u32>;
+@group(0) @binding(2) var<storage, read> sites: array<SiteRec>;
+@group(0) @binding(3) var<storage, read_write> moments: array<MomentRec>;
+
+// Item t of the list.
+fn item_at(t: u32) -> VoronoiItem {
+    let b = 4u * t;
+    return VoronoiItem(list[b], list[b + 1u], list[b + 2u], list[b + 3u]);
+}
 
 const NONE_D2: f32 = 3.0e38;
 const NONE_IDX: u32 = 0xffffffffu;
@@ -102,7 +110,7 @@ fn add_voxel(m: ptr<function, MomentRec>, it: VoronoiItem, mb: u32, o: vec3<u32>
         var best = it.site;
         var bd = NONE_D2;
         for (var c = 0u; c < it.cand_count; c++) {
-            let k = cands[it.cand_start + c];
+            let k = list[it.cand_start + c];
             let d = site_d2(sites[k], g);
             if (d < bd) {
                 bd = d;
@@ -142,7 +150,7 @@ fn add_voxel(m: ptr<function, MomentRec>, it: VoronoiItem, mb: u32, o: vec3<u32>
 
 // Item t's sums by one invocation: its subdomain row by row.
 fn item_serial(t: u32) -> MomentRec {
-    let it = items[t];
+    let it = item_at(t);
     let mj = split_subdomain(it.sub);
     let o = sub_origin(mj.y);
     let mb = member_base(mj.x);
@@ -174,7 +182,7 @@ fn voronoi_moments(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocat
     let live = t < params.n_items;
     var m = empty_moment();
     if (live) {
-        let it = items[t];
+        let it = item_at(t);
         let mj = split_subdomain(it.sub);
         let o = sub_origin(mj.y);
         let mb = member_base(mj.x);

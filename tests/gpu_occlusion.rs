@@ -30,6 +30,7 @@ use covsim::field::reference::{centre_of, deficit, grad_weight, in_grid, Sight};
 use covsim::field::{AgentView, Ball, CoverageField, Grid, StepTerms};
 use covsim::model::clutter::Clutter;
 use covsim::model::coverage::{penalty_prime, penalty_second};
+use covsim::model::lloyd::Site;
 use covsim::model::quadrature::{by_parts_terms, pitch_axis, Quadrature};
 use covsim::model::sensing::{sensing, sensing_grad, Sensor};
 use covsim::model::visibility::{fixed_point, visible_fixed};
@@ -394,11 +395,70 @@ fn run_parity(what: &str, g: &Grid, target: f64, c: Clutter, seed: u64, opts: &G
             );
         }
     }
+    let worst_v = compare_voronoi(what, g, &c, &mut cpu, &mut gpu, &v);
     eprintln!(
-        "{what}: worst rel. local terms {worst:.2e}, |ΔQ| {worst_q:.2e}, scores {worst_s:.2e}; \
-         {changed} voxels changed; chunks {:?}",
+        "{what}: worst rel. local terms {worst:.2e}, |ΔQ| {worst_q:.2e}, scores {worst_s:.2e}, \
+         Lloyd {worst_v:.2e}; {changed} voxels changed; chunks {:?}",
         gpu.chunk_plan()
     );
+}
+
+/// Lloyd's assignment among obstacles (the occluded `voronoi_moments`):
+/// GPU against CPU, whole cells and limited ranges, and no solid or
+/// inactive voxel the nearest need; the worst relative difference.
+fn compare_voronoi(
+    what: &str,
+    g: &Grid,
+    c: &Clutter,
+    cpu: &mut CpuField,
+    gpu: &mut GpuField,
+    v: &[AgentView],
+) -> f64 {
+    let sites: Vec<Site> = v
+        .iter()
+        .map(|v| Site {
+            p: v.sensor.p,
+            near: v.sensor.range,
+            view: v.sensor.range,
+        })
+        .collect();
+    let mut worst = 0.0f64;
+    for whole in [true, false] {
+        let mc = cpu.voronoi_moments(&sites, whole).unwrap();
+        let mg = gpu.voronoi_moments(&sites, whole).unwrap();
+        assert!(
+            mc.iter().any(|m| m.near_mass > 0.0),
+            "{what}: no need near a site"
+        );
+        for (i, (a, b)) in mc.iter().zip(&mg).enumerate() {
+            let ext = a.mass.max(a.near_mass) + 1e-9;
+            let pairs = [
+                (a.mass, b.mass, ext),
+                (a.near_mass, b.near_mass, ext),
+                (a.view[0], b.view[0], ext),
+                (a.view[2], b.view[2], ext),
+                (a.first[0], b.first[0], 100.0 * ext),
+                (a.near_first[1], b.near_first[1], 100.0 * ext),
+                (a.near_first[2], b.near_first[2], 100.0 * ext),
+            ];
+            for (k, (x, y, scale)) in pairs.into_iter().enumerate() {
+                let rel = (x - y).abs() / scale;
+                worst = worst.max(rel);
+                assert!(
+                    rel <= 2e-6,
+                    "{what}: site {i} moment {k} (whole {whole}): {x} {y}"
+                );
+            }
+            for x in [a.nearest, b.nearest].into_iter().flatten() {
+                let k = |d: usize| ((x[d] - g.min[d]) / g.h).floor() as usize;
+                assert!(
+                    c.active().get(g.index(k(0), k(1), k(2))),
+                    "{what}: site {i}: nearest need {x:?} inactive"
+                );
+            }
+        }
+    }
+    worst
 }
 
 fn grid(n: [usize; 3], h: f64, min: [f64; 3]) -> Grid {

@@ -150,3 +150,45 @@ fn covered_subdomains_are_skipped_and_an_empty_field_gives_nothing() {
     let m = full.voronoi_moments(&s, true).unwrap();
     assert!(m.iter().all(|x| *x == CellMoments::default()));
 }
+
+#[test]
+fn among_obstacles_only_active_voxels_are_assigned() {
+    // A solid block through the middle and a region that leaves out the top
+    // layers: solid and inactive voxels carry no need (docs/model.md §14.4),
+    // so the moments are the plain definition's on a field where they are
+    // covered.
+    use covsim::model::clutter::Clutter;
+    use covsim::model::voxel_mask::VoxelMask;
+    let (g, q) = field();
+    let solid = VoxelMask::from_fn(g.n, |i, j, k| {
+        (6..12).contains(&i) && (4..12).contains(&j) && k < 9
+    });
+    let mut active = solid.complement();
+    active.and_not(&VoxelMask::from_fn(g.n, |_, _, k| k >= 10));
+    let c = std::sync::Arc::new(Clutter::new(solid.clone(), active.clone()).unwrap());
+    let masked: Vec<f32> = (0..g.len())
+        .map(|i| if active.get(i) { q[i] } else { 1.0 })
+        .collect();
+    let s = sites();
+    let want = voronoi_moments_reference(&g, &masked, 0.5, &s);
+    let open = voronoi_moments_reference(&g, &q, 0.5, &s);
+    assert!(
+        want.iter().zip(&open).all(|(a, b)| a.mass < b.mass),
+        "the clutter removes need from every cell"
+    );
+    let mut f = covsim::field::cpu::CpuField::new(g.clone(), 0.5, 4, Some(q)).unwrap();
+    f.set_clutter(Some(c)).unwrap();
+    for whole in [true, false] {
+        let got = f.voronoi_moments(&s, whole).unwrap();
+        assert_moments(&got, &want, whole, 1e-12, "clutter");
+        for m in &got {
+            if let Some(x) = m.nearest {
+                let v = |a: usize| ((x[a] - g.min[a]) / g.h).floor() as usize;
+                assert!(
+                    active.get(g.index(v(0), v(1), v(2))),
+                    "nearest need {x:?} inactive"
+                );
+            }
+        }
+    }
+}

@@ -190,8 +190,14 @@ impl GpuField {
         )?;
         store.write(&self.ctx, 0, &q);
         let p = Passes::new(&self.ctx.device, store.variant);
-        (self.lt, self.dep, self.error_full, self.sums, self.orient, self.voronoi) =
-            (p.lt, p.dep, p.error_full, p.sums, p.orient, p.voronoi);
+        (
+            self.lt,
+            self.dep,
+            self.error_full,
+            self.sums,
+            self.orient,
+            self.voronoi,
+        ) = (p.lt, p.dep, p.error_full, p.sums, p.orient, p.voronoi);
         self.store = store;
         self.host
             .set_occluder(clutter.map(|c| Arc::new(Occluder::new(c))));

@@ -23,7 +23,7 @@
 use std::sync::Arc;
 
 use super::context::{GpuContext, ReadId, Readback, Recording};
-use super::host::{DepositAsk, LocalTermsAsk, OrientAsk, VoronoiAsk};
+use super::host::{voronoi_list, DepositAsk, LocalTermsAsk, OrientAsk, VoronoiAsk};
 use super::layout::{
     AgentRec, BallRec, ItemParams, ListParams, MomentRec, SubStat, VoronoiItem, SIGHT_NO_TABLE,
 };
@@ -296,18 +296,15 @@ impl GpuGroup {
                         .collect();
                     let bytes = items.len() as u64 * std::mem::size_of::<MomentRec>() as u64;
                     let p = self.voronoi.next(d);
-                    p.ensure(ctx, 3, bytes)?;
+                    p.ensure(ctx, 2, bytes)?;
+                    let list = voronoi_list(&items, &v.cands);
                     p.stage(
                         ctx,
                         &v.params,
-                        &[
-                            bytemuck::cast_slice(&items),
-                            bytemuck::cast_slice(&v.cands),
-                            bytemuck::cast_slice(&v.sites),
-                        ],
+                        &[bytemuck::cast_slice(&list), bytemuck::cast_slice(&v.sites)],
                     )?;
                     self.store.dispatch(p, d, rec, (v.dims.0, v.dims.1, 1));
-                    takes[k] = Take::Whole(rec.read(p.output(3), bytes));
+                    takes[k] = Take::Whole(rec.read(p.output(2), bytes));
                 }
                 Query::ReadField => {
                     let reads = self

@@ -82,7 +82,8 @@ pub(super) struct VoronoiAsk {
     pub params: VoronoiParams,
     /// One per item, subdomains numbered within the field.
     pub items: Vec<VoronoiItem>,
-    /// The candidate lists (one dummy when there are none).
+    /// The candidate lists (one dummy when there are none), which the
+    /// kernel reads after the items ([`voronoi_list`]).
     pub cands: Vec<u32>,
     pub sites: Vec<SiteRec>,
     /// Dispatch `(x, y)`.
@@ -500,13 +501,15 @@ impl FieldHost {
     /// so list a subdomain that has just been covered, never miss one.
     pub fn voronoi_ask(&self, sites: &[Site], whole: bool) -> Result<VoronoiAsk, Error> {
         let plan = plan(&self.grid, &self.subs, |j| self.has_need(j), sites, whole);
+        // The candidates follow the items in the kernel's one list buffer.
+        let past = 4 * plan.items.len() as u32;
         let items: Vec<VoronoiItem> = plan
             .items
             .iter()
             .map(|it| VoronoiItem {
                 sub: it.sub,
                 site: it.site,
-                cand_start: it.cand_start,
+                cand_start: past + it.cand_start,
                 cand_count: it.cand_count,
             })
             .collect();
@@ -576,4 +579,12 @@ impl FieldHost {
             self.max_dim,
         )
     }
+}
+
+/// The kernel's list buffer: `items`' four words each, then `cands` (the
+/// items' `cand_start` already count past the items).
+pub(super) fn voronoi_list(items: &[VoronoiItem], cands: &[u32]) -> Vec<u32> {
+    let mut list: Vec<u32> = bytemuck::cast_slice(items).to_vec();
+    list.extend_from_slice(cands);
+    list
 }

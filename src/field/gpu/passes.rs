@@ -81,8 +81,7 @@ impl KernelSpec {
             Kernel::VoronoiMoments => KernelSpec {
                 params_size: std::mem::size_of::<VoronoiParams>(),
                 bufs: &[
-                    ("voronoi_moments items", true),
-                    ("voronoi_moments candidates", true),
+                    ("voronoi_moments items and candidates", true),
                     ("voronoi_moments sites", true),
                     ("voronoi_moments moments", false),
                 ],

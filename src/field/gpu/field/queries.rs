@@ -4,7 +4,7 @@
 //! (eq. 32) and Lloyd's voxel assignment (docs/model.md §14.4).
 
 use super::super::context::{ReadId, Readback, Recording};
-use super::super::host::{LocalTermsAsk, OrientAsk, VoronoiAsk};
+use super::super::host::{voronoi_list, LocalTermsAsk, OrientAsk, VoronoiAsk};
 use super::super::layout::SIGHT_OPEN;
 use super::super::layout::{BallRec, ItemParams, MomentRec, SubStat};
 use super::super::passes::VIS_TABLE;
@@ -305,19 +305,16 @@ impl GpuField {
         }
         let ctx = &*self.ctx;
         let bytes = items.len() as u64 * std::mem::size_of::<MomentRec>() as u64;
-        self.voronoi.ensure(ctx, 3, bytes)?;
+        self.voronoi.ensure(ctx, 2, bytes)?;
+        let list = voronoi_list(&items, &cands);
         self.voronoi.stage(
             ctx,
             &params,
-            &[
-                bytemuck::cast_slice(&items),
-                bytemuck::cast_slice(&cands),
-                bytemuck::cast_slice(&srecs),
-            ],
+            &[bytemuck::cast_slice(&list), bytemuck::cast_slice(&srecs)],
         )?;
         self.store
             .dispatch(&mut self.voronoi, &ctx.device, rec, (dims.0, dims.1, 1));
-        ticket.read = Some(rec.read(self.voronoi.output(3), bytes));
+        ticket.read = Some(rec.read(self.voronoi.output(2), bytes));
         Ok(ticket)
     }
 
