@@ -293,7 +293,7 @@ fn run_parity(what: &str, g: &Grid, target: f64, c: Clutter, seed: u64, opts: &G
 
     let mut v = views(&mut rng, g);
     // Some agents must see through the clutter, at least one not.
-    let occ = Occluder::new(c.clone());
+    let occ = Occluder::new(g, c.clone());
     let open: Vec<bool> = v
         .iter()
         .map(|v| occ.open_around(g, v.sensor.p, v.sensor.range / g.h + 2.0))

@@ -136,7 +136,7 @@ fn local_terms_match_the_reference_loop() {
             .iter()
             .map(|v| local_terms_reference_in(&g, &q, 0.5, v, quad, None).to_array())
             .collect();
-        let occ = covsim::field::occlusion::Occluder::new(c.clone());
+        let occ = covsim::field::occlusion::Occluder::new(&g, c.clone());
         for (a, v) in views.iter().enumerate() {
             // Agent 6 runs on the open box's path (and must agree all the same).
             let open = occ.open_around(&g, v.sensor.p, v.sensor.range / g.h + 2.0);

@@ -330,7 +330,7 @@ impl CpuField {
         for idx in c.solid().ones() {
             self.q[idx] = 0.0;
         }
-        self.occ = Some(Box::new(occluded::OccState::new(c)));
+        self.occ = Some(Box::new(occluded::OccState::new(&self.grid, c)));
         self.cache.clear();
         self.resync();
         Ok(())

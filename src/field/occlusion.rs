@@ -46,7 +46,9 @@ use crate::model::visibility::{fixed_point, visible_fixed, FRAC_BITS};
 pub struct Occluder {
     clutter: Arc<Clutter>,
     n: [usize; 3],
-    /// Clearance to the solid voxels.
+    /// Exact distances to the solid cubes (for the camera).
+    solid_exact: crate::model::clearance::Clearance,
+    /// Clearance to the solid voxels (for the voxels).
     solid_clear: Clearance,
     /// Clearance to the voxels that are not active (solid ones included).
     inactive_clear: Clearance,
@@ -56,13 +58,17 @@ pub struct Occluder {
 const ONE: f64 = (1u64 << FRAC_BITS) as f64;
 
 impl Occluder {
-    /// The occluder of `clutter` (whose masks are of `grid`'s size).
-    pub fn new(clutter: Arc<Clutter>) -> Occluder {
-        let solid_clear = Clearance::of(clutter.solid());
+    /// The occluder of `clutter` on `grid` (masks of the grid's size).
+    pub fn new(grid: &Grid, clutter: Arc<Clutter>) -> Occluder {
+        let solid_exact =
+            crate::model::clearance::Clearance::new(grid.clone(), clutter.solid().clone());
+        let n = clutter.solid().n();
+        let solid_clear = Clearance::from_squared(n, solid_exact.squared_transform());
         let inactive_clear = Clearance::of(&clutter.active().complement());
         Occluder {
-            n: clutter.solid().n(),
+            n,
             clutter,
+            solid_exact,
             solid_clear,
             inactive_clear,
         }
@@ -79,6 +85,23 @@ impl Occluder {
         self.clutter.active().get(idx)
     }
 
+    /// Hint that voxel `idx`'s clearance and mask bits will be read soon
+    /// (no effect on results).
+    #[inline]
+    pub fn prefetch(&self, idx: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let c = self.solid_clear.units_slice();
+            if idx < c.len() {
+                // SAFETY: a prefetch never faults and reads nothing.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(c.as_ptr().add(idx) as *const i8) };
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = idx;
+    }
+
     /// Whether voxel `idx` is solid.
     #[inline]
     pub fn solid(&self, idx: usize) -> bool {
@@ -93,15 +116,19 @@ impl Occluder {
         self.inactive_clear.at_point(x) > reach
     }
 
-    /// The camera at `p` (m) as [`visible_fixed`] sees it, with a lower
-    /// bound of its clearance to the solids (voxels).
-    pub fn apex(&self, grid: &Grid, p: [f64; 3]) -> Apex {
+    /// The camera at `p` (m) as [`visible_fixed`] sees it, with its
+    /// distance to the solid cubes (voxels; exact up to `cap` voxels, a
+    /// lower bound beyond).
+    pub fn apex(&self, grid: &Grid, p: [f64; 3], cap: f64) -> Apex {
         let fixed = fixed_point(grid, p);
         let x = fixed.map(|v| v as f64 / ONE);
+        let pm = [0, 1, 2].map(|a| grid.min[a] + x[a] * grid.h);
+        let near = self.solid_exact.at(pm, cap * grid.h);
+        // Less a hair for the rounding of metres and back.
         Apex {
             fixed,
             x,
-            clear: self.solid_clear.at_point(x),
+            clear: near.dist / grid.h * (1.0 - 1e-12) - 1e-9,
         }
     }
 
@@ -152,19 +179,23 @@ const SEEN: u8 = 1;
 const HIDDEN: u8 = 2;
 
 impl VisTable {
-    /// Make the table that of the camera at `p` (m) over the voxels within
-    /// `reach` voxels of it (clipped to the grid): kept as it is when the
-    /// fixed-point position and the box are those of the last call.
-    pub fn prepare(&mut self, occ: &Occluder, grid: &Grid, p: [f64; 3], reach: f64) {
-        let apex = occ.apex(grid, p);
-        let lo = [0, 1, 2].map(|a| (apex.x[a] - reach).floor().max(0.0) as usize);
-        let hi = [0, 1, 2].map(|a| {
-            ((apex.x[a] + reach).ceil().max(0.0) as usize).min(grid.n[a].saturating_sub(1))
-        });
-        let n = [0, 1, 2].map(|a| (hi[a] + 1).saturating_sub(lo[a]));
-        if self.apex.map(|a| a.fixed) == Some(apex.fixed) && self.lo == lo && self.n == n {
+    /// Make the table that of the camera at `p` (m) over the box of voxels
+    /// `lo .. lo + n` of `grid`: kept as it is when the fixed-point position
+    /// and the box are those of the last call. `reach` (voxels) bounds the
+    /// distance from the camera to any voxel of the box that will be asked.
+    pub fn prepare(
+        &mut self,
+        occ: &Occluder,
+        grid: &Grid,
+        p: [f64; 3],
+        (lo, n): ([usize; 3], [usize; 3]),
+        reach: f64,
+    ) {
+        let fixed = fixed_point(grid, p);
+        if self.apex.map(|a| a.fixed) == Some(fixed) && self.lo == lo && self.n == n {
             return;
         }
+        let apex = occ.apex(grid, p, reach + 2.0);
         self.apex = Some(apex);
         self.all = apex.clear > reach + 1.0;
         self.lo = lo;
@@ -173,6 +204,20 @@ impl VisTable {
         if !self.all {
             self.data.resize(n[0] * n[1] * n[2], UNKNOWN);
         }
+    }
+
+    /// The box of voxels around `p` (m) whose centres lie within `reach`
+    /// (m) of it along each axis, clipped to the grid: `(lo, n)`.
+    pub fn box_around(grid: &Grid, p: [f64; 3], reach: f64) -> ([usize; 3], [usize; 3]) {
+        let mut lo = [0; 3];
+        let mut n = [0; 3];
+        for a in 0..3 {
+            if let Some((l, u)) = grid.span(a, p[a] - reach, p[a] + reach) {
+                lo[a] = l;
+                n[a] = u + 1 - l;
+            }
+        }
+        (lo, n)
     }
 
     /// The camera position the table holds.
@@ -190,6 +235,40 @@ impl VisTable {
         let r = [0, 1, 2].map(|a| v[a].wrapping_sub(self.lo[a]));
         (r[0] < self.n[0] && r[1] < self.n[1] && r[2] < self.n[2])
             .then(|| (r[2] * self.n[1] + r[1]) * self.n[0] + r[0])
+    }
+
+    /// Fill the unknown entries of voxels `i0..=i1` of line `(j, k)` (those
+    /// inside the box), and call `f(i, V)` for each of them.
+    #[inline]
+    pub fn fill_line_with(
+        &mut self,
+        occ: &Occluder,
+        (i0, i1, j, k): (usize, usize, usize, usize),
+        mut f: impl FnMut(usize, bool),
+    ) {
+        let (rj, rk) = (j.wrapping_sub(self.lo[1]), k.wrapping_sub(self.lo[2]));
+        if rj >= self.n[1] || rk >= self.n[2] || self.n[0] == 0 {
+            return;
+        }
+        let a = i0.max(self.lo[0]);
+        let b = i1.min(self.lo[0] + self.n[0] - 1);
+        if self.all {
+            (a..=b).for_each(|i| f(i, true));
+            return;
+        }
+        let Some(apex) = self.apex else { return };
+        let line = (rk * self.n[1] + rj) * self.n[0];
+        let base = (k * occ.n[1] + j) * occ.n[0];
+        for i in a..=b {
+            let s = line + i - self.lo[0];
+            let mut e = self.data[s];
+            if e == UNKNOWN {
+                let seen = !occ.solid(base + i) && occ.visible(&apex, [i, j, k]);
+                e = if seen { SEEN } else { HIDDEN };
+                self.data[s] = e;
+            }
+            f(i, e == SEEN);
+        }
     }
 
     /// Fill the unknown entries of voxels `i0..=i1` of line `(j, k)` (those
@@ -259,7 +338,10 @@ mod tests {
                 || s.is_multiple_of(97)
         });
         let active = solid.complement();
-        let occ = Occluder::new(Arc::new(Clutter::new(solid.clone(), active).unwrap()));
+        let occ = Occluder::new(
+            &grid,
+            Arc::new(Clutter::new(solid.clone(), active).unwrap()),
+        );
         let mut checked = (0, 0);
         for t in 0..40 {
             let p = [
@@ -268,13 +350,15 @@ mod tests {
                 0.5 + (0.77 * t as f64) % 15.0,
             ];
             let mut tab = VisTable::default();
-            tab.prepare(&occ, &grid, p, 8.0);
-            let ap = occ.apex(&grid, p);
+            let bx = VisTable::box_around(&grid, p, 4.0);
+            tab.prepare(&occ, &grid, p, bx, 8.0 / grid.h + 2.0);
+            let ap = occ.apex(&grid, p, 30.0);
             for k in 0..n[2] {
                 for j in 0..n[1] {
                     if t % 2 == 0 {
                         tab.fill_line(&occ, 0, n[0] - 1, j, k);
                     }
+                    // (Voxels outside the box are asked too: computed, not stored.)
                     for i in 0..n[0] {
                         let want = visible(&grid, &solid, p, [i, j, k]);
                         assert_eq!(occ.visible(&ap, [i, j, k]), want, "{p:?} {i} {j} {k}");

@@ -60,9 +60,108 @@ pub fn visible(grid: &Grid, solid: &VoxelMask, p: [f64; 3], target: [usize; 3]) 
     visible_fixed(solid, fixed_point(grid, p), target)
 }
 
-/// [`visible`] from a fixed-point camera position ([`fixed_point`]).
+/// [`visible`] from a fixed-point camera position ([`fixed_point`]): the
+/// walk of [`traverse`], by [`visible_fast`] when the ray is short enough
+/// for its products (every `|d_a| < 2^20` fixed units, 4,096 voxels), which
+/// gives exactly the same answers (tested), by [`traverse`] itself beyond.
+#[inline]
 pub fn visible_fixed(solid: &VoxelMask, apex: [i64; 3], target: [usize; 3]) -> bool {
-    traverse(solid.n(), apex, target, |v| !solid.get3(v[0], v[1], v[2]))
+    let short = (0..3).all(|a| {
+        let c = (2 * target[a] as i64 + 1) * (ONE / 2);
+        (c - apex[a]).abs() < FAST_SPAN
+    });
+    if short {
+        visible_fast(solid, apex, target)
+    } else {
+        traverse(solid.n(), apex, target, |v| !solid.get3(v[0], v[1], v[2]))
+    }
+}
+
+/// The longest `|d_a|` (fixed units) [`visible_fast`] takes: its `T_a`
+/// stay below `2^61`.
+const FAST_SPAN: i64 = 1 << 20;
+
+/// [`traverse`]'s walk as a visibility test, written for speed, with exactly
+/// its answers (tested). The same integer traversal, with the crossing
+/// parameters of the three axes brought to one denominator: `m_a/|d_a|` is
+/// kept as `T_a = m_a · Π_{b≠a} |d_b|` (over the axes that move), so that
+/// a step compares three integers and adds a constant to those that tie,
+/// without a multiplication or a branch (`T_a < 2^61` for `|d_a| < 2^20`). An axis that has reached the target leaves
+/// the comparison (`T_a = i64::MAX`).
+#[inline]
+fn visible_fast(solid: &VoxelMask, apex: [i64; 3], target: [usize; 3]) -> bool {
+    let n = solid.n();
+    let words = solid.words();
+    let stride = [1i64, n[0] as i64, (n[0] * n[1]) as i64];
+    let one = ONE;
+    let mut idx = 0i64;
+    let mut ad = [0i64; 3];
+    let mut m = [0i64; 3];
+    let mut left = [0i64; 3];
+    let mut step = [0i64; 3];
+    for a in 0..3 {
+        let t = target[a] as i64;
+        let c = (2 * t + 1) * (one / 2);
+        let d = c - apex[a];
+        let start = if d < 0 { apex[a] - 1 } else { apex[a] };
+        let v = (start >> FRAC_BITS).clamp(0, n[a] as i64 - 1);
+        idx += v * stride[a];
+        left[a] = (t - v).abs();
+        ad[a] = d.abs();
+        step[a] = d.signum() * stride[a];
+        m[a] = if d > 0 {
+            (v + 1) * one - apex[a]
+        } else {
+            apex[a] - v * one
+        };
+    }
+    // Π over the moving axes of |d_b|, b ≠ a.
+    let f = |b: usize| if ad[b] == 0 { 1 } else { ad[b] };
+    let mult = [f(1) * f(2), f(0) * f(2), f(0) * f(1)];
+    let mut t = [0i64; 3];
+    let mut inc = [0i64; 3];
+    for a in 0..3 {
+        inc[a] = one * mult[a];
+        t[a] = if left[a] == 0 {
+            i64::MAX
+        } else {
+            m[a] * mult[a]
+        };
+    }
+    let solid_at = |i: i64| (words[(i >> 6) as usize] >> (i & 63)) & 1 == 1;
+    let mut rest = left[0] + left[1] + left[2];
+    let ([mut t0, mut t1, mut t2], [i0, i1, i2]) = (t, inc);
+    let ([s0, s1, s2], [mut l0, mut l1, mut l2]) = (step, left);
+    loop {
+        if solid_at(idx) {
+            return false;
+        }
+        if rest == 0 {
+            return true;
+        }
+        let tmin = t0.min(t1).min(t2);
+        let (h0, h1, h2) = (t0 == tmin, t1 == tmin, t2 == tmin);
+        idx += (h0 as i64) * s0 + (h1 as i64) * s1 + (h2 as i64) * s2;
+        rest -= h0 as i64 + h1 as i64 + h2 as i64;
+        l0 -= h0 as i64;
+        l1 -= h1 as i64;
+        l2 -= h2 as i64;
+        t0 = if l0 == 0 {
+            i64::MAX
+        } else {
+            t0 + (h0 as i64) * i0
+        };
+        t1 = if l1 == 0 {
+            i64::MAX
+        } else {
+            t1 + (h1 as i64) * i1
+        };
+        t2 = if l2 == 0 {
+            i64::MAX
+        } else {
+            t2 + (h2 as i64) * i2
+        };
+    }
 }
 
 /// Walk the voxels whose interiors the segment from `apex` (fixed point) to
@@ -134,6 +233,42 @@ pub fn traverse(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fast_walk_is_the_walk() {
+        let n = [23, 19, 17];
+        let mut s = 31u64;
+        let mut rnd = |m: u64| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s % m
+        };
+        let solid = VoxelMask::from_fn(n, |_, _, _| rnd(9) == 0);
+        let one = 1u64 << FRAC_BITS;
+        let mut hidden = 0;
+        for trial in 0..50_000 {
+            // Apexes anywhere, on lattice planes and at centres too.
+            let apex = [0, 1, 2].map(|a| {
+                let v = rnd(n[a] as u64 * one) as i64;
+                match trial % 4 {
+                    0 => v & !(one as i64 - 1),
+                    1 => (v & !(one as i64 - 1)) + one as i64 / 2,
+                    _ => v,
+                }
+            });
+            let t = [0, 1, 2].map(|a| rnd(n[a] as u64) as usize);
+            let want = traverse(n, apex, t, |v| !solid.get3(v[0], v[1], v[2]));
+            assert_eq!(
+                visible_fast(&solid, apex, t),
+                want,
+                "apex {apex:?} target {t:?}"
+            );
+            assert_eq!(visible_fixed(&solid, apex, t), want);
+            hidden += !want as usize;
+        }
+        assert!(hidden > 10_000 && hidden < 45_000, "{hidden}");
+    }
 
     /// The voxels the segment crosses, found without a DDA: every boundary
     /// crossing parameter of every axis as an exact fraction, and the voxel

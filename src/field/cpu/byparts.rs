@@ -69,14 +69,7 @@ fn h_prime_finite(w: f64) -> f64 {
 impl HpLines {
     /// Lines for `rows` and their neighbour rows.
     #[inline(always)] // compiled with the gather's instruction set
-    pub(super) fn build(
-        &mut self,
-        grid: &Grid,
-        q: &[f32],
-        target: f64,
-        balls: &[Ball],
-        rows: &[Row],
-    ) {
+    fn build(&mut self, grid: &Grid, q: &[f32], target: f64, balls: &[Ball], rows: &[Row]) {
         let Some(first) = rows.first() else {
             return;
         };
@@ -163,51 +156,27 @@ impl HpLines {
 
     /// Position of voxel `(i, j, k)` (inside the box) in [`HpLines::values`].
     #[inline]
-    pub(super) fn index(&self, i: usize, j: usize, k: usize) -> usize {
+    fn index(&self, i: usize, j: usize, k: usize) -> usize {
         let (i, j, k) = (i as i64 - self.ib, j as i64 - self.jb, k as i64 - self.kb);
         ((k as usize * self.nj) + j as usize) * self.ni + i as usize
     }
 
     /// The box's values (those the rows read are set).
     #[inline]
-    pub(super) fn values(&self) -> &[f64] {
+    fn values(&self) -> &[f64] {
         &self.data
     }
 
     /// Stride between lines `j` and `j + 1`.
     #[inline]
-    pub(super) fn sy(&self) -> usize {
+    fn sy(&self) -> usize {
         self.ni
     }
 
     /// Stride between lines `k` and `k + 1`.
     #[inline]
-    pub(super) fn sz(&self) -> usize {
+    fn sz(&self) -> usize {
         self.ni * self.nj
-    }
-
-    /// Zero the values the rows read at every voxel `(i, j, k)` of the grid
-    /// for which `keep(i, j, k)` is false (among obstacles: `u = V A h'`,
-    /// docs/model.md §12).
-    pub(super) fn mask(&mut self, grid: &Grid, mut keep: impl FnMut(usize, usize, usize) -> bool) {
-        let (nx, ny, nz) = (grid.n[0] as i64, grid.n[1] as i64, grid.n[2] as i64);
-        for c in 0..self.need.len() {
-            let (lo, hi) = self.need[c];
-            let (j, k) = (
-                self.jb + (c % self.nj) as i64,
-                self.kb + (c / self.nj) as i64,
-            );
-            if lo > hi || j < 0 || j >= ny || k < 0 || k >= nz {
-                continue;
-            }
-            let line = c * self.ni;
-            for i in lo.max(0)..=hi.min(nx - 1) {
-                let d = &mut self.data[line + (i - self.ib) as usize];
-                if *d != 0.0 && !keep(i as usize, j as usize, k as usize) {
-                    *d = 0.0;
-                }
-            }
-        }
     }
 }
 
@@ -631,21 +600,6 @@ pub(super) fn face_terms(
     fr: &SensorFrame,
     ks: (usize, usize),
 ) -> LocalIntegrals {
-    face_terms_masked(grid, q, target, view, fr, ks, |_, _| true)
-}
-
-/// [`face_terms`] where an inner voxel weighs only if `counts(index, voxel)`
-/// (among obstacles: `V A`, docs/model.md §12).
-#[inline(always)]
-pub(super) fn face_terms_masked(
-    grid: &Grid,
-    q: &[f32],
-    target: f64,
-    view: &AgentView,
-    fr: &SensorFrame,
-    ks: (usize, usize),
-    counts: impl Fn(usize, [usize; 3]) -> bool,
-) -> LocalIntegrals {
     let s = &view.sensor;
     let h = grid.h;
     let mut li = LocalIntegrals::default();
@@ -688,7 +642,7 @@ pub(super) fn face_terms_masked(
                     let inner = grid.centre(v[0], v[1], v[2]);
                     let idx = grid.index(v[0], v[1], v[2]);
                     let hpv = hp_at(q, target, &view.balls, idx, inner);
-                    if hpv == 0.0 || !counts(idx, v) {
+                    if hpv == 0.0 {
                         continue;
                     }
                     let mut x = inner;

@@ -7,23 +7,25 @@
 //!
 //! Per step, each agent's visibility `V` is computed once over its
 //! footprint padded by one voxel (a [`VisTable`], kept while its fixed-point
-//! position does not change) and read by the local terms of every slab and,
-//! through the sensed values the gather leaves, by the deposit. The
-//! gathers here are portable scalar loops; `S` and the sums run in the
-//! vectorized kernels of `batch_kernel` and `byparts_kernel`.
+//! position does not change), and read by the local terms of every slab and,
+//! through the sensed values the gather leaves, by the deposit. The local
+//! terms then run on the open box's own kernels (gathers, SIMD one-pass
+//! rows, by-parts kernel, face terms) over a [`Local`] copy of the voxels
+//! around the pose in which every voxel that does not count (`V A = 0`) is
+//! covered: `h'(C* − Q_local) = V A h'(C* − Q)` there, which is the weight
+//! `u` of docs/model.md §12, and the ghost layer outside `D` is where it was.
+//! Their deposit lists are mapped back to the field, with `S V` (zero where
+//! the voxel is not seen) and no sums for an inactive voxel.
 
 use rayon::prelude::*;
 
-use super::byparts::face_terms_masked;
-use super::{in_any, CpuField, Footprint, Scratch, SubLookup};
-use crate::field::batch_kernel::{direction_scores, footprint_s, footprint_terms, Directions, Isa};
-use crate::field::byparts_kernel::footprint_terms_by_parts;
+use super::{in_any, CpuField, Footprint, SubLookup};
+use crate::field::batch_kernel::{direction_scores, Directions};
 use crate::field::footprint::{for_each_ball_row, for_each_in_ball_rows, front_of, Row};
 use crate::field::occlusion::{Occluder, VisTable};
 use crate::field::{AgentView, Ball, Grid};
 use crate::model::clutter::Clutter;
 use crate::model::coverage::{penalty, penalty_prime, LocalIntegrals};
-use crate::model::quadrature::Quadrature;
 use crate::model::sensing::{sensing_in, Sensor, SensorFrame};
 
 /// The subdomain of a deposit entry that is not active: the deposit moves
@@ -34,17 +36,17 @@ pub(super) const NO_SUB: u32 = u32::MAX;
 #[derive(Debug)]
 pub(super) struct OccState {
     pub(super) occ: Occluder,
-    /// Per agent of the last `local_terms`: `V` of its pose.
-    tables: Vec<VisTable>,
+    /// Per agent of the last `local_terms`: its window.
+    locals: Vec<Local>,
     /// `V` of the last orientation search's position.
     orient: VisTable,
 }
 
 impl OccState {
-    pub(super) fn new(clutter: std::sync::Arc<Clutter>) -> OccState {
+    pub(super) fn new(grid: &Grid, clutter: std::sync::Arc<Clutter>) -> OccState {
         OccState {
-            occ: Occluder::new(clutter),
-            tables: Vec::new(),
+            occ: Occluder::new(grid, clutter),
+            locals: Vec::new(),
             orient: VisTable::default(),
         }
     }
@@ -56,31 +58,202 @@ fn reach(grid: &Grid, s: &Sensor) -> f64 {
     s.range / grid.h + 2.0
 }
 
-/// Fill `tab` with `V` of the pose `s` over its footprint (the ball cut to
-/// the camera's half-space) padded by one voxel along each axis: every
-/// voxel the by-parts stencil of `local_terms_one_occluded` reads.
-fn fill_footprint(occ: &Occluder, grid: &Grid, s: &Sensor, pad: bool, tab: &mut VisTable) {
-    tab.prepare(occ, grid, s.p, reach(grid, s));
-    if tab.all_visible() {
-        return;
+/// One agent's footprint among obstacles as the open kernels see it: the
+/// voxels within `R + h` of the pose along each axis (the box of its ball,
+/// padded by one voxel, clipped to `D`) as a grid of their own, the field
+/// there with each voxel that does not count covered, the subdomain lookup
+/// of the window, and `V` of the pose over the box.
+#[derive(Debug)]
+pub(super) struct Local {
+    grid: Grid,
+    lo: [usize; 3],
+    q: Vec<f32>,
+    lookup: SubLookup,
+    vis: VisTable,
+    /// Per line `(j, k)` of the window: the voxels the stencil reads.
+    need: Vec<(usize, usize)>,
+    /// The lines that have some, with their extent.
+    lines: Vec<(usize, usize, usize)>,
+}
+
+impl Default for Local {
+    fn default() -> Local {
+        Local {
+            grid: Grid {
+                min: [0.0; 3],
+                h: 1.0,
+                n: [0; 3],
+            },
+            lo: [0; 3],
+            q: Vec::new(),
+            lookup: SubLookup {
+                x: Vec::new(),
+                y: Vec::new(),
+                z: Vec::new(),
+                mx: 0,
+                my: 0,
+            },
+            vis: VisTable::default(),
+            need: Vec::new(),
+            lines: Vec::new(),
+        }
     }
-    let front = front_of(
-        crate::model::sensing::camera_axis(s.theta, s.psi),
-        s.half_angle,
-    );
-    for_each_ball_row(grid, s.p, s.range, front, (0, usize::MAX), |r| {
-        if !pad {
-            tab.fill_line(occ, r.i0, r.i1, r.j, r.k);
-            return;
-        }
-        tab.fill_line(occ, r.i0.saturating_sub(1), r.i1 + 1, r.j, r.k);
-        for (dj, dk) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-            let (j, k) = (r.j as i64 + dj, r.k as i64 + dk);
-            if j >= 0 && k >= 0 {
-                tab.fill_line(occ, r.i0, r.i1, j as usize, k as usize);
+}
+
+/// How many lines ahead a window's build prefetches the field.
+const PREFETCH_LINES: usize = 8;
+
+/// The value of `Q_local` at a voxel that does not count: covered (`w < 0`).
+fn covered(target: f64) -> f32 {
+    (2.0 * target + 1.0) as f32
+}
+
+impl Local {
+    /// Build the window of the pose `s` on the field `q`: `V` over the
+    /// footprint padded by one voxel along each axis (every voxel the
+    /// by-parts stencil reads), then `Q_local = Q` where `V A = 1`, covered
+    /// elsewhere. Each line of the padded footprint is visited once.
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        &mut self,
+        occ: &Occluder,
+        grid: &Grid,
+        q: &[f32],
+        target: f64,
+        lookup: &SubLookup,
+        s: &Sensor,
+    ) {
+        let h = grid.h;
+        let (lo, n) = VisTable::box_around(grid, s.p, s.range + h);
+        self.vis.prepare(occ, grid, s.p, (lo, n), reach(grid, s));
+        self.lo = lo;
+        self.grid = Grid {
+            min: [0, 1, 2].map(|a| grid.min[a] + lo[a] as f64 * h),
+            h,
+            n,
+        };
+        self.lookup = SubLookup {
+            x: lookup.x[lo[0]..lo[0] + n[0]].to_vec(),
+            y: lookup.y[lo[1]..lo[1] + n[1]].to_vec(),
+            z: lookup.z[lo[2]..lo[2] + n[2]].to_vec(),
+            mx: lookup.mx,
+            my: lookup.my,
+        };
+        let cov = covered(target);
+        self.q.clear();
+        self.q.resize(n[0] * n[1] * n[2], cov);
+        // The padded footprint's extent on each line (j, k) of the window.
+        let need = &mut self.need;
+        need.clear();
+        need.resize(n[1] * n[2], (usize::MAX, 0));
+        let front = front_of(
+            crate::model::sensing::camera_axis(s.theta, s.psi),
+            s.half_angle,
+        );
+        let last = lo[0] + n[0] - 1;
+        for_each_ball_row(grid, s.p, s.range, front, (0, usize::MAX), |r| {
+            let (jl, kl) = (r.j - lo[1], r.k - lo[2]);
+            let c = kl * n[1] + jl;
+            let e = &mut need[c];
+            *e = (
+                e.0.min(r.i0.saturating_sub(1).max(lo[0])),
+                e.1.max((r.i1 + 1).min(last)),
+            );
+            for (dj, dk) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                let (jj, kk) = (jl as i64 + dj, kl as i64 + dk);
+                if jj >= 0 && kk >= 0 && (jj as usize) < n[1] && (kk as usize) < n[2] {
+                    let e = &mut need[kk as usize * n[1] + jj as usize];
+                    *e = (e.0.min(r.i0), e.1.max(r.i1));
+                }
             }
+        });
+        let lines = &mut self.lines;
+        lines.clear();
+        lines.extend(
+            need.iter()
+                .enumerate()
+                .filter(|(_, &(a, b))| a <= b)
+                .map(|(c, &(a, b))| (c, a, b)),
+        );
+        let (vis, ql) = (&mut self.vis, &mut self.q);
+        let at = |c: usize| grid.index(0, lo[1] + c % n[1], lo[2] + c / n[1]);
+        for (t, &(c, a, b)) in lines.iter().enumerate() {
+            if let Some(&(ca, aa, bb)) = lines.get(t + PREFETCH_LINES) {
+                // Lines jump through the field: ask for a later one now,
+                // both ends (a line spans two cache lines or three).
+                let g = at(ca);
+                for i in [aa, (aa + bb) / 2, bb] {
+                    super::prefetch(&q[g + i]);
+                }
+                occ.prefetch(g + aa);
+                occ.prefetch(g + bb);
+            }
+            let (j, k) = (lo[1] + c % n[1], lo[2] + c / n[1]);
+            let dst = c * n[0] - lo[0];
+            let src = at(c);
+            vis.fill_line_with(occ, (a, b, j, k), |i, seen| {
+                ql[dst + i] = if seen && occ.active(src + i) {
+                    q[src + i]
+                } else {
+                    cov
+                };
+            });
         }
-    });
+    }
+
+    /// The slab `ks` (of the field's grid) in the window's coordinates.
+    fn slab(&self, ks: (usize, usize)) -> (usize, usize) {
+        if ks.0 >= ks.1 {
+            return (0, 0);
+        }
+        let top = self.lo[2] + self.grid.n[2];
+        let (a, b) = (ks.0.clamp(self.lo[2], top), ks.1.clamp(self.lo[2], top));
+        (a - self.lo[2], b - self.lo[2])
+    }
+
+    /// Map the deposit lists the open kernels left in `fp` (indices of the
+    /// window, rows in `rows`) back to the field: its voxel indices, `S V`
+    /// (zero where not seen) and [`NO_SUB`] for an inactive voxel.
+    fn map_back(&self, occ: &Occluder, grid: &Grid, rows: &[Row], fp: &mut Footprint) {
+        let lo = self.lo;
+        let Footprint {
+            idx_u,
+            sub_u,
+            s_u,
+            n_u,
+            idx_c,
+            s_c,
+            n_c,
+            ..
+        } = fp;
+        let each = |idx: &mut [u32], s: &mut [f32], mut sub: Option<&mut [u32]>| {
+            let mut r = 0;
+            for t in 0..idx.len() {
+                let l = idx[t] as usize;
+                while l > rows[r].base + rows[r].i1 {
+                    r += 1;
+                }
+                let row = &rows[r];
+                let v = [l - row.base + lo[0], row.j + lo[1], row.k + lo[2]];
+                let g = grid.index(v[0], v[1], v[2]);
+                idx[t] = g as u32;
+                if !self.vis.get(occ, v) {
+                    s[t] = 0.0;
+                }
+                if let Some(sub) = sub.as_deref_mut() {
+                    if !occ.active(g) {
+                        sub[t] = NO_SUB;
+                    }
+                }
+            }
+        };
+        each(
+            &mut idx_u[..*n_u],
+            &mut s_u[..*n_u],
+            Some(&mut sub_u[..*n_u]),
+        );
+        each(&mut idx_c[..*n_c], &mut s_c[..*n_c], None);
+    }
 }
 
 impl CpuField {
@@ -96,44 +269,47 @@ impl CpuField {
         let (grid, q, target, isa) = (&self.grid, &self.q[..], self.target, self.isa);
         let (lookup, quadrature) = (&self.lookup, self.quadrature);
         let st = self.occ.as_mut().expect("a clutter");
-        // Phase 1: per agent, whether the open path is exact for it, else V
-        // over its padded footprint.
-        st.tables.resize_with(views.len(), VisTable::default);
+        // Phase 1, per agent: whether the open kernels are exact for it on
+        // the field itself, else its window.
+        st.locals.resize_with(views.len(), Local::default);
         let occ = &st.occ;
         let open: Vec<bool> = views
             .iter()
             .map(|v| occ.open_around(grid, v.sensor.p, reach(grid, &v.sensor)))
             .collect();
-        let fill = |(tab, (v, &op)): (&mut VisTable, (&AgentView, &bool))| {
+        let build = |(loc, (v, &op)): (&mut Local, (&AgentView, &bool))| {
             if !op {
-                fill_footprint(occ, grid, &v.sensor, true, tab);
+                loc.build(occ, grid, q, target, lookup, &v.sensor);
             }
         };
         if parallel {
-            st.tables
+            st.locals
                 .par_iter_mut()
                 .zip(views.par_iter().zip(open.par_iter()))
-                .for_each(fill);
+                .for_each(build);
         } else {
-            st.tables
+            st.locals
                 .iter_mut()
                 .zip(views.iter().zip(open.iter()))
-                .for_each(fill);
+                .for_each(build);
         }
-        let tables = &st.tables;
+        let locals = &st.locals;
         let run = |(fp, &(a, ks)): (&mut Footprint, &(usize, (usize, usize)))| {
             super::SCRATCH.with(|sc| {
                 let sc = &mut sc.borrow_mut();
-                let view = &views[a];
+                let (view, need) = (&views[a], need[a]);
                 if open[a] {
-                    super::open_terms(
-                        grid, q, target, view, lookup, ks, isa, sc, fp, quadrature, need[a],
-                    )
-                } else {
-                    let args = (grid, q, target, view, lookup, ks);
-                    let how = (quadrature, need[a], isa);
-                    local_terms_one_occluded(args, how, occ, &tables[a], sc, fp)
+                    return super::open_terms(
+                        grid, q, target, view, lookup, ks, isa, sc, fp, quadrature, need,
+                    );
                 }
+                let loc = &locals[a];
+                let lks = loc.slab(ks);
+                let (lg, lq, ll) = (&loc.grid, &loc.q[..], &loc.lookup);
+                let t =
+                    super::open_terms(lg, lq, target, view, ll, lks, isa, sc, fp, quadrature, need);
+                loc.map_back(occ, grid, &sc.rows, fp);
+                t
             })
         };
         let parts: Vec<LocalIntegrals> = if parallel && tasks.len() > 1 {
@@ -155,11 +331,19 @@ impl CpuField {
         self.slabs = 1;
         self.cache.resize_with(sensors.len(), Footprint::default);
         let st = self.occ.as_mut().expect("a clutter");
-        st.tables.resize_with(sensors.len(), VisTable::default);
+        st.locals.resize_with(sensors.len(), Local::default);
         let (g, lookup, occ) = (&self.grid, &self.lookup, &st.occ);
         for (a, s) in sensors.iter().enumerate() {
-            let tab = &mut st.tables[a];
-            fill_footprint(occ, g, s, false, tab);
+            let tab = &mut st.locals[a].vis;
+            let bx = VisTable::box_around(g, s.p, s.range + g.h);
+            tab.prepare(occ, g, s.p, bx, reach(g, s));
+            let front = front_of(
+                crate::model::sensing::camera_axis(s.theta, s.psi),
+                s.half_angle,
+            );
+            for_each_ball_row(g, s.p, s.range, front, (0, usize::MAX), |r| {
+                tab.fill_line(occ, r.i0, r.i1, r.j, r.k);
+            });
             let fp = &mut self.cache[a];
             let fr = SensorFrame::new(s);
             let Footprint {
@@ -201,7 +385,8 @@ impl CpuField {
         let (grid, q, target) = (&self.grid, &self.q, self.target);
         let st = self.occ.as_mut().expect("a clutter");
         let (occ, tab) = (&st.occ, &mut st.orient);
-        tab.prepare(occ, grid, sensor.p, reach(grid, sensor));
+        let bx = VisTable::box_around(grid, sensor.p, sensor.range);
+        tab.prepare(occ, grid, sensor.p, bx, reach(grid, sensor));
         let range2 = sensor.range * sensor.range;
         let mut dirs = Directions::default();
         let mut line = (usize::MAX, usize::MAX);
@@ -293,173 +478,4 @@ impl CpuField {
             .sum();
         s * self.grid.cell_volume()
     }
-}
-
-/// What an occluded gather reads: grid, field, target, agent, subdomain
-/// lookup, slab.
-type Args<'a> = (
-    &'a Grid,
-    &'a [f32],
-    f64,
-    &'a AgentView,
-    &'a SubLookup,
-    (usize, usize),
-);
-
-/// Kernel `local_terms` among obstacles for the slab `ks` of one agent's
-/// footprint (docs/model.md §12): the twin of
-/// `field::reference::local_terms_reference_in`, and the deposit lists
-/// with `S V`. A voxel weighs with `u = V A h'` (its weight `w` is −1 where
-/// it does not count); by parts, `∇u` comes from the product `V·h'` on the
-/// lines around the slab, and every footprint voxel with `∇u ≠ 0` weighs,
-/// seen or not. The deposit lists: the voxels that weigh or are seen,
-/// active and uncovered (their sums change) in the first, the others that
-/// are seen in the second; a non-active voxel's subdomain is [`NO_SUB`].
-fn local_terms_one_occluded(
-    args: Args,
-    how: (Quadrature, bool, Isa),
-    occ: &Occluder,
-    vis: &VisTable,
-    scratch: &mut Scratch,
-    fp: &mut Footprint,
-) -> LocalIntegrals {
-    let (grid, q, target, view, lookup, ks) = args;
-    let (quadrature, need, isa) = how;
-    let s = &view.sensor;
-    let fr = SensorFrame::new(s);
-    fp.sensor = Some(*s);
-    let grads_on = quadrature == Quadrature::ByParts && need;
-    let Scratch {
-        rows,
-        pts,
-        cov,
-        near,
-        grads,
-        hp,
-        aug: seen,
-        ..
-    } = scratch;
-    rows.clear();
-    for_each_ball_row(
-        grid,
-        s.p,
-        s.range,
-        front_of(fr.axis, s.half_angle),
-        ks,
-        |r| rows.push(r),
-    );
-    if grads_on {
-        hp.build(grid, q, target, &view.balls, rows);
-        hp.mask(grid, |i, j, k| {
-            occ.active(grid.index(i, j, k)) && vis.get(occ, [i, j, k])
-        });
-    }
-    let Footprint {
-        idx_u,
-        sub_u,
-        idx_c,
-        ..
-    } = fp;
-    for v in [&mut *idx_u, &mut *sub_u, &mut *idx_c] {
-        v.clear();
-    }
-    pts.clear();
-    grads.clear();
-    cov.clear();
-    seen.clear();
-    let h = grid.h;
-    let inv = 0.5 / h; // central_gradient's factor
-    for row in rows.iter() {
-        near_balls(&view.balls, row, near);
-        let (dy, dz) = (row.y - s.p[1], row.z - s.p[2]);
-        for i in row.i0..=row.i1 {
-            let idx = row.base + i;
-            let xc = grid.min[0] + (i as f64 + 0.5) * h;
-            let r = [xc - s.p[0], dy, dz];
-            let w = target - q[idx] as f64;
-            let v = vis.get(occ, [i, row.j, row.k]);
-            let a = occ.active(idx);
-            let counts = v && a && !in_any(near, [xc, row.y, row.z]);
-            let g = if grads_on {
-                let (c, vals) = (hp.index(i, row.j, row.k), hp.values());
-                let (sy, sz) = (hp.sy(), hp.sz());
-                [
-                    (vals[c + 1] - vals[c - 1]) * inv,
-                    (vals[c + sy] - vals[c - sy]) * inv,
-                    (vals[c + sz] - vals[c - sz]) * inv,
-                ]
-            } else {
-                [0.0; 3]
-            };
-            let weighs = g != [0.0; 3] || (v && a && w > 0.0);
-            if weighs {
-                pts.push(r[0], r[1], r[2], if counts { w } else { -1.0 });
-                grads.push_point([g[0], g[1], g[2], 0.0]);
-                idx_u.push(idx as u32);
-                sub_u.push(if a {
-                    lookup.of(i, row.j, row.k)
-                } else {
-                    NO_SUB
-                });
-                seen.push(v);
-            } else if v {
-                cov.push(r, fr.range2);
-                idx_c.push(idx as u32);
-            }
-        }
-    }
-    fp.n_u = idx_u.len();
-    fp.n_c = idx_c.len();
-    let far = 2.0 * s.range + h;
-    pts.pad(far);
-    grads.pad_with([0.0; 4]);
-    cov.pad(far, fr.range2);
-    let Footprint { s_u, s_c, .. } = fp;
-    s_u.resize(pts.len(), 0.0);
-    s_c.resize(cov.len(), 0.0);
-    let mut terms = if grads_on {
-        footprint_terms_by_parts(isa, &fr, pts, grads, s_u)
-    } else {
-        let t = footprint_terms(isa, &fr, pts, s_u);
-        if quadrature == Quadrature::ByParts {
-            // ê and a0 only (the agent needs no gradient terms).
-            LocalIntegrals {
-                grad_p: [0.0; 3],
-                d_theta: 0.0,
-                d_psi: 0.0,
-                ..t
-            }
-        } else {
-            t
-        }
-    };
-    footprint_s(isa, &fr, cov, s_c);
-    // The deposit adds S V: nothing where the voxel is not seen.
-    for (sv, &v) in s_u.iter_mut().zip(seen.iter()) {
-        if !v {
-            *sv = 0.0;
-        }
-    }
-    if grads_on {
-        terms.add(&face_terms_masked(
-            grid,
-            q,
-            target,
-            view,
-            &fr,
-            ks,
-            |idx, v| occ.active(idx) && vis.get(occ, v),
-        ));
-    }
-    terms.scaled(grid.cell_volume())
-}
-
-/// The balls of `balls` that can hold a voxel of `row` (exact: a ball holds
-/// a voxel only if it holds the row's foot `(c_x, y, z)`).
-fn near_balls(balls: &[Ball], row: &Row, near: &mut Vec<Ball>) {
-    near.clear();
-    near.extend(balls.iter().filter(|b| {
-        let (by, bz) = (row.y - b.centre[1], row.z - b.centre[2]);
-        by * by + bz * bz <= b.radius * b.radius
-    }));
 }

@@ -199,8 +199,9 @@ impl GpuField {
             self.voronoi,
         ) = (p.lt, p.dep, p.error_full, p.sums, p.orient, p.voronoi);
         self.store = store;
+        let g = self.host.grid.clone();
         self.host
-            .set_occluder(clutter.map(|c| Arc::new(Occluder::new(c))));
+            .set_occluder(clutter.map(|c| Arc::new(Occluder::new(&g, c))));
         self.recompute_error_now()?;
         Ok(())
     }

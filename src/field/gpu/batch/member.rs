@@ -209,8 +209,9 @@ impl Member {
                 field[idx] = 0.0;
             }
         }
+        let g = self.host.grid.clone();
         self.host
-            .set_occluder(clutter.map(|c| Arc::new(Occluder::new(c))));
+            .set_occluder(clutter.map(|c| Arc::new(Occluder::new(&g, c))));
         let shape = Box::new(Shape::of(&self.host));
         self.ask(Query::SetClutter { shape, field }, 0, send)?;
         Ok(())
