@@ -22,7 +22,7 @@ pub struct BenchArgs {
     /// Also write the results as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Only these scenes of the matrix (file names, `.toml` optional), comma-separated.
+    /// Only these scenes of the matrix or of the obstacle scenes (file names, `.toml` optional), comma-separated.
     #[arg(long, value_delimiter = ',')]
     pub scenes: Vec<String>,
     /// Folder holding the matrix's scenes.
@@ -121,10 +121,14 @@ fn matrix(a: BenchArgs) -> Result<(), Error> {
         })
         .collect();
     for s in &scenes {
-        if !super::MATRIX.contains(&s.as_str()) {
+        if !super::MATRIX.contains(&s.as_str()) && !super::OBSTACLE_SCENES.contains(&s.as_str()) {
             return Err(Error::Argument {
                 arg: "--scenes".into(),
-                msg: format!("`{s}` is not in the matrix {:?}", super::MATRIX),
+                msg: format!(
+                    "`{s}` is not in the matrix {:?} or the obstacle scenes {:?}",
+                    super::MATRIX,
+                    super::OBSTACLE_SCENES
+                ),
             });
         }
     }

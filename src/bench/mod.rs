@@ -13,7 +13,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::error::Error;
-use crate::field::{open_backend, BackendKind, CoverageField};
+use crate::field::{open_backend_with, BackendKind, CoverageField};
 use crate::model::planner::{best_orientation, choose_waypoint};
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
@@ -28,6 +28,15 @@ pub const MATRIX: [&str; 4] = [
     "swarm-64.toml",
     "swarm-256.toml",
 ];
+
+/// Scenes with obstacles (issue 27), timed after the matrix when they are
+/// in the scenes folder: each on the CPU backend and, in the same run, as
+/// its open-box twin (the same agents with neither obstacles nor region;
+/// the row's `vs_open_box`).
+pub const OBSTACLE_SCENES: [&str; 2] = ["urban.toml", "cave.toml"];
+
+/// The suffix of an obstacle scene's open-box twin row.
+pub const OPEN_BOX: &str = " (open box)";
 
 /// One scene on one backend.
 #[derive(Clone, Debug, Serialize)]
@@ -54,6 +63,10 @@ pub struct BenchRow {
     pub orientation_ms: f64,
     /// Steps timed.
     pub steps: usize,
+    /// For a scene with obstacles: its time per step over that of its
+    /// open-box twin (same backend and quadrature, same run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vs_open_box: Option<f64>,
 }
 
 /// Options of `covsim bench`.
@@ -139,53 +152,82 @@ fn bench_one(
     Ok((median(rates), median(wp), median(os), steps))
 }
 
-/// Run the matrix.
+/// The scene as the open box: the same agents with neither obstacles nor
+/// region.
+pub fn open_box(scene: &Scene) -> Scene {
+    let mut s = scene.clone();
+    s.obstacles.clear();
+    s.region = None;
+    s
+}
+
+/// Run the matrix, then the obstacle scenes that exist.
 pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
     let mut rows = Vec::new();
-    for name in MATRIX {
-        if !opts.only.is_empty() && !opts.only.iter().any(|o| o == name) {
+    let wanted = |name: &str| opts.only.is_empty() || opts.only.iter().any(|o| o == name);
+    let names = MATRIX.iter().chain(OBSTACLE_SCENES.iter().filter(|n| {
+        // Obstacle scenes are optional unless asked for by name.
+        !opts.only.is_empty() || opts.scenes_dir.join(n).exists()
+    }));
+    for &name in names {
+        if !wanted(name) {
             continue;
         }
         let scene = Scene::load(&opts.scenes_dir.join(name))?;
-        let grid = scene.domain.grid();
+        let clutter = scene.clutter()?;
+        let mut variants = vec![(name.to_string(), scene.clone(), clutter.clone())];
+        if clutter.is_some() {
+            variants.push((format!("{name}{OPEN_BOX}"), open_box(&scene), None));
+        }
         for (&kind, &quad) in opts
             .backends
             .iter()
             .flat_map(|k| opts.quadratures.iter().map(move |q| (k, q)))
         {
-            let mut field = match open_backend(
-                kind,
-                grid.clone(),
-                scene.target,
-                scene.subdomain_side(),
-                None,
-            ) {
-                Ok(f) => f,
-                Err(e) => {
-                    eprintln!("bench: {name}: skipping {kind:?}: {e}");
-                    continue;
-                }
-            };
-            field.set_quadrature(quad);
-            let info = field.info();
-            eprintln!(
-                "bench: {name} on {} ({}), {quad} …",
-                info.backend, info.adapter
-            );
-            let (sps, wp, os, steps) = bench_one(&scene, field.as_mut(), opts.seconds)?;
-            rows.push(BenchRow {
-                scene: name.into(),
-                backend: info.backend.as_str().into(),
-                quadrature: quad.name().into(),
-                adapter: info.adapter,
-                agents: scene.agents.len(),
-                voxels: grid.len(),
-                steps_per_second: sps,
-                sim_seconds_per_second: sps * scene.time.dt,
-                waypoint_ms: wp,
-                orientation_ms: os,
-                steps,
-            });
+            let first = rows.len();
+            for (label, scene, clutter) in &variants {
+                let grid = scene.domain.grid();
+                let mut field = match open_backend_with(
+                    kind,
+                    grid.clone(),
+                    scene.target,
+                    scene.subdomain_side(),
+                    None,
+                    clutter.clone(),
+                ) {
+                    Ok(f) => f,
+                    Err(e) => {
+                        eprintln!("bench: {label}: skipping {kind:?}: {e}");
+                        continue;
+                    }
+                };
+                field.set_quadrature(quad);
+                let info = field.info();
+                eprintln!(
+                    "bench: {label} on {} ({}), {quad} …",
+                    info.backend, info.adapter
+                );
+                let (sps, wp, os, steps) = bench_one(scene, field.as_mut(), opts.seconds)?;
+                rows.push(BenchRow {
+                    scene: label.clone(),
+                    backend: info.backend.as_str().into(),
+                    quadrature: quad.name().into(),
+                    adapter: info.adapter,
+                    agents: scene.agents.len(),
+                    voxels: grid.len(),
+                    steps_per_second: sps,
+                    sim_seconds_per_second: sps * scene.time.dt,
+                    waypoint_ms: wp,
+                    orientation_ms: os,
+                    steps,
+                    vs_open_box: None,
+                });
+            }
+            // The obstacle scene's row, then its twin's: the ratio.
+            if rows.len() == first + 2 && variants.len() == 2 {
+                let ratio = rows[first + 1].steps_per_second / rows[first].steps_per_second;
+                rows[first].vs_open_box = Some(ratio);
+            }
         }
     }
     Ok(rows)
@@ -194,7 +236,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
 /// The markdown table of `rows`, with GPU/CPU ratios per scene.
 pub fn markdown(rows: &[BenchRow]) -> String {
     let mut s = String::from(
-        "| scene | agents | voxels | backend | quadrature | steps/s | sim s / wall s | waypoint ms | orientation ms | GPU/CPU steps | time per step vs midpoint |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| scene | agents | voxels | backend | quadrature | steps/s | sim s / wall s | waypoint ms | orientation ms | GPU/CPU steps | time per step vs midpoint | vs open box |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let cpu = rows
@@ -213,8 +255,11 @@ pub fn markdown(rows: &[BenchRow]) -> String {
             }
             _ => "—".into(),
         };
+        let vs_open = r
+            .vs_open_box
+            .map_or("—".to_string(), |x| format!("{x:.2}×"));
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {:.0} | {:.1} | {:.2} | {:.2} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {:.0} | {:.1} | {:.2} | {:.2} | {} | {} | {} |\n",
             r.scene,
             r.agents,
             r.voxels,
@@ -225,7 +270,8 @@ pub fn markdown(rows: &[BenchRow]) -> String {
             r.waypoint_ms,
             r.orientation_ms,
             ratio,
-            vs_mid
+            vs_mid,
+            vs_open
         ));
     }
     let mut adapters: Vec<String> = rows
