@@ -5,6 +5,8 @@
 //! ray is cut where it leaves `D`, so the integrand is smooth along it.
 #![allow(dead_code)]
 
+pub mod boxed;
+
 use covsim::field::Grid;
 use covsim::model::coverage::{penalty_prime, penalty_second, LocalIntegrals};
 use covsim::model::sensing::{sensing_grad, Sensor};
