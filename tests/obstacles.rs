@@ -298,3 +298,59 @@ fn sweeps_can_vary_obstacle_keys_and_files() {
     assert_eq!(csv.lines().count(), 3, "{csv}");
     assert!(csv.lines().next().unwrap().contains("obstacle_collisions"));
 }
+
+/// Per agent, the steps of `trajectory.csv` (every step recorded):
+/// `(mode, [u, v, w])`.
+fn commands(text: &str) -> Vec<Vec<(String, [f64; 3])>> {
+    let mut out: Vec<Vec<(String, [f64; 3])>> = Vec::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let a: usize = f[1].parse().unwrap();
+        if out.len() < a {
+            out.resize(a, Vec::new());
+        }
+        let c = [9, 10, 11].map(|k| f[k].parse::<f64>().unwrap());
+        out[a - 1].push((f[2].to_string(), c));
+    }
+    out
+}
+
+/// The share of local-mode steps (local before and after) where a
+/// commanded velocity component above `thr` m/s in magnitude flips sign
+/// (above `thr` on both sides), and how many such steps there are.
+pub fn chatter(text: &str, thr: f64) -> (f64, usize) {
+    let (mut flips, mut steps) = (0usize, 0usize);
+    for track in commands(text) {
+        for w in track.windows(2) {
+            let ((m0, c0), (m1, c1)) = (&w[0], &w[1]);
+            if m0 != "local" || m1 != "local" {
+                continue;
+            }
+            steps += 1;
+            flips += (0..3).any(|k| c0[k] * c1[k] < 0.0 && c0[k].abs() > thr && c1[k].abs() > thr)
+                as usize;
+        }
+    }
+    (flips as f64 / steps.max(1) as f64, steps)
+}
+
+#[test]
+fn local_mode_among_obstacles_neither_chatters_nor_presses_on_the_solids() {
+    // docs/model.md §13 (barrier in local mode), docs/convergence.md (no
+    // chatter): the small scene's first 300 s, every step recorded.
+    let tmp = tempfile::tempdir().unwrap();
+    let p = small_scene(tmp.path());
+    let out = tmp.path().join("run");
+    run_ok(&p, &out, &["--record-every", "0.1", "--t-max", "300"]);
+    let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let (share, steps) = chatter(&text, 0.2);
+    eprintln!("local-mode steps {steps}, flips {:.2} %", 100.0 * share);
+    assert!(steps > 500, "{steps}");
+    assert!(share <= 0.05, "{:.2} % of local steps flip", 100.0 * share);
+    // The local barrier keeps agents off the contact filter's limit
+    // (0.1 m): they slow down before, towards h√3/2 + 0.1 m.
+    let s = summary(&out);
+    let clear = s["min_obstacle_clearance"].as_f64().unwrap();
+    eprintln!("min clearance {clear:.3} m");
+    assert!(clear > 0.3, "{clear}");
+}

@@ -202,6 +202,36 @@ pub fn contact_filter(p: DVec3, dp: DVec3, ri: f64, obstacles: &[Obstacle]) -> (
     (out, changed)
 }
 
+/// Rate `γ` of [`solid_safety`], 1/s: the gap to the safe distance may
+/// shrink by at most this fraction per second.
+pub const SAFETY_RATE: f64 = 1.0;
+
+/// The solids' barrier in local mode (docs/model.md §13): a control barrier
+/// function on the clearance (Ames et al., *Control barrier function based
+/// quadratic programs for safety critical systems*, IEEE TAC 2017). The
+/// world velocity `v` of an agent at clearance `d` keeps
+/// `ḋ = v·n ≥ −γ max(0, d − d_safe)` (`n` the direction of `grad`, the
+/// gradient of the clearance, `γ` = [`SAFETY_RATE`]): the least change of
+/// `v` that does, adding only a component along `n`. The gap to `d_safe`
+/// then decays at most exponentially, so the agent slows down well before
+/// the contact filter's limit; closer than `d_safe` (a start there, a
+/// passage narrower than `2 d_safe`) it may not close in, but is not pushed
+/// out either, which would make it bounce between two walls. Returns the
+/// velocity and whether it changed.
+pub fn solid_safety(v: DVec3, d: f64, grad: DVec3, d_safe: f64) -> (DVec3, bool) {
+    let l = grad.length();
+    if !d.is_finite() || l == 0.0 || !l.is_finite() {
+        return (v, false);
+    }
+    let n = grad / l;
+    let lo = -SAFETY_RATE * (d - d_safe).max(0.0);
+    let vn = v.dot(n);
+    if vn >= lo {
+        return (v, false);
+    }
+    (v + (lo - vn) * n, true)
+}
+
 /// The contact filter against the solids (docs/model.md §13): a world
 /// displacement `dp` of an agent at `p` (body radius `ri`) that would bring
 /// its clearance (`near(x)`: the distance from `x` to the solids and the
@@ -279,6 +309,29 @@ mod tests {
             t.nu_and_grad(DVec3::new(2.6, 0.0, 0.0), 1.0),
             (0.0, DVec3::ZERO)
         );
+    }
+
+    #[test]
+    fn the_local_barrier_bounds_the_approach_rate_only() {
+        // A wall at x = 0, the agent at x = -4 (d = 4, ∇d = −x̂), safe at 2.5.
+        let g = DVec3::new(-1.0, 0.0, 0.0);
+        // Slow enough: untouched.
+        let v = DVec3::new(1.0, 0.7, 0.0);
+        assert_eq!(solid_safety(v, 4.0, g, 2.5), (v, false));
+        // Too fast towards the wall: the approach is γ (d − d_safe), the
+        // tangential part kept (the gradient's length does not matter).
+        let (w, ch) = solid_safety(DVec3::new(3.0, 0.7, -0.2), 4.0, 0.5 * g, 2.5);
+        assert!(ch);
+        assert!((w.x - SAFETY_RATE * 1.5).abs() < 1e-12 && w.y == 0.7 && w.z == -0.2);
+        // Inside the safe distance: no closing in, no push out.
+        assert_eq!(solid_safety(DVec3::ZERO, 2.0, g, 2.5), (DVec3::ZERO, false));
+        let (w, ch) = solid_safety(DVec3::new(0.4, -0.3, 0.0), 2.0, g, 2.5);
+        assert!(ch && w.x == 0.0 && w.y == -0.3);
+        let v = DVec3::new(-0.4, 0.0, 0.0);
+        assert_eq!(solid_safety(v, 2.0, g, 2.5), (v, false));
+        // Nothing in reach, or no gradient: untouched.
+        assert!(!solid_safety(v, f64::INFINITY, g, 2.5).1);
+        assert!(!solid_safety(v, 2.0, DVec3::ZERO, 2.5).1);
     }
 
     #[test]

@@ -8,17 +8,20 @@
 //!   can reach, `‖p_i − v_j‖` for `‖p_i − W_j‖`; the path to it is planned
 //!   on entry (`choose`), followed corner by corner (`carrot`), and planned
 //!   again when the agent stalls (`replan_stalled`).
-//! - **Barrier and contact filter**: the solids' term of `ν` and the solid
-//!   contact filter (`model::navigation`), fed by the exact distance.
+//! - **Barrier and contact filter**: the solids' term of `ν`, their barrier
+//!   in local mode (`local_safety`) and the solid contact filter
+//!   (`model::navigation`), fed by the exact distance.
 
 use glam::DVec3;
 
 use super::state::{AgentState, SimState};
 use crate::model::automaton::Mode;
 use crate::model::clearance::Near;
+use crate::model::control::world_to_body;
 use crate::model::coverage::SubdomainSum;
 use crate::model::kinematics::distance as dist;
-use crate::model::navigation::SolidTerm;
+use crate::model::kinematics::{world_velocity, Command};
+use crate::model::navigation::{solid_safety, SolidTerm};
 use crate::model::planner::choose_waypoint;
 use crate::scene::world::plan_radius;
 use crate::scene::{AgentParams, Scene, World};
@@ -151,5 +154,46 @@ pub fn replan_stalled(scene: &Scene, world: &World, st: &mut SimState) {
             ag.path = plan_path(world, ag.p, a.body_radius, j, ag.p_star);
             ag.stall_ref = (ag.p, t);
         }
+    }
+}
+
+/// The local command of agent `a` at `p` (attitude `att`) with the solids'
+/// barrier of local mode (`model::navigation::solid_safety`, safe at the
+/// roadmap's inflation `plan_radius(r, h)`): the linear part bounded in its
+/// approach to the solids, the rates kept. The clearance's gradient is its
+/// central difference over `h/2` either side, not the direction to the
+/// nearest point: in a passage the nearest point jumps from wall to wall
+/// as the agent crosses the middle, and the barrier would then push it
+/// back and forth; the difference averages the two walls there, and is the
+/// direction to the nearest point along a single face.
+pub fn local_safety(
+    world: &World,
+    a: &AgentParams,
+    p: [f64; 3],
+    att: [f64; 3],
+    cmd: Command,
+    h: f64,
+) -> Command {
+    let d_safe = plan_radius(a.body_radius, h);
+    // Farther than this, no velocity the caps allow can bind.
+    let reach = d_safe + a.max_speed / crate::model::navigation::SAFETY_RATE + h;
+    let d = near(world, p, reach).0;
+    if d >= reach {
+        return cmd;
+    }
+    let dl = 0.5 * h;
+    let grad = DVec3::from([0, 1, 2].map(|k| {
+        let (mut hi, mut lo) = (p, p);
+        hi[k] += dl;
+        lo[k] -= dl;
+        (near(world, hi, reach + dl).0 - near(world, lo, reach + dl).0) / (2.0 * dl)
+    }));
+    let v = world_velocity(att, &cmd);
+    match solid_safety(v, d, grad, d_safe) {
+        (w, true) => Command {
+            lin: world_to_body(att, w).to_array(),
+            ..cmd
+        },
+        _ => cmd,
     }
 }

@@ -184,7 +184,16 @@ pub fn command(ctx: &StepContext, st: &mut SimState, i: usize) -> Command {
     let a = &ctx.scene.agents[i];
     let ag = &st.agents[i];
     match ag.mode {
-        Mode::Local => local_command(&ag.terms, &a.gains),
+        Mode::Local => {
+            let c = local_command(&ag.terms, &a.gains);
+            // Among obstacles: the solids' barrier of local mode (§13).
+            match ctx.world.as_deref() {
+                Some(w) if w.clearance().is_some() => {
+                    crate::sim::obstacles::local_safety(w, a, ag.p, ag.att, c, ctx.grid.h)
+                }
+                _ => c,
+            }
+        }
         Mode::Global if ag.waypoint.is_some() => navigate(ctx, st, i, scene_u_max(&ctx.scene)),
         Mode::Global | Mode::Hold => Command::default(),
         Mode::Scan => Command {
