@@ -22,14 +22,18 @@ Agents ``uav_0 … uav_{N-1}`` (in scene order).
 **Controllers** (``CONTROLLERS``): ``"none"``: the action is the command
 (the hybrid automaton still runs: its modes and waypoints are observed, its
 commands replaced); ``"paper"``: the paper's automaton flies and actions are
-ignored; ``"residual"``: the scaled action is added to the paper's command.
+ignored; ``"residual"``: the scaled action is added to the paper's command;
+``"lawnmower"``, ``"random"``, ``"global_only"``, ``"lloyd"``: that baseline
+(the scene key ``controller.kind``, docs/model.md §14, its settings from the
+scene's ``[controller.*]`` tables) flies and actions are ignored. With
+``"none"`` and ``"residual"`` the scene's own ``controller.kind`` runs.
 
 **Actions** ``Box(-1, 1, (5,), float32)``: ``(u, v, w, r, s)`` clipped to
 ``[-1, 1]`` and scaled to the agent's caps: ``u, v, w`` times ``max_speed``
 (the speed is then capped to ``max_speed``, direction kept) and the body
 rates ``r, s`` times ``max_rate``. The roll rate ``q`` is not an action (0
 with ``"none"``, the paper's with ``"residual"``). ``step`` takes a dict
-with an action for every live agent (with ``"paper"`` it may be empty): a
+with an action for every live agent (with ``"paper"`` or a baseline it may be empty): a
 missing agent, an unknown key, an array in place of the dict, an action of
 another shape and a NaN or infinite number raise ``ValueError`` before
 anything is stepped.
@@ -317,7 +321,7 @@ class CoverageEnv(_Spaces, ParallelEnv):
         n = len(self.possible_agents)
         act = np.zeros((n, ACTION_LEN))
         missing = [a for a in self.agents if a not in actions]
-        if missing and (self.controller != "paper" or len(actions) > 0):
+        if missing and (self.controller in ("none", "residual") or len(actions) > 0):
             raise ValueError(f"actions: no action for {missing[0]} (every live agent needs one)")
         for a, x in actions.items():
             try:

@@ -206,3 +206,19 @@ def test_bad_arguments_are_value_errors():
             CoverageEnv(QUICK, **kw)
     with pytest.raises(covsim.InputError):
         CoverageEnv(SCENES / "missing.toml")
+
+
+@pytest.mark.parametrize("controller", ["lawnmower", "random", "global_only", "lloyd"])
+def test_a_baseline_controller_is_covsim_run_of_that_kind(controller, covsim_bin, tmp_path):
+    from conftest import run_cli
+
+    assert controller in covsim.env.CONTROLLERS
+    env = CoverageEnv(QUICK, controller=controller, t_max=20.0)
+    env.reset(seed=3, options={"perturb": False})
+    while env.agents:
+        env.step({})  # actions are not needed, and ignored
+    assert env.sim.agents["mode"].shape[0] == len(env.possible_agents)
+    scene = tmp_path / "quick.toml"
+    scene.write_text(QUICK.read_text() + f'\n[controller]\nkind = "{controller}"\n')
+    run_cli(covsim_bin, "run", scene, "--out", tmp_path / "r", "--t-max", 20, "--quiet", cwd=SCENES)
+    assert np.array_equal(env.sim.field, np.load(tmp_path / "r" / "field.npy"))

@@ -25,26 +25,40 @@ pub use layout::{ObsLayout, PATCH_CHANNELS};
 pub use spec::{EnvSpec, Tally};
 
 use crate::error::Error;
+use crate::scene::ControllerKind;
 
 /// Who flies the agents, and what an action means.
 ///
 /// A new controller kind is a variant here: its name in [`Controller::ALL`]
 /// and [`Controller::name`], and what [`Controller::takes_actions`] and
-/// [`Controller::adds_to_automaton`] say of it.
+/// [`Controller::adds_to_automaton`] say of it. The scene's own kinds
+/// (`[controller] kind`, docs/model.md §14) are here by their names too:
+/// `"paper"` and the baselines fly the episode under that kind whatever
+/// the scene file says, and ignore actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Controller {
-    /// The action is the command; the automaton still runs (modes,
+    /// The action is the command; the scene's controller still runs (modes,
     /// waypoints, observed) but its commands are replaced.
     None,
     /// The paper's automaton flies; actions are ignored.
     Paper,
-    /// The action is added to the automaton's command.
+    /// The action is added to the scene's controller's command.
     Residual,
+    /// A baseline kind flies (`controller.kind` set to it); actions are ignored.
+    Baseline(ControllerKind),
 }
 
 impl Controller {
     /// Every controller, in the order of [`Controller::names`].
-    pub const ALL: [Controller; 3] = [Controller::None, Controller::Paper, Controller::Residual];
+    pub const ALL: [Controller; 7] = [
+        Controller::None,
+        Controller::Paper,
+        Controller::Residual,
+        Controller::Baseline(ControllerKind::Lawnmower),
+        Controller::Baseline(ControllerKind::Random),
+        Controller::Baseline(ControllerKind::GlobalOnly),
+        Controller::Baseline(ControllerKind::Lloyd),
+    ];
 
     /// Its name (`controller=` of the environments).
     pub fn name(self) -> &'static str {
@@ -52,6 +66,7 @@ impl Controller {
             Controller::None => "none",
             Controller::Paper => "paper",
             Controller::Residual => "residual",
+            Controller::Baseline(k) => k.name(),
         }
     }
 
@@ -77,13 +92,23 @@ impl Controller {
 
     /// Whether actions change the commands.
     pub fn takes_actions(self) -> bool {
-        !matches!(self, Controller::Paper)
+        !matches!(self, Controller::Paper | Controller::Baseline(_))
     }
 
     /// Whether an action is added to the automaton's command (rather than
     /// replacing it).
     pub fn adds_to_automaton(self) -> bool {
         matches!(self, Controller::Residual)
+    }
+
+    /// The scene kind this controller sets (`None`: the scene's own, for
+    /// `"none"` and `"residual"`).
+    pub fn scene_kind(self) -> Option<ControllerKind> {
+        match self {
+            Controller::Paper => Some(ControllerKind::Paper),
+            Controller::Baseline(k) => Some(k),
+            Controller::None | Controller::Residual => None,
+        }
     }
 }
 
@@ -144,5 +169,8 @@ mod tests {
         );
         assert!(!Controller::Paper.takes_actions() && Controller::Residual.adds_to_automaton());
         assert!(Controller::None.takes_actions() && !Controller::None.adds_to_automaton());
+        let lloyd = Controller::parse("lloyd").unwrap();
+        assert_eq!(lloyd.scene_kind(), Some(ControllerKind::Lloyd));
+        assert!(!lloyd.takes_actions() && Controller::Residual.scene_kind().is_none());
     }
 }

@@ -210,10 +210,17 @@ impl EnvSpec {
             .map(|a| TermScales::of(scene, a))
             .collect::<Result<Vec<_>, _>>()?;
         let subs = crate::field::Subdomains::new(&d.grid(), scene.subdomain_side()).len();
+        // A named kind flies every episode, its settings from the scene's
+        // `[controller.*]` tables; a scene already of that kind is kept as is.
+        let scene = match c.controller.scene_kind() {
+            Some(kind) if kind != scene.controller.kind() => scene
+                .with_overrides(&[("controller.kind", toml::Value::String(kind.name().into()))])?,
+            _ => scene.clone(),
+        };
         Ok(EnvSpec {
             obs: ObsLayout::observation(k, c.patch, reach),
             state: ObsLayout::state(n, subs),
-            scene: scene.clone(),
+            scene,
             max_steps,
             t_max,
             neighbours: k,
