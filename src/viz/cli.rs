@@ -153,15 +153,25 @@ impl RenderArgs {
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReportArgs {
     /// Folder holding paper-control/, paper-trial1/, paper-trial2/.
-    #[arg(long, default_value = "runs", conflicts_with = "sweep")]
+    #[arg(long, default_value = "runs", conflicts_with_all = ["sweep", "baselines"])]
     pub runs: PathBuf,
+    /// A sweep directory varying controller.kind (scenes/sweeps/baselines.toml):
+    /// write docs/baselines.md, the controller study, its figures in the
+    /// report's folder's img/baselines/.
+    #[arg(long, conflicts_with = "sweep")]
+    pub baselines: Option<PathBuf>,
+    /// With --baselines: the time of the 3-D pictures, s (default the paper
+    /// kind's median t_90, to 100 s).
+    #[arg(long, requires = "baselines")]
+    pub picture_at: Option<f64>,
     /// A sweep directory (e.g. of scenes/paper-ensemble.toml): write
     /// the ensemble report instead, its figures in the report's folder's
     /// img/ensembles/.
     #[arg(long)]
     pub sweep: Option<PathBuf>,
     /// The report to write (images go to its folder's img/); default
-    /// docs/reproduction.md, or docs/ensembles.md with --sweep.
+    /// docs/reproduction.md, docs/ensembles.md with --sweep, or
+    /// docs/baselines.md with --baselines.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -336,6 +346,16 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
 
 /// Run `covsim report`.
 pub fn report(args: &ReportArgs) -> Result<(), Error> {
+    if let Some(dir) = &args.baselines {
+        let out = args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("docs/baselines.md"));
+        let r =
+            crate::viz::ensemble::baselines::write_baselines_report(dir, &out, args.picture_at)?;
+        println!("{}", r.report.display());
+        return Ok(());
+    }
     if let Some(dir) = &args.sweep {
         let out = args
             .out

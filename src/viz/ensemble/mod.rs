@@ -1,6 +1,8 @@
 //! Ensembles seen whole: the figures of a sweep directory (`covsim plot
 //! DIR`, [`figures`]) and the paper's trials answered with statistics
-//! (`covsim report --sweep DIR`, [`report`]).
+//! (`covsim report --sweep DIR`, [`report`]); the controller study of a
+//! sweep over `controller.kind` (`covsim report --baselines DIR`,
+//! [`baselines`]).
 //!
 //! [`EnsembleData::load`] reads what both need: the sweep's plan, its
 //! finished members' summaries and statistics ([`crate::sweep::collect::gather`],
@@ -8,6 +10,8 @@
 //! [`quantile_band`] turns those records into per-configuration quantiles
 //! over time; it is a pure function, tested on hand-made series.
 
+mod baseline_pictures;
+pub mod baselines;
 pub mod figures;
 mod ordering;
 pub mod report;
