@@ -133,6 +133,76 @@ pub struct Planner {
     pub stall_time: f64,
     /// Stall distance, m.
     pub stall_distance: f64,
+    /// The deadlock rule of Sec. IV-C (`planner.stall_rule`).
+    #[serde(skip_serializing_if = "StallRule::is_default")]
+    pub stall_rule: StallRule,
+    /// What entry to global mode does with the last waypoint
+    /// (`planner.waypoint`).
+    #[serde(skip_serializing_if = "WaypointRule::is_default")]
+    pub waypoint: WaypointRule,
+}
+
+/// `planner.stall_rule` (docs/model.md §6): when the deadlock rule of
+/// Sec. IV-C draws a leader. Left out of the scene's serialization at its
+/// default, so that checkpoints of scenes without the key keep their
+/// fingerprint.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StallRule {
+    /// Two or more stalled agents in global mode, anywhere; the default.
+    #[default]
+    On,
+    /// No leader is ever drawn.
+    Off,
+    /// Only stalled agents with another stalled agent within their range
+    /// `R_i` count (the paper's cause: critical points of the neighbours'
+    /// recentered barriers, which act only within `R_i`).
+    Strict,
+}
+
+impl StallRule {
+    fn is_default(&self) -> bool {
+        *self == StallRule::On
+    }
+
+    /// The key's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StallRule::On => "on",
+            StallRule::Off => "off",
+            StallRule::Strict => "strict",
+        }
+    }
+}
+
+/// `planner.waypoint` (docs/model.md §7): which waypoint an agent takes on
+/// entry to global mode. Left out of the scene's serialization at its
+/// default, so that checkpoints of scenes without the key keep their
+/// fingerprint.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WaypointRule {
+    /// Eq. 31 on every entry (the paper's `t_gc`); the default.
+    #[default]
+    Recompute,
+    /// Keep the last waypoint while its subdomain is not full for the agent
+    /// (Sec. V's "with D_j̃ fixed until all p̃ ∈ D_j̃ are fully covered",
+    /// extended to entries from local mode); eq. 31 otherwise.
+    Keep,
+}
+
+impl WaypointRule {
+    fn is_default(&self) -> bool {
+        *self == WaypointRule::Recompute
+    }
+
+    /// The key's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WaypointRule::Recompute => "recompute",
+            WaypointRule::Keep => "keep",
+        }
+    }
 }
 
 /// One agent's parameters, `[agent_defaults]` with its overrides applied.

@@ -143,6 +143,13 @@ pub struct PlannerKeys {
     pub stall_time: Option<f64>,
     /// Stall distance, m. Default 0.5.
     pub stall_distance: Option<f64>,
+    /// The deadlock rule of Sec. IV-C: `"on"` (default), `"off"` or
+    /// `"strict"` (only stalled agents within range of another stalled one).
+    pub stall_rule: Option<String>,
+    /// Waypoint on entry to global mode: `"recompute"` (default: eq. 31 on
+    /// every entry) or `"keep"` (the last waypoint while its subdomain is
+    /// not full for the agent).
+    pub waypoint: Option<String>,
 }
 
 /// `[agent_defaults]` and each `[[agents]]` entry (which adds `position` and

@@ -6,7 +6,7 @@ use crate::model::quadrature::Quadrature;
 use std::path::Path;
 
 use super::schema::{AgentKeys, SceneFile};
-use super::{AgentParams, Domain, Planner, Scene, Time};
+use super::{AgentParams, Domain, Planner, Scene, StallRule, Time, WaypointRule};
 use crate::error::Error;
 
 /// The largest field (`f32` voxels) a scene may ask for, bytes. Larger grids are
@@ -298,6 +298,27 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         stall_time: c.positive("planner.stall_time", p.stall_time.unwrap_or(10.0))?,
         stall_distance: c
             .non_negative("planner.stall_distance", p.stall_distance.unwrap_or(0.5))?,
+        stall_rule: match p.stall_rule.as_deref() {
+            None | Some("on") => StallRule::On,
+            Some("off") => StallRule::Off,
+            Some("strict") => StallRule::Strict,
+            Some(o) => {
+                return Err(c.err(
+                    "planner.stall_rule",
+                    format!("expected \"on\", \"off\" or \"strict\", got {o:?}"),
+                ))
+            }
+        },
+        waypoint: match p.waypoint.as_deref() {
+            None | Some("recompute") => WaypointRule::Recompute,
+            Some("keep") => WaypointRule::Keep,
+            Some(o) => {
+                return Err(c.err(
+                    "planner.waypoint",
+                    format!("expected \"recompute\" or \"keep\", got {o:?}"),
+                ))
+            }
+        },
     };
     if !whole_multiple(planner.subdomain, voxel) {
         return Err(c.err(

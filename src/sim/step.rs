@@ -26,7 +26,7 @@ use crate::model::navigation::{
 };
 use crate::model::planner::orientation_candidates;
 use crate::model::sensing::Sensor;
-use crate::scene::Scene;
+use crate::scene::{Scene, StallRule};
 
 /// What stepping needs besides the state: the scene and derived tables.
 #[derive(Clone, Debug)]
@@ -318,6 +318,10 @@ pub fn advance(
 /// Sec. IV-C: when two or more agents in global mode have moved less than
 /// `stall_distance` over `stall_time` while away from their waypoints, one of
 /// them (seeded draw) becomes leader and follows `V0` alone until it arrives.
+/// With `planner.stall_rule = "off"` no leader is drawn (the stall clocks
+/// still run: among obstacles they also trigger replanning); with
+/// `"strict"` only stalled agents with another stalled agent within their
+/// range `R_i` count.
 fn deadlock_rule(scene: &Scene, st: &mut SimState) {
     let pl = &scene.planner;
     let t = st.t;
@@ -338,7 +342,20 @@ fn deadlock_rule(scene: &Scene, st: &mut SimState) {
             stalled.push(i);
         }
     }
-    if stalled.len() >= 2 && !stalled.iter().any(|&i| st.agents[i].leader) {
+    if pl.stall_rule == StallRule::Strict {
+        // Only agents held by a stalled neighbour's barrier: another stalled
+        // agent within their range.
+        let near = |i: usize| {
+            stalled
+                .iter()
+                .any(|&j| j != i && dist(st.agents[i].p, st.agents[j].p) < scene.agents[i].range)
+        };
+        stalled = stalled.iter().copied().filter(|&i| near(i)).collect();
+    }
+    if pl.stall_rule != StallRule::Off
+        && stalled.len() >= 2
+        && !stalled.iter().any(|&i| st.agents[i].leader)
+    {
         let k = st.rng.random_range(0..stalled.len());
         st.agents[stalled[k]].leader = true;
         for &i in &stalled {
@@ -437,6 +454,116 @@ position = [30.0, 10.0, 10.0]
         st.agents[l].p = st.agents[l].p_star;
         deadlock_rule(&scene, &mut st);
         assert!(!st.agents[l].leader);
+    }
+
+    #[test]
+    fn the_stall_rule_off_draws_no_leader() {
+        let text = TWO.replace("subdomain = 5.0", "subdomain = 5.0\nstall_rule = \"off\"");
+        let scene = parse_scene(&text, std::path::Path::new("two.toml")).unwrap();
+        assert_eq!(scene.planner.stall_rule, StallRule::Off);
+        let mut st = stalled_state(&scene);
+        for t in [10.0, 20.0, 100.0] {
+            st.t = t;
+            deadlock_rule(&scene, &mut st);
+            assert!(st.agents.iter().all(|a| !a.leader), "t = {t}");
+        }
+        let bad = TWO.replace("subdomain = 5.0", "subdomain = 5.0\nstall_rule = \"firm\"");
+        let e = parse_scene(&bad, std::path::Path::new("two.toml")).unwrap_err();
+        assert!(e.to_string().contains("planner.stall_rule"), "{e}");
+    }
+
+    #[test]
+    fn the_strict_stall_rule_needs_stalled_neighbours_within_range() {
+        let text = TWO.replace(
+            "subdomain = 5.0",
+            "subdomain = 5.0\nstall_rule = \"strict\"",
+        );
+        let scene = parse_scene(&text, std::path::Path::new("two.toml")).unwrap();
+        assert_eq!(scene.planner.stall_rule, StallRule::Strict);
+        // Agents 1 and 2 stalled 10 m apart, beyond R = 6 m: no deadlock.
+        let mut st = stalled_state(&scene);
+        st.t = 10.0;
+        deadlock_rule(&scene, &mut st);
+        assert!(st.agents.iter().all(|a| !a.leader));
+        // 4 m apart, inside R: one of them leads, as under "on".
+        let mut st = stalled_state(&scene);
+        st.agents[1].p = [14.0, 10.0, 10.0];
+        st.agents[1].stall_ref = (st.agents[1].p, 0.0);
+        st.t = 10.0;
+        deadlock_rule(&scene, &mut st);
+        let leaders = st.agents.iter().filter(|a| a.leader).count();
+        assert_eq!(leaders, 1);
+        // "on" draws a leader for the pair 10 m apart.
+        let scene = parse_scene(TWO, std::path::Path::new("two.toml")).unwrap();
+        let mut st = stalled_state(&scene);
+        st.t = 10.0;
+        deadlock_rule(&scene, &mut st);
+        assert_eq!(st.agents.iter().filter(|a| a.leader).count(), 1);
+    }
+
+    /// Agent 1 in local mode with an earlier waypoint far away (subdomain
+    /// 31, centroid (37.5, 17.5, 17.5)) enters global mode in an empty field:
+    /// eq. 31 picks the nearest subdomain, "keep" the old one.
+    fn enter_with(rule: &str) -> (Option<usize>, [f64; 3]) {
+        let text = TWO.replace(
+            "subdomain = 5.0",
+            &format!("subdomain = 5.0\nwaypoint = \"{rule}\""),
+        );
+        let scene = parse_scene(&text, std::path::Path::new("two.toml")).unwrap();
+        let ctx = StepContext::new(&scene);
+        let mut field = crate::field::open_backend(
+            crate::field::BackendKind::Cpu,
+            ctx.grid.clone(),
+            scene.target,
+            scene.subdomain_side(),
+            None,
+        )
+        .unwrap();
+        let mut st = SimState::new(&scene, 1.0);
+        let far = ctx
+            .centroids
+            .iter()
+            .position(|c| *c == [37.5, 17.5, 17.5])
+            .unwrap();
+        st.agents[0].waypoint = Some(far);
+        st.agents[0].p_star = ctx.centroids[far];
+        crate::sim::controller::automaton::enter_global(
+            &ctx,
+            &mut st,
+            0,
+            &[],
+            field.as_mut(),
+            None,
+            true,
+        )
+        .unwrap();
+        let kept = (st.agents[0].waypoint, st.agents[0].p_star);
+        // A reselection (may_keep = false) always recomputes.
+        let mut again = SimState::new(&scene, 1.0);
+        again.agents[0].waypoint = Some(far);
+        crate::sim::controller::automaton::enter_global(
+            &ctx,
+            &mut again,
+            0,
+            &[],
+            field.as_mut(),
+            None,
+            false,
+        )
+        .unwrap();
+        assert_ne!(again.agents[0].waypoint, Some(far));
+        kept
+    }
+
+    #[test]
+    fn the_keep_rule_keeps_a_waypoint_that_is_not_full() {
+        let (j, p) = enter_with("recompute");
+        // The agent at (10, 10, 10): the subdomain whose centroid is (7.5, 7.5, 7.5).
+        assert_eq!(p, [7.5, 7.5, 7.5]);
+        assert!(j.is_some());
+        let (j, p) = enter_with("keep");
+        assert_eq!(p, [37.5, 17.5, 17.5]);
+        assert!(j.is_some());
     }
 
     #[test]

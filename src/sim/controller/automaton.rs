@@ -12,6 +12,7 @@ use crate::model::control::{attitude_rates, local_command};
 use crate::model::kinematics::Command;
 use crate::model::planner::{best_orientation, choose_waypoint};
 use crate::model::sensing::Sensor;
+use crate::scene::WaypointRule;
 use crate::sim::obstacles;
 use crate::sim::state::SimState;
 use crate::sim::step::{navigate, scene_u_max, waypoint_occupied, StepContext};
@@ -35,6 +36,9 @@ pub fn needs_gradient(ctx: &StepContext, st: &SimState, i: usize, local: bool) -
 /// `Ω*` at the chosen waypoint (eq. 32).
 /// Among obstacles, the waypoint is a reachable subdomain's viewpoint, with
 /// a path to it, and `exclude` is left out of this choice (docs/model.md §13).
+/// With `planner.waypoint = "keep"` and `may_keep` (an entry by the guards,
+/// not a reselection), an open-box agent keeps its last waypoint while that
+/// subdomain is not full for it (docs/model.md §7).
 pub fn enter_global(
     ctx: &StepContext,
     st: &mut SimState,
@@ -42,6 +46,7 @@ pub fn enter_global(
     balls: &[Ball],
     field: &mut dyn CoverageField,
     exclude: Option<usize>,
+    may_keep: bool,
 ) -> Result<(), Error> {
     let a = &ctx.scene.agents[i];
     let sums = field.subdomain_sums(balls)?;
@@ -49,7 +54,9 @@ pub fn enter_global(
     ag.leader = false;
     ag.wait_clock = 0.0;
     ag.stall_ref = (ag.p, st.t);
+    let keep = may_keep && ctx.scene.planner.waypoint == WaypointRule::Keep;
     match &ctx.world {
+        None if keep && ag.waypoint.is_some_and(|j| !sums[j].full) => {}
         None => {
             ag.waypoint = choose_waypoint(
                 ag.p,
@@ -133,7 +140,7 @@ pub fn guards(
             let j = ag.waypoint;
             st.agents[i].mode = Mode::Global;
             st.agents[i].mode_switches += 1;
-            enter_global(ctx, st, i, &balls[i], field, j)?;
+            enter_global(ctx, st, i, &balls[i], field, j, false)?;
             st.monitors.waypoint_reselections += 1;
             continue;
         }
@@ -155,7 +162,7 @@ pub fn guards(
             st.agents[i].mode = m;
             st.agents[i].mode_switches += 1;
             match m {
-                Mode::Global => enter_global(ctx, st, i, &balls[i], field, None)?,
+                Mode::Global => enter_global(ctx, st, i, &balls[i], field, None, true)?,
                 Mode::Scan => orient_at_waypoint(ctx, st, i, &balls[i], field, true)?,
                 Mode::Hold => st.agents[i].hold_clock = 0.0,
                 Mode::Local => st.agents[i].leader = false,
@@ -165,12 +172,12 @@ pub fn guards(
             && st.agents[i].wait_clock >= hold_time - 1e-9
         {
             // Every subdomain was full: select again after waiting hold_time.
-            enter_global(ctx, st, i, &balls[i], field, None)?;
+            enter_global(ctx, st, i, &balls[i], field, None, false)?;
         } else if st.agents[i].mode == Mode::Global && waypoint_occupied(scene, &st.agents, i) {
             // A neighbour within range sits on the waypoint: give it up. The
             // neighbour's augmentation ball makes that subdomain full for i,
             // so the new choice differs.
-            enter_global(ctx, st, i, &balls[i], field, None)?;
+            enter_global(ctx, st, i, &balls[i], field, None, false)?;
             st.monitors.waypoint_reselections += 1;
         }
     }
