@@ -186,6 +186,9 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         ignore_disk: a.ignore_disk,
     };
     let started = std::time::Instant::now();
+    if sw.fit.is_some() {
+        return super::fit::run_fit_cli(&sw, &opts, exec.as_ref(), stop, started);
+    }
     let res = run_sweep(&sw, &opts, exec.as_ref(), stop)?;
     let of = if shard.count > 1 {
         format!(" (shard {}/{})", shard.index, shard.count)

@@ -470,6 +470,7 @@ mod tests {
             scenes: vec![],
             files: vec![],
             base_scene: String::new(),
+            factors: Vec::new(),
         }
     }
 

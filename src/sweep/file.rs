@@ -42,6 +42,15 @@ struct SweepFile {
     perturb: Option<PerturbKeys>,
     time: Option<TimeKeys>,
     vary: Option<Vec<VaryKeys>>,
+    lhs: Option<LhsKeys>,
+    fit: Option<super::fit::FitKeys>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LhsKeys {
+    samples: Option<i64>,
+    seed: Option<i64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -62,9 +71,13 @@ struct TimeKeys {
 
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct VaryKeys {
-    key: Option<String>,
-    values: Option<Vec<toml::Value>>,
+pub(super) struct VaryKeys {
+    pub(super) key: Option<String>,
+    pub(super) values: Option<Vec<toml::Value>>,
+    pub(super) factor: Option<String>,
+    pub(super) labels: Option<Vec<String>>,
+    pub(super) range: Option<Vec<f64>>,
+    pub(super) log: Option<bool>,
 }
 
 /// How the `[[vary]]` lists combine into configurations.
@@ -75,6 +88,10 @@ pub enum Combine {
     Grid,
     /// Element `i` of every list together.
     Zip,
+    /// One factor at a time around the base scene ([`super::design`]).
+    Oat,
+    /// A Latin hypercube of `[lhs] samples` settings ([`super::design`]).
+    Lhs,
 }
 
 /// The perturbation of replicates 1.. (docs: [`super::perturb`]).
@@ -102,12 +119,19 @@ pub struct Config {
     pub values: Vec<toml::Value>,
     /// The base scene with the `[time]` overrides and these values.
     pub scene: Scene,
+    /// Keys left at the base scene's setting, which no value of the file
+    /// names (`combine = "oat"`): labelled `base`.
+    pub at_base: Vec<bool>,
 }
 
 impl Config {
     /// The values on one line each, as TOML (`[0.0001, 0.0]`).
     pub fn labels(&self) -> Vec<String> {
-        self.values.iter().map(inline).collect()
+        self.values
+            .iter()
+            .zip(&self.at_base)
+            .map(|(v, &b)| if b { "base".into() } else { inline(v) })
+            .collect()
     }
 }
 
@@ -133,6 +157,14 @@ pub struct Sweep {
     /// The base scene with the sweep's `[time]` overrides (what every
     /// configuration varies).
     pub base_scene: Scene,
+    /// The factors of a one-at-a-time design and their levels' configurations.
+    pub factors: Vec<super::design::Factor>,
+    /// The axes of a Latin hypercube, one per key (`combine = "lhs"`).
+    pub axes: Vec<super::design::Axis>,
+    /// `[lhs] samples` and `seed`.
+    pub lhs: Option<(usize, u64)>,
+    /// `[fit]`: the targets and the refinement (`combine = "lhs"` only).
+    pub fit: Option<super::fit::Fit>,
 }
 
 /// At most this many members (a typo such as `replicates = 100000` is an
@@ -177,10 +209,12 @@ impl Sweep {
         let combine = match raw.combine.as_deref() {
             None | Some("grid") => Combine::Grid,
             Some("zip") => Combine::Zip,
+            Some("oat") => Combine::Oat,
+            Some("lhs") => Combine::Lhs,
             Some(o) => {
                 return Err(err(
                     "combine",
-                    format!("expected \"grid\" or \"zip\", got {o:?}"),
+                    format!("expected \"grid\", \"zip\", \"oat\" or \"lhs\", got {o:?}"),
                 ))
             }
         };
@@ -222,7 +256,6 @@ impl Sweep {
 
         let vary = raw.vary.unwrap_or_default();
         let mut keys = Vec::new();
-        let mut lists = Vec::new();
         for (i, v) in vary.iter().enumerate() {
             let key = v.key.clone().ok_or_else(|| {
                 err(
@@ -244,18 +277,35 @@ impl Sweep {
                     format!("`{key}` is varied twice"),
                 ));
             }
-            let values = v.values.clone().unwrap_or_default();
-            if values.is_empty() {
-                return Err(err(
-                    &format!("vary[{i}].values"),
-                    "needs at least one value".into(),
-                ));
-            }
             keys.push(key);
-            lists.push(values);
         }
-        let picks = combinations(&lists, combine)
-            .map_err(|(i, msg)| err(&format!("vary[{i}].values"), msg))?;
+        let fixed_scene = base_scene.with_overrides(&fixed).map_err(|e| {
+            let key = match &e {
+                Error::Input { key, .. } if key.starts_with("time.") => key.clone(),
+                _ => "time".into(),
+            };
+            err(&key, e.to_string())
+        })?;
+        let lhs_keys = raw.lhs;
+        if combine != Combine::Lhs && lhs_keys.is_some() {
+            return Err(err("lhs", "is only for combine = \"lhs\"".into()));
+        }
+        let made = match combine {
+            Combine::Grid | Combine::Zip => super::build::lists(&vary, &keys, combine, file)?,
+            Combine::Oat => super::build::oat(&vary, &keys, &fixed_scene, file)?,
+            Combine::Lhs => {
+                let l = lhs_keys.unwrap_or_default();
+                super::build::lhs(&vary, &keys, l.samples, l.seed, file)?
+            }
+        };
+        let fit = match raw.fit {
+            None => None,
+            Some(_) if combine != Combine::Lhs => {
+                return Err(err("fit", "is only for combine = \"lhs\"".into()))
+            }
+            Some(f) => Some(super::fit::Fit::from_keys(f, &made.axes, file)?),
+        };
+        let picks = &made.picks;
         let members = picks.len().saturating_mul(replicates as usize);
         if members > MAX_MEMBERS {
             return Err(err(
@@ -264,7 +314,10 @@ impl Sweep {
             ));
         }
 
-        let names = raw.names.unwrap_or_default();
+        let names = match raw.names {
+            Some(n) => n,
+            None => made.names.clone(),
+        };
         if !names.is_empty() && names.len() != picks.len() {
             return Err(err(
                 "names",
@@ -300,19 +353,13 @@ impl Sweep {
         }
 
         // Resolve every configuration now: a bad value fails before any run.
-        let fixed_scene = base_scene.with_overrides(&fixed).map_err(|e| {
-            let key = match &e {
-                Error::Input { key, .. } if key.starts_with("time.") => key.clone(),
-                _ => "time".into(),
-            };
-            err(&key, e.to_string())
-        })?;
         let mut configs = Vec::with_capacity(picks.len());
         for (index, pick) in picks.iter().enumerate() {
             let ov: Vec<(String, toml::Value)> = pick
+                .set
                 .iter()
                 .enumerate()
-                .map(|(k, &j)| (keys[k].clone(), lists[k][j].clone()))
+                .filter_map(|(k, v)| v.clone().map(|v| (keys[k].clone(), v)))
                 .collect();
             let scene = fixed_scene.with_overrides(&ov).map_err(|e| {
                 // Name the value in the sweep file whose override failed.
@@ -320,15 +367,21 @@ impl Sweep {
                     Error::Input { key, .. } => keys.iter().position(|x| x == key),
                     _ => None,
                 };
-                match k {
-                    Some(k) => err(&format!("vary[{k}].values[{}]", pick[k]), e.to_string()),
+                match k.and_then(|k| pick.at[k].map(|j| (k, j))) {
+                    Some((k, j)) => err(&format!("vary[{k}].values[{j}]"), e.to_string()),
                     None => err("vary", format!("configuration {index}: {e}")),
                 }
             })?;
             configs.push(Config {
                 index,
-                values: ov.into_iter().map(|(_, v)| v).collect(),
+                values: pick.show.clone(),
                 scene,
+                at_base: pick
+                    .set
+                    .iter()
+                    .zip(&pick.at)
+                    .map(|(s, a)| s.is_none() && a.is_none())
+                    .collect(),
             });
         }
         Ok(Sweep {
@@ -341,6 +394,10 @@ impl Sweep {
             names,
             configs,
             base_scene: fixed_scene,
+            factors: made.factors,
+            axes: made.axes,
+            lhs: made.lhs,
+            fit,
         })
     }
 
@@ -357,7 +414,7 @@ impl Sweep {
 
 /// The index into each list of every configuration, in order. An error
 /// names the list whose length does not fit (`zip`).
-fn combinations(
+pub(super) fn combinations(
     lists: &[Vec<toml::Value>],
     combine: Combine,
 ) -> Result<Vec<Vec<usize>>, (usize, String)> {
@@ -384,7 +441,7 @@ fn combinations(
             }
             Ok(out)
         }
-        Combine::Zip => {
+        Combine::Zip | Combine::Oat | Combine::Lhs => {
             let n = lists.first().map_or(1, Vec::len);
             if let Some(i) = lists.iter().position(|l| l.len() != n) {
                 return Err((

@@ -7,6 +7,9 @@
 //! - [`exec`]: how members run: [`exec::SweepExecutor`] (today a pool of
 //!   threads, one member each, on any backend), and the member runner that
 //!   locks, skips, resumes or starts a member's run directory.
+//! - [`design`]: the one-at-a-time and Latin-hypercube designs
+//!   (`combine = "oat"`, `"lhs"`); [`fit`]: `[fit]`, a hypercube fitted to
+//!   target numbers and refined around its best settings.
 //! - [`collect`]: `members.csv`, `sweep.json` and the printed table, from
 //!   the run directories; [`stats`] holds the statistics as pure functions.
 //!
@@ -21,11 +24,14 @@
 //! Layer: above `output` (members are `output::run` runs), below `viz`.
 
 pub mod batch;
+mod build;
 pub mod cli;
 pub mod collect;
+pub mod design;
 pub mod estimate;
 pub mod exec;
 pub mod file;
+pub mod fit;
 pub mod perturb;
 pub mod plan;
 pub mod stats;

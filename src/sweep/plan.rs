@@ -82,6 +82,10 @@ pub struct Plan {
     /// changed base scene is compared with, key by key.
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub base_scene: String,
+    /// The factors of a one-at-a-time design (`combine = "oat"`): which
+    /// configuration runs each level.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub factors: Vec<super::design::Factor>,
 }
 
 impl Sweep {
@@ -107,6 +111,7 @@ impl Sweep {
             scenes: Vec::new(),
             files: Vec::new(),
             base_scene: String::new(),
+            factors: self.factors.clone(),
         }
     }
 
