@@ -24,6 +24,8 @@
 //! [`write_vti`] (`--export vti`).
 
 pub mod animate;
+pub mod calibration;
+pub mod calibration_fig;
 pub mod cli;
 pub mod cli_render;
 pub mod colormap;
