@@ -1,5 +1,5 @@
 //! Run outputs (docs/model.md §10): `summary.json`, `metrics.csv`, `trajectory.csv`,
-//! `field.npy`, written into the run directory.
+//! `field.npy` (and, among obstacles, `voxels.npy`), written into the run directory.
 
 pub use crate::atomic;
 mod ckwriter;
@@ -12,4 +12,5 @@ pub mod rundir;
 pub mod snapshots;
 pub mod summary;
 pub mod verify;
+pub mod voxels;
 pub mod vti;

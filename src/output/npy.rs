@@ -1,4 +1,5 @@
-//! Writing `float32` `.npy` fields (through `npyz`), atomically; reading
+//! Writing `float32` `.npy` fields and `uint8` voxel classes (through
+//! `npyz`), atomically; reading
 //! lives with the scenes that need it ([`crate::scene::npy`]).
 
 pub use crate::scene::npy::read_f32;
@@ -28,6 +29,21 @@ pub fn write_npy(path: &Path, field: &[f32], shape_zyx: [usize; 3]) -> Result<()
 
 /// Write `data` with `shape` (C order) as a `float32` `.npy`, atomically.
 pub fn write_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<(), Error> {
+    let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
+    write_atomic(path, |w| {
+        let mut wr = npyz::WriteOptions::new()
+            .default_dtype()
+            .shape(&shape)
+            .writer(&mut *w)
+            .begin_nd()?;
+        wr.extend(data.iter().copied())?;
+        wr.finish()?;
+        w.flush()
+    })
+}
+
+/// Write `data` with `shape` (C order) as a `uint8` `.npy`, atomically.
+pub fn write_u8(path: &Path, shape: &[usize], data: &[u8]) -> Result<(), Error> {
     let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
     write_atomic(path, |w| {
         let mut wr = npyz::WriteOptions::new()

@@ -200,6 +200,7 @@ pub fn run_locked(
         _ => {}
     }
     copy_scene(scene, out)?;
+    write_voxels(scene, out)?;
     let mut sim = Simulation::with_field(scene.clone(), field)?;
     sim.set_t_max(opts.t_max.unwrap_or(scene.time.t_max));
     let rec = Records::create(out, scene.agents.len(), false)?;
@@ -294,6 +295,7 @@ pub fn resume(
     }
     let mut sim = Simulation::resume(scene.clone(), field, &ck, &ck_path)?;
     sim.set_t_max(t_max);
+    write_voxels(&scene, &opts.out_dir)?;
     let rec = Records::resume(&opts.out_dir, ck.csv_bytes, &ck_path)?;
     let files = RunFiles::new(&sim, opts, rec, ck.wall_seconds, ck.scene_source);
     let out = drive(sim, opts, stop, files);
@@ -591,8 +593,11 @@ impl RunObserver for RunFiles {
         let ck_path = self.out.join(checkpoint::FILE_NAME);
         let grid = sim.scene().domain.grid();
         let (out, shape, vti) = (&self.out, &self.shape, self.export_vti);
-        // The files written now, whose checksums summary.json records.
+        // The files written, whose checksums summary.json records.
         let mut written = vec!["metrics.csv", "trajectory.csv"];
+        if sim.scene().has_clutter() {
+            written.push(super::voxels::FILE);
+        }
         let (ck_res, field_res) = std::thread::scope(|scope| {
             let ck_job = ck.as_ref().map(|c| scope.spawn(|| c.write(&ck_path)));
             let mut field_res = Vec::new();
@@ -604,7 +609,15 @@ impl RunObserver for RunFiles {
                     written.push("field.vti");
                     let (min, h) = (grid.min, grid.h);
                     let p = out.join("field.vti");
-                    field_res.push(super::vti::write_vti(&p, q, min, h, *shape));
+                    // Among obstacles: the `solid` and `region` cell arrays too.
+                    let masks = match sim.scene().world() {
+                        Ok(Some(w)) => super::voxels::VoxelClasses::of_world(&w)
+                            .vti_masks()
+                            .to_vec(),
+                        _ => Vec::new(),
+                    };
+                    let masks: Vec<_> = masks.iter().map(|(n, m)| (*n, &m[..])).collect();
+                    field_res.push(super::vti::write_vti_with(&p, q, min, h, *shape, &masks));
                 }
             }
             let ck_res = ck_job.map(|j| {
@@ -663,6 +676,15 @@ fn drive(
         summary,
         state: sim.state().clone(),
     })
+}
+
+/// `out/voxels.npy` (`output::voxels`) when the scene has obstacles or a
+/// region: what the readers of the run need to know of its world.
+fn write_voxels(scene: &Scene, out: &Path) -> Result<(), Error> {
+    match scene.world()? {
+        Some(w) => super::voxels::VoxelClasses::of_world(&w).write(out),
+        None => Ok(()),
+    }
 }
 
 fn copy_scene(scene: &Scene, out: &Path) -> Result<(), Error> {

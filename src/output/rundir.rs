@@ -20,12 +20,13 @@ use super::summary::Summary;
 use crate::error::Error;
 
 /// The files a run writes into its directory (besides `snapshots/`).
-pub const RUN_OUTPUTS: [&str; 7] = [
+pub const RUN_OUTPUTS: [&str; 8] = [
     "summary.json",
     "metrics.csv",
     "trajectory.csv",
     "field.npy",
     "field.vti",
+    super::voxels::FILE,
     "checkpoint",
     "scene.toml",
 ];

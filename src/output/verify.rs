@@ -20,7 +20,13 @@ use super::summary::Summary;
 use crate::error::Error;
 
 /// The output files whose checksums `summary.json` records, when written.
-pub const CHECKED: [&str; 4] = ["field.npy", "metrics.csv", "trajectory.csv", "field.vti"];
+pub const CHECKED: [&str; 5] = [
+    "field.npy",
+    "metrics.csv",
+    "trajectory.csv",
+    "field.vti",
+    super::voxels::FILE,
+];
 
 /// One file's size and digest.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]

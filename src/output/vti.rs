@@ -10,7 +10,14 @@
 //! count followed by little-endian `Float32`s, `header_type="UInt64"`); the
 //! values round-trip bit for bit. [`write_vti_ascii`] writes the `ascii`
 //! format. [`read_vti`] reads either back (only what these writers produce:
-//! one piece, one uncompressed cell-data array).
+//! one piece, uncompressed cell-data arrays).
+//!
+//! Among obstacles (docs/model.md §11) [`write_vti_with`] adds `UInt8` cell
+//! arrays after `coverage`: a run writes `solid` (1 where the voxel is
+//! solid) and `region` (1 where it lies in the region of interest), from
+//! the same classes as `voxels.npy` (`output::voxels`). A scene with
+//! neither obstacles nor a region writes `coverage` alone, byte for byte as
+//! before.
 
 use crate::error::Error;
 use std::io::Write;
@@ -29,7 +36,12 @@ pub struct VtiImage {
     pub name: String,
     /// Cell values, x fastest.
     pub values: Vec<f32>,
+    /// The `UInt8` cell arrays after it (`solid`, `region`), by name, x fastest.
+    pub masks: Vec<(String, Vec<u8>)>,
 }
+
+/// A `UInt8` cell array written after `coverage`: its name and one byte per cell.
+pub type CellMask<'a> = (&'a str, &'a [u8]);
 
 fn check_shape(path: &Path, field: &[f32], shape_zyx: [usize; 3], voxel: f64) -> Result<(), Error> {
     let n = shape_zyx[0] * shape_zyx[1] * shape_zyx[2];
@@ -65,10 +77,22 @@ fn header(grid_min: [f64; 3], voxel: f64, shape_zyx: [usize; 3], format: &str) -
     s.push_str(&format!("    <Piece Extent=\"0 {nx} 0 {ny} 0 {nz}\">\n"));
     s.push_str("      <PointData>\n      </PointData>\n");
     s.push_str("      <CellData Scalars=\"coverage\">\n");
-    s.push_str(&format!(
-        "        <DataArray type=\"Float32\" Name=\"coverage\" NumberOfComponents=\"1\" format=\"{format}\">\n"
-    ));
+    s.push_str(&array_open("Float32", "coverage", format));
     s
+}
+
+fn array_open(ty: &str, name: &str, format: &str) -> String {
+    format!(
+        "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"1\" format=\"{format}\">\n"
+    )
+}
+
+/// Between two arrays: the end of one, the start of the next.
+fn array_between(ty: &str, name: &str) -> String {
+    format!(
+        "\n        </DataArray>\n{}          ",
+        array_open(ty, name, "binary")
+    )
 }
 
 const FOOTER: &str =
@@ -93,23 +117,50 @@ pub fn write_vti(
     voxel: f64,
     shape_zyx: [usize; 3],
 ) -> Result<(), Error> {
+    write_vti_with(path, field, grid_min, voxel, shape_zyx, &[])
+}
+
+/// [`write_vti`] with `UInt8` cell arrays after `coverage` (`solid`,
+/// `region`), each one byte per cell in the field's order.
+pub fn write_vti_with(
+    path: &Path,
+    field: &[f32],
+    grid_min: [f64; 3],
+    voxel: f64,
+    shape_zyx: [usize; 3],
+    masks: &[CellMask],
+) -> Result<(), Error> {
     check_shape(path, field, shape_zyx, voxel)?;
+    if let Some((name, m)) = masks.iter().find(|(_, m)| m.len() != field.len()) {
+        return Err(Error::Other(format!(
+            "{}: cell array {name} has {} values, the field {}",
+            path.display(),
+            m.len(),
+            field.len()
+        )));
+    }
     let mut raw = Vec::with_capacity(8 + 4 * field.len());
     raw.extend_from_slice(&((4 * field.len()) as u64).to_le_bytes());
     for v in field {
         raw.extend_from_slice(&v.to_le_bytes());
     }
     let head = header(grid_min, voxel, shape_zyx, "binary");
-    let body = base64_encode(&raw);
-    write_all(
-        path,
-        &[
-            head.as_bytes(),
-            b"          ",
-            body.as_bytes(),
-            FOOTER.as_bytes(),
-        ],
-    )
+    let mut parts = vec![
+        head.into_bytes(),
+        b"          ".to_vec(),
+        base64_encode(&raw).into_bytes(),
+    ];
+    drop(raw);
+    for (name, m) in masks {
+        parts.push(array_between("UInt8", name).into_bytes());
+        let mut raw = Vec::with_capacity(8 + m.len());
+        raw.extend_from_slice(&(m.len() as u64).to_le_bytes());
+        raw.extend_from_slice(m);
+        parts.push(base64_encode(&raw).into_bytes());
+    }
+    parts.push(FOOTER.as_bytes().to_vec());
+    let refs: Vec<&[u8]> = parts.iter().map(|p| &p[..]).collect();
+    write_all(path, &refs)
 }
 
 /// Like [`write_vti`] but in the `ascii` format (larger; readable by eye).
@@ -210,62 +261,100 @@ pub fn read_vti(path: &Path) -> Result<VtiImage, Error> {
     let cd_start = text
         .find("<CellData")
         .ok_or_else(|| Error::input(path, "CellData", "element missing"))?;
-    let (da, body_start) = tag(path, &text[cd_start..], "DataArray")?;
-    let body_start = body_start + cd_start;
-    let name = attr(path, da, "Name")?.to_string();
-    if attr(path, da, "type")? != "Float32" {
-        return Err(Error::input(path, "DataArray.type", "only Float32 is read"));
-    }
-    let body_end = text[body_start..]
-        .find("</DataArray>")
-        .ok_or_else(|| Error::input(path, "DataArray", "unterminated"))?
-        + body_start;
-    let body = text[body_start..body_end].trim();
+    let cd_end = text[cd_start..]
+        .find("</CellData>")
+        .ok_or_else(|| Error::input(path, "CellData", "unterminated"))?
+        + cd_start;
     let n = cells[0] * cells[1] * cells[2];
-    let values: Vec<f32> = match attr(path, da, "format")? {
-        "ascii" => body
-            .split_whitespace()
-            .map(|x| x.parse::<f32>())
-            .collect::<Result<_, _>>()
-            .map_err(|_| Error::input(path, "DataArray", "bad ascii number"))?,
-        "binary" => {
-            let raw =
-                base64_decode(body).ok_or_else(|| Error::input(path, "DataArray", "bad base64"))?;
-            let hl = if header_u64 { 8 } else { 4 };
-            if raw.len() < hl {
-                return Err(Error::input(path, "DataArray", "binary block too short"));
-            }
-            let nbytes = if header_u64 {
-                u64::from_le_bytes(raw[..8].try_into().expect("8 bytes")) as usize
-            } else {
-                u32::from_le_bytes(raw[..4].try_into().expect("4 bytes")) as usize
-            };
-            if raw.len() != hl + nbytes || nbytes % 4 != 0 {
+    let mut name = String::new();
+    let mut values = Vec::new();
+    let mut masks = Vec::new();
+    let mut have_first = false;
+    let mut at = cd_start;
+    while let Some(off) = text[at..cd_end].find("<DataArray") {
+        let (da, body_start) = tag(path, &text[at + off..], "DataArray")?;
+        let body_start = body_start + at + off;
+        let body_end = text[body_start..]
+            .find("</DataArray>")
+            .ok_or_else(|| Error::input(path, "DataArray", "unterminated"))?
+            + body_start;
+        let body = text[body_start..body_end].trim();
+        at = body_end;
+        let arr = attr(path, da, "Name")?.to_string();
+        let first = !have_first;
+        let (ty, size) = match attr(path, da, "type")? {
+            "Float32" if first => ("Float32", 4),
+            "UInt8" if !first => ("UInt8", 1),
+            _ if first => return Err(Error::input(path, "DataArray.type", "only Float32 is read")),
+            _ => {
                 return Err(Error::input(
                     path,
-                    "DataArray",
-                    "binary block length does not match its header",
-                ));
+                    "DataArray.type",
+                    "only UInt8 is read after the first array",
+                ))
             }
-            raw[hl..]
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect()
-        }
-        other => {
+        };
+        let raw: Vec<u8> = match attr(path, da, "format")? {
+            "ascii" if ty == "Float32" => body
+                .split_whitespace()
+                .map(|x| x.parse::<f32>().map(f32::to_le_bytes))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|_| Error::input(path, "DataArray", "bad ascii number"))?
+                .concat(),
+            "ascii" => body
+                .split_whitespace()
+                .map(|x| x.parse::<u8>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| Error::input(path, "DataArray", "bad ascii number"))?,
+            "binary" => {
+                let raw = base64_decode(body)
+                    .ok_or_else(|| Error::input(path, "DataArray", "bad base64"))?;
+                let hl = if header_u64 { 8 } else { 4 };
+                if raw.len() < hl {
+                    return Err(Error::input(path, "DataArray", "binary block too short"));
+                }
+                let nbytes = if header_u64 {
+                    u64::from_le_bytes(raw[..8].try_into().expect("8 bytes")) as usize
+                } else {
+                    u32::from_le_bytes(raw[..4].try_into().expect("4 bytes")) as usize
+                };
+                if raw.len() != hl + nbytes || nbytes % size != 0 {
+                    return Err(Error::input(
+                        path,
+                        "DataArray",
+                        "binary block length does not match its header",
+                    ));
+                }
+                raw[hl..].to_vec()
+            }
+            other => {
+                return Err(Error::input(
+                    path,
+                    "DataArray.format",
+                    format!("{other} is not read (ascii or binary)"),
+                ))
+            }
+        };
+        if raw.len() != n * size {
             return Err(Error::input(
                 path,
-                "DataArray.format",
-                format!("{other} is not read (ascii or binary)"),
-            ))
+                "DataArray",
+                format!("{arr}: {} values for {n} cells", raw.len() / size),
+            ));
         }
-    };
-    if values.len() != n {
-        return Err(Error::input(
-            path,
-            "DataArray",
-            format!("{} values for {n} cells", values.len()),
-        ));
+        if first {
+            values = raw
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect();
+            name = arr;
+            have_first = true;
+        } else {
+            masks.push((arr, raw));
+        }
+    }
+    if !have_first {
+        return Err(Error::input(path, "DataArray", "element missing"));
     }
     Ok(VtiImage {
         origin,
@@ -273,6 +362,7 @@ pub fn read_vti(path: &Path) -> Result<VtiImage, Error> {
         cells,
         name,
         values,
+        masks,
     })
 }
 

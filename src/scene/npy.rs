@@ -48,6 +48,21 @@ pub fn read_mask(path: &Path) -> Result<(Vec<usize>, Vec<bool>), String> {
     Ok((shape, data))
 }
 
+/// Read a `uint8` `.npy` in C order: `(shape, data)` (a run directory's
+/// `voxels.npy`, `output::voxels`); the same limits as [`read_f32`] apply.
+pub fn read_u8(path: &Path) -> Result<(Vec<usize>, Vec<u8>), String> {
+    let bytes = read_bounded(path)?;
+    let (npy, shape) = header(&bytes, 1)?;
+    match npy.dtype() {
+        npyz::DType::Plain(ts) if ts.to_string() == "|u1" => {}
+        other => return Err(format!("dtype {}: expected uint8 (|u1)", other.descr())),
+    }
+    let data = npy
+        .into_vec::<u8>()
+        .map_err(|e| format!("not a uint8 array ({})", one_line(&e)))?;
+    Ok((shape, data))
+}
+
 /// The bytes of a regular file of at most a field's size plus a header.
 fn read_bounded(path: &Path) -> Result<Vec<u8>, String> {
     let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;

@@ -79,6 +79,8 @@ pub struct WorldCounts {
 pub struct World {
     grid: Grid,
     clutter: Arc<Clutter>,
+    /// The region of interest (free voxels only).
+    region: VoxelMask,
     counts: WorldCounts,
     obstacles: Vec<ObstacleReport>,
     clearance: Option<Clearance>,
@@ -196,6 +198,7 @@ impl World {
         Ok(World {
             grid,
             clutter,
+            region,
             counts,
             obstacles,
             clearance,
@@ -216,6 +219,17 @@ impl World {
     /// given it twice does the work once).
     pub fn clutter(&self) -> &Arc<Clutter> {
         &self.clutter
+    }
+
+    /// The solid voxels.
+    pub fn solid(&self) -> &VoxelMask {
+        self.clutter.solid()
+    }
+
+    /// The region of interest (`[coverage] region`, docs/model.md §11): free
+    /// voxels only; its coverable part is the clutter's `active` mask.
+    pub fn region(&self) -> &VoxelMask {
+        &self.region
     }
 
     /// The voxel counts.
