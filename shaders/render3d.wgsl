@@ -6,10 +6,16 @@
 // by the slice colormap at Q; where the ray passes from a covered voxel into an
 // uncovered one it meets the surface Q = C*, drawn shaded by the face crossed.
 // Levels: src/viz/render3d/volume.rs (255 = covered, else floor(255 Q / C*)).
+// Solid voxels (a run among obstacles: one bit each in `solid`, bricks holding
+// one flagged by SOLID_BRICK) are opaque: the ray stops at the first one and
+// draws the face it crossed, lit by the face's normal, so buildings, walls
+// and hulls read as lit blocks in front of the fog behind them.
 
 const BRICK: u32 = 8u; // keep in sync with volume::BRICK
 const NONE: u32 = 256u; // no voxel yet
 const OPAQUE: f32 = 0.985;
+const SOLID_BRICK: u32 = 65536u; // keep in sync with volume::SOLID_BRICK
+const SOLID_COLOUR: vec3<f32> = vec3<f32>(0.80, 0.77, 0.72);
 
 // Keep in sync with ViewUniform in src/viz/render3d/gpu.rs.
 struct View {
@@ -47,6 +53,12 @@ struct Sphere {
 @group(0) @binding(3) var<storage, read> spheres: array<Sphere>;
 @group(0) @binding(4) var<storage, read> lut: array<u32>;
 @group(0) @binding(5) var<storage, read_write> out_px: array<u32>;
+@group(0) @binding(6) var<storage, read> solid: array<u32>;
+
+// Whether render voxel idx (x fastest) is solid.
+fn is_solid(idx: u32) -> bool {
+    return ((solid[idx >> 5u] >> (idx & 31u)) & 1u) == 1u;
+}
 
 // Lowest (bits 0-7) and highest (bits 8-15) level of brick b.
 fn brick_at(b: vec3<u32>) -> u32 {
@@ -127,6 +139,35 @@ fn visit(lv: u32, t: f32, nrm: vec3<f32>, run_lv: ptr<function, u32>, run_t0: pt
     *run_t0 = t;
 }
 
+// The ray meets a solid voxel at distance t through a face across normal nrm:
+// the fog run so far ends there, and the face is drawn opaque, lit by its
+// normal (top faces brightest, the faces turned from the light darker).
+fn hit_solid(t: f32, nrm: vec3<f32>, run_lv: ptr<function, u32>, run_t0: ptr<function, f32>,
+             acc: ptr<function, vec3<f32>>, alpha: ptr<function, f32>) {
+    let prev = *run_lv;
+    if prev < 255u {
+        let deficit = 1.0 - f32(prev) / 255.0;
+        let a = 1.0 - exp(-view.density * (0.1 + 0.9 * deficit) * max(t - *run_t0, 0.0));
+        over(acc, alpha, fog_colour(prev), a);
+    }
+    let shade = 0.32 + 0.68 * max(dot(nrm, view.light), 0.0) + 0.1 * max(nrm.z, 0.0);
+    over(acc, alpha, SOLID_COLOUR * min(shade, 1.0), 1.0);
+    *alpha = 1.0;
+    *run_lv = NONE;
+}
+
+// The axis through whose face the ray enters the box [lo, hi].
+fn entry_axis(o: vec3<f32>, inv: vec3<f32>, lo: vec3<f32>, hi: vec3<f32>) -> u32 {
+    let tn = min((lo - o) * inv, (hi - o) * inv);
+    if tn.x >= tn.y && tn.x >= tn.z {
+        return 0u;
+    }
+    if tn.y >= tn.z {
+        return 1u;
+    }
+    return 2u;
+}
+
 @compute @workgroup_size(8, 8, 1)
 fn render3d(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= view.width || gid.y >= view.height {
@@ -180,7 +221,7 @@ fn render3d(@builtin(global_invocation_id) gid: vec3<u32>) {
     // changes, so long stretches of one level cost one exp.
     var run_lv = NONE;
     var run_t0 = t;
-    var last_axis = 0u;
+    var last_axis = entry_axis(o, inv, lo, hi);
     let cap = 4u * (view.n.x + view.n.y + view.n.z) + 64u;
     var iters = 0u;
     var done = t >= t_end;
@@ -194,8 +235,8 @@ fn render3d(@builtin(global_invocation_id) gid: vec3<u32>) {
         let b = vec3<u32>(c) / BRICK;
         let bw = brick_at(b);
         let bmin = bw & 255u;
-        if bmin == ((bw >> 8u) & 255u) {
-            // One level in the whole brick (covered, or never seen): cross it in one step.
+        if bmin == ((bw >> 8u) & 255u) && (bw & SOLID_BRICK) == 0u {
+            // One level in the whole brick (covered, or never seen), no solid: cross it in one step.
             visit(bmin, t, -vec3<f32>(stp) * axis_vec(last_axis), &run_lv, &run_t0, &acc, &alpha);
             let blo = lo + vec3<f32>(b * BRICK) * view.voxel;
             let bhi = min(blo + f32(BRICK) * view.voxel, hi);
@@ -216,8 +257,14 @@ fn render3d(@builtin(global_invocation_id) gid: vec3<u32>) {
         var tmax = (next - o) * inv;
         loop {
             iters += 1u;
+            let nrm = -vec3<f32>(stp) * axis_vec(last_axis);
+            if is_solid(u32(idx)) {
+                hit_solid(t, nrm, &run_lv, &run_t0, &acc, &alpha);
+                done = true;
+                break;
+            }
             let lv = (vol[u32(idx) >> 2u] >> ((u32(idx) & 3u) * 8u)) & 255u;
-            visit(lv, t, -vec3<f32>(stp) * axis_vec(last_axis), &run_lv, &run_t0, &acc, &alpha);
+            visit(lv, t, nrm, &run_lv, &run_t0, &acc, &alpha);
             t = min(min(tmax.x, tmax.y), tmax.z);
             if t >= t_end || alpha > OPAQUE || iters > cap {
                 done = true;

@@ -298,6 +298,7 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
     let vmax = args.vmax.unwrap_or(2.0 * target);
     let traj = read_trajectory(dir)?;
     check_agent_count(dir, &summary, &traj)?;
+    let voxels = crate::output::voxels::read(dir, grid.shape)?;
     let mut opts = RenderOptions {
         width,
         height,
@@ -307,7 +308,7 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
     };
     if !args.frames {
         let field = read_field(dir, Some(&grid))?;
-        let slice = extract_slice(&field, &grid, axis, at)?;
+        let slice = extract_slice(&field, &grid, axis, at)?.with_solids(voxels.as_ref());
         let agents = agents_at(&summary, &traj, None)?;
         opts.time = Some(summary.sim_time);
         let img = render_slice(&slice, &agents, &opts)?;
@@ -341,7 +342,7 @@ pub fn render_files(args: &RenderArgs) -> Result<Vec<PathBuf>, Error> {
                 ),
             ));
         }
-        let slice = extract_slice(&field, &grid, axis, at)?;
+        let slice = extract_slice(&field, &grid, axis, at)?.with_solids(voxels.as_ref());
         let agents = agents_at(&summary, &traj, Some(snap.t))?;
         opts.time = Some(snap.t);
         let img = render_slice(&slice, &agents, &opts)?;

@@ -12,10 +12,11 @@ use image::RgbaImage;
 
 use crate::error::Error;
 use crate::field::gpu::{AdapterSelector, GpuContext};
+use crate::output::voxels::VoxelClasses;
 use crate::viz::cli::agents_at;
 use crate::viz::gpu_slice::GpuSlicer;
 use crate::viz::render3d::gpu::{Rays, Renderer3d};
-use crate::viz::render3d::volume::prepare;
+use crate::viz::render3d::volume::prepare_with;
 use crate::viz::render3d::{camera_for, render_frame, Agent3d, CameraSpec, Frame3d, TrailPoint};
 use crate::viz::rundir::{
     list_snapshots, read_npy_field, read_summary, read_trajectory, GridSummary, Summary, Trajectory,
@@ -41,6 +42,8 @@ pub struct RunView {
     pub target: f64,
     /// The time of `field.npy`, s.
     pub end_time: f64,
+    /// What each voxel is (`voxels.npy`), when the run has obstacles or a region.
+    pub voxels: Option<VoxelClasses>,
 }
 
 impl RunView {
@@ -52,6 +55,7 @@ impl RunView {
         let traj = read_trajectory(dir)?;
         crate::viz::rundir::check_agent_count(dir, &summary, &traj)?;
         let end_time = summary.sim_time;
+        let voxels = crate::output::voxels::read(dir, grid.shape)?;
         Ok(RunView {
             dir: dir.to_path_buf(),
             summary,
@@ -59,6 +63,7 @@ impl RunView {
             grid,
             target,
             end_time,
+            voxels,
         })
     }
 
@@ -242,7 +247,8 @@ impl Picture {
                 opts,
                 gpu,
             } => {
-                let slice = extract_slice(&field, &run.grid, *axis, *coord)?;
+                let slice = extract_slice(&field, &run.grid, *axis, *coord)?
+                    .with_solids(run.voxels.as_ref());
                 let agents = agents_at(&run.summary, &run.traj, Some(at.t))?;
                 opts.time = Some(at.t);
                 let img = match gpu {
@@ -262,7 +268,15 @@ impl Picture {
             } => {
                 let g = &run.grid;
                 let budget = renderer.voxel_budget(*max_voxels);
-                let vol = prepare(&field, g.shape, g.min, g.voxel, run.target, budget)?;
+                let vol = prepare_with(
+                    &field,
+                    g.shape,
+                    g.min,
+                    g.voxel,
+                    run.target,
+                    budget,
+                    run.voxels.as_ref(),
+                )?;
                 drop(field);
                 let agents = run.agents_3d(at.t, *trail)?;
                 let (lo, hi) = (g.min, g.max());

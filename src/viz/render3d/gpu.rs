@@ -1,6 +1,6 @@
 //! The GPU pass of the 3-D view: `shaders/render3d.wgsl` ray-marches the
-//! prepared field ([`RenderVolume`]) and the agents' spheres into an RGBA8
-//! storage buffer, read back into an image.
+//! prepared field ([`RenderVolume`], its solid voxels included) and the
+//! agents' spheres into an RGBA8 storage buffer, read back into an image.
 
 use std::sync::Arc;
 
@@ -169,6 +169,7 @@ pub struct Renderer3d {
     lut: GrowBuffer,
     out: GrowBuffer,
     staging: GrowBuffer,
+    solid: GrowBuffer,
 }
 
 impl Renderer3d {
@@ -179,7 +180,7 @@ impl Renderer3d {
             &ctx,
             RENDER3D_WGSL,
             "render3d",
-            &[Uniform, Read, Read, Read, Read, Write],
+            &[Uniform, Read, Read, Read, Read, Write, Read],
         )?;
         let mut lut = GrowBuffer::storage("render3d lut");
         lut.write(&ctx, &viridis_lut())?;
@@ -193,6 +194,7 @@ impl Renderer3d {
             lut,
             out: GrowBuffer::storage("render3d image"),
             staging: GrowBuffer::staging("render3d read-back"),
+            solid: GrowBuffer::storage("render3d solid"),
         })
     }
 
@@ -291,6 +293,12 @@ impl Renderer3d {
         self.bricks.write(&ctx, &vol.bricks)?;
         self.spheres.write(&ctx, &recs)?;
         self.out.ensure(&ctx, pixels * 4)?;
+        // One bit per render voxel; one empty word when nothing is solid.
+        if vol.solid.is_empty() {
+            self.solid.write(&ctx, &[0u32])?;
+        } else {
+            self.solid.write(&ctx, &vol.solid)?;
+        }
         let bufs = [
             self.view.get().expect("written"),
             self.vol.get().expect("written"),
@@ -298,6 +306,7 @@ impl Renderer3d {
             self.spheres.get().expect("written"),
             self.lut.get().expect("written"),
             self.out.get().expect("ensured"),
+            self.solid.get().expect("written"),
         ];
         let bytes = run_and_read(
             &ctx,

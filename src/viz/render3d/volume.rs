@@ -16,11 +16,24 @@
 //! Bricks are blocks of [`BRICK`]³ render voxels holding their lowest and
 //! highest level (`lowest | highest << 8` in one `u32` each); the shader
 //! crosses a brick of one level (wholly covered, or never seen) in one step.
+//!
+//! Among obstacles ([`prepare_with`] given the run's `voxels.npy`,
+//! `output::voxels`) a render voxel is *solid* when at least half of its
+//! source voxels are (one bit each, [`RenderVolume::solid`]); a brick
+//! holding a solid voxel has [`SOLID_BRICK`] set and is never crossed in
+//! one step. Levels then come from the coverable voxels only: solid voxels
+//! (which hold 0) and free voxels that carry no error (outside the region,
+//! or uncoverable) count as covered (255), as they do in `E`.
 
 use crate::error::Error;
+use crate::output::voxels::VoxelClasses;
 
 /// Edge of a brick, render voxels (keep in sync with `BRICK` in `shaders/render3d.wgsl`).
 pub const BRICK: usize = 8;
+
+/// The flag of a brick holding a solid voxel (keep in sync with
+/// `SOLID_BRICK` in `shaders/render3d.wgsl`).
+pub const SOLID_BRICK: u32 = 1 << 16;
 
 /// The level (0..=255) of coverage `q` against the target `C*`.
 #[inline]
@@ -51,8 +64,12 @@ pub struct RenderVolume {
     pub bricks_n: [usize; 3],
     /// Lowest and highest level of each brick (`lowest | highest << 8`), x fastest.
     pub bricks: Vec<u32>,
-    /// Share of the field's own voxels with `Q < C*`.
+    /// Share of the field's own voxels with `Q < C*` (coverable ones only,
+    /// among obstacles).
     pub uncovered_fraction: f64,
+    /// Solid render voxels, one bit each (bit `i % 32` of word `i / 32`, x
+    /// fastest); empty when nothing is solid.
+    pub solid: Vec<u32>,
 }
 
 impl RenderVolume {
@@ -69,6 +86,14 @@ impl RenderVolume {
     /// The levels packed four to a `u32` (little end first), padded with 255.
     pub fn packed_levels(&self) -> Vec<u32> {
         pack(&self.levels)
+    }
+
+    /// Whether render voxel `(i, j, k)` is solid.
+    pub fn is_solid(&self, i: usize, j: usize, k: usize) -> bool {
+        let idx = (k * self.n[1] + j) * self.n[0] + i;
+        self.solid
+            .get(idx / 32)
+            .is_some_and(|w| w >> (idx % 32) & 1 == 1)
     }
 }
 
@@ -94,7 +119,29 @@ pub fn prepare(
     target: f64,
     max_voxels: usize,
 ) -> Result<RenderVolume, Error> {
+    prepare_with(field, shape, min, voxel, target, max_voxels, None)
+}
+
+/// [`prepare`] with the run's voxel classes (`voxels.npy`, same shape), when
+/// it has obstacles or a region: solids marked, levels from coverable voxels.
+pub fn prepare_with(
+    field: &[f32],
+    shape: [usize; 3],
+    min: [f64; 3],
+    voxel: f64,
+    target: f64,
+    max_voxels: usize,
+    classes: Option<&VoxelClasses>,
+) -> Result<RenderVolume, Error> {
     let [nz, ny, nx] = shape;
+    if let Some(c) = classes {
+        if c.shape != shape || c.bytes.len() != field.len() {
+            return Err(Error::Other(format!(
+                "voxel classes of shape {:?} for a field of shape {shape:?}",
+                c.shape
+            )));
+        }
+    }
     let src = [nx, ny, nz];
     if field.len() != nx * ny * nz || field.is_empty() {
         return Err(Error::Other(format!(
@@ -114,9 +161,33 @@ pub fn prepare(
         factor += 1;
     }
     let n = dims(factor);
-    let uncovered = field.iter().filter(|&&q| level(q, t) < 255).count();
+    // The level of source voxel i: covered (255) unless it carries error.
+    let lv = |i: usize, q: f32| -> u8 {
+        match classes {
+            Some(c) if !c.coverable(i) => 255,
+            _ => level(q, t),
+        }
+    };
+    let uncovered = field
+        .iter()
+        .enumerate()
+        .filter(|&(i, &q)| lv(i, q) < 255)
+        .count();
+    let mut solid_count = vec![
+        0u32;
+        if classes.is_some() {
+            n[0] * n[1] * n[2]
+        } else {
+            0
+        }
+    ];
     let levels = if factor == 1 {
-        field.iter().map(|&q| level(q, t)).collect()
+        if let Some(c) = classes {
+            for (i, s) in solid_count.iter_mut().enumerate() {
+                *s = u32::from(c.solid(i));
+            }
+        }
+        field.iter().enumerate().map(|(i, &q)| lv(i, q)).collect()
     } else {
         // Block bounds of each render voxel along each axis.
         let bounds = |a: usize| -> Vec<(usize, usize)> {
@@ -130,15 +201,16 @@ pub fn prepare(
             for z in z0..z1 {
                 for (j, &(y0, y1)) in by.iter().enumerate() {
                     for y in y0..y1 {
-                        let row = &field[(z * ny + y) * nx..(z * ny + y + 1) * nx];
-                        let dst = &mut out[(k * n[1] + j) * n[0]..(k * n[1] + j + 1) * n[0]];
+                        let r0 = (z * ny + y) * nx;
+                        let row = &field[r0..r0 + nx];
+                        let d0 = (k * n[1] + j) * n[0];
                         for (i, &(x0, x1)) in bx.iter().enumerate() {
-                            let lo = row[x0..x1]
-                                .iter()
-                                .map(|&q| level(q, t))
-                                .min()
-                                .unwrap_or(255);
-                            dst[i] = dst[i].min(lo);
+                            let lo = (x0..x1).map(|x| lv(r0 + x, row[x])).min().unwrap_or(255);
+                            out[d0 + i] = out[d0 + i].min(lo);
+                            if let Some(c) = classes {
+                                solid_count[d0 + i] +=
+                                    (x0..x1).filter(|&x| c.solid(r0 + x)).count() as u32;
+                            }
                         }
                     }
                 }
@@ -146,21 +218,44 @@ pub fn prepare(
         }
         out
     };
+    // Solid where at least half of the block is (the block of a render
+    // voxel along each axis has ⌊(r+1) n/m⌋ − ⌊r n/m⌋ source voxels).
+    let block = |a: usize, r: usize| (r + 1) * src[a] / n[a] - r * src[a] / n[a];
+    let mut solid = Vec::new();
+    if solid_count.iter().any(|&c| c > 0) {
+        solid = vec![0u32; (n[0] * n[1] * n[2]).div_ceil(32)];
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    let idx = (k * n[1] + j) * n[0] + i;
+                    let size = block(0, i) * block(1, j) * block(2, k);
+                    if 2 * solid_count[idx] as usize >= size && solid_count[idx] > 0 {
+                        solid[idx / 32] |= 1 << (idx % 32);
+                    }
+                }
+            }
+        }
+    }
     let bricks_n = n.map(|m| m.div_ceil(BRICK));
-    let mut lo_hi = vec![(255u8, 0u8); bricks_n.iter().product()];
+    let mut lo_hi = vec![(255u8, 0u8, false); bricks_n.iter().product()];
     for k in 0..n[2] {
         for j in 0..n[1] {
-            let row = &levels[(k * n[1] + j) * n[0]..(k * n[1] + j + 1) * n[0]];
+            let r0 = (k * n[1] + j) * n[0];
+            let row = &levels[r0..r0 + n[0]];
             let b0 = ((k / BRICK) * bricks_n[1] + j / BRICK) * bricks_n[0];
             for (i, &l) in row.iter().enumerate() {
+                let idx = r0 + i;
+                let s = solid
+                    .get(idx / 32)
+                    .is_some_and(|w| w >> (idx % 32) & 1 == 1);
                 let b = &mut lo_hi[b0 + i / BRICK];
-                *b = (b.0.min(l), b.1.max(l));
+                *b = (b.0.min(l), b.1.max(l), b.2 || s);
             }
         }
     }
     let bricks = lo_hi
         .into_iter()
-        .map(|(l, h)| l as u32 | (h as u32) << 8)
+        .map(|(l, h, s)| l as u32 | (h as u32) << 8 | if s { SOLID_BRICK } else { 0 })
         .collect();
     Ok(RenderVolume {
         n,
@@ -171,6 +266,7 @@ pub fn prepare(
         bricks_n,
         bricks,
         uncovered_fraction: uncovered as f64 / field.len() as f64,
+        solid,
     })
 }
 

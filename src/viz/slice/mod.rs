@@ -8,6 +8,8 @@
 //!
 //! - every plot pixel shows the voxel under the pixel's centre, coloured
 //!   `viridis(Q / vmax)` (clamped), with equal metres per pixel on both axes;
+//!   a solid voxel (a run among obstacles, [`Slice::with_solids`]) is
+//!   [`SOLID_GREY`] instead, and the legend shows a grey swatch "solid";
 //! - a colour bar from 0 to `vmax` with the `C*` level marked;
 //! - each agent within `R` of the plane: a marker at its projected position
 //!   (radius = body radius, at least 6 px), its camera axis projected, its
@@ -26,10 +28,14 @@ mod render;
 
 use crate::error::Error;
 use crate::model::sensing::Sensor;
+use crate::output::voxels::VoxelClasses;
 use crate::viz::rundir::{GridSummary, Mode};
 
 pub use layout::{layout, voxel_of_pixel, SliceLayout};
 pub use render::{render_slice, render_slice_with, SliceImage};
+
+/// The colour of solid voxels in a slice.
+pub const SOLID_GREY: [u8; 3] = [150, 150, 150];
 
 /// The axis normal to the slice plane.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -98,6 +104,9 @@ pub struct Slice {
     pub h: f64,
     /// Values, u fastest, rows from low v to high v.
     pub values: Vec<f32>,
+    /// Which voxels of the layer are solid (same order as `values`), when the
+    /// run has obstacles ([`Slice::with_solids`]): drawn grey.
+    pub solid: Option<Vec<bool>>,
 }
 
 impl Slice {
@@ -119,6 +128,41 @@ impl Slice {
     pub fn max(&self) -> f32 {
         self.values.iter().cloned().fold(0.0, f32::max)
     }
+
+    /// Whether voxel `(iu, iv)` is solid.
+    #[inline]
+    pub fn is_solid(&self, iu: usize, iv: usize) -> bool {
+        self.solid.as_ref().is_some_and(|s| s[iv * self.nu + iu])
+    }
+
+    /// The slice with the solid voxels of the run's `voxels.npy`
+    /// (`output::voxels`, same grid `(nz, ny, nx)`) marked; unchanged when
+    /// the run has none.
+    pub fn with_solids(mut self, classes: Option<&VoxelClasses>) -> Slice {
+        self.solid = classes.map(|c| {
+            let [nz, ny, nx] = c.shape;
+            layer_indices(self.axis, self.index, [nx, ny, nz])
+                .map(|i| c.solid(i))
+                .collect()
+        });
+        self
+    }
+}
+
+/// The flat indices (C order of `(nz, ny, nx)`, `n = [nx, ny, nz]`) of layer
+/// `index` along `axis`, u fastest, rows from low v to high v.
+fn layer_indices(axis: Axis, index: usize, n: [usize; 3]) -> impl Iterator<Item = usize> {
+    let a = axis.index();
+    let (ua, va) = axis.plane_axes();
+    (0..n[va]).flat_map(move |iv| {
+        (0..n[ua]).map(move |iu| {
+            let mut ijk = [0usize; 3];
+            ijk[a] = index;
+            ijk[ua] = iu;
+            ijk[va] = iv;
+            (ijk[2] * n[1] + ijk[1]) * n[0] + ijk[0]
+        })
+    })
 }
 
 /// Cut the voxel layer whose centres are nearest `at` (m) along `axis` out of
@@ -156,17 +200,9 @@ pub fn extract_slice(
     let coord = lo + (index as f64 + 0.5) * grid.voxel;
     let (ua, va) = axis.plane_axes();
     let (nu, nv) = (grid.n(ua), grid.n(va));
-    let mut values = Vec::with_capacity(nu * nv);
-    let idx = |i: usize, j: usize, k: usize| (k * ny + j) * nx + i;
-    for iv in 0..nv {
-        for iu in 0..nu {
-            let mut ijk = [0usize; 3];
-            ijk[a] = index;
-            ijk[ua] = iu;
-            ijk[va] = iv;
-            values.push(field[idx(ijk[0], ijk[1], ijk[2])]);
-        }
-    }
+    let values = layer_indices(axis, index, [nx, ny, nz])
+        .map(|i| field[i])
+        .collect();
     Ok(Slice {
         axis,
         index,
@@ -177,6 +213,7 @@ pub fn extract_slice(
         min_uv: [grid.min[ua], grid.min[va]],
         h: grid.voxel,
         values,
+        solid: None,
     })
 }
 

@@ -1,10 +1,10 @@
-//! Drawing a slice ([`render_slice`]): the field raster, the colour bar and
-//! the footprint outlines are written straight into the pixel buffer; the
+//! Drawing a slice ([`render_slice`]): the field raster, the solid voxels in
+//! grey, the colour bar and the footprint outlines are written straight into the pixel buffer; the
 //! frames, ticks, labels, titles and agent markers are drawn over it with
 //! plotters, in that order.
 
 use super::layout::{footprint_boundary, layout, voxel_of_pixel, SliceLayout};
-use super::{RenderOptions, Slice, SliceAgent};
+use super::{RenderOptions, Slice, SliceAgent, SOLID_GREY};
 use crate::error::Error;
 use crate::viz::colormap::scaled;
 use crate::viz::draw::{draw_err, fmt_num, fmt_seconds, nice_ticks, text, OVERLAY_PALETTE};
@@ -98,6 +98,7 @@ pub fn render_slice_with(
         Some(rgb) => copy_field(&mut canvas, &lay, rgb)?,
         None => paint_field(&mut canvas, slice, &lay, opts.vmax),
     }
+    paint_solids(&mut canvas, slice, &lay);
     paint_colorbar(&mut canvas, &lay, opts.vmax);
     paint_outlines(&mut canvas, slice, &lay, &near);
     {
@@ -147,6 +148,38 @@ fn copy_field(canvas: &mut Canvas, lay: &SliceLayout, rgb: &[u8]) -> Result<(), 
         canvas.buf[i..i + line.len()].copy_from_slice(line);
     }
     Ok(())
+}
+
+/// Where the legend's "solid" swatch goes: below the colour bar and its
+/// saturation note, `[x, y, w, h]` px.
+fn solid_swatch(lay: &SliceLayout) -> [u32; 4] {
+    let [bx, by, bw, bh] = lay.colorbar;
+    [bx, by + bh + 34, bw, 18]
+}
+
+/// The solid voxels in grey over the field (the same pixel-to-voxel map as
+/// the field, on either path), and the legend's swatch.
+fn paint_solids(canvas: &mut Canvas, slice: &Slice, lay: &SliceLayout) {
+    if slice.solid.is_none() {
+        return;
+    }
+    let [px0, py0, pw, ph] = lay.plot;
+    for py in py0..py0 + ph {
+        for px in px0..px0 + pw {
+            let (iu, iv) = voxel_of_pixel(slice, lay, px, py);
+            if slice.is_solid(iu, iv) {
+                canvas.put(px as i64, py as i64, SOLID_GREY);
+            }
+        }
+    }
+    let [x, y, w, h] = solid_swatch(lay);
+    for row in 0..h {
+        for col in 0..w {
+            let edge = row == 0 || col == 0 || row + 1 == h || col + 1 == w;
+            let c = if edge { [0, 0, 0] } else { SOLID_GREY };
+            canvas.put((x + col) as i64, (y + row) as i64, c);
+        }
+    }
 }
 
 /// The colour bar, top = `vmax`.
@@ -339,6 +372,19 @@ fn draw_colorbar_labels(
         VPos::Bottom,
         false,
     )?;
+    if slice.solid.is_some() {
+        let [x, y, w, h] = solid_swatch(lay);
+        text(
+            root,
+            "solid",
+            ((x + w) as i32 + 8, (y + h / 2) as i32),
+            17.0,
+            &BLACK,
+            HPos::Left,
+            VPos::Center,
+            false,
+        )?;
+    }
     if slice.max() as f64 > opts.vmax {
         text(
             root,
