@@ -119,6 +119,12 @@ class Simulation:
     def field(self) -> npt.NDArray[np.float32]:
         """A read-only copy of ``Q``, float32 ``(nz, ny, nx)``."""
     @property
+    def solid(self) -> npt.NDArray[np.bool_]:
+        """Solid voxels, read-only bool ``(nz, ny, nx)`` (all False without obstacles)."""
+    @property
+    def region(self) -> npt.NDArray[np.bool_]:
+        """The region of interest's free voxels, read-only bool ``(nz, ny, nx)``."""
+    @property
     def agents(self) -> Dict[str, npt.NDArray[Any]]:
         """``position``, ``attitude`` ``(N, 3)``; ``mode`` (uint8 codes into
         ``MODES``), ``effort``, ``weighted_effort``, ``e_hat`` ``(N,)``;

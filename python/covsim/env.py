@@ -57,7 +57,14 @@ anything is stepped.
   that is 1 within ``R``;
 - ``patch``: ``patch³`` samples of ``min(Q, C*)/C*`` on a cube of half-side
   ``R`` around the agent, in its body frame (``Simulation.patches``); 1
-  outside the domain.
+  outside the domain. Among obstacles (a scene with ``[[obstacles]]`` or a
+  ``[coverage] region``) the patch has two channels, one after the other
+  (``covsim::env::PATCH_CHANNELS_CLUTTER``): ``coverage``, which reads 1
+  wherever there is nothing to cover (outside the domain, solid voxels,
+  voxels outside the region or uncoverable, as ``E`` counts them), then
+  ``solid``, 1 on a solid voxel or outside the domain and 0 elsewhere; both
+  in ``[0, 1]``, so the observation space's bounds hold. Its length is then
+  ``2 patch³`` (``env.observation_space``).
 
 **State** (``env.state()``, ``env.state_space``; centralised critics):
 every agent's ``position``, ``attitude``, ``mode`` and ``terms``, then

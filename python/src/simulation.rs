@@ -262,6 +262,28 @@ impl PySimulation {
     fn n(&self) -> usize {
         self.inner.sim.agents().len()
     }
+
+    /// A read-only bool mask `(nz, ny, nx)` of the scene's world: `on(world,
+    /// voxel)`, or `default` everywhere without obstacles and region.
+    fn mask<'py>(
+        &self,
+        py: Python<'py>,
+        on: fn(&covsim::scene::world::World, usize) -> bool,
+        default: bool,
+    ) -> PyResult<Bound<'py, PyArray3<bool>>> {
+        let sc = self.inner.sim.scene();
+        let g = sc.domain.grid();
+        let world = sc.world().map_err(|e| to_py(py, e))?;
+        let v: Vec<bool> = match world.as_deref() {
+            Some(w) => (0..g.len()).map(|i| on(w, i)).collect(),
+            None => vec![default; g.len()],
+        };
+        let a = Array3::from_shape_vec((g.n[2], g.n[1], g.n[0]), v)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?
+            .into_pyarray(py);
+        a.call_method1("setflags", (false,))?;
+        Ok(a)
+    }
 }
 
 #[pymethods]
@@ -493,6 +515,24 @@ impl PySimulation {
         Ok(a)
     }
 
+    /// The solid voxels: bool, ``(nz, ny, nx)`` like ``field``, read-only
+    /// (``voxels.npy == 1`` of ``covsim run``); all False without obstacles.
+    /// Solid voxels block sight and hold ``Q = 0``.
+    #[getter]
+    fn solid<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<bool>>> {
+        self.mask(py, |w, i| w.solid().get(i), false)
+    }
+
+    /// The region of interest: bool, ``(nz, ny, nx)``, read-only
+    /// (``voxels.npy >= 2``): the free voxels of ``[coverage] region``
+    /// (docs/model.md §11), all True without obstacles and region. Its
+    /// voxels that no reachable pose sees are ``uncoverable_voxels``; every
+    /// other voxel counts as covered in ``E``.
+    #[getter]
+    fn region<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<bool>>> {
+        self.mask(py, |w, i| w.region().get(i), true)
+    }
+
     /// The agents as numpy arrays: ``position`` ``(N, 3)`` m, ``attitude``
     /// ``(N, 3)`` (Φ, Θ, Ψ) rad, ``mode`` ``(N,)`` uint8 codes into
     /// ``covsim.MODES`` (0 local, 1 global, 2 scan, 3 hold), ``effort``
@@ -614,7 +654,9 @@ impl PySimulation {
     /// of a cube of half-side ``extent`` (m; default each agent's range
     /// ``R``) centred on each agent and aligned with its body frame
     /// (index order: body x forward, y, z; cell centres at ``(2a + 1 − k)/k
-    /// · extent``). A point outside the domain reads 1 (nothing to cover).
+    /// · extent``). A point outside the domain reads 1 (nothing to cover),
+    /// and so does, among obstacles, a voxel that carries no error (solid,
+    /// outside the region, uncoverable): ``solid`` and ``region`` say which.
     #[pyo3(signature = (k = 5, extent = None))]
     fn patches<'py>(
         &mut self,
@@ -636,7 +678,9 @@ impl PySimulation {
         let flat: Vec<usize> = idx.iter().flatten().copied().collect();
         let st = &mut self.inner;
         let vals = crate::pool::run(py, || st.sample(&flat)).map_err(|e| to_py(py, e))?;
-        let out = views::patch_values(&idx, vals, self.inner.sim.scene().target);
+        let sc = self.inner.sim.scene();
+        let world = sc.world().map_err(|e| to_py(py, e))?;
+        let out = views::patch_values_in(&idx, vals, sc.target, world.as_deref());
         let arr = Array4::from_shape_vec((n, k, k, k), out)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         Ok(arr.into_pyarray(py))

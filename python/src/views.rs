@@ -5,7 +5,7 @@ use covsim::output::summary::GridSummary;
 use covsim::sim::simulation::Simulation;
 use covsim::viz::slice::{RenderOptions, SliceAgent};
 
-pub use covsim::env::spec::{patch_indices, patch_values};
+pub use covsim::env::spec::{patch_indices, patch_values_in};
 
 /// The grid, agents and options of a slice render of `sim` now.
 pub fn slice_inputs(

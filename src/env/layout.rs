@@ -11,16 +11,36 @@
 //! | `terms` | 7 | `tanh` of `ê, a0 … a5` over their reference scales ([`super::spec::TermScales`]) | `[−1, 1]` |
 //! | `time` | 1 | the share of the episode's steps left | `[0, 1]` |
 //! | `neighbours` | `4k` | the `k` nearest others: body-frame offset over `R_i`, flag `d ≤ R_i` | `±diag(D)/R_i`, `[0, 1]` |
-//! | `patch` | `C p³` | per channel ([`PATCH_CHANNELS`]), `p³` samples on a body-frame cube of half-side `R_i` | `[0, 1]` |
+//! | `patch` | `C p³` | per channel ([`PATCH_CHANNELS`], [`patch_channels`]), `p³` samples on a body-frame cube of half-side `R_i` | `[0, 1]` |
 //!
 //! The global state (centralised critics): every agent's `position`,
 //! `attitude`, `mode` and `terms`, agent after agent, then `time`, then
 //! `coverage`: `∫_{D_j} min(Q, C*) / (C* |D_j|)` of every subdomain `j`,
 //! in `[0, 1]`.
 
-/// The patch's channels, in order: each is `p³` samples in `[0, 1]`.
-/// `coverage`: `min(Q, C*)/C*` (1 outside the domain: nothing to cover).
+/// The patch's channels of a scene without obstacles or region, in order:
+/// each is `p³` samples in `[0, 1]`. `coverage`: `min(Q, C*)/C*` (1 outside
+/// the domain: nothing to cover).
 pub const PATCH_CHANNELS: [&str; 1] = ["coverage"];
+
+/// The patch's channels among obstacles (a scene with `[[obstacles]]` or a
+/// `[coverage] region`), in order, each `p³` samples in `[0, 1]`:
+/// `coverage` reads `min(Q, C*)/C*` on the voxels that carry error and 1
+/// wherever there is nothing to cover (outside the domain, solid voxels,
+/// voxels outside the region or uncoverable: as `E` counts them); `solid`
+/// reads 1 on a solid voxel or outside the domain (where no agent can go),
+/// else 0.
+pub const PATCH_CHANNELS_CLUTTER: [&str; 2] = ["coverage", "solid"];
+
+/// The patch's channels of a scene: [`PATCH_CHANNELS_CLUTTER`] when it has
+/// obstacles or a region, else [`PATCH_CHANNELS`].
+pub fn patch_channels(clutter: bool) -> &'static [&'static str] {
+    if clutter {
+        &PATCH_CHANNELS_CLUTTER
+    } else {
+        &PATCH_CHANNELS
+    }
+}
 
 /// Parts of a flat vector, with the bounds of every component.
 #[derive(Clone, Debug, PartialEq)]
@@ -50,8 +70,8 @@ impl ObsLayout {
 
     /// The observation of one agent: `k` neighbour slots whose offsets are
     /// bounded by `±reach` (the domain's diagonal over the smallest range),
-    /// and a `patch³` cube.
-    pub fn observation(k: usize, patch: usize, reach: f32) -> ObsLayout {
+    /// and `channels` cubes of `patch³` ([`patch_channels`]).
+    pub fn observation(k: usize, patch: usize, channels: usize, reach: f32) -> ObsLayout {
         let mut l = ObsLayout::build(&[
             ("position", 3, 0.0, 1.0),
             ("attitude", 6, -1.0, 1.0),
@@ -59,7 +79,7 @@ impl ObsLayout {
             ("terms", 7, -1.0, 1.0),
             ("time", 1, 0.0, 1.0),
             ("neighbours", 4 * k, -reach, reach),
-            ("patch", PATCH_CHANNELS.len() * patch.pow(3), 0.0, 1.0),
+            ("patch", channels * patch.pow(3), 0.0, 1.0),
         ]);
         let at = l.start("neighbours");
         for j in 0..k {
@@ -112,7 +132,7 @@ mod tests {
 
     #[test]
     fn parts_tile_the_vector_and_flags_are_bounded_by_one() {
-        let l = ObsLayout::observation(2, 3, 12.5);
+        let l = ObsLayout::observation(2, 3, PATCH_CHANNELS.len(), 12.5);
         let mut at = 0;
         for &(_, start, len) in &l.parts {
             assert_eq!(start, at);
@@ -132,6 +152,8 @@ mod tests {
             .zip(&l.high)
             .all(|(a, b)| a < b && a.is_finite() && b.is_finite()));
         assert_eq!(l.start("time"), ObsLayout::AGENT_PART);
+        let two = ObsLayout::observation(2, 3, patch_channels(true).len(), 12.5);
+        assert_eq!(two.len(), l.len() + 27);
         let s = ObsLayout::state(3, 10);
         assert_eq!(s.len(), 3 * ObsLayout::AGENT_PART + 1 + 10);
     }

@@ -21,7 +21,7 @@
 pub mod layout;
 pub mod spec;
 
-pub use layout::{ObsLayout, PATCH_CHANNELS};
+pub use layout::{patch_channels, ObsLayout, PATCH_CHANNELS, PATCH_CHANNELS_CLUTTER};
 pub use spec::{EnvSpec, Tally};
 
 use crate::error::Error;

@@ -218,7 +218,12 @@ impl EnvSpec {
             _ => scene.clone(),
         };
         Ok(EnvSpec {
-            obs: ObsLayout::observation(k, c.patch, reach),
+            obs: ObsLayout::observation(
+                k,
+                c.patch,
+                super::layout::patch_channels(scene.has_clutter()).len(),
+                reach,
+            ),
             state: ObsLayout::state(n, subs),
             scene,
             max_steps,
@@ -352,7 +357,14 @@ impl EnvSpec {
         debug_assert_eq!(out.len(), n * len);
         let idx = patch_indices(sim, p, None);
         let flat: Vec<usize> = idx.iter().flatten().copied().collect();
-        let vals = patch_values(&idx, sim.sample_field(&flat)?, self.scene.target);
+        let world = sim.scene().world()?;
+        let vals = patch_values_in(
+            &idx,
+            sim.sample_field(&flat)?,
+            self.scene.target,
+            world.as_deref(),
+        );
+        let solid = world.as_deref().map(|w| patch_solid(&idx, w));
         let (t_at, nb_at, patch_at) = (
             self.obs.start("time"),
             self.obs.start("neighbours"),
@@ -388,6 +400,10 @@ impl EnvSpec {
             }
             let cube = p * p * p;
             o[patch_at..patch_at + cube].copy_from_slice(&vals[i * cube..(i + 1) * cube]);
+            if let Some(sd) = &solid {
+                let at = patch_at + cube;
+                o[at..at + cube].copy_from_slice(&sd[i * cube..(i + 1) * cube]);
+            }
         }
         Ok(())
     }
@@ -468,14 +484,42 @@ pub fn patch_indices(sim: &Simulation, k: usize, extent: Option<f64>) -> Vec<Opt
 /// `min(Q, C*)/C*` at every sample: `vals` holds `Q` at the samples inside
 /// the domain, in order; samples outside read 1.
 pub fn patch_values(idx: &[Option<usize>], vals: Vec<f32>, target: f64) -> Vec<f32> {
+    patch_values_in(idx, vals, target, None)
+}
+
+/// [`patch_values`] among obstacles (`world` of a scene with obstacles or a
+/// region): a sample on a voxel that carries no error (solid, outside the
+/// region, uncoverable) reads 1, as `E` counts it (`layout::PATCH_CHANNELS_CLUTTER`).
+pub fn patch_values_in(
+    idx: &[Option<usize>],
+    vals: Vec<f32>,
+    target: f64,
+    world: Option<&crate::scene::world::World>,
+) -> Vec<f32> {
+    let active = world.map(|w| w.clutter().active());
     let mut it = vals.into_iter();
     idx.iter()
         .map(|i| match i {
-            Some(_) => {
+            Some(v) => {
                 let q = it.next().unwrap_or(0.0) as f64;
-                (q.min(target) / target) as f32
+                if active.is_some_and(|a| !a.get(*v)) {
+                    1.0
+                } else {
+                    (q.min(target) / target) as f32
+                }
             }
             None => 1.0,
+        })
+        .collect()
+}
+
+/// The `solid` patch channel: 1 on a solid voxel or outside the domain, else 0.
+pub fn patch_solid(idx: &[Option<usize>], world: &crate::scene::world::World) -> Vec<f32> {
+    let solid = world.solid();
+    idx.iter()
+        .map(|i| match i {
+            Some(v) if !solid.get(*v) => 0.0,
+            _ => 1.0,
         })
         .collect()
 }
