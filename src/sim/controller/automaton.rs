@@ -65,7 +65,7 @@ pub fn enter_global(
                 a.lambda0,
                 a.lambda1,
                 ag.gamma_acc,
-                |_| true,
+                |j| Some(j) != exclude,
             );
             if let Some(j) = ag.waypoint {
                 ag.p_star = ctx.centroids[j];
@@ -132,7 +132,11 @@ pub fn guards(
             _ => false,
         };
         let hold_done = ag.mode == Mode::Hold && ag.hold_clock >= hold_time - 1e-9;
-        if hold_done && ctx.world.is_some() && ag.e_hat == 0.0 {
+        // global_only: a hold whose view no longer pays (the real ê small)
+        // while the subdomain is not full would repeat for good (the paper
+        // leaves such a place in local mode): give the subdomain up.
+        let stuck = !local && small(ag.e_hat, a.eps[0]);
+        if hold_done && (stuck || (ctx.world.is_some() && ag.e_hat == 0.0)) {
             // Among obstacles: the camera saw nothing with error left over
             // the whole hold (its line of sight from within ε2 of p*, its
             // attitude within ε3 of Ω**): scanning again cannot help. Give
