@@ -353,7 +353,7 @@ fn bad_sweep_files_and_changed_sweeps_are_one_line_errors() {
     fails("replicates = 0\n", "replicates: must be at least 1");
     fails(
         "combine = \"all\"\n",
-        "combine: expected \"grid\" or \"zip\"",
+        "combine: expected \"grid\", \"zip\", \"oat\" or \"lhs\", got \"all\"",
     );
     fails(
         "[[vary]]\nkey = \"planner.umax\"\nvalues = [1.0]\n",
