@@ -207,8 +207,9 @@ def test_other_bad_arguments_raise_and_nothing_panics():
         sim.override_commands(np.zeros((2, 5)))
     with pytest.raises(covsim.SimulationError, match="non-finite"):
         sim.override_commands(np.array([[0.0, np.inf, 0, 0, 0, 0], [0.0] * 6]))
-    with pytest.raises(TypeError):
-        sim.override_commands(np.zeros((2, 6), dtype=np.float32))
+    # Other numeric dtypes are converted (issue 32), not refused.
+    sim.override_commands(np.zeros((2, 6), dtype=np.float32))
+    sim.override_commands(np.zeros((2, 6), dtype=np.int64))
     with pytest.raises(ValueError, match="--at"):
         sim.render_slice(axis="z", at=1e6)
     with pytest.raises(ValueError, match="--size"):

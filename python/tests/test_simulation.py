@@ -39,6 +39,8 @@ def test_python_run_equals_covsim_run_bit_for_bit(covsim_bin, tmp_path):
     s_cli = json.loads((out / "summary.json").read_text())
     s_py = sim.summary()
     assert s_cli.pop("wall_seconds") >= 0 and s_py.pop("wall_seconds") >= 0
+    # The checksums of the files covsim run wrote (a Simulation writes none).
+    assert set(s_cli.pop("files")) >= {"field.npy", "metrics.csv", "trajectory.csv"}
     assert s_py == s_cli
     assert s_py["stop_reason"] == "t_max" and s_py["steps"] == 300
 
@@ -77,7 +79,7 @@ def test_a_run_to_full_coverage_and_its_summary(covsim_bin, tmp_path):
     assert sim.step(10) == "full_coverage"  # a stopped run stays stopped
     s_cli = json.loads((out / "summary.json").read_text())
     s_py = sim.summary()
-    del s_cli["wall_seconds"], s_py["wall_seconds"]
+    del s_cli["wall_seconds"], s_py["wall_seconds"], s_cli["files"]
     assert s_py == s_cli
     assert np.array_equal(sim.field, np.load(out / "field.npy"))
 
