@@ -30,5 +30,6 @@ pub mod output;
 pub mod scene;
 pub mod sim;
 pub mod sweep;
+#[cfg(feature = "viz")]
 pub mod viz;
 pub use error::Error;

@@ -6,10 +6,10 @@
 mod viz_common;
 
 use covsim::field::gpu::test_adapter_or_skip;
-use covsim::viz::cli::agents_at;
+use covsim::viz::frames::agents_at;
 use covsim::viz::gpu_slice::GpuSlicer;
 use covsim::viz::rundir::{read_summary, read_trajectory, GridSummary};
-use covsim::viz::slice::{extract_slice, render_slice, Axis, RenderOptions};
+use covsim::viz::slice::{extract_slice, render_slice, Axis, SliceStyle};
 use viz_common::*;
 
 fn grid() -> GridSummary {
@@ -62,7 +62,7 @@ fn gpu_and_cpu_slices_agree_within_2_of_255() {
         for (axis, at) in [(Axis::Z, 10.9), (Axis::X, 7.0), (Axis::Y, 33.0)] {
             for (w, h, vmax) in [(1200, 800, 1.0), (777, 555, 0.7), (400, 300, 1.3)] {
                 let slice = extract_slice(f, &grid(), axis, at).unwrap();
-                let opts = RenderOptions {
+                let opts = SliceStyle {
                     width: w,
                     height: h,
                     vmax,

@@ -3,11 +3,11 @@
 
 mod viz_common;
 
-use covsim::viz::cli::{render_files, AxisArg, RenderArgs};
 use covsim::viz::colormap::{scaled, viridis};
 use covsim::viz::draw::OVERLAY_PALETTE;
 use covsim::viz::rundir::{read_summary, read_trajectory, GridSummary};
-use covsim::viz::slice::{extract_slice, layout, render_slice, Axis, RenderOptions, SliceAgent};
+use covsim::viz::slice::{extract_slice, layout, render_slice, Axis, SliceAgent, SliceStyle};
+use covsim::viz::{render_files, RenderOptions};
 use covsim::viz::{write_npy, write_snapshot};
 use viz_common::*;
 
@@ -19,11 +19,11 @@ fn grid() -> GridSummary {
     }
 }
 
-fn args(dir: &std::path::Path, axis: AxisArg, at: f64) -> RenderArgs {
-    RenderArgs {
+fn args(dir: &std::path::Path, axis: Axis, at: f64) -> RenderOptions {
+    RenderOptions {
         axis: Some(axis),
         at: Some(at),
-        ..RenderArgs::new(dir)
+        ..RenderOptions::new(dir)
     }
 }
 
@@ -52,7 +52,7 @@ fn nearest_voxel_layer() {
 fn pixel_at_known_voxel_has_the_colormap_colour() {
     let f = field();
     let slice = extract_slice(&f, &grid(), Axis::Z, 10.9).unwrap();
-    let opts = RenderOptions {
+    let opts = SliceStyle {
         vmax: 2.0 * TARGET,
         target: TARGET,
         time: Some(100.0),
@@ -106,11 +106,11 @@ fn agents_and_footprints() {
     write_run(dir.path());
     let summary = read_summary(dir.path()).unwrap();
     let traj = read_trajectory(dir.path()).unwrap();
-    let agents = covsim::viz::cli::agents_at(&summary, &traj, None).unwrap();
+    let agents = covsim::viz::frames::agents_at(&summary, &traj, None).unwrap();
     assert_eq!(agents.len(), 3);
     assert_eq!(agents[0].p, [28.0, 20.0, 10.0]);
     let f = field();
-    let opts = RenderOptions {
+    let opts = SliceStyle {
         vmax: 1.0,
         target: TARGET,
         ..Default::default()
@@ -180,7 +180,7 @@ fn agents_and_footprints() {
 fn render_command_writes_the_png() {
     let dir = tempfile::tempdir().unwrap();
     write_run(dir.path());
-    let files = render_files(&args(dir.path(), AxisArg::Z, 10.9)).unwrap();
+    let files = render_files(&args(dir.path(), Axis::Z, 10.9)).unwrap();
     assert_eq!(files, vec![dir.path().join("slice_z_10.9.png")]);
     let img = load_png(&files[0]);
     assert_eq!(img.dimensions(), (1200, 800));
@@ -194,7 +194,7 @@ fn render_command_writes_the_png() {
     );
 
     // A side slice with an explicit size and vmax.
-    let mut a = args(dir.path(), AxisArg::Y, 7.0);
+    let mut a = args(dir.path(), Axis::Y, 7.0);
     a.size = "800x500".into();
     a.vmax = Some(0.5);
     a.out = Some(dir.path().join("side.png"));
@@ -218,7 +218,7 @@ fn frames_from_snapshots() {
         write_snapshot(dir.path(), *t, &g, SHAPE).unwrap();
     }
     assert!(dir.path().join("snapshots/field_t00000050.0.npy").is_file());
-    let mut a = args(dir.path(), AxisArg::Z, 10.0);
+    let mut a = args(dir.path(), Axis::Z, 10.0);
     a.frames = true;
     let files = render_files(&a).unwrap();
     assert_eq!(files.len(), 3);
@@ -239,20 +239,20 @@ fn frames_from_snapshots() {
 fn bad_run_directories_are_input_errors() {
     let dir = tempfile::tempdir().unwrap();
     // Missing directory.
-    let e = render_files(&args(&dir.path().join("nope"), AxisArg::Z, 5.0)).unwrap_err();
+    let e = render_files(&args(&dir.path().join("nope"), Axis::Z, 5.0)).unwrap_err();
     assert!(e.is_input(), "{e}");
     // Missing field.npy.
     write_run(dir.path());
     std::fs::remove_file(dir.path().join("field.npy")).unwrap();
-    let e = render_files(&args(dir.path(), AxisArg::Z, 5.0)).unwrap_err();
+    let e = render_files(&args(dir.path(), Axis::Z, 5.0)).unwrap_err();
     assert!(e.is_input() && e.to_string().contains("field.npy"), "{e}");
     // field.npy of the wrong shape.
     write_npy(&dir.path().join("field.npy"), &[0.0; 24], [2, 3, 4]).unwrap();
-    let e = render_files(&args(dir.path(), AxisArg::Z, 5.0)).unwrap_err();
+    let e = render_files(&args(dir.path(), Axis::Z, 5.0)).unwrap_err();
     assert!(e.is_input() && e.to_string().contains("shape"), "{e}");
     // Not an npy at all.
     std::fs::write(dir.path().join("field.npy"), b"hello").unwrap();
-    let e = render_files(&args(dir.path(), AxisArg::Z, 5.0)).unwrap_err();
+    let e = render_files(&args(dir.path(), Axis::Z, 5.0)).unwrap_err();
     assert!(e.is_input() && e.to_string().contains("field.npy"), "{e}");
     // summary.json without the grid.
     write_run(dir.path());
@@ -260,18 +260,18 @@ fn bad_run_directories_are_input_errors() {
     let mut v: serde_json::Value = serde_json::from_str(&s).unwrap();
     v.as_object_mut().unwrap().remove("grid");
     std::fs::write(dir.path().join("summary.json"), v.to_string()).unwrap();
-    let e = render_files(&args(dir.path(), AxisArg::Z, 5.0)).unwrap_err();
+    let e = render_files(&args(dir.path(), Axis::Z, 5.0)).unwrap_err();
     assert!(e.is_input() && e.to_string().contains("grid"), "{e}");
     // --frames without snapshots.
     write_run(dir.path());
-    let mut a = args(dir.path(), AxisArg::Z, 5.0);
+    let mut a = args(dir.path(), Axis::Z, 5.0);
     a.frames = true;
     let e = render_files(&a).unwrap_err();
     assert!(e.is_input() && e.to_string().contains("snapshots"), "{e}");
     // --at outside, bad --size.
-    let e = render_files(&args(dir.path(), AxisArg::Z, -1.0)).unwrap_err();
+    let e = render_files(&args(dir.path(), Axis::Z, -1.0)).unwrap_err();
     assert!(e.is_input(), "{e}");
-    let mut a = args(dir.path(), AxisArg::Z, 5.0);
+    let mut a = args(dir.path(), Axis::Z, 5.0);
     a.size = "big".into();
     assert!(render_files(&a).unwrap_err().is_input());
 }
@@ -290,7 +290,7 @@ fn render_is_deterministic() {
         body_radius: BODY,
         mode: None,
     };
-    let o = RenderOptions::default();
+    let o = SliceStyle::default();
     let a = render_slice(&s, std::slice::from_ref(&ag), &o).unwrap();
     let b = render_slice(&s, &[ag], &o).unwrap();
     assert_eq!(a.image, b.image);

@@ -7,12 +7,11 @@
 mod viz_common;
 
 use covsim::field::gpu::test_adapter_or_skip;
-use covsim::viz::cli::{render_files, RenderArgs, ViewArg};
-use covsim::viz::cli_render::{animate, AnimateArgs, RaysArg};
 use covsim::viz::render3d::camera::Camera;
 use covsim::viz::render3d::gpu::{Rays, Renderer3d, Sphere, VolumeStyle, BACKGROUND};
 use covsim::viz::render3d::volume::prepare;
 use covsim::viz::render3d::{camera_for, CameraSpec};
+use covsim::viz::{animate, render_files, AnimateOptions, RenderOptions, View};
 use viz_common::*;
 
 fn renderer() -> Option<Renderer3d> {
@@ -199,8 +198,8 @@ fn frames_and_gif_frames_are_in_time_order() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     run_with_snapshots(&dir);
-    let mut args = RenderArgs::new(&dir);
-    args.view = ViewArg::ThreeD;
+    let mut args = RenderOptions::new(&dir);
+    args.view = View::ThreeD;
     args.frames = true;
     args.size = "900x700".into();
     let files = render_files(&args).unwrap();
@@ -228,10 +227,10 @@ fn frames_and_gif_frames_are_in_time_order() {
     keep(&files[0], "r3d-frame0.png");
 
     let gif = dir.join("anim.gif");
-    animate(&AnimateArgs {
+    animate(&AnimateOptions {
         run_dir: dir.clone(),
         out: gif.clone(),
-        view: ViewArg::ThreeD,
+        view: View::ThreeD,
         axis: None,
         at: None,
         camera: None,
@@ -240,7 +239,7 @@ fn frames_and_gif_frames_are_in_time_order() {
         fps: 5.0,
         gpu: false,
         trail: 300.0,
-        rays: RaysArg::Full,
+        rays: Rays::Full,
     })
     .unwrap();
     use image::AnimationDecoder;
@@ -270,8 +269,8 @@ fn at_time_takes_the_nearest_snapshot_and_the_camera_is_checked() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
     run_with_snapshots(&dir);
-    let mut args = RenderArgs::new(&dir);
-    args.view = ViewArg::ThreeD;
+    let mut args = RenderOptions::new(&dir);
+    args.view = View::ThreeD;
     args.size = "900x700".into();
     args.at_time = Some(24.0);
     let files = render_files(&args).unwrap();

@@ -229,16 +229,13 @@ pub struct PySimulation {
 }
 
 pub(crate) fn backend_kind(py: Python<'_>, name: &str) -> PyResult<BackendKind> {
-    match name {
-        "cpu" => Ok(BackendKind::Cpu),
-        "gpu" => Ok(BackendKind::Gpu),
-        "auto" => Ok(BackendKind::Auto),
-        other => Err(bad_arg(
+    BackendKind::parse(name).ok_or_else(|| {
+        bad_arg(
             py,
             "backend",
-            format!("unknown backend {other:?}; expected \"cpu\", \"gpu\" or \"auto\""),
-        )),
-    }
+            format!("unknown backend {name:?}; expected \"cpu\", \"gpu\" or \"auto\""),
+        )
+    })
 }
 
 impl PySimulation {

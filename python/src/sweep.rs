@@ -6,7 +6,8 @@
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
-use covsim::sweep::cli::{sweep, BackendArg, SweepArgs};
+use covsim::field::BackendKind;
+use covsim::sweep::{sweep, SweepOptions};
 use pyo3::prelude::*;
 
 use crate::convert::{to_py, SimulationError};
@@ -28,37 +29,28 @@ pub fn run_sweep(
     quiet: bool,
     gpu_cohorts: usize,
 ) -> PyResult<u8> {
-    let backend = match backend {
-        "cpu" => BackendArg::Cpu,
-        "gpu" => BackendArg::Gpu,
-        "auto" => BackendArg::Auto,
-        other => {
-            return Err(to_py(
-                py,
-                covsim::Error::Argument {
-                    arg: "backend".into(),
-                    msg: format!("unknown backend `{other}` (cpu, gpu, auto)"),
-                },
-            ))
-        }
+    let Some(backend) = BackendKind::parse(backend) else {
+        return Err(to_py(
+            py,
+            covsim::Error::Argument {
+                arg: "backend".into(),
+                msg: format!("unknown backend `{backend}` (cpu, gpu, auto)"),
+            },
+        ));
     };
-    let args = SweepArgs {
-        sweep: path,
+    let opts = SweepOptions {
         out: Some(out),
         backend,
         jobs,
         gpu_batch,
         gpu_cohorts,
-        shard: None,
-        record_every: 1.0,
-        checkpoint_every: covsim::output::run::DEFAULT_CHECKPOINT_EVERY,
-        no_collect: false,
         quiet,
-        ignore_disk: false,
-        ignore_memory: false,
+        ..SweepOptions::default()
     };
     let stop = AtomicBool::new(false);
-    let r = crate::pool::run(py, || std::panic::catch_unwind(|| sweep(&args, &stop)));
+    let r = crate::pool::run(py, || {
+        std::panic::catch_unwind(|| sweep(&path, &opts, &stop))
+    });
     match r {
         Ok(Ok(code)) => Ok(code),
         Ok(Err(e)) => Err(to_py(py, e)),
@@ -72,7 +64,7 @@ pub fn run_sweep(
 #[pyo3(signature = (dir, out = None))]
 pub fn plot(py: Python<'_>, dir: PathBuf, out: Option<PathBuf>) -> PyResult<Vec<String>> {
     let out = out.unwrap_or_else(|| dir.join("plots"));
-    let r = crate::pool::run(py, || covsim::viz::cli::plot_dir(&dir, &out));
+    let r = crate::pool::run(py, || covsim::viz::plot_dir(&dir, &out));
     r.map(|v| v.into_iter().map(|p| p.display().to_string()).collect())
         .map_err(|e| to_py(py, e))
 }

@@ -3,7 +3,7 @@
 
 use covsim::output::summary::GridSummary;
 use covsim::sim::simulation::Simulation;
-use covsim::viz::slice::{RenderOptions, SliceAgent};
+use covsim::viz::slice::{SliceAgent, SliceStyle};
 
 pub use covsim::env::spec::{patch_indices, patch_values_in};
 
@@ -13,7 +13,7 @@ pub fn slice_inputs(
     width: u32,
     height: u32,
     vmax: Option<f64>,
-) -> (GridSummary, Vec<SliceAgent>, RenderOptions) {
+) -> (GridSummary, Vec<SliceAgent>, SliceStyle) {
     let sc = sim.scene();
     let g = sc.domain.grid();
     let grid = GridSummary {
@@ -37,7 +37,7 @@ pub fn slice_inputs(
             mode: Some(a.mode),
         })
         .collect();
-    let opts = RenderOptions {
+    let opts = SliceStyle {
         width,
         height,
         vmax: vmax.unwrap_or(2.0 * sc.target),

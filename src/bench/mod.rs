@@ -4,16 +4,18 @@
 //! measured in the same run. Markdown on stdout, JSON on request.
 
 pub mod batch;
-pub mod cli;
+pub mod command;
 pub mod members;
 
-use std::path::{Path, PathBuf};
+pub use command::{bench, BatchBenchOptions, BenchMode, BenchReport};
+
+use std::path::PathBuf;
 use std::time::Instant;
 
 use serde::Serialize;
 
 use crate::error::Error;
-use crate::field::{open_backend_with, BackendKind, CoverageField};
+use crate::field::{open_backend_with, Backend, CoverageField};
 use crate::model::planner::{best_orientation, choose_waypoint};
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
@@ -72,8 +74,8 @@ pub struct BenchRow {
 /// Options of `covsim bench`.
 #[derive(Clone, Debug)]
 pub struct BenchOptions {
-    /// Backends to try (`cpu`, `gpu`).
-    pub backends: Vec<BackendKind>,
+    /// Backends to try.
+    pub backends: Vec<Backend>,
     /// Quadratures to time each scene and backend with.
     pub quadratures: Vec<Quadrature>,
     /// Folder of the matrix's scenes.
@@ -188,7 +190,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
             for (label, scene, clutter) in &variants {
                 let grid = scene.domain.grid();
                 let mut field = match open_backend_with(
-                    kind,
+                    kind.into(),
                     grid.clone(),
                     scene.target,
                     scene.subdomain_side(),
@@ -287,8 +289,7 @@ pub fn markdown(rows: &[BenchRow]) -> String {
     s
 }
 
-/// Write the rows as JSON.
-pub fn write_json<T: serde::Serialize>(path: &Path, rows: &[T]) -> Result<(), Error> {
-    let text = serde_json::to_string_pretty(rows).map_err(|e| Error::Other(e.to_string()))?;
-    crate::atomic::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
+/// The rows as pretty JSON, as `covsim bench --json` writes them.
+pub fn json_text<T: serde::Serialize>(rows: &[T]) -> Result<String, Error> {
+    serde_json::to_string_pretty(rows).map_err(|e| Error::Other(e.to_string()))
 }

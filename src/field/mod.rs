@@ -82,12 +82,20 @@ pub enum Backend {
 }
 
 impl Backend {
-    /// The spelling of `summary.json` and checkpoints.
+    /// The spelling of `summary.json`, checkpoints and the command line.
     pub fn as_str(self) -> &'static str {
         match self {
             Backend::Cpu => "cpu",
             Backend::Gpu => "gpu",
         }
+    }
+
+    /// The backend spelled `name` (`cpu`, `gpu`), the one parser of a
+    /// backend's name.
+    pub fn parse(name: &str) -> Option<Backend> {
+        [Backend::Cpu, Backend::Gpu]
+            .into_iter()
+            .find(|b| b.as_str() == name)
     }
 }
 

@@ -2,7 +2,7 @@
 
 use super::cpu::CpuField;
 use super::gpu::{probe, AdapterSelector, GpuField};
-use super::{CoverageField, Grid};
+use super::{Backend, CoverageField, Grid};
 use std::sync::Arc;
 
 use crate::error::Error;
@@ -18,6 +18,26 @@ pub enum BackendKind {
     Gpu,
     /// A hardware GPU when there is one, else the CPU (said on stderr).
     Auto,
+}
+
+impl BackendKind {
+    /// The request spelled `name`: a [`Backend`]'s name (`cpu`, `gpu`) or
+    /// `auto`.
+    pub fn parse(name: &str) -> Option<BackendKind> {
+        match name {
+            "auto" => Some(BackendKind::Auto),
+            _ => Backend::parse(name).map(BackendKind::from),
+        }
+    }
+}
+
+impl From<Backend> for BackendKind {
+    fn from(b: Backend) -> BackendKind {
+        match b {
+            Backend::Cpu => BackendKind::Cpu,
+            Backend::Gpu => BackendKind::Gpu,
+        }
+    }
 }
 
 /// [`open_backend`] with the scene's obstacles and region (docs/model.md

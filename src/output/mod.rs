@@ -6,6 +6,7 @@ mod ckwriter;
 pub mod columns;
 pub mod lock;
 pub mod npy;
+pub mod progress;
 pub mod records;
 pub mod run;
 pub mod rundir;

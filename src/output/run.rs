@@ -15,8 +15,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressStyle};
-
 use super::ckwriter::CheckpointWriter;
 use super::lock::RunLock;
 use super::npy::write_f32;
@@ -411,7 +409,7 @@ impl RunObserver for Interrupt<'_> {
 }
 
 /// The progress bar.
-struct Progress(ProgressBar);
+struct Progress(super::progress::Bar);
 
 impl RunObserver for Progress {
     fn advanced(&mut self, sim: &mut Simulation) -> Result<(), Error> {
@@ -655,12 +653,11 @@ fn drive(
     mut files: RunFiles,
 ) -> Result<RunOutcome, Error> {
     let bar = if opts.quiet {
-        ProgressBar::hidden()
+        super::progress::Bar::hidden()
     } else {
-        let b = ProgressBar::new(steps_for(sim.t_max(), sim.scene().time.dt));
-        b.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {percent:>3}% {msg}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        let b = super::progress::Bar::new(
+            steps_for(sim.t_max(), sim.scene().time.dt),
+            "{elapsed_precise} [{bar:30}] {percent:>3}% {msg}",
         );
         b.set_position(sim.steps());
         b

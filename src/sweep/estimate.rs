@@ -62,9 +62,14 @@ pub fn human(n: u64) -> String {
 }
 
 /// Print the plan's disk estimate for `tasks` (this shard's members) and
-/// refuse when the filesystem of `o.out` lacks the space the members not
+/// refuse when the filesystem of `out` lacks the space the members not
 /// yet finished may take, unless `o.ignore_disk`.
-pub fn check_disk(sweep: &Sweep, tasks: &[MemberTask], o: &SweepOptions) -> Result<(), Error> {
+pub fn check_disk(
+    sweep: &Sweep,
+    tasks: &[MemberTask],
+    out: &Path,
+    o: &SweepOptions,
+) -> Result<(), Error> {
     let _ = sweep;
     let mut total = 0u64;
     let mut need = 0u64;
@@ -79,7 +84,7 @@ pub fn check_disk(sweep: &Sweep, tasks: &[MemberTask], o: &SweepOptions) -> Resu
             todo += 1;
         }
     }
-    let free = free_bytes(&o.out);
+    let free = free_bytes(out);
     let free_text = free.map_or("free space unknown".into(), |f| {
         format!("{} free", human(f))
     });
@@ -93,7 +98,7 @@ pub fn check_disk(sweep: &Sweep, tasks: &[MemberTask], o: &SweepOptions) -> Resu
     }
     match free {
         Some(f) if need > f && !o.ignore_disk => Err(Error::input(
-            &o.out,
+            out,
             "--out",
             format!(
                 "the {todo} members to run may write up to {} ({} each at most), the filesystem has {}; free space, use fewer members or a longer --record-every, or --ignore-disk to go on anyway",

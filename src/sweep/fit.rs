@@ -380,11 +380,12 @@ fn values_of(
         .collect()
 }
 
-/// Run the stages of `sweep`'s `[fit]` into `o.out` (see the module
+/// Run the stages of `sweep`'s `[fit]` into `out_dir` (see the module
 /// documentation); a stage whose members are not all finished (another
 /// shard's, a failure, a signal) stops the fit there: rerun it.
 pub fn run_fit(
     sweep: &super::Sweep,
+    out_dir: &Path,
     o: &super::SweepOptions,
     exec: &dyn super::SweepExecutor,
     stop: &std::sync::atomic::AtomicBool,
@@ -394,8 +395,8 @@ pub fn run_fit(
         .fit
         .clone()
         .ok_or_else(|| Error::Other("not a fit".into()))?;
-    let [d_lhs, d_refine, d_best] = stage_dirs(&o.out);
-    std::fs::create_dir_all(&o.out).map_err(|e| Error::io(&o.out, e))?;
+    let [d_lhs, d_refine, d_best] = stage_dirs(out_dir);
+    std::fs::create_dir_all(out_dir).map_err(|e| Error::io(out_dir, e))?;
     let mut out = FitOutcome::default();
     let t_max = sweep.base_scene.time.t_max;
     let stage = |s: &super::Sweep,
@@ -403,11 +404,7 @@ pub fn run_fit(
                  name: &str,
                  out: &mut FitOutcome|
      -> Result<Option<super::collect::Collected>, Error> {
-        let opts = super::SweepOptions {
-            out: dir.to_path_buf(),
-            ..o.clone()
-        };
-        let r = super::run_sweep(s, &opts, exec, stop)?;
+        let r = super::run_sweep(s, dir, o, exec, stop)?;
         let complete = r.failed.is_empty() && r.interrupted == 0;
         out.stages.push((name.into(), r));
         if !complete {
@@ -452,7 +449,7 @@ pub fn run_fit(
             );
         }
     }
-    let f_refine = o.out.join("refine.toml");
+    let f_refine = out_dir.join("refine.toml");
     let text = stage_file(sweep, &rows, sweep.replicates, "refinement")?;
     crate::atomic::write_atomic(&f_refine, |w| std::io::Write::write_all(w, text.as_bytes()))?;
     let s_refine = super::Sweep::load(&f_refine)?;
@@ -469,7 +466,7 @@ pub fn run_fit(
         (&refine, &d_refine)
     };
     let best_values = values_of(src, top.config, dir)?;
-    let f_best = o.out.join("best.toml");
+    let f_best = out_dir.join("best.toml");
     let text = stage_file(
         sweep,
         &[best_values],
@@ -486,7 +483,7 @@ pub fn run_fit(
         best: best.and_then(|c| scored("best", &c, &fit, t_max).into_iter().next()),
     };
     let json = serde_json::to_string_pretty(&report).map_err(|e| Error::Other(e.to_string()))?;
-    crate::atomic::write_atomic(&o.out.join("fit.json"), |w| {
+    crate::atomic::write_atomic(&out_dir.join("fit.json"), |w| {
         std::io::Write::write_all(w, json.as_bytes())
     })?;
     out.report = Some(report);
@@ -497,17 +494,18 @@ pub fn run_fit(
 /// setting's residuals; the exit status as `covsim sweep`'s.
 pub fn run_fit_cli(
     sweep: &super::Sweep,
+    out_dir: &Path,
     o: &super::SweepOptions,
     exec: &dyn super::SweepExecutor,
     stop: &std::sync::atomic::AtomicBool,
     started: std::time::Instant,
 ) -> Result<u8, Error> {
-    let r = run_fit(sweep, o, exec, stop)?;
+    let r = run_fit(sweep, out_dir, o, exec, stop)?;
     let mut failed = false;
     for (name, s) in &r.stages {
         eprintln!(
             "{}: {name}: {} members: {} ran, {} resumed, {} already done, {} interrupted, {} failed",
-            o.out.display(), s.members, s.ran, s.resumed, s.skipped, s.interrupted, s.failed.len()
+            out_dir.display(), s.members, s.ran, s.resumed, s.skipped, s.interrupted, s.failed.len()
         );
         for (m, e) in &s.failed {
             eprintln!("{name}/{m}: error: {e}");
@@ -561,7 +559,7 @@ pub fn run_fit_cli(
     if let Some(b) = &rep.best {
         println!("its ensemble: {}", show(b));
     }
-    println!("wrote {}", o.out.join("fit.json").display());
+    println!("wrote {}", out_dir.join("fit.json").display());
     Ok(if failed { 1 } else { 0 })
 }
 

@@ -25,8 +25,8 @@
 
 pub mod batch;
 mod build;
-pub mod cli;
 pub mod collect;
+pub mod command;
 pub mod design;
 pub mod estimate;
 pub mod exec;
@@ -40,12 +40,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-use indicatif::{ProgressBar, ProgressStyle};
-
 use crate::error::Error;
+use crate::output::progress::Bar;
 use crate::output::summary::StopStatus;
 use crate::scene::Scene;
 pub use batch::GpuBatchExecutor;
+pub use command::{sweep, SweepOptions};
 pub use exec::{MemberOutcome, MemberRunOptions, MemberStatus, PoolExecutor, SweepExecutor};
 pub use file::{Combine, Config, Perturb, Sweep};
 pub use plan::{Plan, PlanOptions};
@@ -193,21 +193,6 @@ impl Sweep {
     }
 }
 
-/// Options of `covsim sweep`.
-#[derive(Clone, Debug)]
-pub struct SweepOptions {
-    /// The sweep directory.
-    pub out: PathBuf,
-    /// This process's part of the members.
-    pub shard: Shard,
-    /// No progress bar and no line per member.
-    pub quiet: bool,
-    /// The members' run options that shape their outputs (in `plan.json`).
-    pub run: PlanOptions,
-    /// Go on when the filesystem lacks the space the plan estimates.
-    pub ignore_disk: bool,
-}
-
 /// What a sweep (or one shard) did.
 #[derive(Debug, Default)]
 pub struct SweepOutcome {
@@ -228,11 +213,13 @@ pub struct SweepOutcome {
     pub failed: Vec<(String, Error)>,
 }
 
-/// Run this shard of `sweep` into `o.out` with `exec`; `stop` (SIGINT,
-/// SIGTERM) checkpoints the running members and starts no more. Every
-/// member's scene is built (and validated) before any runs.
+/// Run this shard (`o.shard`) of `sweep` into the sweep directory `out`
+/// with `exec`; `stop` (SIGINT, SIGTERM) checkpoints the running members
+/// and starts no more. Every member's scene is built (and validated)
+/// before any runs.
 pub fn run_sweep(
     sweep: &Sweep,
+    out: &Path,
     o: &SweepOptions,
     exec: &dyn SweepExecutor,
     stop: &AtomicBool,
@@ -241,33 +228,31 @@ pub fn run_sweep(
     let all = sweep
         .members()
         .iter()
-        .map(|m| sweep.task(m, &o.out))
+        .map(|m| sweep.task(m, out))
         .collect::<Result<Vec<_>, _>>()?;
     let plan = sweep.full_plan(&all, o.run)?;
     let tasks: Vec<MemberTask> = all
         .into_iter()
         .filter(|t| o.shard.holds(t.member.index))
         .collect();
-    crate::output::rundir::open_out(&o.out)?;
-    crate::output::rundir::check_sweep_out(&o.out)?;
-    if o.out.join(Plan::FILE_NAME).exists() {
+    crate::output::rundir::open_out(out)?;
+    crate::output::rundir::check_sweep_out(out)?;
+    if out.join(Plan::FILE_NAME).exists() {
         // Compare before anything is written.
-        plan.write_or_check(&o.out, sweep)?;
+        plan.write_or_check(out, sweep)?;
     }
-    estimate::check_disk(sweep, &tasks, o)?;
+    estimate::check_disk(sweep, &tasks, out, o)?;
     // The plan first: a runs/ with members then always has one.
-    plan.write_or_check(&o.out, sweep)?;
-    let runs = o.out.join("runs");
+    plan.write_or_check(out, sweep)?;
+    let runs = out.join("runs");
     std::fs::create_dir_all(&runs).map_err(|e| Error::io(&runs, e))?;
     let bar = if o.quiet {
-        ProgressBar::hidden()
+        Bar::hidden()
     } else {
-        let b = ProgressBar::new(tasks.len() as u64);
-        b.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} members {msg}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        b
+        Bar::new(
+            tasks.len() as u64,
+            "{elapsed_precise} [{bar:30}] {pos}/{len} members {msg}",
+        )
     };
     // A line per member: above the bar on a terminal, plain lines in a log.
     let say = |line: String| match (o.quiet, bar.is_hidden()) {

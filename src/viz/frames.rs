@@ -13,7 +13,6 @@ use image::RgbaImage;
 use crate::error::Error;
 use crate::field::gpu::{AdapterSelector, GpuContext};
 use crate::output::voxels::VoxelClasses;
-use crate::viz::cli::agents_at;
 use crate::viz::gpu_slice::GpuSlicer;
 use crate::viz::render3d::gpu::{Rays, Renderer3d};
 use crate::viz::render3d::volume::prepare_with;
@@ -21,11 +20,48 @@ use crate::viz::render3d::{camera_for, render_frame, Agent3d, CameraSpec, Frame3
 use crate::viz::rundir::{
     list_snapshots, read_npy_field, read_summary, read_trajectory, GridSummary, Summary, Trajectory,
 };
-use crate::viz::slice::{extract_slice, render_slice, Axis, RenderOptions};
+use crate::viz::slice::{extract_slice, render_slice, Axis, SliceAgent, SliceStyle};
 
 /// Default cap on the voxels the 3-D view keeps (one byte each on the GPU);
 /// larger fields are downsampled on the host.
 pub const MAX_RENDER_VOXELS: usize = 16 << 20;
+
+/// The agents' poses at the record nearest `t` (the last record when `None`).
+/// `trajectory.csv` must have a track for each agent of `summary` (see
+/// [`crate::viz::rundir::check_agent_count`]); an error otherwise.
+pub fn agents_at(
+    summary: &Summary,
+    traj: &Trajectory,
+    t: Option<f64>,
+) -> Result<Vec<SliceAgent>, Error> {
+    let params = &summary.agents_params;
+    if params.len() != traj.tracks.len() {
+        return Err(Error::Other(format!(
+            "summary.json lists {} agents, trajectory.csv has {}",
+            params.len(),
+            traj.tracks.len()
+        )));
+    }
+    let mut out = Vec::new();
+    for (i, (tr, p)) in traj.tracks.iter().zip(params).enumerate() {
+        let k = match t {
+            Some(t) => tr.nearest(t),
+            None => tr.t.len().checked_sub(1),
+        };
+        let Some(k) = k else { continue };
+        out.push(SliceAgent {
+            number: i + 1,
+            p: tr.pos[k],
+            theta: tr.att[k][1],
+            psi: tr.att[k][2],
+            range: p.range,
+            half_angle: p.half_angle_deg.to_radians(),
+            body_radius: p.body_radius,
+            mode: Some(tr.mode[k]),
+        });
+    }
+    Ok(out)
+}
 
 /// A run directory's summary and trajectory, read once for many frames.
 #[derive(Clone, Debug)]
@@ -213,7 +249,7 @@ pub enum Picture {
         /// Coordinate of the plane, m.
         at: f64,
         /// Picture options (the time is set per frame).
-        opts: RenderOptions,
+        opts: SliceStyle,
         /// The GPU pass, for `--gpu`.
         gpu: Option<Box<GpuSlicer>>,
     },

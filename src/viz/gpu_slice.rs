@@ -18,8 +18,8 @@ use crate::error::Error;
 use crate::field::gpu::GpuContext;
 use crate::viz::gpu::{pipeline, run_and_read, viridis_lut, GrowBuffer, Pipeline, Slot};
 use crate::viz::slice::{
-    layout, render_slice_with, voxel_of_pixel, RenderOptions, Slice, SliceAgent, SliceImage,
-    SliceLayout,
+    layout, render_slice_with, voxel_of_pixel, Slice, SliceAgent, SliceImage, SliceLayout,
+    SliceStyle,
 };
 
 /// The shader source.
@@ -133,7 +133,7 @@ impl GpuSlicer {
         &mut self,
         slice: &Slice,
         agents: &[SliceAgent],
-        opts: &RenderOptions,
+        opts: &SliceStyle,
     ) -> Result<SliceImage, Error> {
         if opts.width < 400 || opts.height < 300 {
             return Err(Error::Argument {

@@ -13,7 +13,7 @@ use crate::error::Error;
 use crate::field::{open_backend_with, BackendKind};
 use crate::output::run::{run, RunOptions};
 use crate::scene::Scene;
-use crate::viz::cli::{RenderArgs, ViewArg};
+use crate::viz::render::{render_files, RenderOptions, View};
 
 /// Run replicate 0 of every configuration to `at` s and draw its field;
 /// `kinds[c]` names configuration `c`'s picture `view_<kind>.png` in `img_dir`.
@@ -44,13 +44,13 @@ pub fn draw(
         )?;
         run(&scene, field.as_mut(), &opts, &AtomicBool::new(false))?;
         let png = img_dir.join(format!("view_{kind}.png"));
-        let args = RenderArgs {
-            view: ViewArg::ThreeD,
+        let args = RenderOptions {
+            view: View::ThreeD,
             out: Some(png.clone()),
             size: "900x600".into(),
-            ..RenderArgs::new(&run_dir)
+            ..RenderOptions::new(&run_dir)
         };
-        crate::viz::cli::render_files(&args)?;
+        render_files(&args)?;
         out.push(png);
     }
     Ok(out)

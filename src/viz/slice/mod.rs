@@ -250,9 +250,9 @@ impl SliceAgent {
     }
 }
 
-/// Picture options.
+/// How a slice picture looks: size, colour scale, title time.
 #[derive(Clone, Debug, PartialEq)]
-pub struct RenderOptions {
+pub struct SliceStyle {
     /// Image width, px (at least 400).
     pub width: u32,
     /// Image height, px (at least 300).
@@ -265,9 +265,9 @@ pub struct RenderOptions {
     pub time: Option<f64>,
 }
 
-impl Default for RenderOptions {
+impl Default for SliceStyle {
     fn default() -> Self {
-        RenderOptions {
+        SliceStyle {
             width: 1200,
             height: 800,
             vmax: 1.0,

@@ -4,7 +4,7 @@
 //! plotters, in that order.
 
 use super::layout::{footprint_boundary, layout, voxel_of_pixel, SliceLayout};
-use super::{RenderOptions, Slice, SliceAgent, SOLID_GREY};
+use super::{Slice, SliceAgent, SliceStyle, SOLID_GREY};
 use crate::error::Error;
 use crate::viz::colormap::scaled;
 use crate::viz::draw::{draw_err, fmt_num, fmt_seconds, nice_ticks, text, OVERLAY_PALETTE};
@@ -52,7 +52,7 @@ impl Canvas {
 pub fn render_slice(
     slice: &Slice,
     agents: &[SliceAgent],
-    opts: &RenderOptions,
+    opts: &SliceStyle,
 ) -> Result<SliceImage, Error> {
     render_slice_with(slice, agents, opts, None)
 }
@@ -64,7 +64,7 @@ pub fn render_slice(
 pub fn render_slice_with(
     slice: &Slice,
     agents: &[SliceAgent],
-    opts: &RenderOptions,
+    opts: &SliceStyle,
     field: Option<&[u8]>,
 ) -> Result<SliceImage, Error> {
     let (w, h) = (opts.width, opts.height);
@@ -312,7 +312,7 @@ fn draw_colorbar_labels(
     root: &Root<'_>,
     slice: &Slice,
     lay: &SliceLayout,
-    opts: &RenderOptions,
+    opts: &SliceStyle,
 ) -> Result<(), Error> {
     let [bx, by, bw, bh] = lay.colorbar;
     let bar_y = |q: f64| -> i32 { (by as f64 + (1.0 - q / opts.vmax) * bh as f64).round() as i32 };
@@ -405,7 +405,7 @@ fn draw_titles(
     root: &Root<'_>,
     slice: &Slice,
     near: &[(usize, &SliceAgent)],
-    opts: &RenderOptions,
+    opts: &SliceStyle,
 ) -> Result<(), Error> {
     let w = opts.width;
     let a = slice.axis.index();

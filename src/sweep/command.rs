@@ -1,5 +1,7 @@
-//! The `sweep` and `collect` subcommands: their clap arguments and entry
-//! points (`main` embeds [`SweepArgs`] and calls [`sweep`] or [`collect`]).
+//! `covsim sweep` and `covsim collect` as library calls: [`SweepOptions`]
+//! (plain options; the binary's `src/cli/sweep.rs` turns its arguments into
+//! them, Python's `run_sweep` builds them too) and [`sweep`], which runs
+//! the members and collects.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -7,69 +9,89 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use super::collect::{collect as collect_dir, table};
 use super::{
     run_sweep, GpuBatchExecutor, MemberRunOptions, PlanOptions, PoolExecutor, Shard, Sweep,
-    SweepExecutor, SweepOptions,
+    SweepExecutor,
 };
 use crate::error::Error;
 use crate::field::gpu::AdapterSelector;
 use crate::field::BackendKind;
 
-/// The field backend of every member.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum BackendArg {
-    /// The CPU reference backend, one thread per member.
-    Cpu,
-    /// A wgpu adapter; `--gpu-batch` members share it, one submission per round.
-    Gpu,
-    /// A hardware GPU if there is one, else the CPU (decided once).
-    Auto,
-}
-
-/// `covsim sweep SWEEP.toml`.
-#[derive(clap::Args, Clone, Debug)]
-pub struct SweepArgs {
-    /// Sweep file (TOML).
-    pub sweep: PathBuf,
+/// The options of `covsim sweep SWEEP.toml` (everything but the sweep
+/// file); [`SweepOptions::default`] has every default of the command line.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepOptions {
     /// Sweep directory (default: runs/<sweep file name>).
-    #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Field backend of every member.
-    #[arg(long, value_enum, default_value = "cpu")]
-    pub backend: BackendArg,
-    /// Members run at once on the CPU, one thread each [default: the number of cores].
-    #[arg(long)]
+    /// Field backend of every member (`auto` is decided once for the sweep).
+    pub backend: BackendKind,
+    /// Members run at once on the CPU, one thread each (default: the number of cores).
     pub jobs: Option<usize>,
-    /// On the GPU: members stepped together on one device, their queries of
-    /// a round in one submission (each member still equals its solo GPU run).
-    #[arg(long, default_value_t = 32)]
+    /// On the GPU: members stepped together on one device.
     pub gpu_batch: usize,
-    /// On the GPU: split each batch into this many cohorts, each with a
-    /// server thread and rounds of its own, so that while one cohort's
-    /// round is on the GPU the others' members compute (results unchanged).
-    #[arg(long, default_value_t = 1)]
+    /// On the GPU: cohorts per batch, each with a server thread and rounds of its own.
     pub gpu_cohorts: usize,
-    /// Run only shard I of N (0 ≤ I < N): the members k with k mod N = I.
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<String>,
-    /// Record interval of every member, simulated seconds.
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-    pub record_every: f64,
-    /// Checkpoint interval of every member, simulated seconds.
-    #[arg(long, allow_hyphen_values = true, default_value_t = crate::output::run::DEFAULT_CHECKPOINT_EVERY)]
-    pub checkpoint_every: f64,
-    /// Do not collect at the end (one shard of many: run `covsim collect` after).
-    #[arg(long)]
-    pub no_collect: bool,
+    /// This process's part of the members.
+    pub shard: Shard,
+    /// The members' run options that shape their outputs (in `plan.json`):
+    /// record and checkpoint intervals, simulated seconds.
+    pub run: PlanOptions,
+    /// Collect at the end (`members.csv`, `sweep.json`, the table).
+    pub collect: bool,
     /// No progress bar and no line per member.
-    #[arg(long)]
     pub quiet: bool,
-    /// Go on when the filesystem lacks the space the plan's disk estimate says
-    /// the members may take.
-    #[arg(long)]
+    /// Go on when the filesystem lacks the space the plan estimates.
     pub ignore_disk: bool,
     /// Run even when the members running at once may need more memory than
     /// this machine has available.
-    #[arg(long)]
     pub ignore_memory: bool,
+}
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        SweepOptions {
+            out: None,
+            backend: BackendKind::Cpu,
+            jobs: None,
+            gpu_batch: 32,
+            gpu_cohorts: 1,
+            shard: Shard { index: 0, count: 1 },
+            run: PlanOptions {
+                record_every: 1.0,
+                checkpoint_every: crate::output::run::DEFAULT_CHECKPOINT_EVERY,
+            },
+            collect: true,
+            quiet: false,
+            ignore_disk: false,
+            ignore_memory: false,
+        }
+    }
+}
+
+impl SweepOptions {
+    /// Refuse intervals that are not positive and zero counts (the command
+    /// line checks these before it reads `--shard`).
+    pub fn check(&self) -> Result<(), Error> {
+        positive("--record-every", self.run.record_every)?;
+        positive("--checkpoint-every", self.run.checkpoint_every)?;
+        if self.gpu_batch == 0 {
+            return Err(Error::Argument {
+                arg: "--gpu-batch".into(),
+                msg: "must be at least 1".into(),
+            });
+        }
+        if self.gpu_cohorts == 0 {
+            return Err(Error::Argument {
+                arg: "--gpu-cohorts".into(),
+                msg: "must be at least 1".into(),
+            });
+        }
+        if self.jobs == Some(0) {
+            return Err(Error::Argument {
+                arg: "--jobs".into(),
+                msg: "must be at least 1".into(),
+            });
+        }
+        Ok(())
+    }
 }
 
 fn positive(arg: &str, v: f64) -> Result<(), Error> {
@@ -84,11 +106,11 @@ fn positive(arg: &str, v: f64) -> Result<(), Error> {
 }
 
 /// `auto` decided once for the whole sweep, not once per member.
-fn resolve_backend(b: BackendArg) -> BackendKind {
+fn resolve_backend(b: BackendKind) -> BackendKind {
     match b {
-        BackendArg::Cpu => BackendKind::Cpu,
-        BackendArg::Gpu => BackendKind::Gpu,
-        BackendArg::Auto => {
+        BackendKind::Cpu => BackendKind::Cpu,
+        BackendKind::Gpu => BackendKind::Gpu,
+        BackendKind::Auto => {
             use crate::field::gpu::{probe, AdapterSelector};
             match probe(&AdapterSelector::hardware_only()) {
                 Ok(_) => BackendKind::Auto,
@@ -105,42 +127,21 @@ fn resolve_backend(b: BackendArg) -> BackendKind {
     }
 }
 
-/// Run `covsim sweep`; `stop` is the signal flag. The exit status: 0 done,
-/// 2 a bad input or members refused for their input (a locked directory),
-/// 1 members failed otherwise, 130 interrupted (members checkpointed).
-pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
-    positive("--record-every", a.record_every)?;
-    positive("--checkpoint-every", a.checkpoint_every)?;
-    if a.gpu_batch == 0 {
-        return Err(Error::Argument {
-            arg: "--gpu-batch".into(),
-            msg: "must be at least 1".into(),
-        });
-    }
-    if a.gpu_cohorts == 0 {
-        return Err(Error::Argument {
-            arg: "--gpu-cohorts".into(),
-            msg: "must be at least 1".into(),
-        });
-    }
-    if a.jobs == Some(0) {
-        return Err(Error::Argument {
-            arg: "--jobs".into(),
-            msg: "must be at least 1".into(),
-        });
-    }
-    let shard = match &a.shard {
-        Some(s) => Shard::parse(s)?,
-        None => Shard { index: 0, count: 1 },
-    };
-    let sw = Sweep::load(&a.sweep)?;
+/// Run `covsim sweep` of the sweep file `file`; `stop` is the signal flag.
+/// The exit status: 0 done, 2 a bad input or members refused for their
+/// input (a locked directory), 1 members failed otherwise, 130 interrupted
+/// (members checkpointed).
+pub fn sweep(file: &Path, a: &SweepOptions, stop: &AtomicBool) -> Result<u8, Error> {
+    a.check()?;
+    let shard = a.shard;
+    let sw = Sweep::load(file)?;
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let member = MemberRunOptions {
         backend: resolve_backend(a.backend),
-        record_every: a.record_every,
-        checkpoint_every: a.checkpoint_every,
+        record_every: a.run.record_every,
+        checkpoint_every: a.run.checkpoint_every,
     };
     // Members held in memory at once: --jobs on the CPU, a batch on the GPU.
     let at_once = if member.backend == BackendKind::Cpu {
@@ -157,7 +158,7 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
     let out = a
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from("runs").join(a.sweep.file_stem().unwrap_or_default()));
+        .unwrap_or_else(|| PathBuf::from("runs").join(file.file_stem().unwrap_or_default()));
     let pool = PoolExecutor { jobs, member };
     let batched = |selector| GpuBatchExecutor {
         batch: a.gpu_batch,
@@ -175,21 +176,11 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         BackendKind::Gpu => Box::new(batched(AdapterSelector::any())),
         BackendKind::Auto => Box::new(batched(AdapterSelector::hardware_only())),
     };
-    let opts = SweepOptions {
-        out: out.clone(),
-        shard,
-        quiet: a.quiet,
-        run: PlanOptions {
-            record_every: a.record_every,
-            checkpoint_every: a.checkpoint_every,
-        },
-        ignore_disk: a.ignore_disk,
-    };
     let started = std::time::Instant::now();
     if sw.fit.is_some() {
-        return super::fit::run_fit_cli(&sw, &opts, exec.as_ref(), stop, started);
+        return super::fit::run_fit_cli(&sw, &out, a, exec.as_ref(), stop, started);
     }
-    let res = run_sweep(&sw, &opts, exec.as_ref(), stop)?;
+    let res = run_sweep(&sw, &out, a, exec.as_ref(), stop)?;
     let of = if shard.count > 1 {
         format!(" (shard {}/{})", shard.index, shard.count)
     } else {
@@ -226,7 +217,7 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         );
         return Ok(130);
     }
-    if !a.no_collect {
+    if a.collect {
         match collect_dir(&out) {
             Ok(c) => print!("{}", table(&c.report)),
             Err(e) if res.failed.is_empty() => return Err(e),
@@ -245,16 +236,4 @@ pub fn sweep(a: &SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
         });
     }
     Ok(0)
-}
-
-/// Run `covsim collect DIR`: write and print the statistics.
-pub fn collect(dir: &Path) -> Result<(), Error> {
-    let c = collect_dir(dir)?;
-    print!("{}", table(&c.report));
-    eprintln!(
-        "wrote {} and {}",
-        dir.join("members.csv").display(),
-        dir.join("sweep.json").display()
-    );
-    Ok(())
 }
