@@ -159,30 +159,16 @@ fn file_of(files: &std::collections::BTreeMap<Vec<String>, usize>, p: &[String])
         .find_map(|n| files.get(&p[..n]).copied())
 }
 
-/// The cycles still to break (issue 30 item 2); a cycle among other
-/// files, or one that grows beyond these, fails.
-const KNOWN_CYCLES: &[&[&str]] = &[
-    &[
-        "field/gpu/context.rs",
-        "field/gpu/layout.rs",
-        "field/gpu/passes.rs",
-    ],
-    &["field/gpu/backend.rs", "field/gpu/field.rs"],
-    &["scene/obstacles.rs", "scene/validate.rs"],
-    &[
-        "sim/checkpoint.rs",
-        "sim/checkpoint/image.rs",
-        "sim/simulation.rs",
-    ],
-    &["output/summary.rs", "output/verify.rs"],
-    &["viz/ensemble/ordering.rs", "viz/ensemble/report.rs"],
-    &[
-        "sim/controller/mod.rs",
-        "sim/obstacles.rs",
-        "sim/state.rs",
-        "sim/step.rs",
-    ],
-];
+/// The cycles still to break: the controllers (issue 28) take the step's
+/// context and navigation while the step calls them, and the state holds
+/// the controllers' state. A cycle among other files, or one that grows
+/// beyond these, fails.
+const KNOWN_CYCLES: &[&[&str]] = &[&[
+    "sim/controller/mod.rs",
+    "sim/obstacles.rs",
+    "sim/state.rs",
+    "sim/step.rs",
+]];
 
 #[test]
 fn no_import_cycle_between_files() {

@@ -234,7 +234,17 @@ pub struct Summary {
     /// the readers check ([`super::verify`]); empty when read from a
     /// summary written before the key existed.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
-    pub files: std::collections::BTreeMap<String, super::verify::FileCheck>,
+    pub files: std::collections::BTreeMap<String, FileCheck>,
+}
+
+/// One output file's size and digest, as `summary.json` records it
+/// (`files`; checked by [`super::verify`]).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileCheck {
+    /// Length in bytes.
+    pub bytes: u64,
+    /// SHA-256 of the bytes, lowercase hex.
+    pub sha256: String,
 }
 
 fn paper_kind() -> String {

@@ -14,8 +14,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
+pub use super::summary::FileCheck;
 use super::summary::Summary;
 use crate::error::Error;
 
@@ -27,15 +26,6 @@ pub const CHECKED: [&str; 5] = [
     "field.vti",
     super::voxels::FILE,
 ];
-
-/// One file's size and digest.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct FileCheck {
-    /// Length in bytes.
-    pub bytes: u64,
-    /// SHA-256 of the bytes, lowercase hex.
-    pub sha256: String,
-}
 
 /// The checksums of the [`CHECKED`] files present in `dir`.
 pub fn checksums(dir: &Path) -> Result<BTreeMap<String, FileCheck>, Error> {

@@ -3,6 +3,7 @@
 //! (degrees only in the file, in keys ending in `_deg`).
 
 pub mod controller;
+mod ctx;
 pub mod meshfile;
 pub mod npy;
 mod obstacles;

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
+use super::ctx::Ctx;
 use super::schema::ObstacleKeys;
-use super::validate::Ctx;
 use super::{ObstacleSpec, RegionSpec};
 use crate::error::Error;
 use crate::model::grid::Grid;

@@ -197,38 +197,6 @@ struct Head {
 }
 
 impl Checkpoint {
-    /// The checkpoint of `sim` at state `st` (its state, or the one before
-    /// its last decision) with the field as it is now: `scene_source` names
-    /// the scene as `summary.json` does, and `record_every`, `wall_seconds`
-    /// and `csv_bytes` are the run's.
-    pub fn of(
-        sim: &mut crate::sim::simulation::Simulation,
-        st: &SimState,
-        scene_source: String,
-        record_every: f64,
-        wall_seconds: f64,
-        csv_bytes: [u64; 2],
-    ) -> Result<Checkpoint, Error> {
-        let g = sim.scene().domain.grid();
-        let field = sim.read_field()?;
-        let scene = sim.scene();
-        Ok(Checkpoint {
-            version: covsim_version().into(),
-            fingerprint: scene_fingerprint(scene),
-            quadrature: scene.quadrature,
-            scene_source,
-            backend: sim.backend().backend.as_str().into(),
-            t_max: sim.t_max(),
-            record_every,
-            wall_seconds,
-            csv_bytes,
-            state: st.clone(),
-            shape: [g.n[2], g.n[1], g.n[0]],
-            field,
-            sums: sim.field().export_sums(),
-        })
-    }
-
     fn meta_and_state(&self) -> Vec<u8> {
         let mut e = Enc::default();
         e.u64(self.fingerprint);

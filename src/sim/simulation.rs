@@ -13,7 +13,8 @@
 use std::sync::Arc;
 
 use super::checkpoint::image::{Decided, SimImage};
-use super::checkpoint::Checkpoint;
+use super::checkpoint::{covsim_version, scene_fingerprint, Checkpoint};
+pub use super::state::StopReason;
 use super::state::{AgentState, SimState};
 use super::step::{advance, augmentation_balls, decide, monitor_separation, StepContext};
 use crate::error::Error;
@@ -22,28 +23,6 @@ use crate::model::automaton::Mode;
 use crate::model::control::cap;
 use crate::model::kinematics::Command;
 use crate::scene::Scene;
-
-/// Why a run stopped (`summary.json`'s `stop_reason`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StopReason {
-    /// `E/E0 ≤ time.stop_error`.
-    FullCoverage,
-    /// The horizon was reached.
-    TMax,
-    /// [`Simulation::interrupt`] was called (a signal, in the CLI).
-    Interrupted,
-}
-
-impl StopReason {
-    /// The spelling of `summary.json`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            StopReason::FullCoverage => "full_coverage",
-            StopReason::TMax => "t_max",
-            StopReason::Interrupted => "interrupted",
-        }
-    }
-}
 
 /// The field a simulation steps: its own, or one it borrows.
 enum FieldSlot<'f> {
@@ -466,6 +445,42 @@ fn initial_error(
             quantity: "initial field error E(0)".into(),
             agent: 0,
             time: 0.0,
+        })
+    }
+}
+
+/// A checkpoint is taken of a simulation here, beside it, so that
+/// `checkpoint.rs` (the file format) does not name the simulation.
+impl Checkpoint {
+    /// The checkpoint of `sim` at state `st` (its state, or the one before
+    /// its last decision) with the field as it is now: `scene_source` names
+    /// the scene as `summary.json` does, and `record_every`, `wall_seconds`
+    /// and `csv_bytes` are the run's.
+    pub fn of(
+        sim: &mut Simulation,
+        st: &SimState,
+        scene_source: String,
+        record_every: f64,
+        wall_seconds: f64,
+        csv_bytes: [u64; 2],
+    ) -> Result<Checkpoint, Error> {
+        let g = sim.scene().domain.grid();
+        let field = sim.read_field()?;
+        let scene = sim.scene();
+        Ok(Checkpoint {
+            version: covsim_version().into(),
+            fingerprint: scene_fingerprint(scene),
+            quadrature: scene.quadrature,
+            scene_source,
+            backend: sim.backend().backend.as_str().into(),
+            t_max: sim.t_max(),
+            record_every,
+            wall_seconds,
+            csv_bytes,
+            state: st.clone(),
+            shape: [g.n[2], g.n[1], g.n[0]],
+            field,
+            sums: sim.field().export_sums(),
         })
     }
 }

@@ -210,3 +210,26 @@ impl SimState {
         }
     }
 }
+
+/// Why a run stopped (`summary.json`'s `stop_reason`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    /// `E/E0 ≤ time.stop_error`.
+    FullCoverage,
+    /// The horizon was reached.
+    TMax,
+    /// [`Simulation::interrupt`](super::simulation::Simulation::interrupt)
+    /// was called (a signal, in the CLI).
+    Interrupted,
+}
+
+impl StopReason {
+    /// The spelling of `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StopReason::FullCoverage => "full_coverage",
+            StopReason::TMax => "t_max",
+            StopReason::Interrupted => "interrupted",
+        }
+    }
+}

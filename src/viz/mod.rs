@@ -35,6 +35,7 @@ pub mod font;
 pub mod frames;
 pub mod gpu;
 pub mod gpu_slice;
+pub mod paper;
 pub mod plots;
 pub mod render;
 pub mod render3d;

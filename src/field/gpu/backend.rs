@@ -4,16 +4,13 @@
 
 use std::sync::Arc;
 
-use super::field::GpuField;
+use super::field::{GpuField, READ_PIECE};
 use crate::error::Error;
 use crate::field::{AgentView, Backend, BackendInfo, Ball, CoverageField, StepTerms, SubdomainSum};
 use crate::model::clutter::Clutter;
 use crate::model::grid::Grid;
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
-
-/// Largest piece of the field copied back at once by `read_field`.
-pub(super) const READ_PIECE: u64 = 32 << 20;
 
 impl CoverageField for GpuField {
     fn info(&self) -> BackendInfo {

@@ -25,8 +25,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use super::adapter::{self, AdapterDesc, AdapterSelector};
+use super::bindings::{storage_entry, uniform_entry, KernelSpec};
 use super::chunks::ChunkPlan;
-use super::passes::{storage_entry, uniform_entry, KernelSpec};
 use super::source::{variant_source, Kernel, Variant};
 use super::WG;
 use crate::error::Error;

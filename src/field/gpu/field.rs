@@ -19,9 +19,10 @@ pub use queries::{
 
 use super::chunks::ChunkPlan;
 use super::context::{GpuContext, ReadId, Readback, Recording};
+use super::dispatch::WorkgroupSpread;
 use super::host::{DepositAsk, FieldHost};
 use super::layout::{ItemParams, SubStat};
-use super::passes::{Pass, WorkgroupSpread};
+use super::passes::Pass;
 use super::source::{Kernel, Variant};
 use super::store::FieldStore;
 use super::GpuOptions;
@@ -30,6 +31,9 @@ use crate::field::occlusion::Occluder;
 use crate::model::clutter::Clutter;
 use crate::model::grid::Grid;
 use crate::model::sensing::Sensor;
+
+/// Largest piece of the field copied back at once by `read_field`.
+pub(super) const READ_PIECE: u64 = 32 << 20;
 
 /// A deposit recorded but not yet encoded.
 struct Pending {
@@ -172,7 +176,7 @@ impl GpuField {
                 )));
             }
         }
-        let mut q = self.read_field_now(super::backend::READ_PIECE)?;
+        let mut q = self.read_field_now(READ_PIECE)?;
         if let Some(c) = &clutter {
             for idx in c.solid().ones() {
                 q[idx] = 0.0;

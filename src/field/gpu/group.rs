@@ -78,7 +78,7 @@ pub(super) struct Shape {
     pub side: usize,
     pub n_subs: usize,
     pub serial: bool,
-    pub spread: super::passes::WorkgroupSpread,
+    pub spread: super::dispatch::WorkgroupSpread,
     pub clutter: Option<Arc<Clutter>>,
 }
 

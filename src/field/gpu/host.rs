@@ -15,11 +15,11 @@ mod lookup;
 
 use std::sync::Arc;
 
+use super::dispatch::{dims_for, serial_fits, vis_wg_for, wg_for, WorkgroupSpread};
 use super::layout::{
     AgentRec, BallRec, CandRec, ListParams, MomentRec, OrientParams, PoseRec, SiteRec, SubStat,
     VoronoiItem, VoronoiParams, SIGHT_OPEN,
 };
-use super::passes::{dims_for, serial_fits, vis_wg_for, wg_for, WorkgroupSpread};
 use super::sum_tree::SumTree;
 use crate::error::Error;
 use crate::field::occlusion::Occluder;
@@ -517,7 +517,7 @@ impl FieldHost {
         let voxels = (self.subs.side as u64).pow(3);
         // Each voxel runs the candidates' loop: within LOOP_BUDGET per invocation.
         let serial = self.spread.serial_subdomains && serial_fits(voxels, most);
-        if !serial && voxels.div_ceil(super::WG) * (1 + most) > super::passes::LOOP_BUDGET {
+        if !serial && voxels.div_ceil(super::WG) * (1 + most) > super::dispatch::LOOP_BUDGET {
             return Err(Error::Gpu(format!(
                 "Lloyd's assignment: subdomains of {voxels} voxels with {most} candidates exceed a workgroup's loop budget"
             )));

@@ -474,7 +474,7 @@ impl ListParams {
         } else {
             n_list
         };
-        let dims = super::passes::dims_for(groups, max_dim);
+        let dims = super::dispatch::dims_for(groups, max_dim);
         (
             ListParams {
                 n_list: n_list as u32,

@@ -17,7 +17,8 @@
 //! - [`batch`]: many simulations, run as coroutines of one driver thread
 //!   per core, served by one thread that puts all their queries of a round
 //!   into one submission.
-//! - [`passes`]: a field's per-kernel buffers and the dispatch helpers;
+//! - [`passes`]: a field's per-kernel buffers; `bindings.rs`: what each
+//!   kernel binds; [`dispatch`]: workgroup counts and spreads;
 //!   [`chunks`]: how a large grid is split into bindings; [`layout`]: the
 //!   records shared with WGSL; [`source`]: the kernel sources.
 //!
@@ -40,8 +41,10 @@
 mod adapter;
 pub mod backend;
 pub mod batch;
+mod bindings;
 pub mod chunks;
 pub mod context;
+pub mod dispatch;
 pub mod field;
 mod group;
 mod host;
@@ -56,11 +59,11 @@ use std::sync::Arc;
 pub use adapter::{list_adapters, probe, AdapterDesc, AdapterSelector};
 pub use chunks::ChunkPlan;
 pub use context::{Finished, GpuContext, Mapped, Readback, Recording};
+pub use dispatch::WorkgroupSpread;
 pub use field::{
     GpuField, LocalTermsTicket, OrientationScoresTicket, SubdomainSumsTicket, VisibilityTable,
     VoronoiMomentsTicket,
 };
-pub use passes::WorkgroupSpread;
 
 use super::{AgentView, StepTerms};
 use crate::error::Error;

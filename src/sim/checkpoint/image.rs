@@ -19,8 +19,7 @@ use std::path::Path;
 use super::codec::{decode_state, encode_state, Dec, Enc};
 use super::Checkpoint;
 use crate::error::Error;
-use crate::sim::simulation::StopReason;
-use crate::sim::state::SimState;
+use crate::sim::state::{SimState, StopReason};
 
 /// Magic bytes of an image.
 pub const MAGIC: &[u8; 8] = b"COVSIMIM";

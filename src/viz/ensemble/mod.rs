@@ -12,6 +12,7 @@
 
 mod baseline_pictures;
 pub mod baselines;
+mod columns;
 pub mod figures;
 mod ordering;
 pub mod report;

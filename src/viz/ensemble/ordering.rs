@@ -6,7 +6,7 @@
 
 use std::fmt::Write as _;
 
-use super::report::{columns, paper_configs, pct, sec, t90, t999, Get, SEED};
+use super::columns::{columns, paper_configs, pct, sec, t90, t999, Get, SEED};
 use super::EnsembleData;
 use crate::sweep::collect::MAX_DIFFERENCES;
 use crate::sweep::stats::{bootstrap_means, order_confidence, RESAMPLES};

@@ -399,7 +399,7 @@ batched_coverage_field!(Driven<'_>);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::field::gpu::passes::WorkgroupSpread;
+    use crate::field::gpu::dispatch::WorkgroupSpread;
     use crate::field::Backend;
 
     /// A member of an 8 × 8 × 8 grid of 4-voxel subdomains (8 of them).
