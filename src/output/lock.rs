@@ -1,7 +1,8 @@
 //! The run-directory lock: one live process writes a run directory at a
 //! time, whether `covsim run`, `covsim run --resume` or a sweep member.
 //!
-//! The lock is an advisory `flock(2)` on `DIR/.covsim.lock`, held for as
+//! The lock is [`File::try_lock`] on `DIR/.covsim.lock` (an advisory
+//! `flock(2)` on Linux, `LockFileEx` on Windows), held for as
 //! long as the [`RunLock`] lives; the file names the holder (pid, host, start
 //! time, command line) so that the refusal can say who it is. The kernel
 //! drops the lock when its holder dies, however it dies, so a lock left by a
@@ -42,24 +43,19 @@ impl RunLock {
             .truncate(false)
             .open(&path)
             .map_err(|e| Error::io(&path, e))?;
-        match flock_exclusive(&file) {
+        match file.try_lock() {
             Ok(()) => {}
-            Err(e) if e.raw_os_error() == Some(libc::EWOULDBLOCK) => {
+            Err(std::fs::TryLockError::WouldBlock) => {
                 return Err(locked(dir, &read_holder(&mut file)));
             }
-            Err(e)
-                if matches!(
-                    e.raw_os_error(),
-                    Some(libc::ENOLCK) | Some(libc::EOPNOTSUPP) | Some(libc::ENOSYS)
-                ) =>
-            {
+            Err(std::fs::TryLockError::Error(e)) if cannot_lock(&e) => {
                 // No locks here: a pid file, checked by hand.
                 let holder = read_holder(&mut file);
                 if holder_alive(&holder) {
                     return Err(locked(dir, &holder));
                 }
             }
-            Err(e) => return Err(Error::io(&path, e)),
+            Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&path, e)),
         }
         let text = holder_text();
         (|| {
@@ -90,15 +86,16 @@ impl Drop for RunLock {
     }
 }
 
-fn flock_exclusive(f: &File) -> std::io::Result<()> {
-    use std::os::unix::io::AsRawFd;
-    // SAFETY: a valid descriptor owned by `f`; flock has no memory effects.
-    let r = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-    if r == 0 {
-        Ok(())
-    } else {
-        Err(std::io::Error::last_os_error())
+/// The filesystem has no locks (`ENOLCK`, `EOPNOTSUPP`, `ENOSYS` on Unix).
+fn cannot_lock(e: &std::io::Error) -> bool {
+    #[cfg(unix)]
+    if matches!(
+        e.raw_os_error(),
+        Some(libc::ENOLCK) | Some(libc::EOPNOTSUPP) | Some(libc::ENOSYS)
+    ) {
+        return true;
     }
+    e.kind() == std::io::ErrorKind::Unsupported
 }
 
 /// `pid=… host=… since=… command=…`, one line.
@@ -115,17 +112,25 @@ fn holder_text() -> String {
     )
 }
 
-/// This machine's name, as `gethostname(2)` gives it.
+/// This machine's name, as `gethostname(2)` gives it (`COMPUTERNAME`
+/// off Unix).
 pub fn hostname() -> String {
-    let mut buf = [0u8; 256];
-    // SAFETY: the buffer is valid for its length; gethostname NUL-terminates
-    // within it when the name fits, and we stop at the first NUL.
-    let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
-    if r != 0 {
-        return "?".into();
+    #[cfg(unix)]
+    {
+        let mut buf = [0u8; 256];
+        // SAFETY: the buffer is valid for its length; gethostname NUL-terminates
+        // within it when the name fits, and we stop at the first NUL.
+        let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+        if r != 0 {
+            return "?".into();
+        }
+        let n = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+        String::from_utf8_lossy(&buf[..n]).into_owned()
     }
-    let n = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
-    String::from_utf8_lossy(&buf[..n]).into_owned()
+    #[cfg(not(unix))]
+    {
+        std::env::var("COMPUTERNAME").unwrap_or_else(|_| "?".into())
+    }
 }
 
 fn read_holder(f: &mut File) -> String {
@@ -160,9 +165,23 @@ fn holder_alive(holder: &str) -> bool {
     if field(holder, "host") != Some(hostname().as_str()) {
         return true; // cannot tell; trust it
     }
-    // SAFETY: signal 0 only checks that the process exists.
-    let r = unsafe { libc::kill(pid, 0) };
-    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    process_exists(pid)
+}
+
+/// Whether process `pid` of this host exists (signal 0); off Unix it
+/// cannot be told, and the holder is trusted.
+fn process_exists(pid: i32) -> bool {
+    #[cfg(unix)]
+    {
+        // SAFETY: signal 0 only checks that the process exists.
+        let r = unsafe { libc::kill(pid, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
 }
 
 fn locked(dir: &Path, holder: &str) -> Error {

@@ -30,7 +30,17 @@ pub fn member_bytes(scene: &Scene, record_every: f64) -> u64 {
 }
 
 /// Bytes free for this user on the filesystem holding `dir` (or its
-/// nearest existing parent), where the system says.
+/// nearest existing parent), where the system says (Unix's `statvfs`;
+/// `None` elsewhere).
+#[cfg(not(unix))]
+pub fn free_bytes(_dir: &Path) -> Option<u64> {
+    None
+}
+
+/// Bytes free for this user on the filesystem holding `dir` (or its
+/// nearest existing parent), where the system says (Unix's `statvfs`;
+/// `None` elsewhere).
+#[cfg(unix)]
 pub fn free_bytes(dir: &Path) -> Option<u64> {
     use std::os::unix::ffi::OsStrExt;
     let mut d = dir;
