@@ -163,12 +163,16 @@ fn file_of(files: &std::collections::BTreeMap<Vec<String>, usize>, p: &[String])
 /// context and navigation while the step calls them, and the state holds
 /// the controllers' state. A cycle among other files, or one that grows
 /// beyond these, fails.
-const KNOWN_CYCLES: &[&[&str]] = &[&[
-    "sim/controller/mod.rs",
-    "sim/obstacles.rs",
-    "sim/state.rs",
-    "sim/step.rs",
-]];
+const KNOWN_CYCLES: &[&[&str]] = &[
+    &[
+        "sim/controller/mod.rs",
+        "sim/obstacles.rs",
+        "sim/state.rs",
+        "sim/step.rs",
+    ],
+    // issue 29's sweep designs: the file's axes built, the builder reading the file's types.
+    &["sweep/build.rs", "sweep/file.rs"],
+];
 
 #[test]
 fn no_import_cycle_between_files() {
