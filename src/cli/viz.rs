@@ -132,9 +132,17 @@ pub struct ReportArgs {
     /// img/ensembles/.
     #[arg(long)]
     pub sweep: Option<PathBuf>,
+    /// A one-at-a-time sweep directory (of scenes/sweeps/calibration*.toml):
+    /// write docs/calibration.md instead, its figures in img/calibration/.
+    #[arg(long, conflicts_with = "sweep")]
+    pub calibration: Option<PathBuf>,
+    /// With --calibration: the fit's directory (of a sweep file with [fit]).
+    #[arg(long, requires = "calibration")]
+    pub fit: Option<PathBuf>,
     /// The report to write (images go to its folder's img/); default
     /// docs/reproduction.md, docs/ensembles.md with --sweep, or
-    /// docs/baselines.md with --baselines.
+    /// docs/baselines.md with --baselines, or docs/calibration.md with
+    /// --calibration.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -286,6 +294,15 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
             .unwrap_or_else(|| PathBuf::from("docs/baselines.md"));
         let r =
             covsim::viz::ensemble::baselines::write_baselines_report(dir, &out, args.picture_at)?;
+        println!("{}", r.report.display());
+        return Ok(());
+    }
+    if let Some(dir) = &args.calibration {
+        let out = args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("docs/calibration.md"));
+        let r = covsim::viz::calibration::write_calibration_report(dir, args.fit.as_deref(), &out)?;
         println!("{}", r.report.display());
         return Ok(());
     }
