@@ -18,13 +18,17 @@ pub use super::summary::FileCheck;
 use super::summary::Summary;
 use crate::error::Error;
 
+/// `voxels.npy`, each voxel's class among obstacles (written by
+/// `output::voxels`, whose `FILE` it is).
+pub const VOXELS_NPY: &str = "voxels.npy";
+
 /// The output files whose checksums `summary.json` records, when written.
 pub const CHECKED: [&str; 5] = [
     "field.npy",
     "metrics.csv",
     "trajectory.csv",
     "field.vti",
-    super::voxels::FILE,
+    VOXELS_NPY,
 ];
 
 /// The checksums of the [`CHECKED`] files present in `dir`.

@@ -26,7 +26,7 @@ use crate::model::grid::Grid;
 use crate::scene::world::World;
 
 /// The file's name in the run directory.
-pub const FILE: &str = "voxels.npy";
+pub const FILE: &str = super::verify::VOXELS_NPY;
 
 /// What a voxel is (its byte in `voxels.npy`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
