@@ -376,7 +376,10 @@ class CoverageVecEnv(_Spaces):
 
     The step runs every sub-environment on every core with the GIL
     released, and assembles the observations in Rust. With
-    ``backend="gpu"`` all fields share one GPU context.
+    ``backend="gpu"`` all fields are members of one GPU batch on one context:
+    the queries of every sub-environment go into one submission per round
+    (2 per step whatever ``num_envs``), each sub-environment giving the bits
+    of its own ``CoverageEnv(backend="gpu")``.
     """
 
     def __init__(

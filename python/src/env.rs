@@ -20,12 +20,24 @@
 //! sub-environment `b` of a batch seeded `s` runs the episodes of a single
 //! environment seeded `s + b`, bit for bit on the CPU.
 //!
-//! With `backend="gpu"` every sub-environment's field lives on one
-//! `GpuContext`, opened once.
+//! With `backend="gpu"` and several sub-environments, every one's field is
+//! a member of one batch on one `GpuContext` (`covsim::field::gpu::batch::LiveBatch`, the
+//! machinery of GPU sweeps): each sub-environment steps on a thread of its
+//! own against its member's field, and the batch's server gathers the
+//! queries of every sub-environment into one submission per round (the
+//! local terms with the deposit before them, then the observation's
+//! read-back), so a step costs the same few submissions whatever `B`
+//! (`EnvCore.gpu_submissions` counts them). A member answers the bits its
+//! field would alone, so sub-environment `b` is the `CoverageEnv` of its
+//! seed on the GPU too (`python/tests/test_rl.py`). Between steps the
+//! members are idle, so a read-out of `sims[b]` from Python is served at
+//! once. With one sub-environment (`CoverageEnv`) the field is a plain
+//! `GpuField` on the environment's context.
 
 use std::sync::Arc;
 
 use covsim::env::{Controller, EnvConfig, EnvSpec, Tally};
+use covsim::field::gpu::batch::LiveBatch;
 use covsim::field::gpu::{AdapterSelector, GpuContext, GpuField, GpuOptions};
 use covsim::field::{BackendKind, CoverageField};
 use covsim::scene::Scene;
@@ -39,6 +51,9 @@ use pyo3::types::{PyDict, PyList, PyTuple};
 use rayon::prelude::*;
 
 use crate::convert::{bad_arg, to_py};
+
+mod gpu;
+mod lanes;
 use crate::scene::{scene_arg, PyScene};
 use crate::simulation::{backend_kind, PySimulation, Stepper};
 
@@ -47,8 +62,11 @@ use crate::simulation::{backend_kind, PySimulation, Stepper};
 enum Backing {
     /// Each its own, of this kind.
     Own(BackendKind),
-    /// All on one GPU context.
+    /// On one GPU context, each field its own (one sub-environment: a
+    /// plain GPU run).
     Gpu(Arc<GpuContext>),
+    /// All members of one batch on one GPU context (several).
+    Batch(Arc<LiveBatch>),
 }
 
 impl Backing {
@@ -71,6 +89,10 @@ impl Backing {
                 scene.load_initial()?,
                 &GpuOptions::default(),
             )?)),
+            // Only `start` makes batched fields (they must ask together).
+            Backing::Batch(_) => Err(Error::Other(
+                "a batched field outside a batch's start".into(),
+            )),
         }
     }
 }
@@ -84,6 +106,9 @@ struct Sub {
     episode: u64,
     /// Whether its episode has ended (and was not reset).
     done: bool,
+    /// Its field's number in the GPU batch (none on the CPU, or for a
+    /// simulation that came unpickled, whose field is its own).
+    member: Option<usize>,
 }
 
 /// A seed from the OS's entropy (the hasher's random keys).
@@ -95,7 +120,7 @@ fn fresh_seed() -> u64 {
 }
 
 /// What one sub-environment's step gives back besides its buffers.
-struct Stepped {
+pub(crate) struct Stepped {
     /// The commands applied over the step (`N × 6`: `u v w q r s`).
     commands: Vec<f64>,
     stop: Option<StopReason>,
@@ -138,7 +163,7 @@ fn start_episode(
 
 /// One step of a decided sub-environment: actions, advance, decide,
 /// rewards and observation.
-fn step_one(
+pub(crate) fn step_one(
     spec: &EnvSpec,
     st: &mut Stepper,
     actions: &[f64],
@@ -186,20 +211,34 @@ impl PyEnvCore {
             .collect();
         let (spec, backing, perturb) = (&*self.spec, &self.backing, self.perturb);
         let mut rows: Vec<Vec<f32>> = which.iter().map(|_| vec![0f32; nd]).collect();
-        let made: Vec<Result<Stepper, Error>> = crate::pool::run(py, || {
-            jobs.par_iter()
-                .zip(rows.par_iter_mut())
-                .map(|(&(seed, ep), row)| start_episode(spec, backing, seed, ep, perturb, row))
-                .collect()
-        });
+        let made: Vec<Result<(Stepper, Option<usize>), Error>> = match backing {
+            Backing::Batch(batch) => {
+                // The episodes' old simulations go first: their members
+                // leave the batch, and the new ones take their slots.
+                for &b in which {
+                    self.subs[b].sim = None;
+                    self.subs[b].member = None;
+                }
+                py.detach(|| gpu::start_all(spec, batch, &jobs, perturb, &mut rows))
+            }
+            Backing::Own(_) | Backing::Gpu(_) => crate::pool::run(py, || {
+                jobs.par_iter()
+                    .zip(rows.par_iter_mut())
+                    .map(|(&(seed, ep), row)| {
+                        start_episode(spec, backing, seed, ep, perturb, row).map(|s| (s, None))
+                    })
+                    .collect()
+            }),
+        };
         for ((&b, st), row) in which.iter().zip(made).zip(rows) {
-            let st = st.map_err(|e| to_py(py, e))?;
+            let (st, member) = st.map_err(|e| to_py(py, e))?;
             obs[b * nd..(b + 1) * nd].copy_from_slice(&row);
             let scene = PyScene {
                 scene: st.sim.scene().clone(),
             };
             let sub = &mut self.subs[b];
             sub.sim = Some(Py::new(py, PySimulation { inner: st, scene })?);
+            sub.member = member;
             sub.episode += 1;
             sub.done = false;
         }
@@ -307,10 +346,15 @@ impl PyEnvCore {
         let sc = ps.scene.clone();
         let spec = crate::pool::run(py, || EnvSpec::new(&sc, config)).map_err(|e| to_py(py, e))?;
         let backing = match kind {
-            BackendKind::Gpu => Backing::Gpu(
-                crate::pool::run(py, || GpuContext::new(&AdapterSelector::any()))
-                    .map_err(|e| to_py(py, e))?,
-            ),
+            BackendKind::Gpu => {
+                let ctx = crate::pool::run(py, || GpuContext::new(&AdapterSelector::any()))
+                    .map_err(|e| to_py(py, e))?;
+                if num_envs > 1 {
+                    Backing::Batch(Arc::new(LiveBatch::new(ctx).map_err(|e| to_py(py, e))?))
+                } else {
+                    Backing::Gpu(ctx)
+                }
+            }
             k => Backing::Own(k),
         };
         let subs = (0..num_envs)
@@ -319,6 +363,7 @@ impl PyEnvCore {
                 seed: 0,
                 episode: 0,
                 done: false,
+                member: None,
             })
             .collect();
         Ok(PyEnvCore {
@@ -427,50 +472,30 @@ impl PyEnvCore {
         let mut obs = vec![0f32; b * n * d];
         let mut rewards = vec![0f64; b * n];
         let spec = &*self.spec;
-        let out: Vec<Result<Stepped, Error>> = match crate::pool::lanes() {
+        let members: Vec<Option<usize>> = self.subs.iter().map(|s| s.member).collect();
+        let out: Vec<Result<Stepped, Error>> = match (&self.backing, crate::pool::lanes()) {
+            // Every sub-environment on a thread of its own, their fields'
+            // queries gathered by the batch's server into one submission
+            // per round.
+            (Backing::Batch(batch), _) => py
+                .detach(|| {
+                    gpu::step_all(
+                        spec,
+                        batch,
+                        &members,
+                        &mut steppers,
+                        &mut obs,
+                        &mut rewards,
+                        &flat,
+                    )
+                })
+                .map_err(|e| to_py(py, e))?,
             // As many sub-environments as cores: each lane steps a run of
             // them one after the other, each simulation on one core.
-            Some(lanes) if b >= lanes.len() => py.detach(|| {
-                let t = lanes.len();
-                let mut out: Vec<Option<Result<Stepped, Error>>> = (0..b).map(|_| None).collect();
-                let mut jobs: Vec<crate::pool::LaneJob<'_>> = Vec::with_capacity(t);
-                let (mut st_rest, mut o_rest, mut r_rest, mut a_rest, mut out_rest) = (
-                    &mut steppers[..],
-                    &mut obs[..],
-                    &mut rewards[..],
-                    &flat[..],
-                    &mut out[..],
-                );
-                for k in 0..t {
-                    let m = (k + 1) * b / t - k * b / t;
-                    let (st, st_r) = std::mem::take(&mut st_rest).split_at_mut(m);
-                    let (o, o_r) = std::mem::take(&mut o_rest).split_at_mut(m * n * d);
-                    let (r, r_r) = std::mem::take(&mut r_rest).split_at_mut(m * n);
-                    let (a, a_r) = a_rest.split_at(m * n * 5);
-                    let (res, out_r) = std::mem::take(&mut out_rest).split_at_mut(m);
-                    (st_rest, o_rest, r_rest, a_rest, out_rest) = (st_r, o_r, r_r, a_r, out_r);
-                    jobs.push(Box::new(move || {
-                        for (j, s) in st.iter_mut().enumerate() {
-                            res[j] = Some(step_one(
-                                spec,
-                                s,
-                                &a[j * n * 5..(j + 1) * n * 5],
-                                &mut o[j * n * d..(j + 1) * n * d],
-                                &mut r[j * n..(j + 1) * n],
-                            ));
-                        }
-                    }));
-                }
-                crate::pool::on_lanes(&lanes, jobs);
-                out.into_iter()
-                    .map(|r| {
-                        r.unwrap_or_else(|| {
-                            Err(Error::Other("a sub-environment was not stepped".into()))
-                        })
-                    })
-                    .collect()
+            (_, Some(lanes)) if b >= lanes.len() => py.detach(|| {
+                lanes::step_on_lanes(&lanes, spec, &mut steppers, &mut obs, &mut rewards, &flat)
             }),
-            _ => crate::pool::run(py, || {
+            (_, _) => crate::pool::run(py, || {
                 steppers
                     .par_iter_mut()
                     .zip(obs.par_chunks_mut(n * d))
@@ -641,6 +666,18 @@ impl PyEnvCore {
         self.backend.clone()
     }
 
+    /// With `backend="gpu"`, the submissions made on the batch's GPU
+    /// context so far (by every sub-environment, reset and read-out);
+    /// `None` otherwise.
+    #[getter]
+    fn gpu_submissions(&self) -> Option<u64> {
+        match &self.backing {
+            Backing::Gpu(ctx) => Some(ctx.submissions()),
+            Backing::Batch(batch) => Some(batch.context().submissions()),
+            Backing::Own(_) => None,
+        }
+    }
+
     #[getter]
     fn neighbours(&self) -> usize {
         self.spec.neighbours
@@ -729,6 +766,8 @@ impl PyEnvCore {
         self.perturb = perturb;
         for (((sub, sim), (seed, ep)), d) in self.subs.iter_mut().zip(sims).zip(seeds).zip(done) {
             sub.sim = sim;
+            // An unpickled simulation has a field of its own.
+            sub.member = None;
             sub.seed = seed;
             sub.episode = ep;
             sub.done = d;

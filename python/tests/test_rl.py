@@ -364,3 +364,53 @@ def test_gpu_sub_environments_run_on_one_context_and_follow_the_cpu():
         og, rg, *_ = gpu.step(zero)
         oc, rc, *_ = cpu.step(zero)
     assert np.abs(og - oc).max() < 1e-4 and np.allclose(rg, rc, rtol=1e-4, atol=1e-9)
+
+
+def _gpu_or_skip(make):
+    try:
+        return make()
+    except covsim.GpuError as e:
+        if os.environ.get("COVSIM_REQUIRE_GPU") == "1":
+            raise
+        pytest.skip(f"no GPU adapter: {e}")
+
+
+def test_gpu_sub_environments_are_batched_and_equal_their_solo_gpu_runs():
+    """With backend="gpu", the B sub-environments are members of one batch:
+    each step's queries of all of them go into the same submissions (as
+    many as the busiest sub-environment needs alone, not B times that), and
+    sub-environment b gives the bits of a CoverageEnv seeded s + b on its
+    own GPU field, through an automatic reset."""
+    b_n, seed, steps = 4, 10, 12
+    vec = _gpu_or_skip(lambda: CoverageVecEnv(QUICK, num_envs=b_n, backend="gpu", controller="residual",
+                                              max_steps=steps, seed=seed))
+    singles = [CoverageEnv(QUICK, backend="gpu", controller="residual", max_steps=steps) for _ in range(b_n)]
+    obs = vec.reset()
+    for b, env in enumerate(singles):
+        o, _ = env.reset(seed=seed + b)
+        assert np.array_equal(obs[b], _stack(o, env))
+    rng = np.random.default_rng(2)
+    per_step = []
+    for k in range(steps + 5):  # one automatic reset of every sub-environment
+        act = rng.uniform(-1, 1, (b_n, 2, 5))
+        s0 = vec._core.gpu_submissions
+        alone0 = [env._core.gpu_submissions for env in singles]
+        obs, rew, term, trunc, info = vec.step(act)
+        used = vec._core.gpu_submissions - s0
+        for b, env in enumerate(singles):
+            o, r, te, tr, inf = env.step({a: act[b, i] for i, a in enumerate(env.possible_agents)})
+            assert np.array_equal(rew[b], [r[a] for a in env.possible_agents]), (k, b)
+            assert term[b] == te["uav_0"] and trunc[b] == tr["uav_0"]
+            if te["uav_0"] or tr["uav_0"]:
+                assert np.array_equal(info["final_obs"][b], _stack(o, env))
+                o, _ = env.reset()
+            assert np.array_equal(obs[b], _stack(o, env)), (k, b)
+        alone = [env._core.gpu_submissions - a0 for env, a0 in zip(singles, alone0)]
+        per_step.append((used, alone))
+        if not (term.any() or trunc.any()):
+            # One round per query of the busiest sub-environment.
+            assert used <= max(alone), (k, used, alone)
+    assert np.array_equal(vec.sims[1].field, singles[1].sim.field)
+    print("submissions per step, batched vs each alone:", per_step)
+    plain = [u for (u, _), k in zip(per_step, range(len(per_step))) if k != steps - 1]
+    assert sum(plain) < sum(sum(a) for (_, a), k in zip(per_step, range(len(per_step))) if k != steps - 1)

@@ -31,6 +31,7 @@
 //! which they ask.
 
 mod drive;
+mod live;
 mod member;
 
 use std::sync::mpsc::{channel, Receiver, Sender};
@@ -38,6 +39,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 
 pub use drive::{drive, drive_collect, driver_threads};
+pub use live::LiveBatch;
 pub use member::BatchedField;
 
 use super::context::GpuContext;
@@ -57,6 +59,14 @@ enum Request {
     Asks(Vec<(usize, Box<Ask>)>),
     /// The member is done with its field.
     Leave(usize),
+    /// The member will not ask until it is woken ([`LiveBatch`]): rounds
+    /// stop waiting for it, and an ask it makes meanwhile rides along with
+    /// the next round (alone, if no member is awake).
+    Idle(usize),
+    /// The members will ask: rounds wait for them again.
+    Wake(Vec<usize>),
+    /// A member joins the running batch ([`LiveBatch::join`]), awake.
+    Join(Box<live::Joining>),
 }
 
 /// The replies to a [`Request::Asks`], in its order.
@@ -161,17 +171,23 @@ fn plan_groups(ctx: &GpuContext, shapes: &[&Shape]) -> Vec<(Shape, Vec<usize>)> 
     }
     let mut out = Vec::new();
     for (shape, members) in keys {
-        let variant = Variant::of(shape.clutter.is_some());
-        let mut cap =
-            FieldStore::capacity(ctx, &shape.grid, &GpuOptions::default(), variant).max(1);
-        if !ctx.adapter().hardware {
-            cap = cap.min(CPU_ADAPTER_GROUP);
-        }
-        for run in members.chunks(cap) {
+        for run in members.chunks(group_cap(ctx, &shape)) {
             out.push((shape.clone(), run.to_vec()));
         }
     }
     out
+}
+
+/// Most members of `shape` in one group on `ctx`: as many as one store
+/// holds (and [`CPU_ADAPTER_GROUP`] on a CPU adapter).
+fn group_cap(ctx: &GpuContext, shape: &Shape) -> usize {
+    let variant = Variant::of(shape.clutter.is_some());
+    let cap = FieldStore::capacity(ctx, &shape.grid, &GpuOptions::default(), variant).max(1);
+    if ctx.adapter().hardware {
+        cap
+    } else {
+        cap.min(CPU_ADAPTER_GROUP)
+    }
 }
 
 /// A store for `members` fields of `shape` on `ctx`.
@@ -254,6 +270,7 @@ fn serve_one(
     let shapes: Vec<&Shape> = parts.iter().map(|p| &p.2).collect();
     let plan = plan_groups(&ctx, &shapes);
     let mut groups: Vec<Option<GpuGroup>> = Vec::new();
+    let mut shapes: Vec<Shape> = Vec::new();
     let mut slot_of = vec![(0usize, 0usize); parts.len()];
     for (shape, run) in plan {
         let store = group_store(&ctx, &shape, run.len())?;
@@ -268,7 +285,7 @@ fn serve_one(
             }
             slot_of[i] = (groups.len(), slot);
         }
-        ctx.queue.submit([enc.finish()]);
+        ctx.submit_counted([enc.finish()]);
         // The fields' own buffers go once copied: at most one group's
         // worth of fields is held twice.
         ctx.wait()?;
@@ -276,6 +293,7 @@ fn serve_one(
             parts[i].0 = None;
         }
         groups.push(Some(GpuGroup::new(&ctx, store, shape.n_subs, shape.serial)));
+        shapes.push(shape);
     }
     ctx.wait()?;
     ctx.check()?;
@@ -295,7 +313,7 @@ fn serve_one(
     drop(tx);
     let handle = std::thread::Builder::new()
         .name(format!("covsim-gpu-batch-{cohort}"))
-        .spawn(move || Server::new(ctx, groups, slot_of, n).run(rx))
+        .spawn(move || Server::new(ctx, groups, shapes, slot_of, n).run(rx))
         .map_err(|e| Error::Gpu(format!("starting the GPU batch server: {e}")))?;
     Ok((proxies, handle))
 }
@@ -304,9 +322,14 @@ struct Server {
     ctx: Arc<GpuContext>,
     /// The groups; `None` once every member has left or moved out.
     groups: Vec<Option<GpuGroup>>,
+    /// The shape of each group's members.
+    shapes: Vec<Shape>,
     /// Per member: its group and its slot there.
     slot_of: Vec<(usize, usize)>,
     live: Vec<bool>,
+    /// Per member: whether rounds wait for it (all, but for members of a
+    /// [`LiveBatch`] between its steps).
+    awake: Vec<bool>,
     /// Asks waiting for the round, by member.
     waiting: Vec<(usize, Box<Ask>)>,
     /// Where to answer them: a channel per message and its number of asks,
@@ -319,22 +342,29 @@ impl Server {
     fn new(
         ctx: Arc<GpuContext>,
         groups: Vec<Option<GpuGroup>>,
+        shapes: Vec<Shape>,
         slot_of: Vec<(usize, usize)>,
         members: usize,
     ) -> Server {
         Server {
             ctx,
             groups,
+            shapes,
             slot_of,
             live: vec![true; members],
+            awake: vec![true; members],
             waiting: Vec::new(),
             answer: Vec::new(),
             stats: BatchStats::default(),
         }
     }
 
-    fn live_count(&self) -> usize {
-        self.live.iter().filter(|&&l| l).count()
+    /// Whether every live, awake member has an ask waiting (one at most
+    /// each: a member waits for its reply).
+    fn all_asked(&self) -> bool {
+        let awake = |m: usize| self.live[m] && self.awake[m];
+        let asking = self.waiting.iter().filter(|(m, _)| awake(*m)).count();
+        asking >= (0..self.live.len()).filter(|&m| awake(m)).count()
     }
 
     fn run(mut self, rx: Receiver<Message>) -> BatchStats {
@@ -352,8 +382,15 @@ impl Server {
                     self.live[member] = false;
                     self.free_empty_groups();
                 }
+                Request::Idle(member) => self.awake[member] = false,
+                Request::Wake(members) => {
+                    for m in members {
+                        self.awake[m] = true;
+                    }
+                }
+                Request::Join(j) => self.join(*j),
             }
-            if !self.waiting.is_empty() && self.waiting.len() >= self.live_count() {
+            if !self.waiting.is_empty() && self.all_asked() {
                 self.round();
             }
         }
@@ -427,6 +464,7 @@ impl Server {
                 self.slot_of[m] = (self.groups.len(), slot);
             }
             self.groups.push(Some(group));
+            self.shapes.push(shape);
         }
         self.free_empty_groups();
         Ok(())

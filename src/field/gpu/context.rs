@@ -78,6 +78,8 @@ pub struct GpuContext {
     /// Read-back buffers not in use (they only grow).
     staging: Mutex<Vec<wgpu::Buffer>>,
     next_recording: AtomicU64,
+    /// `queue.submit` calls made on this context so far ([`GpuContext::submissions`]).
+    submitted: AtomicU64,
 }
 
 fn gpu_err(what: &str, e: impl std::fmt::Display) -> Error {
@@ -134,6 +136,7 @@ impl GpuContext {
             kernels: Mutex::new(Vec::new()),
             staging: Mutex::new(Vec::new()),
             next_recording: AtomicU64::new(1),
+            submitted: AtomicU64::new(0),
         }))
     }
 
@@ -279,6 +282,22 @@ impl GpuContext {
         });
         sets.push(set.clone());
         Ok(set)
+    }
+
+    /// `queue.submit` calls made on this context so far, by every field,
+    /// batch and read-back on it (for tests and benchmarks: how many
+    /// submissions a step costs).
+    pub fn submissions(&self) -> u64 {
+        self.submitted.load(Ordering::Relaxed)
+    }
+
+    /// `queue.submit(cbs)`, counted in [`GpuContext::submissions`].
+    pub(super) fn submit_counted(
+        &self,
+        cbs: impl IntoIterator<Item = wgpu::CommandBuffer>,
+    ) -> wgpu::SubmissionIndex {
+        self.submitted.fetch_add(1, Ordering::Relaxed);
+        self.queue.submit(cbs)
     }
 
     /// An empty recording on this context.
@@ -552,7 +571,7 @@ impl GpuContext {
                 }
             })
             .collect();
-        let index = self.queue.submit(cbs);
+        let index = self.submit_counted(cbs);
         let (tx, rx) = std::sync::mpsc::channel();
         let mut expected = 0;
         for (i, m) in mapped.iter().enumerate() {

@@ -459,7 +459,7 @@ impl GpuField {
                         label: Some("covsim field read-back"),
                     });
                 enc.copy_buffer_to_buffer(chunk, off, &tmp, 0, len);
-                ctx.queue.submit([enc.finish()]);
+                ctx.submit_counted([enc.finish()]);
                 let data = ctx.read_buffer(&tmp, len)?;
                 out.extend(bytemuck::pod_collect_to_vec::<u8, f32>(&data));
                 off += len;

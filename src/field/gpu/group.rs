@@ -197,6 +197,11 @@ impl GpuGroup {
         }
     }
 
+    /// Fields its store holds.
+    pub fn capacity(&self) -> usize {
+        self.store.members.max(1)
+    }
+
     /// Write `q` as member `slot`'s field (queued before the next submission).
     pub fn write_field(&self, ctx: &GpuContext, slot: usize, q: &[f32]) {
         self.store.write(ctx, slot, q);

@@ -262,6 +262,12 @@ impl BatchedField {
         }
     }
 
+    /// Its number in the batch (what [`super::LiveBatch::idle`] and
+    /// [`super::LiveBatch::wake`] name).
+    pub fn member(&self) -> usize {
+        self.core.member
+    }
+
     /// The member's half and how it asks: send, then wait for the reply.
     fn parts(
         &mut self,
