@@ -414,3 +414,29 @@ def test_gpu_sub_environments_are_batched_and_equal_their_solo_gpu_runs():
     print("submissions per step, batched vs each alone:", per_step)
     plain = [u for (u, _), k in zip(per_step, range(len(per_step))) if k != steps - 1]
     assert sum(plain) < sum(sum(a) for (_, a), k in zip(per_step, range(len(per_step))) if k != steps - 1)
+
+
+@pytest.mark.parametrize("controller", sorted(set(covsim.env.CONTROLLERS) - {"none", "residual", "paper"}))
+def test_the_batched_environment_flies_every_baseline_controller(controller):
+    """Each baseline kind runs in CoverageVecEnv, ignoring actions, and
+    sub-environment b is the single environment seeded s + b."""
+    vec = CoverageVecEnv(QUICK, num_envs=2, controller=controller, max_steps=30, seed=5)
+    single = CoverageEnv(QUICK, controller=controller, max_steps=30)
+    assert vec.controller == controller
+    obs = vec.reset()
+    o, _ = single.reset(seed=6)
+    assert np.array_equal(obs[1], _stack(o, single))
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        obs, *_ = vec.step(rng.uniform(-1, 1, (2, 2, 5)))  # ignored
+        o, *_ = single.step({})
+    assert np.array_equal(obs[1], _stack(o, single))
+
+
+def test_an_unknown_controller_is_a_value_error_naming_the_kinds():
+    for make in (lambda: CoverageEnv(QUICK, controller="lawn_mower"),
+                 lambda: CoverageVecEnv(QUICK, num_envs=2, controller="lawn_mower")):
+        with pytest.raises(ValueError, match="controller") as e:
+            make()
+        for kind in covsim.env.CONTROLLERS:
+            assert kind in str(e.value)
