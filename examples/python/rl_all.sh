@@ -11,4 +11,5 @@ t --controller none --timesteps 600000 --out "$out/none"
 t --controller residual --defaults --reward-scale 1 --timesteps 200000 --out "$out/residual-sb3-defaults"
 t --controller residual --effort-weight 1e-4 --timesteps 600000 --out "$out/residual-effort"
 t --controller residual --effort-weight 1e-3 --timesteps 600000 --out "$out/residual-effort1e-3"
+nice -n 10 "$py" examples/python/rl_baselines.py --out "$out/baselines"   # ~20 s
 "$py" examples/python/rl_report.py --runs "$out" --out docs/rl.md

@@ -4,6 +4,12 @@ actions and the paper's controller over the same held-out seeds, with
 bootstrap confidence intervals and the paired difference to the paper.
 
     python examples/python/rl_report.py --runs runs/rl --out docs/rl.md
+    python examples/python/rl_report.py --runs runs/rl --out docs/rl.md --baselines-only
+
+With ``runs/rl/baselines/eval.json`` (``examples/python/rl_baselines.py``)
+the page gets the scene controllers' rows (the paper's and the baselines)
+on the same seeds; ``--baselines-only`` rewrites that section alone in an
+existing page (between its markers), from that file.
 
 Every number in the page comes from the runs' ``progress.json`` and
 ``eval.json``; the page says which runs, their settings and wall times.
@@ -69,14 +75,78 @@ def what_mattered(runs, rng):
     return out
 
 
+BEGIN, END = "<!-- baselines: begin -->", "<!-- baselines: end -->"
+OLD_NOTE = "The baseline controllers of issue 28"
+
+
+def baselines_section(path, rng):
+    """The scene controllers' evaluation (``rl_baselines.py``'s eval.json), marked."""
+    d = json.loads(Path(path).read_text())
+    ev, meta = d["eval"], d["meta"]
+    pap = np.asarray(ev["paper"]["coverage"])
+    lines = [
+        BEGIN,
+        "## The scene controllers on the same seeds",
+        "",
+        "The paper's controller and the baselines of [docs/baselines.md](baselines.md)",
+        f"(`controller=` of the environments, `[controller] kind` of a scene), over the same "
+        f"{len(meta['seeds'])} held-out seeds and {meta['max_steps']}-step episodes as the trained "
+        "policies above (the same perturbed starts: the paper's row is the one above), written by "
+        "`examples/python/rl_baselines.py` "
+        f"({sum(meta['wall_seconds'].values()):.0f} s in all, load average {meta['load']:.1f}).",
+        "",
+        "| controller | n | coverage at the end | vs paper (paired) | command chatter, m/s per step | effort per agent |",
+        "|---|---:|---|---|---:|---:|",
+    ]
+    verdicts, better = [], []
+    for kind, e in ev.items():
+        c = np.asarray(e["coverage"])
+        d = ci(c - pap, rng) if kind != "paper" else None
+        lines.append(
+            f"| {kind} | {len(c)} | {fmt(*ci(c, rng))} | {fmt(*d) if d else '—'} | "
+            f"{np.mean(e['chatter']):.3f} | {np.mean(e['effort']):.0f} |"
+        )
+        if d:
+            m, lo, hi = d
+            word = ("beats" if lo > 0 else "is worse than" if hi < 0 else "cannot be told from")
+            verdicts.append(f"{kind} {word} it ({m:+.3f}, [{lo:.3f}, {hi:.3f}])")
+            if lo > 0:
+                better.append(kind)
+    lines += [
+        "",
+        "Against the paper's controller at this horizon: " + "; ".join(verdicts) + ". "
+        + (f"{', '.join(better)} beat{'s' if len(better) == 1 else ''} it." if better
+           else "No baseline beats it."),
+        END,
+        "",
+    ]
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", default=str(ROOT / "runs" / "rl"))
     ap.add_argument("--out", default=str(ROOT / "docs" / "rl.md"))
     ap.add_argument("--img", default=None, help="the learning-curve PNG (default: docs/img/rl-curve.png beside --out)")
     ap.add_argument("--note", action="append", default=[], help="a line of context for the page (repeatable)")
+    ap.add_argument("--baselines-only", action="store_true",
+                    help="rewrite only the scene controllers' section of an existing --out")
     args = ap.parse_args()
     out = Path(args.out)
+    base = Path(args.runs) / "baselines" / "eval.json"
+    if args.baselines_only:
+        text = out.read_text().split("\n")
+        section = baselines_section(base, np.random.default_rng(0))
+        if BEGIN in text:
+            i, j = text.index(BEGIN), text.index(END)
+            text[i:j + 2] = section
+        else:  # the page from before the baselines: its note goes
+            i = next(k for k, line in enumerate(text) if line.startswith(OLD_NOTE))
+            j = next(k for k in range(i, len(text)) if not text[k].strip())
+            text[i:j + 1] = section
+        out.write_text("\n".join(text))
+        print(f"wrote the scene controllers' section of {out}")
+        return
     img = Path(args.img) if args.img else out.parent / "img" / "rl-curve.png"
     img.parent.mkdir(parents=True, exist_ok=True)
     runs = []
@@ -231,10 +301,9 @@ def main() -> None:
         "",
         *verdicts,
         "",
-        "The baseline controllers of issue 28 (lawnmower, random waypoints, global",
-        "only, Lloyd) are not in covsim yet; this page gets their rows when",
-        "`CoverageEnv`'s `controller=` accepts them.",
-        "",
+        *(baselines_section(base, rng) if base.exists() else
+          ["The scene controllers' rows come from `examples/python/rl_baselines.py` "
+           "(none under --runs).", ""]),
     ]
     out.write_text("\n".join(lines))
     print(f"wrote {out} and {img}")
