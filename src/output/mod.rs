@@ -8,6 +8,7 @@ pub mod lock;
 pub mod npy;
 pub mod progress;
 pub mod records;
+pub mod rows;
 pub mod run;
 pub mod rundir;
 pub mod snapshots;

@@ -4,11 +4,15 @@
 //! how much of each file belongs to the run; a resumed run cuts the files
 //! back to those lengths (dropping rows written after the checkpoint) and
 //! appends from there.
+//!
+//! The rows are [`super::rows`]' serde types, written by the `csv` crate
+//! into a buffer of this writer's, whose bytes go to the file and the count.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use super::rows::{self, AgentNo, Lenient, MetricsRow, ModeCell, Num, TrajectoryRow};
 use crate::error::Error;
 use crate::sim::state::SimState;
 
@@ -18,6 +22,8 @@ pub struct Records {
     trajectory: BufWriter<File>,
     paths: [PathBuf; 2],
     bytes: [u64; 2],
+    /// The rows of one record as the `csv` crate wrote them.
+    scratch: Vec<u8>,
 }
 
 fn open(path: &Path, append: bool) -> Result<BufWriter<File>, Error> {
@@ -28,16 +34,6 @@ fn open(path: &Path, append: bool) -> Result<BufWriter<File>, Error> {
     }
     .map_err(|e| Error::io(path, e))?;
     Ok(BufWriter::with_capacity(1 << 16, f))
-}
-
-/// Format a float for CSV: shortest round-trip representation; non-finite
-/// values (which the run never records) as empty cells.
-fn f(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x}")
-    } else {
-        String::new()
-    }
 }
 
 impl Records {
@@ -56,15 +52,11 @@ impl Records {
             trajectory: open(&tp, append)?,
             paths: [mp, tp],
             bytes,
+            scratch: Vec::new(),
         };
         if !append {
-            let mut h = String::from("t,error_norm,min_separation_margin");
-            for i in 1..=n {
-                h.push_str(&format!(",mode_{i},effort_{i}"));
-            }
-            h.push('\n');
-            r.put(0, &h)?;
-            r.put(1, "t,agent,mode,x,y,z,phi,theta,psi,u,v,w,q,r,s,e_hat\n")?;
+            r.put(0, |w| w.write_record(MetricsRow::header(n)))?;
+            r.put(1, |w| w.write_record(TrajectoryRow::columns()))?;
         }
         Ok(r)
     }
@@ -102,18 +94,33 @@ impl Records {
             trajectory: open(&tp, true)?,
             paths: [mp, tp],
             bytes,
+            scratch: Vec::new(),
         })
     }
 
-    fn put(&mut self, which: usize, s: &str) -> Result<(), Error> {
-        let w = if which == 0 {
+    /// Write what `write` gives the `csv` crate to file `which` (0 metrics,
+    /// 1 trajectory), counting its bytes.
+    fn put(
+        &mut self,
+        which: usize,
+        write: impl FnOnce(&mut csv::Writer<&mut Vec<u8>>) -> csv::Result<()>,
+    ) -> Result<(), Error> {
+        let path = &self.paths[which];
+        self.scratch.clear();
+        let mut w = rows::writer(&mut self.scratch);
+        write(&mut w)
+            .map_err(std::io::Error::from)
+            .and_then(|()| w.flush())
+            .map_err(|e| Error::io(path, e))?;
+        drop(w);
+        let file = if which == 0 {
             &mut self.metrics
         } else {
             &mut self.trajectory
         };
-        w.write_all(s.as_bytes())
-            .map_err(|e| Error::io(&self.paths[which], e))?;
-        self.bytes[which] += s.len() as u64;
+        file.write_all(&self.scratch)
+            .map_err(|e| Error::io(path, e))?;
+        self.bytes[which] += self.scratch.len() as u64;
         Ok(())
     }
 
@@ -124,36 +131,41 @@ impl Records {
 
     /// Append the rows of time `st.t` (state at `t`, command over `[t, t+dt)`).
     pub fn record(&mut self, st: &SimState, margin: f64) -> Result<(), Error> {
-        let mut m = format!("{},{},{}", f(st.t), f(st.error_norm()), f(margin));
-        for a in &st.agents {
-            m.push_str(&format!(",{},{}", a.mode.name(), f(a.effort)));
-        }
-        m.push('\n');
-        self.put(0, &m)?;
-        let mut t = String::new();
-        for (i, a) in st.agents.iter().enumerate() {
-            let c = &a.cmd;
-            t.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
-                f(st.t),
-                i + 1,
-                a.mode.name(),
-                f(a.p[0]),
-                f(a.p[1]),
-                f(a.p[2]),
-                f(a.att[0]),
-                f(a.att[1]),
-                f(a.att[2]),
-                f(c.lin[0]),
-                f(c.lin[1]),
-                f(c.lin[2]),
-                f(c.rates[0]),
-                f(c.rates[1]),
-                f(c.rates[2]),
-                f(a.e_hat)
-            ));
-        }
-        self.put(1, &t)
+        let metrics = MetricsRow {
+            t: Num(st.t),
+            error_norm: Num(st.error_norm()),
+            min_separation_margin: Lenient(margin),
+            agents: st
+                .agents
+                .iter()
+                .map(|a| (ModeCell(a.mode), Num(a.effort)))
+                .collect(),
+        };
+        self.put(0, |w| w.serialize(&metrics))?;
+        self.put(1, |w| {
+            for (i, a) in st.agents.iter().enumerate() {
+                let (p, att, c) = (a.p, a.att, &a.cmd);
+                w.serialize(TrajectoryRow {
+                    t: Num(st.t),
+                    agent: AgentNo(i + 1),
+                    mode: ModeCell(a.mode),
+                    x: Num(p[0]),
+                    y: Num(p[1]),
+                    z: Num(p[2]),
+                    phi: Num(att[0]),
+                    theta: Num(att[1]),
+                    psi: Num(att[2]),
+                    u: Num(c.lin[0]),
+                    v: Num(c.lin[1]),
+                    w: Num(c.lin[2]),
+                    q: Num(c.rates[0]),
+                    r: Num(c.rates[1]),
+                    s: Num(c.rates[2]),
+                    e_hat: Lenient(a.e_hat),
+                })?;
+            }
+            Ok(())
+        })
     }
 
     /// Flush both files to the OS.

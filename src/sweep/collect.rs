@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::stats::{bootstrap_diff_ci, bootstrap_mean_ci, describe, mean, Description, RESAMPLES};
 use super::Plan;
 use crate::error::Error;
+use crate::output::rows::Num;
 use crate::output::summary::Summary;
 
 /// Pairwise `t_90` differences are given up to this many configurations
@@ -121,10 +122,9 @@ pub struct Collected {
 /// Read every member of `dir`'s plan, write `members.csv` and `sweep.json`.
 pub fn collect(dir: &Path) -> Result<Collected, Error> {
     let c = gather(dir)?;
-    let csv = members_csv(&c.plan, &c.rows);
-    crate::atomic::write_atomic(&dir.join("members.csv"), |w| {
-        std::io::Write::write_all(w, csv.as_bytes())
-    })?;
+    let members = dir.join("members.csv");
+    let csv = members_csv(&c.plan, &c.rows).map_err(|e| Error::io(&members, e.into()))?;
+    crate::atomic::write_atomic(&members, |w| std::io::Write::write_all(w, &csv))?;
     let json = serde_json::to_string_pretty(&c.report).map_err(|e| Error::Other(e.to_string()))?;
     crate::atomic::write_atomic(&dir.join("sweep.json"), |w| {
         std::io::Write::write_all(w, json.as_bytes())?;
@@ -276,61 +276,121 @@ fn seed(config: usize, quantity: usize) -> u64 {
     BOOTSTRAP_SEED ^ ((config as u64) << 32) ^ quantity as u64
 }
 
-/// A CSV cell: quoted when it holds a comma, a quote or a line break.
-fn cell(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
+/// One line of `members.csv`, the cells in order: `config, replicate`, the
+/// varied keys' values, `t_90, t_99, t_999, t_full`, `effort_1..N`,
+/// `weighted_effort_1..N`, `min_separation_margin, collisions,
+/// min_obstacle_clearance, obstacle_collisions, wall_seconds` (see
+/// [`MembersLine::header`]). A level not reached (and the clearance of a
+/// scene without obstacles) is an empty cell; numbers in their shortest
+/// exact form ([`Num`]). Written by the `csv` crate as a flat tuple (a
+/// value is quoted when it holds a comma, a quote or a line break).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MembersLine<'a> {
+    /// Configuration number.
+    pub config: usize,
+    /// Replicate number.
+    pub replicate: usize,
+    /// The varied keys' values, as the plan spells them.
+    pub values: &'a [String],
+    /// `t_90, t_99, t_999, t_full`, s.
+    pub levels: [Option<Num>; 4],
+    /// Each agent's effort.
+    pub effort: Vec<Option<Num>>,
+    /// Each agent's weighted effort.
+    pub weighted_effort: Vec<Option<Num>>,
+    /// The run's smallest separation margin, m.
+    pub min_separation_margin: Option<Num>,
+    /// Collisions between agents.
+    pub collisions: u64,
+    /// The smallest clearance to the obstacles, m.
+    pub min_obstacle_clearance: Option<Num>,
+    /// Collisions with the obstacles.
+    pub obstacle_collisions: u64,
+    /// The member's wall time, s.
+    pub wall_seconds: Num,
+}
+
+impl MembersLine<'_> {
+    /// The header for the varied `keys` and `n` agents.
+    pub fn header(keys: &[String], n: usize) -> Vec<String> {
+        let mut head: Vec<String> = vec!["config".into(), "replicate".into()];
+        head.extend(keys.iter().cloned());
+        head.extend(["t_90", "t_99", "t_999", "t_full"].map(String::from));
+        head.extend((1..=n).map(|i| format!("effort_{i}")));
+        head.extend((1..=n).map(|i| format!("weighted_effort_{i}")));
+        head.extend(
+            [
+                "min_separation_margin",
+                "collisions",
+                "min_obstacle_clearance",
+                "obstacle_collisions",
+                "wall_seconds",
+            ]
+            .map(String::from),
+        );
+        head
     }
-}
 
-fn num(v: Option<f64>) -> String {
-    v.map_or(String::new(), |x| x.to_string())
-}
-
-/// The text of `members.csv`: `config, replicate`, the varied keys, `t_90,
-/// t_99, t_999, t_full`, `effort_1..N`, `weighted_effort_1..N`,
-/// `min_separation_margin, collisions, min_obstacle_clearance,
-/// obstacle_collisions, wall_seconds`; empty cells for levels not reached
-/// (and for the clearance of a scene without obstacles). Numbers in their shortest exact form.
-pub fn members_csv(plan: &Plan, rows: &[MemberRow]) -> String {
-    let n = plan.agents;
-    let mut head: Vec<String> = vec!["config".into(), "replicate".into()];
-    head.extend(plan.keys.iter().map(|k| cell(k)));
-    head.extend(["t_90", "t_99", "t_999", "t_full"].map(String::from));
-    head.extend((1..=n).map(|i| format!("effort_{i}")));
-    head.extend((1..=n).map(|i| format!("weighted_effort_{i}")));
-    head.extend(
-        [
-            "min_separation_margin",
-            "collisions",
-            "min_obstacle_clearance",
-            "obstacle_collisions",
-            "wall_seconds",
-        ]
-        .map(String::from),
-    );
-    let mut out = head.join(",");
-    out.push('\n');
-    for r in rows {
+    /// The line of member `r` under `plan` (`n` agents).
+    pub fn of<'a>(plan: &'a Plan, r: &MemberRow, n: usize) -> MembersLine<'a> {
         let s = &r.summary;
-        let mut c: Vec<String> = vec![r.config.to_string(), r.replicate.to_string()];
-        if let Some(vals) = plan.configs.get(r.config) {
-            c.extend(vals.iter().map(|v| cell(v)));
+        let num = |v: Option<f64>| v.map(Num);
+        MembersLine {
+            config: r.config,
+            replicate: r.replicate,
+            values: plan.configs.get(r.config).map_or(&[], Vec::as_slice),
+            levels: [s.t_90, s.t_99, s.t_999, s.t_full].map(num),
+            effort: (0..n)
+                .map(|i| num(s.agents.get(i).map(|a| a.effort)))
+                .collect(),
+            weighted_effort: (0..n)
+                .map(|i| num(s.agents.get(i).map(|a| a.weighted_effort)))
+                .collect(),
+            min_separation_margin: num(s.min_separation_margin),
+            collisions: s.collisions,
+            min_obstacle_clearance: num(s.min_obstacle_clearance),
+            obstacle_collisions: s.obstacle_collisions,
+            wall_seconds: Num(s.wall_seconds),
         }
-        c.extend([s.t_90, s.t_99, s.t_999, s.t_full].map(num));
-        c.extend((0..n).map(|i| num(s.agents.get(i).map(|a| a.effort))));
-        c.extend((0..n).map(|i| num(s.agents.get(i).map(|a| a.weighted_effort))));
-        c.push(num(s.min_separation_margin));
-        c.push(s.collisions.to_string());
-        c.push(num(s.min_obstacle_clearance));
-        c.push(s.obstacle_collisions.to_string());
-        c.push(s.wall_seconds.to_string());
-        out.push_str(&c.join(","));
-        out.push('\n');
     }
-    out
+}
+
+impl Serialize for MembersLine<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        let cells = 2 + self.values.len() + 4 + 2 * self.effort.len() + 5;
+        let mut t = s.serialize_tuple(cells)?;
+        t.serialize_element(&self.config)?;
+        t.serialize_element(&self.replicate)?;
+        for v in self.values {
+            t.serialize_element(v)?;
+        }
+        for x in self
+            .levels
+            .iter()
+            .chain(&self.effort)
+            .chain(&self.weighted_effort)
+        {
+            t.serialize_element(x)?;
+        }
+        t.serialize_element(&self.min_separation_margin)?;
+        t.serialize_element(&self.collisions)?;
+        t.serialize_element(&self.min_obstacle_clearance)?;
+        t.serialize_element(&self.obstacle_collisions)?;
+        t.serialize_element(&self.wall_seconds)?;
+        t.end()
+    }
+}
+
+/// The bytes of `members.csv`: [`MembersLine::header`], then one
+/// [`MembersLine`] per finished member.
+pub fn members_csv(plan: &Plan, rows: &[MemberRow]) -> csv::Result<Vec<u8>> {
+    let mut w = crate::output::rows::writer(Vec::new());
+    w.write_record(MembersLine::header(&plan.keys, plan.agents))?;
+    for r in rows {
+        w.serialize(MembersLine::of(plan, r, plan.agents))?;
+    }
+    w.into_inner().map_err(|e| e.into_error().into())
 }
 
 fn fmt(v: Option<f64>) -> String {
@@ -438,16 +498,6 @@ pub fn abbreviate(names: &[String]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn cells_are_quoted_only_when_needed() {
-        assert_eq!(cell("[1.0, 2.0]"), "\"[1.0, 2.0]\"");
-        assert_eq!(cell("\"midpoint\""), "\"\"\"midpoint\"\"\"");
-        assert_eq!(cell("2.5"), "2.5");
-        assert_eq!(num(None), "");
-        assert_eq!(num(Some(0.1)), "0.1");
-        assert_eq!(num(Some(2113.0)), "2113");
-    }
 
     fn plan(configs: usize) -> Plan {
         Plan {

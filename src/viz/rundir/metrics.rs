@@ -5,6 +5,7 @@ use super::csv::{for_each_row, open_csv};
 use super::required_file;
 use crate::error::Error;
 use crate::model::automaton::Mode;
+use crate::output::rows::MetricsRow;
 use std::path::Path;
 
 /// `metrics.csv`: one row per record.
@@ -40,48 +41,49 @@ pub fn read_metrics(dir: &Path) -> Result<Metrics, Error> {
 pub fn read_metrics_file(path: &Path) -> Result<Metrics, Error> {
     let reader = open_csv(path)?;
     let csv = &reader.csv;
-    let (c_t, c_e, c_s) = (
-        csv.col("t")?,
-        csv.col("error_norm")?,
-        csv.col("min_separation_margin")?,
-    );
-    let mut agent_cols = Vec::new();
+    let mut select = Vec::new();
+    for name in MetricsRow::FIXED {
+        select.push(Some(csv.col(name)?));
+    }
+    let c_t = select[0].unwrap_or(0);
     let mut i = 1;
-    while csv.columns.contains_key(&format!("mode_{i}")) {
-        agent_cols.push((
-            csv.col(&format!("mode_{i}"))?,
-            csv.col(&format!("effort_{i}"))?,
-        ));
+    loop {
+        let [mode, effort] = MetricsRow::agent_columns(i);
+        if !csv.columns.contains_key(&mode) {
+            break;
+        }
+        select.extend([Some(csv.col(&mode)?), Some(csv.col(&effort)?)]);
         i += 1;
     }
-    if agent_cols.is_empty() {
+    if i == 1 {
         return Err(Error::input(
             path,
             "mode_1",
             "column missing (expected mode_i, effort_i for each agent i from 1)",
         ));
     }
-    if csv.columns.contains_key(&format!("effort_{i}")) {
-        return Err(Error::input(path, format!("mode_{i}"), "column missing"));
+    let [mode, effort] = MetricsRow::agent_columns(i);
+    if csv.columns.contains_key(&effort) {
+        return Err(Error::input(path, mode, "column missing"));
     }
     let mut m = Metrics {
-        modes: vec![Vec::new(); agent_cols.len()],
-        effort: vec![Vec::new(); agent_cols.len()],
+        modes: vec![Vec::new(); i - 1],
+        effort: vec![Vec::new(); i - 1],
         ..Default::default()
     };
-    for_each_row(reader, |csv, line, f| {
-        let t = csv.num(f, line, c_t)?;
+    for_each_row(reader, &select, |csv, line, row: MetricsRow| {
+        let t = row.t.0;
         if let Some(&last) = m.t.last() {
             if t < last {
                 return Err(csv.err(line, c_t, format!("time goes backwards ({t} < {last})")));
             }
         }
         m.t.push(t);
-        m.error_norm.push(csv.num(f, line, c_e)?);
-        m.min_separation_margin.push(csv.lenient(f, c_s));
-        for (a, &(cm, ce)) in agent_cols.iter().enumerate() {
-            m.modes[a].push(csv.mode(f, line, cm)?);
-            m.effort[a].push(csv.num(f, line, ce)?);
+        m.error_norm.push(row.error_norm.0);
+        m.min_separation_margin.push(row.min_separation_margin.0);
+        for (a, (mode, effort)) in row.agents.into_iter().enumerate() {
+            m.modes[a].push(mode.0);
+            m.effort[a].push(effort.0);
         }
         Ok(())
     })?;

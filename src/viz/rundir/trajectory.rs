@@ -6,6 +6,7 @@ use super::csv::{for_each_row, open_csv, Csv};
 use super::required_file;
 use crate::error::Error;
 use crate::model::automaton::Mode;
+use crate::output::rows::TrajectoryRow;
 use std::path::Path;
 
 /// One agent's recorded track from `trajectory.csv`.
@@ -107,79 +108,67 @@ pub fn read_trajectory(dir: &Path) -> Result<Trajectory, Error> {
 
 /// Read a `trajectory.csv` file.
 pub fn read_trajectory_file(path: &Path) -> Result<Trajectory, Error> {
-    const NUM: [&str; 7] = ["t", "x", "y", "z", "phi", "theta", "psi"];
-    let reader = open_csv(path)?;
-    let csv = &reader.csv;
-    let mut c = [0usize; 7];
-    for (slot, name) in c.iter_mut().zip(NUM) {
-        *slot = csv.col(name)?;
-    }
-    let c_agent = csv.col("agent")?;
-    let c_mode = csv.col("mode")?;
-    let c_e = csv.columns.get("e_hat").copied();
     let mut tracks: Vec<Track> = Vec::new();
-    for_each_row(reader, |csv, line, f| {
-        let agent = agent_number(csv, f, line, c_agent, tracks.len())?;
+    for_each_agent_row(path, |csv, line, agent, r| {
         if agent > tracks.len() {
             tracks.push(Track::default());
         }
-        let mut v = [0.0; 7];
-        for (k, &col) in c.iter().enumerate() {
-            v[k] = csv.num(f, line, col)?;
-        }
         let tr = &mut tracks[agent - 1];
+        let t = r.t.0;
         if let Some(&last) = tr.t.last() {
-            if v[0] < last {
+            if t < last {
                 return Err(csv.err(
                     line,
-                    c[0],
-                    format!("time of agent {agent} goes backwards ({} < {last})", v[0]),
+                    csv.col("t")?,
+                    format!("time of agent {agent} goes backwards ({t} < {last})"),
                 ));
             }
         }
-        tr.t.push(v[0]);
-        tr.mode.push(csv.mode(f, line, c_mode)?);
-        tr.pos.push([v[1], v[2], v[3]]);
-        tr.att.push([v[4], v[5], v[6]]);
-        tr.e_hat
-            .push(c_e.map(|ce| csv.lenient(f, ce)).unwrap_or(f64::NAN));
+        tr.t.push(t);
+        tr.mode.push(r.mode.0);
+        tr.pos.push([r.x.0, r.y.0, r.z.0]);
+        tr.att.push([r.phi.0, r.theta.0, r.psi.0]);
+        tr.e_hat.push(r.e_hat.0);
         Ok(())
     })?;
     Ok(Trajectory { tracks })
 }
 
-/// The agent number (from 1) in column `col` of a row, when `known` agents
-/// have appeared so far: at most `known + 1` (agents are numbered 1, 2, … in
-/// order of first appearance).
-fn agent_number(
-    csv: &Csv,
-    f: &[&str],
-    line: usize,
-    col: usize,
-    known: usize,
+/// Open `path`, find [`TrajectoryRow`]'s columns (all but
+/// [`TrajectoryRow::OPTIONAL`] required) and call `row(csv, line, agent,
+/// row)` for each row, `agent` from 1 and at most one more than the agents
+/// seen before (agents are numbered 1, 2, … in order of first appearance).
+fn for_each_agent_row(
+    path: &Path,
+    mut row: impl FnMut(&Csv, usize, usize, TrajectoryRow) -> Result<(), Error>,
 ) -> Result<usize, Error> {
-    let s = f[col].trim();
-    let agent: usize = match s.parse() {
-        Ok(a) if a >= 1 => a,
-        _ => {
+    let reader = open_csv(path)?;
+    let csv = &reader.csv;
+    let mut select = Vec::new();
+    for &name in TrajectoryRow::columns() {
+        select.push(if TrajectoryRow::OPTIONAL.contains(&name) {
+            csv.columns.get(name).copied()
+        } else {
+            Some(csv.col(name)?)
+        });
+    }
+    let c_agent = csv.col("agent")?;
+    let mut known = 0;
+    for_each_row(reader, &select, |csv, line, r: TrajectoryRow| {
+        let agent = r.agent.0;
+        if agent > known + 1 {
             return Err(csv.err(
                 line,
-                col,
-                format!("expected an agent number from 1, found {s:?}"),
-            ))
+                c_agent,
+                format!(
+                    "agent {agent} appears before agent {} (agents must be numbered 1, 2, …)",
+                    known + 1
+                ),
+            ));
         }
-    };
-    if agent > known + 1 {
-        return Err(csv.err(
-            line,
-            col,
-            format!(
-                "agent {agent} appears before agent {} (agents must be numbered 1, 2, …)",
-                known + 1
-            ),
-        ));
-    }
-    Ok(agent)
+        known = known.max(agent);
+        row(csv, line, agent, r)
+    })
 }
 
 /// One row of `trajectory.csv` as the convergence study needs it (chatter
@@ -199,30 +188,16 @@ pub struct CommandRow {
 /// The commands of a `trajectory.csv` file, per agent (in file order), with
 /// the same checks and errors as [`read_trajectory_file`].
 pub fn read_commands_file(path: &Path) -> Result<Vec<Vec<CommandRow>>, Error> {
-    const NUM: [&str; 7] = ["t", "u", "v", "w", "q", "r", "s"];
-    let reader = open_csv(path)?;
-    let csv = &reader.csv;
-    let mut c = [0usize; 7];
-    for (slot, name) in c.iter_mut().zip(NUM) {
-        *slot = csv.col(name)?;
-    }
-    let c_agent = csv.col("agent")?;
-    let c_mode = csv.col("mode")?;
     let mut out: Vec<Vec<CommandRow>> = Vec::new();
-    for_each_row(reader, |csv, line, f| {
-        let agent = agent_number(csv, f, line, c_agent, out.len())?;
+    for_each_agent_row(path, |_, _, agent, r| {
         if agent > out.len() {
             out.push(Vec::new());
         }
-        let mut v = [0.0; 7];
-        for (k, &col) in c.iter().enumerate() {
-            v[k] = csv.num(f, line, col)?;
-        }
         out[agent - 1].push(CommandRow {
-            t: v[0],
-            local: csv.mode(f, line, c_mode)? == Mode::Local,
-            vel: [v[1], v[2], v[3]],
-            rates: [v[4], v[5], v[6]],
+            t: r.t.0,
+            local: r.mode.0 == Mode::Local,
+            vel: [r.u.0, r.v.0, r.w.0],
+            rates: [r.q.0, r.r.0, r.s.0],
         });
         Ok(())
     })?;
