@@ -13,7 +13,7 @@ use trust_util::*;
 /// Wait until `dir`'s lock file names `pid` (the first run holds it).
 fn wait_for_holder(dir: &Path, pid: u32) {
     let t0 = Instant::now();
-    let want = format!("pid={pid} ");
+    let want = format!("{{\"pid\":{pid},");
     loop {
         let text = std::fs::read_to_string(dir.join(".covsim.lock")).unwrap_or_default();
         if text.starts_with(&want) {

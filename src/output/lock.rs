@@ -3,8 +3,9 @@
 //!
 //! The lock is [`File::try_lock`] on `DIR/.covsim.lock` (an advisory
 //! `flock(2)` on Linux, `LockFileEx` on Windows), held for as
-//! long as the [`RunLock`] lives; the file names the holder (pid, host, start
-//! time, command line) so that the refusal can say who it is. The kernel
+//! long as the [`RunLock`] lives; the file names the holder (a [`Holder`]:
+//! pid, host, start time, command line, one line of JSON) so that the
+//! refusal can say who it is. The kernel
 //! drops the lock when its holder dies, however it dies, so a lock left by a
 //! dead process is never in the way; only the holder's text stays in the
 //! file until the next run overwrites it. On Linux, NFS (v4, or v3 with
@@ -18,6 +19,8 @@
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 
@@ -57,7 +60,7 @@ impl RunLock {
             }
             Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&path, e)),
         }
-        let text = holder_text();
+        let text = Holder::me().to_line();
         (|| {
             file.set_len(0)?;
             file.seek(SeekFrom::Start(0))?;
@@ -98,18 +101,47 @@ fn cannot_lock(e: &std::io::Error) -> bool {
     e.kind() == std::io::ErrorKind::Unsupported
 }
 
-/// `pid=… host=… since=… command=…`, one line.
-fn holder_text() -> String {
-    let since = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let command: Vec<String> = std::env::args().collect();
-    format!(
-        "pid={} host={} since={since} command={}\n",
-        std::process::id(),
-        hostname(),
-        command.join(" ").replace('\n', " ")
-    )
+/// Who holds a run directory: the lock file's text, one line of JSON,
+/// written by the holder and read back by the refusal of the next.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Holder {
+    /// Its process id.
+    pub pid: u32,
+    /// Its host ([`hostname`]).
+    pub host: String,
+    /// When it took the lock, s since the Unix epoch.
+    pub since: u64,
+    /// Its command line, on one line.
+    pub command: String,
+}
+
+impl Holder {
+    /// This process, now.
+    pub fn me() -> Holder {
+        let since = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let command: Vec<String> = std::env::args().collect();
+        Holder {
+            pid: std::process::id(),
+            host: hostname(),
+            since,
+            command: command.join(" ").replace(['\n', '\r'], " "),
+        }
+    }
+
+    /// The lock file's text.
+    pub fn to_line(&self) -> String {
+        let mut s = serde_json::to_string(self).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+
+    /// The holder a lock file's text names (`None`: empty or unreadable,
+    /// nobody).
+    pub fn parse(text: &str) -> Option<Holder> {
+        serde_json::from_str(text.lines().next()?).ok()
+    }
 }
 
 /// This machine's name, as `gethostname(2)` gives it (`COMPUTERNAME`
@@ -133,39 +165,23 @@ pub fn hostname() -> String {
     }
 }
 
-fn read_holder(f: &mut File) -> String {
+/// The holder `f` names, if any (at most 64 KiB of it read).
+fn read_holder(f: &mut File) -> Option<Holder> {
     let mut s = String::new();
     let _ = f
         .seek(SeekFrom::Start(0))
-        .and_then(|_| f.read_to_string(&mut s));
-    s.lines()
-        .next()
-        .unwrap_or("")
-        .trim()
-        .chars()
-        .take(400)
-        .collect()
+        .and_then(|_| f.take(1 << 16).read_to_string(&mut s));
+    Holder::parse(&s)
 }
 
-/// The value of `name=` in a holder line (values run to the next ` key=`;
-/// the command runs to the end).
-fn field<'a>(holder: &'a str, name: &str) -> Option<&'a str> {
-    let start = holder.find(&format!("{name}="))? + name.len() + 1;
-    let rest = &holder[start..];
-    if name == "command" {
-        return Some(rest);
-    }
-    Some(rest.split(' ').next().unwrap_or(""))
-}
-
-fn holder_alive(holder: &str) -> bool {
-    let Some(pid) = field(holder, "pid").and_then(|p| p.parse::<i32>().ok()) else {
+fn holder_alive(holder: &Option<Holder>) -> bool {
+    let Some(h) = holder else {
         return false; // empty or unreadable: nobody
     };
-    if field(holder, "host") != Some(hostname().as_str()) {
+    if h.host != hostname() {
         return true; // cannot tell; trust it
     }
-    process_exists(pid)
+    i32::try_from(h.pid).is_ok_and(process_exists)
 }
 
 /// Whether process `pid` of this host exists (signal 0); off Unix it
@@ -184,22 +200,21 @@ fn process_exists(pid: i32) -> bool {
     }
 }
 
-fn locked(dir: &Path, holder: &str) -> Error {
-    let who = match (field(holder, "pid"), field(holder, "host")) {
-        (Some(pid), Some(host)) => {
-            let cmd = field(holder, "command").unwrap_or("?");
-            let since = field(holder, "since")
-                .and_then(|s| s.parse::<u64>().ok())
-                .map(|s| {
-                    let now = std::time::SystemTime::now()
-                        .duration_since(std::time::UNIX_EPOCH)
-                        .map_or(s, |d| d.as_secs());
-                    format!(" (running {} s)", now.saturating_sub(s))
-                })
-                .unwrap_or_default();
-            format!("pid {pid} on {host}{since}: {cmd}")
+fn locked(dir: &Path, holder: &Option<Holder>) -> Error {
+    let who = match holder {
+        Some(h) => {
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(h.since, |d| d.as_secs());
+            let cmd: String = h.command.chars().take(400).collect();
+            format!(
+                "pid {} on {} (running {} s): {cmd}",
+                h.pid,
+                h.host,
+                now.saturating_sub(h.since)
+            )
         }
-        _ => "a process that is starting or finishing".into(),
+        None => "a process that is starting or finishing".into(),
     };
     Error::Locked {
         dir: dir.to_path_buf(),
@@ -233,46 +248,51 @@ mod tests {
         assert_eq!(b.dir(), tmp.path());
     }
 
+    fn holder(pid: u32, host: &str) -> Option<Holder> {
+        Some(Holder {
+            pid,
+            host: host.into(),
+            since: 0,
+            command: "c".into(),
+        })
+    }
+
     #[test]
     fn a_dead_holders_text_is_not_a_lock() {
         let tmp = tempfile::tempdir().unwrap();
         // A holder line left by a process that no longer holds the flock.
-        std::fs::write(
-            tmp.path().join(FILE_NAME),
-            format!(
-                "pid=999999999 host={} since=0 command=covsim run x\n",
-                hostname()
-            ),
-        )
-        .unwrap();
+        let dead = Holder {
+            command: "covsim run x".into(),
+            ..holder(999_999_999, &hostname()).unwrap()
+        };
+        std::fs::write(tmp.path().join(FILE_NAME), dead.to_line()).unwrap();
         let _l = RunLock::acquire(tmp.path()).unwrap();
         let text = std::fs::read_to_string(tmp.path().join(FILE_NAME)).unwrap();
         assert!(
-            text.starts_with(&format!("pid={} ", std::process::id())),
+            text.starts_with(&format!("{{\"pid\":{},", std::process::id())),
             "{text}"
         );
+        assert_eq!(Holder::parse(&text).unwrap().pid, std::process::id());
         // Another host's holder cannot be checked and is trusted.
-        assert!(holder_alive(
-            "pid=999999999 host=x-not-here since=0 command=c"
-        ));
+        assert!(holder_alive(&holder(999_999_999, "x-not-here")));
         let me = hostname();
-        assert!(!holder_alive(&format!(
-            "pid=999999999 host={me} since=0 command=c"
-        )));
-        let pid = std::process::id();
-        assert!(holder_alive(&format!(
-            "pid={pid} host={me} since=0 command=c"
-        )));
-        assert!(!holder_alive(""));
+        assert!(!holder_alive(&holder(999_999_999, &me)));
+        assert!(holder_alive(&holder(std::process::id(), &me)));
+        assert!(!holder_alive(&None));
+        assert_eq!(Holder::parse(""), None);
+        assert_eq!(Holder::parse("pid=12 host=n1"), None);
     }
 
     #[test]
-    fn holder_fields_parse() {
-        let h = "pid=12 host=n1 since=5 command=covsim run a b --out D";
-        assert_eq!(field(h, "pid"), Some("12"));
-        assert_eq!(field(h, "host"), Some("n1"));
-        assert_eq!(field(h, "command"), Some("covsim run a b --out D"));
-        let e = locked(Path::new("D"), h).to_string();
+    fn the_refusal_names_the_holder() {
+        let h = Holder {
+            pid: 12,
+            host: "n1".into(),
+            since: 5,
+            command: "covsim run a b --out D".into(),
+        };
+        assert_eq!(Holder::parse(&h.to_line()), Some(h.clone()));
+        let e = locked(Path::new("D"), &Some(h)).to_string();
         assert!(e.starts_with("D: locked by pid 12 on n1 (running "), "{e}");
         assert!(e.contains(": covsim run a b --out D"), "{e}");
     }
