@@ -4,12 +4,14 @@ actions and the paper's controller over the same held-out seeds, with
 bootstrap confidence intervals and the paired difference to the paper.
 
     python examples/python/rl_report.py --runs runs/rl --out docs/rl.md
-    python examples/python/rl_report.py --runs runs/rl --out docs/rl.md --baselines-only
+    python examples/python/rl_report.py --runs runs/rl --out docs/rl.md --sections-only
 
 With ``runs/rl/baselines/eval.json`` (``examples/python/rl_baselines.py``)
 the page gets the scene controllers' rows (the paper's and the baselines)
-on the same seeds; ``--baselines-only`` rewrites that section alone in an
-existing page (between its markers), from that file.
+on the same seeds, and with runs under ``runs/rl/ablation/`` (train_ppo.py
+runs that differ in one setting) a table of what that setting changed;
+``--sections-only`` rewrites those two sections alone in an existing page
+(between their markers), from those files.
 
 Every number in the page comes from the runs' ``progress.json`` and
 ``eval.json``; the page says which runs, their settings and wall times.
@@ -79,6 +81,68 @@ BEGIN, END = "<!-- baselines: begin -->", "<!-- baselines: end -->"
 OLD_NOTE = "The baseline controllers of issue 28"
 
 
+ABL_BEGIN, ABL_END = "<!-- ablation: begin -->", "<!-- ablation: end -->"
+
+
+def ablation_section(root, rng):
+    """Runs under ``root`` that differ in one setting, marked: their settings,
+    training return and evaluation, and the paired differences between them."""
+    runs = []
+    for d in sorted(Path(root).iterdir()):
+        if (d / "progress.json").exists() and (d / "eval.json").exists():
+            runs.append((d.name, json.loads((d / "progress.json").read_text()),
+                         json.loads((d / "eval.json").read_text())))
+    if not runs:
+        return []
+    keys = ["controller", "timesteps", "num_envs", "max_steps", "reward_scale", "effort_weight", "ppo", "seed"]
+
+    def val(p, k):
+        v = p["meta"].get(k)
+        if k == "ppo":
+            return "SB3 defaults" if v == "defaults" else ", ".join(f"{a}={b}" for a, b in v.items())
+        return f"{v:,}" if isinstance(v, int) and not isinstance(v, bool) else str(v)
+
+    differ = [k for k in keys if len({val(p, k) for _, p, _ in runs}) > 1]
+    same = "; ".join(f"{k}: {val(runs[0][1], k)}" for k in keys if k not in differ)
+    lines = [
+        ABL_BEGIN,
+        "### Settings changed one at a time",
+        "",
+        f"Runs of `train_ppo.py` that differ only in {', '.join(differ) or 'nothing'} ({same}), "
+        "evaluated on the same held-out seeds:",
+        "",
+        "| run | " + " | ".join(differ) + " | training return at the end | coverage at the end | vs paper (paired) | training wall time |",
+        "|---|" + "---:|" * len(differ) + "---:|---|---|---:|",
+    ]
+    for name, p, e in runs:
+        pap = np.asarray(e["paper"]["coverage"])
+        c = np.asarray(e["trained"]["coverage"])
+        ret = p["curve"][-1]["episode_return"] if p["curve"] else float("nan")
+        lines.append(f"| {name} | " + " | ".join(val(p, k) for k in differ)
+                     + f" | {ret:.2f} | {fmt(*ci(c, rng))} | {fmt(*ci(c - pap, rng))} | "
+                     f"{p['meta']['train_seconds'] / 60:.1f} min |")
+    (n0, _, e0), pairs = runs[0], []
+    for n1, _, e1 in runs[1:]:
+        d = ci(np.asarray(e1["trained"]["coverage"]) - np.asarray(e0["trained"]["coverage"]), rng)
+        word = ("better" if d[1] > 0 else "worse" if d[2] < 0 else "not distinguishable")
+        pairs.append(f"{n1} {fmt(*d)} ({word})")
+    if pairs:
+        lines += ["", f"Against {n0}, seed by seed (coverage): " + "; ".join(pairs) + ". "
+                  "One training seed each: the intervals are over evaluation seeds, not over training runs."]
+    lines += [ABL_END, ""]
+    return lines
+
+
+def replace_marked(text, begin, end, section, before=None):
+    """``text`` (lines) with the lines from ``begin`` to ``end`` replaced by
+    ``section``, or ``section`` put before the line ``before`` (or at the end)."""
+    if begin in text:
+        i, j = text.index(begin), text.index(end)
+        return text[:i] + section + text[j + 2:]
+    k = text.index(before) if before in text else len(text)
+    return text[:k] + section + text[k:]
+
+
 def baselines_section(path, rng):
     """The scene controllers' evaluation (``rl_baselines.py``'s eval.json), marked."""
     d = json.loads(Path(path).read_text())
@@ -129,23 +193,28 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "docs" / "rl.md"))
     ap.add_argument("--img", default=None, help="the learning-curve PNG (default: docs/img/rl-curve.png beside --out)")
     ap.add_argument("--note", action="append", default=[], help="a line of context for the page (repeatable)")
-    ap.add_argument("--baselines-only", action="store_true",
-                    help="rewrite only the scene controllers' section of an existing --out")
+    ap.add_argument("--sections-only", action="store_true",
+                    help="rewrite only the scene controllers' and the ablation sections of an existing --out")
     args = ap.parse_args()
     out = Path(args.out)
     base = Path(args.runs) / "baselines" / "eval.json"
-    if args.baselines_only:
+    abl = Path(args.runs) / "ablation"
+    if args.sections_only:
         text = out.read_text().split("\n")
-        section = baselines_section(base, np.random.default_rng(0))
-        if BEGIN in text:
-            i, j = text.index(BEGIN), text.index(END)
-            text[i:j + 2] = section
-        else:  # the page from before the baselines: its note goes
-            i = next(k for k, line in enumerate(text) if line.startswith(OLD_NOTE))
-            j = next(k for k in range(i, len(text)) if not text[k].strip())
-            text[i:j + 1] = section
+        rng = np.random.default_rng(0)
+        if base.exists():
+            section = baselines_section(base, rng)
+            if BEGIN in text or not any(line.startswith(OLD_NOTE) for line in text):
+                text = replace_marked(text, BEGIN, END, section)
+            else:  # the page from before the baselines: its note goes
+                i = next(k for k, line in enumerate(text) if line.startswith(OLD_NOTE))
+                j = next(k for k in range(i, len(text)) if not text[k].strip())
+                text[i:j + 1] = section
+        if abl.is_dir():
+            text = replace_marked(text, ABL_BEGIN, ABL_END, ablation_section(abl, rng),
+                                  before="## Does anything beat the paper's controller?")
         out.write_text("\n".join(text))
-        print(f"wrote the scene controllers' section of {out}")
+        print(f"wrote the scene controllers' and ablation sections of {out}")
         return
     img = Path(args.img) if args.img else out.parent / "img" / "rl-curve.png"
     img.parent.mkdir(parents=True, exist_ok=True)
@@ -297,6 +366,7 @@ def main() -> None:
             f"agents' mean speeds over it: {speeds} (`max_speed` 10 m/s).", ""]
           if tracked else []),
         *what_mattered(runs, rng),
+        *(ablation_section(abl, rng) if abl.is_dir() else []),
         "## Does anything beat the paper's controller?",
         "",
         *verdicts,
