@@ -418,6 +418,53 @@ pub fn routes(
         .collect()
 }
 
+/// Among obstacles (docs/model.md §14.1): each lane cut to the pieces
+/// whose points are all `free`, sampled every `step` m along it (ends
+/// included); pieces shorter than `min_len` are dropped. The pieces keep
+/// their lane's direction and order, so the route flies a lane's pieces one
+/// after another and routes round the solids between them (the connector).
+/// With no piece left anywhere, the route is the single point `start`.
+pub fn split_lanes(
+    lanes: &[Lane],
+    step: f64,
+    min_len: f64,
+    start: [f64; 3],
+    free: impl Fn([f64; 3]) -> bool,
+) -> Vec<Lane> {
+    let mut out = Vec::new();
+    for &(a, b) in lanes {
+        let len = dist2(a, b).sqrt();
+        let n = (len / step).ceil().max(1.0) as usize;
+        let at = |k: usize| {
+            let s = k as f64 / n as f64;
+            [
+                a[0] + s * (b[0] - a[0]),
+                a[1] + s * (b[1] - a[1]),
+                a[2] + s * (b[2] - a[2]),
+            ]
+        };
+        let mut run: Option<usize> = None;
+        for k in 0..=n + 1 {
+            let ok = k <= n && free(at(k));
+            match (run, ok) {
+                (None, true) => run = Some(k),
+                (Some(k0), false) => {
+                    let (p, q) = (at(k0), at(k - 1));
+                    if dist2(p, q).sqrt() >= min_len {
+                        out.push((p, q));
+                    }
+                    run = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    if out.is_empty() {
+        out.push((start, start));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -521,5 +568,26 @@ mod tests {
             let pp = route.per_pass();
             assert_eq!(route.segment(pp).to, route.segment(pp + 1).to);
         }
+    }
+
+    #[test]
+    fn lanes_split_round_a_solid_keep_their_direction() {
+        // A lane along x through a block at x ∈ [40, 60): two pieces, the
+        // block's points left out, the sample spacing the only slack.
+        let lanes = [([0.0, 5.0, 5.0], [100.0, 5.0, 5.0])];
+        let free = |p: [f64; 3]| !(40.0..60.0).contains(&p[0]);
+        let out = split_lanes(&lanes, 0.5, 1.0, [0.0; 3], free);
+        assert_eq!(out.len(), 2, "{out:?}");
+        assert_eq!(out[0].0, [0.0, 5.0, 5.0]);
+        assert!((out[0].1[0] - 39.5).abs() < 1e-9 && (out[1].0[0] - 60.0).abs() < 1e-9);
+        assert_eq!(out[1].1, [100.0, 5.0, 5.0]);
+        // Backwards stays backwards; a lane wholly inside is dropped; none left: the start.
+        let back = split_lanes(&[(lanes[0].1, lanes[0].0)], 0.5, 1.0, [0.0; 3], free);
+        assert!(back[0].0[0] > back[0].1[0] && back[0].0[0] == 100.0);
+        let inside = [([45.0, 0.0, 0.0], [55.0, 0.0, 0.0])];
+        assert_eq!(
+            split_lanes(&inside, 0.5, 1.0, [1.0; 3], free),
+            vec![([1.0; 3], [1.0; 3])]
+        );
     }
 }

@@ -275,6 +275,89 @@ impl World {
         self.agent_components[i] != 0
     }
 
+    /// Whether agent `i` can fly to the point `p`: its voxel is a roadmap
+    /// node of the component the agent starts in (every point of such a
+    /// voxel keeps `r + CONTACT_CLEARANCE` from the solids); always true
+    /// without solids. The baselines' targets among obstacles (§14).
+    pub fn reaches_point(&self, i: usize, p: [f64; 3]) -> bool {
+        match &self.roadmap {
+            None => true,
+            Some(rm) => {
+                let c = self.agent_components[i];
+                c != 0 && rm.component(rm.voxel_index(p)) == c
+            }
+        }
+    }
+
+    /// `p` when agent `i` reaches it ([`World::reaches_point`]), else the
+    /// centre of the nearest node of its component within `max_voxels`
+    /// voxels (Chebyshev) of `p`'s voxel, ties to the lower voxel index;
+    /// `None` when there is none.
+    pub fn snap(&self, i: usize, p: [f64; 3], max_voxels: usize) -> Option<[f64; 3]> {
+        if self.reaches_point(i, p) {
+            return Some(p);
+        }
+        let rm = self.roadmap.as_ref()?;
+        let c = self.agent_components[i];
+        if c == 0 {
+            return None;
+        }
+        let g = &self.grid;
+        let own = rm.voxel_index(p);
+        let v = [
+            own % g.n[0],
+            (own / g.n[0]) % g.n[1],
+            own / (g.n[0] * g.n[1]),
+        ];
+        let mut best: Option<(f64, usize)> = None;
+        // The nearest node found in the cube of radius k can be beaten only
+        // within radius ⌈k√3⌉.
+        let mut limit = max_voxels;
+        let mut k = 1;
+        while k <= limit {
+            for dz in -(k as i64)..=k as i64 {
+                for dy in -(k as i64)..=k as i64 {
+                    for dx in -(k as i64)..=k as i64 {
+                        if dx.abs().max(dy.abs()).max(dz.abs()) != k as i64 {
+                            continue;
+                        }
+                        let w = [v[0] as i64 + dx, v[1] as i64 + dy, v[2] as i64 + dz];
+                        if (0..3).any(|a| w[a] < 0 || w[a] >= g.n[a] as i64) {
+                            continue;
+                        }
+                        let idx = g.index(w[0] as usize, w[1] as usize, w[2] as usize);
+                        if rm.component(idx) != c {
+                            continue;
+                        }
+                        let q = rm.centre(idx);
+                        let d2 = (0..3).map(|a| (q[a] - p[a]).powi(2)).sum::<f64>();
+                        if best.is_none_or(|(bd, bi)| d2 < bd || (d2 == bd && idx < bi)) {
+                            best = Some((d2, idx));
+                        }
+                    }
+                }
+            }
+            if best.is_some() && limit == max_voxels {
+                limit = limit.min((k as f64 * 3f64.sqrt()).ceil() as usize);
+            }
+            k += 1;
+        }
+        best.map(|(_, idx)| rm.centre(idx))
+    }
+
+    /// The corners of a geodesic path for an agent at `p` (body radius `r`)
+    /// to the point `goal`, which comes last: straight when the segment
+    /// keeps `r + CONTACT_CLEARANCE` from the solids, else along the
+    /// roadmap (`goal` should satisfy [`World::reaches_point`]); `None`
+    /// without solids or when no path is found.
+    pub fn plan_to(&self, p: [f64; 3], r: f64, goal: [f64; 3]) -> Option<Vec<[f64; 3]>> {
+        let (rm, c) = (self.roadmap.as_ref()?, self.clearance.as_ref()?);
+        if c.segment_clear(p, goal, r + CONTACT_CLEARANCE) {
+            return Some(vec![goal]);
+        }
+        rm.plan(c, p, r, goal, rm.voxel_index(goal))
+    }
+
     /// The corners of a geodesic path for agent `i` at `p` (body radius
     /// `r`) to subdomain `j`'s viewpoint, which comes last; `None` without
     /// solids (fly straight) or when no path is found.

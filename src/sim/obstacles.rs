@@ -99,6 +99,39 @@ fn plan_path(world: &World, p: [f64; 3], r: f64, j: usize, p_star: [f64; 3]) -> 
     world.plan(p, r, j).unwrap_or_else(|| vec![p_star])
 }
 
+/// The corners from `p` (body radius `r`) to a baseline's target `goal`
+/// (a point agent reaches, `World::reaches_point`): straight when that
+/// keeps `r + CONTACT_CLEARANCE`, else the roadmap's; straight when no
+/// path is found (the barrier and the contact filter still hold).
+pub fn route_to(world: &World, p: [f64; 3], r: f64, goal: [f64; 3]) -> Vec<[f64; 3]> {
+    if world.clearance().is_none() {
+        return Vec::new();
+    }
+    world.plan_to(p, r, goal).unwrap_or_else(|| vec![goal])
+}
+
+/// A baseline's new target `goal` for `ag`: its path from where it is,
+/// keeping the corners already planned when only the end moved and the
+/// last corner before it still sees the new end clear.
+pub fn retarget(world: &World, ag: &mut AgentState, r: f64, goal: [f64; 3]) {
+    let Some(c) = world.clearance() else {
+        return;
+    };
+    let from = match ag.path.len() {
+        0 | 1 => ag.p,
+        n => ag.path[n - 2],
+    };
+    if !ag.path.is_empty()
+        && c.segment_clear(from, goal, r + crate::model::navigation::CONTACT_CLEARANCE)
+    {
+        if let Some(last) = ag.path.last_mut() {
+            *last = goal;
+        }
+        return;
+    }
+    ag.path = route_to(world, ag.p, r, goal);
+}
+
 /// The point the navigation law heads for: the first corner of the path
 /// still ahead, dropping corners already reached (within `ε2`); `p*` at the
 /// end or without a path.
@@ -151,7 +184,13 @@ pub fn replan_stalled(scene: &Scene, world: &World, st: &mut SimState) {
         if t - ag.stall_ref.1 >= pl.stall_time - 1e-9
             && dist(ag.p, ag.stall_ref.0) < pl.stall_distance
         {
-            ag.path = plan_path(world, ag.p, a.body_radius, j, ag.p_star);
+            // The automaton's target is subdomain j's viewpoint; a
+            // baseline's is a point of its own (§14).
+            ag.path = if world.viewpoint(j) == Some(ag.p_star) {
+                plan_path(world, ag.p, a.body_radius, j, ag.p_star)
+            } else {
+                route_to(world, ag.p, a.body_radius, ag.p_star)
+            };
             ag.stall_ref = (ag.p, t);
         }
     }

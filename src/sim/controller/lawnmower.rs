@@ -3,16 +3,19 @@
 //! designed speed, through the paper's navigation law, with the camera
 //! along the lane; at a lane's start it turns on the spot (scan mode) until
 //! the camera is along the lane, then flies it. Passes repeat, each the
-//! last one backwards, until the run stops.
+//! last one backwards, until the run stops. Among solids the lanes are cut
+//! to their pieces in reachable free space and the connectors between them
+//! follow the roadmap's geodesic paths (docs/model.md §14.1).
 
 use crate::error::Error;
 use crate::model::automaton::Mode;
 use crate::model::control::{attitude_error, attitude_rates};
 use crate::model::kinematics::{distance, Command};
-use crate::model::lawnmower::{design, Route, SwathSensor, LANE_ALIGN};
+use crate::model::lawnmower::{design, split_lanes, Route, SwathSensor, LANE_ALIGN};
 use crate::scene::controller::LawnmowerParams;
 use crate::scene::Scene;
 use crate::sim::controller::{subdomain_of, ControlState, Tables};
+use crate::sim::obstacles;
 use crate::sim::state::SimState;
 use crate::sim::step::{navigate, StepContext};
 
@@ -38,7 +41,7 @@ pub fn routes(scene: &Scene, p: &LawnmowerParams) -> Vec<Route> {
     // A speed the scene sets is kept; a designed one is redesigned for the
     // spacings fitted to the slab.
     let refit = vec![p.speed.is_none(); starts.len()];
-    crate::model::lawnmower::routes(
+    let mut routes = crate::model::lawnmower::routes(
         scene.domain.min,
         scene.domain.max,
         &starts,
@@ -46,7 +49,22 @@ pub fn routes(scene: &Scene, p: &LawnmowerParams) -> Vec<Route> {
         &sensors,
         &refit,
         scene.planner.theta_max,
-    )
+    );
+    // Among solids: each lane cut to its pieces in the free space the agent
+    // reaches (every point of them keeps r + CONTACT_CLEARANCE); the
+    // connectors between pieces are routed round the solids in flight.
+    if let Some(w) = scene
+        .world()
+        .ok()
+        .flatten()
+        .filter(|w| w.clearance().is_some())
+    {
+        let h = scene.domain.voxel;
+        for (i, r) in routes.iter_mut().enumerate() {
+            r.lanes = split_lanes(&r.lanes, h / 2.0, h, r.start, |q| w.reaches_point(i, q));
+        }
+    }
+    routes
 }
 
 /// Advance every agent along its route: past a lane once at its end, past
@@ -88,6 +106,15 @@ pub fn plan(ctx: &StepContext, st: &mut SimState) -> Result<(), Error> {
         if ag.p_star != s.to {
             ag.stall_ref = (ag.p, st.t);
             ag.leader = false;
+            // Among solids a lane piece is flown straight (it lies in free
+            // space); a connector or the transit is routed round the solids.
+            if let Some(w) = ctx.world.as_deref() {
+                ag.path = if s.lane {
+                    Vec::new()
+                } else {
+                    obstacles::route_to(w, ag.p, a.body_radius, s.to)
+                };
+            }
         }
         ag.p_star = s.to;
         ag.att_star = s.att;

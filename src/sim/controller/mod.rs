@@ -92,7 +92,7 @@ pub fn plan(
         Controller::GlobalOnly => automaton::guards(ctx, st, field, balls, false),
         Controller::Lawnmower(_) => lawnmower::plan(ctx, st),
         Controller::Random(p) => random::plan(ctx, st, field, balls, p),
-        Controller::Lloyd(p) => lloyd::plan(ctx, st, field, p),
+        Controller::Lloyd(p) => lloyd::plan(ctx, st, field, balls, p),
     }
 }
 

@@ -2,7 +2,9 @@
 //! in `D` (seeded, in agent order), flown in global mode with the paper's
 //! navigation and avoidance towards `Ω*` of eq. 32; at each, a scan (`Ω**`
 //! by eq. 32), then a hold while the view still pays (`|ê| ≥ ε1`), for at
-//! most `max_dwell`; then the next waypoint.
+//! most `max_dwell`; then the next waypoint. Among solids the waypoints
+//! are uniform in the free space the agent reaches, flown to along the
+//! roadmap's paths (docs/model.md §14.2).
 
 use rand::Rng;
 
@@ -12,8 +14,12 @@ use crate::model::automaton::{at_target, small, Mode};
 use crate::scene::controller::RandomParams;
 use crate::sim::controller::automaton::orient_at_waypoint;
 use crate::sim::controller::{subdomain_of, ControlState};
+use crate::sim::obstacles;
 use crate::sim::state::SimState;
 use crate::sim::step::{waypoint_occupied, StepContext};
+
+/// Draws of a waypoint among solids before the last one is taken as it is.
+const MAX_DRAWS: usize = 10_000;
 
 /// Draw agent `i`'s next waypoint and `Ω*` there (global mode).
 fn draw(
@@ -29,8 +35,21 @@ fn draw(
         ));
     };
     let (lo, hi) = (ctx.grid.min, ctx.grid.max());
-    let p: [f64; 3] = std::array::from_fn(|a| lo[a] + rng.random::<f64>() * (hi[a] - lo[a]));
+    let world = ctx.world.as_deref().filter(|w| w.clearance().is_some());
+    // Among solids: uniform in the free space agent i reaches (rejection).
+    let mut p: [f64; 3];
+    let mut tries = 0;
+    loop {
+        p = std::array::from_fn(|a| lo[a] + rng.random::<f64>() * (hi[a] - lo[a]));
+        tries += 1;
+        if world.is_none_or(|w| w.reaches_point(i, p)) || tries >= MAX_DRAWS {
+            break;
+        }
+    }
     let ag = &mut st.agents[i];
+    if let Some(w) = world {
+        ag.path = obstacles::route_to(w, ag.p, ctx.scene.agents[i].body_radius, p);
+    }
     ag.mode = Mode::Global;
     ag.mode_switches += 1;
     ag.leader = false;
