@@ -19,7 +19,7 @@ use crate::field::{open_backend_with, Backend, CoverageField};
 use crate::model::planner::{best_orientation, choose_waypoint};
 use crate::model::quadrature::Quadrature;
 use crate::model::sensing::Sensor;
-use crate::scene::Scene;
+use crate::scene::{ControllerKind, Scene};
 use crate::sim::state::SimState;
 use crate::sim::step::{advance, augmentation_balls, decide, StepContext};
 
@@ -69,7 +69,17 @@ pub struct BenchRow {
     /// open-box twin (same backend and quadrature, same run).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub vs_open_box: Option<f64>,
+    /// A baseline's row (`--controllers`): its controller kind.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller: Option<String>,
+    /// A baseline's row: its time per step over that of the scene's
+    /// `paper` row (same backend and quadrature, same run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vs_paper: Option<f64>,
 }
+
+/// The scene whose rows `--controllers` repeats under each kind.
+pub const CONTROLLER_SCENE: &str = "paper-control.toml";
 
 /// Options of `covsim bench`.
 #[derive(Clone, Debug)]
@@ -84,6 +94,9 @@ pub struct BenchOptions {
     pub only: Vec<String>,
     /// Wall seconds to spend timing steps per scene and backend.
     pub seconds: f64,
+    /// Baseline kinds timed on [`CONTROLLER_SCENE`] after its `paper` row,
+    /// in the same run (none: the matrix as before).
+    pub controllers: Vec<ControllerKind>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -177,9 +190,22 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
         }
         let scene = Scene::load(&opts.scenes_dir.join(name))?;
         let clutter = scene.clutter()?;
-        let mut variants = vec![(name.to_string(), scene.clone(), clutter.clone())];
+        let mut variants = vec![(name.to_string(), scene.clone(), clutter.clone(), None)];
         if clutter.is_some() {
-            variants.push((format!("{name}{OPEN_BOX}"), open_box(&scene), None));
+            variants.push((format!("{name}{OPEN_BOX}"), open_box(&scene), None, None));
+        }
+        if name == CONTROLLER_SCENE {
+            for &k in opts
+                .controllers
+                .iter()
+                .filter(|&&k| k != ControllerKind::Paper)
+            {
+                let s = scene.with_overrides(&[(
+                    "controller.kind",
+                    crate::scene::overrides::Value::String(k.name().into()),
+                )])?;
+                variants.push((format!("{name} [{k}]"), s, clutter.clone(), Some(k)));
+            }
         }
         for (&kind, &quad) in opts
             .backends
@@ -187,7 +213,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
             .flat_map(|k| opts.quadratures.iter().map(move |q| (k, q)))
         {
             let first = rows.len();
-            for (label, scene, clutter) in &variants {
+            for (label, scene, clutter, ctrl) in &variants {
                 let grid = scene.domain.grid();
                 let mut field = match open_backend_with(
                     kind.into(),
@@ -223,7 +249,16 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                     orientation_ms: os,
                     steps,
                     vs_open_box: None,
+                    controller: ctrl.map(|k| k.name().to_string()),
+                    vs_paper: None,
                 });
+            }
+            // A baseline's rows against the paper row before them.
+            for k in first + 1..rows.len() {
+                if rows[k].controller.is_some() && rows[first].controller.is_none() {
+                    rows[k].vs_paper =
+                        Some(rows[first].steps_per_second / rows[k].steps_per_second);
+                }
             }
             // The obstacle scene's row, then its twin's: the ratio.
             if rows.len() == first + 2 && variants.len() == 2 {
@@ -275,6 +310,21 @@ pub fn markdown(rows: &[BenchRow]) -> String {
             vs_mid,
             vs_open
         ));
+    }
+    if rows.iter().any(|r| r.vs_paper.is_some()) {
+        s.push_str(
+            "\n| baseline on paper-control | backend | quadrature | steps/s | time per step vs paper |\n|---|---|---|---|---|\n",
+        );
+        for r in rows.iter().filter(|r| r.vs_paper.is_some()) {
+            s.push_str(&format!(
+                "| {} | {} | {} | {:.0} | {:.2}× |\n",
+                r.controller.as_deref().unwrap_or("?"),
+                r.backend,
+                r.quadrature,
+                r.steps_per_second,
+                r.vs_paper.unwrap_or(f64::NAN)
+            ));
+        }
     }
     let mut adapters: Vec<String> = rows
         .iter()

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use covsim::bench::{BatchBenchOptions, BenchMode, BenchOptions};
 use covsim::field::Backend;
 use covsim::model::quadrature::Quadrature;
+use covsim::scene::ControllerKind;
 use covsim::Error;
 
 /// The arguments of `covsim bench`.
@@ -29,6 +30,11 @@ pub struct BenchArgs {
     /// Wall seconds of stepping per scene and backend.
     #[arg(long, default_value_t = 3.0)]
     pub seconds: f64,
+    /// Also time these controller kinds on paper-control, after its paper
+    /// row in the same run (comma-separated; `all`: every baseline), with
+    /// each one's time per step against paper's.
+    #[arg(long, value_delimiter = ',')]
+    pub controllers: Vec<String>,
     /// Instead of the matrix: step this many copies of the (first) scene
     /// together on one GPU context, one submission per round, for each
     /// size given (comma-separated), against one member on the CPU backend and one member per core at once.
@@ -68,6 +74,25 @@ pub fn parse_quadratures(names: &[String]) -> Result<Vec<Quadrature>, Error> {
         .collect()
 }
 
+/// `--controllers lawnmower,lloyd` or `all`.
+fn parse_controllers(names: &[String]) -> Result<Vec<ControllerKind>, Error> {
+    let mut out = Vec::new();
+    for n in names {
+        if n == "all" {
+            out.extend(ControllerKind::ALL);
+            continue;
+        }
+        out.push(ControllerKind::parse(n).ok_or_else(|| Error::Argument {
+            arg: "--controllers".into(),
+            msg: format!(
+                "unknown controller kind `{n}` ({}, all)",
+                ControllerKind::ALL.map(|k| k.name()).join(", ")
+            ),
+        })?);
+    }
+    Ok(out)
+}
+
 /// `--backends cpu,gpu`.
 fn parse_backends(names: &[String]) -> Result<Vec<Backend>, Error> {
     names
@@ -98,6 +123,7 @@ fn mode(a: BenchArgs) -> Result<BenchMode, Error> {
             scenes_dir: a.scenes_dir,
             only: a.scenes,
             seconds: a.seconds,
+            controllers: parse_controllers(&a.controllers)?,
         })
     } else {
         BenchMode::Batch(BatchBenchOptions {

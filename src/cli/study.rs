@@ -78,6 +78,7 @@ pub fn study(a: StudyArgs) -> Result<ExitCode, Error> {
                 .to_path_buf(),
             only: vec![name],
             seconds: bench_seconds,
+            controllers: Vec::new(),
         })?;
         Some(covsim::bench::markdown(&rows))
     } else {
