@@ -322,10 +322,10 @@ fn cases() -> Vec<(&'static str, String, Vec<&'static str>)> {
             v(&["agents.2.attitude_deg"]),
         ),
         (
-            "hold_time zero",
+            "hold_time negative",
             with(
                 "theta_max_deg = 89.0",
-                "theta_max_deg = 89.0\nhold_time = 0.0",
+                "theta_max_deg = 89.0\nhold_time = -1.0",
             ),
             v(&["planner.hold_time"]),
         ),

@@ -371,3 +371,57 @@ best_replicates = 2
         stderr(&o)
     );
 }
+
+#[test]
+fn collect_of_a_fit_run_by_shards_collects_its_stages() {
+    // scripts/slurm-sweep.sh's collect job runs `covsim collect DIR` on the
+    // fit's top folder once every shard has ended; each shard stops at a
+    // stage the others have not finished.
+    let tmp = tempfile::tempdir().unwrap();
+    let body = r#"
+replicates = 1
+combine = "lhs"
+[lhs]
+samples = 3
+seed = 2
+[time]
+t_max = 200.0
+stop_error = 0.1
+[[vary]]
+key = "planner.u_max"
+range = [1.0, 4.0]
+[fit]
+t_90 = 60.0
+keep = 1
+refine_samples = 2
+best_replicates = 1
+[perturb]
+position_sigma = 0.5
+seed = 1
+"#;
+    let sw = sweep_file(tmp.path(), body);
+    let out = tmp.path().join("fit");
+    for shard in ["0/2", "1/2"] {
+        let o = covsim(&[
+            "sweep",
+            sw.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--no-collect",
+            "--shard",
+            shard,
+        ]);
+        assert!(o.status.success(), "{shard}: {}", stderr(&o));
+    }
+    let o = covsim(&["collect", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("## stage lhs"), "{text}");
+    assert!(out.join("lhs").join("members.csv").is_file());
+    assert!(
+        stderr(&o).contains("run the same sweep again"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -103,8 +103,31 @@ pub fn sweep(a: SweepArgs, stop: &AtomicBool) -> Result<u8, Error> {
     covsim::sweep::sweep(&a.sweep, &o, stop)
 }
 
-/// Run `covsim collect DIR`: write and print the statistics.
+/// Run `covsim collect DIR`: write and print the statistics. A fit's top
+/// folder (run by shards: each stops at a stage another shard has not
+/// finished) collects each stage begun, and says how to go on.
 pub fn collect(dir: &Path) -> Result<(), Error> {
+    if covsim::sweep::fit::is_fit_dir(dir) {
+        let stages = covsim::sweep::fit::collect_stages(dir)?;
+        let mut done = true;
+        for (name, c) in &stages {
+            println!("## stage {name}\n");
+            print!("{}", covsim::sweep::collect::table(&c.report));
+            println!();
+            done &= c.report.unfinished.is_empty();
+            eprintln!(
+                "wrote {}/{{members.csv,sweep.json}}",
+                dir.join(name).display()
+            );
+        }
+        if !(done && stages.len() == 3 && dir.join("fit.json").is_file()) {
+            eprintln!(
+                "a fit whose stages are not all done: run the same sweep again (every shard, or `covsim sweep FIT.toml --out {}`) to go on to the next stage and write fit.json",
+                dir.display()
+            );
+        }
+        return Ok(());
+    }
     let c = covsim::sweep::collect::collect(dir)?;
     print!("{}", covsim::sweep::collect::table(&c.report));
     eprintln!(

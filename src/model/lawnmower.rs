@@ -114,10 +114,16 @@ impl SwathSensor {
     /// The fastest speed (within `max_speed`) at which one pass leaves
     /// `m C*` at offset `w` (bisection; 0 when none does).
     pub fn speed_for(&self, w: f64) -> f64 {
-        if self.covers(w, self.max_speed) {
-            return self.max_speed;
+        // An unbounded cap (`inf`): the most a step may move, R/2 (§8).
+        let top = if self.max_speed.is_finite() {
+            self.max_speed
+        } else {
+            0.5 * self.range / self.dt
+        };
+        if self.covers(w, top) {
+            return top;
         }
-        let (mut lo, mut hi) = (0.0, self.max_speed);
+        let (mut lo, mut hi) = (0.0, top);
         for _ in 0..40 {
             let mid = 0.5 * (lo + hi);
             if mid > 0.0 && self.covers(w, mid) {

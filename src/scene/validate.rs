@@ -236,7 +236,9 @@ fn resolve(raw: SceneFile, file: &Path) -> Result<Scene, Error> {
         orientation_grid: [og[0] as usize, og[1] as usize],
         theta_max: theta_max_deg.to_radians(),
         u_max: c.positive("planner.u_max", p.u_max.unwrap_or(2.0))?,
-        hold_time: c.positive("planner.hold_time", p.hold_time.unwrap_or(1.0))?,
+        // 0 is allowed (issue 29's levels): a hold then lasts one step, the
+        // guards running once per decision (docs/model.md §6).
+        hold_time: c.non_negative("planner.hold_time", p.hold_time.unwrap_or(1.0))?,
         stall_time: c.positive("planner.stall_time", p.stall_time.unwrap_or(10.0))?,
         stall_distance: c
             .non_negative("planner.stall_distance", p.stall_distance.unwrap_or(0.5))?,
@@ -446,7 +448,12 @@ fn resolve_agent(
     let (gamma, k) = pick!(gamma, vec![0.0; 5]);
     let gamma = c.array_nonneg::<5>(&k, &gamma)?;
     let (max_speed, k) = pick!(max_speed, 10.0);
-    let max_speed = c.positive(&k, max_speed)?;
+    // `inf` is the unbounded cap (issue 29's level): no speed limit at all.
+    let max_speed = if max_speed == f64::INFINITY {
+        max_speed
+    } else {
+        c.positive(&k, max_speed)?
+    };
     let (max_rate, k) = pick!(max_rate, 1.0);
     let max_rate = c.positive(&k, max_rate)?;
     let rz = match (&e.rz, &d.rz) {
@@ -572,7 +579,9 @@ fn check_time_step(c: &Ctx, time: &Time, agents: &[AgentParams]) -> Result<(), E
     let dt = time.dt;
     for (i, a) in agents.iter().enumerate() {
         let reach = MAX_STEP_OF_RANGE * a.range;
-        if a.max_speed * dt > reach {
+        // An unbounded cap bounds nothing: the laws' own speeds (U_max in
+        // global mode, the gains in local mode) are the scene's to keep small.
+        if a.max_speed.is_finite() && a.max_speed * dt > reach {
             return Err(c.err(
                 "time.dt",
                 format!(

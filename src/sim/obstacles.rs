@@ -214,8 +214,14 @@ pub fn local_safety(
     h: f64,
 ) -> Command {
     let d_safe = plan_radius(a.body_radius, h);
-    // Farther than this, no velocity the caps allow can bind.
-    let reach = d_safe + a.max_speed / crate::model::navigation::SAFETY_RATE + h;
+    // Farther than this, no velocity the caps allow can bind (under an
+    // unbounded cap, none as fast as this command).
+    let v_max = if a.max_speed.is_finite() {
+        a.max_speed
+    } else {
+        cmd.lin.iter().map(|x| x * x).sum::<f64>().sqrt()
+    };
+    let reach = d_safe + v_max / crate::model::navigation::SAFETY_RATE + h;
     let d = near(world, p, reach).0;
     if d >= reach {
         return cmd;

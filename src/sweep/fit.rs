@@ -258,6 +258,25 @@ pub fn stage_dirs(dir: &Path) -> [PathBuf; 3] {
     [dir.join("lhs"), dir.join("refine"), dir.join("best")]
 }
 
+/// Whether `dir` is a fit's top folder (no plan of its own, a stage's
+/// plan in `lhs/`): what `covsim collect` of a fit run by shards (Slurm's
+/// collect job of `scripts/slurm-sweep.sh`) is given.
+pub fn is_fit_dir(dir: &Path) -> bool {
+    !dir.join("plan.json").exists() && stage_dirs(dir)[0].join("plan.json").is_file()
+}
+
+/// `covsim collect` of a fit's top folder: each stage that has begun
+/// (`lhs`, `refine`, `best`, in order), collected in its own folder.
+pub fn collect_stages(dir: &Path) -> Result<Vec<(String, super::collect::Collected)>, Error> {
+    let mut out = Vec::new();
+    for (name, d) in ["lhs", "refine", "best"].into_iter().zip(stage_dirs(dir)) {
+        if d.join("plan.json").is_file() {
+            out.push((name.to_string(), super::collect::collect(&d)?));
+        }
+    }
+    Ok(out)
+}
+
 /// One setting of a fit's stages, scored.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scored {
