@@ -401,7 +401,7 @@ fn render_markdown(
                 .unwrap_or_default();
             let _ = writeln!(
                 s,
-                "- Perfect-efficiency bound t_90 ≥ 0.9 · V_D · C* / Σ_i ∫S_i dV = {} for this grid; \
+                "- Perfect-efficiency bound t_90 ≥ 0.9 · V_D · C* / Σ_i ∫S_i dV = {} (∫S dV the continuum integral, docs/model.md §9); \
                  the paper's 1,402 s is {:.1}× it; {ours}.",
                 fmt_seconds(bound),
                 1402.0 / bound
