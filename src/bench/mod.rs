@@ -138,7 +138,61 @@ fn bench_one(
             break;
         }
     }
-    // Waypoint selection and orientation search of agent 1 at its pose.
+    let (wp, os) = search_costs(scene, field, &ctx, &st)?;
+    Ok((median(rates), wp, os, steps))
+}
+
+/// Several scenes timed together (the `--controllers` rows): each warmed
+/// up, then one batch of 20 steps of each in turn, for `seconds` per scene
+/// in all, so that a shared machine's load falls on every scene alike.
+fn bench_interleaved(
+    scenes: &[&Scene],
+    fields: &mut [Box<dyn CoverageField>],
+    seconds: f64,
+) -> Result<Vec<(f64, f64, f64, usize)>, Error> {
+    let mut runs = Vec::new();
+    for (s, f) in scenes.iter().zip(fields.iter_mut()) {
+        let ctx = StepContext::new(s);
+        let e0 = f.recompute_error()?;
+        let mut st = SimState::new(s, e0);
+        for _ in 0..3 {
+            decide(&ctx, &mut st, f.as_mut())?;
+            advance(&ctx, &mut st, f.as_mut())?;
+        }
+        runs.push((ctx, st, Vec::new(), 0usize));
+    }
+    let budget = seconds * scenes.len() as f64;
+    let start = Instant::now();
+    let mut rounds = 0;
+    while (start.elapsed().as_secs_f64() < budget || rounds < 3) && rounds < 200 {
+        for ((ctx, st, rates, steps), f) in runs.iter_mut().zip(fields.iter_mut()) {
+            let t0 = Instant::now();
+            let n = 20;
+            for _ in 0..n {
+                decide(ctx, st, f.as_mut())?;
+                advance(ctx, st, f.as_mut())?;
+            }
+            rates.push(n as f64 / t0.elapsed().as_secs_f64());
+            *steps += n;
+        }
+        rounds += 1;
+    }
+    let mut out = Vec::new();
+    for (((ctx, st, rates, steps), f), s) in runs.into_iter().zip(fields.iter_mut()).zip(scenes) {
+        let (wp, os) = search_costs(s, f.as_mut(), &ctx, &st)?;
+        out.push((median(rates), wp, os, steps));
+    }
+    Ok(out)
+}
+
+/// Median wall times (ms) of agent 1's waypoint selection and orientation
+/// search at its pose.
+fn search_costs(
+    scene: &Scene,
+    field: &mut dyn CoverageField,
+    ctx: &StepContext,
+    st: &SimState,
+) -> Result<(f64, f64), Error> {
     let a = &scene.agents[0];
     let balls = augmentation_balls(scene, &st.agents, 0);
     let mut wp = Vec::new();
@@ -164,7 +218,7 @@ fn bench_one(
         let _ = best_orientation(&ctx.candidates, &scores);
         os.push(t1.elapsed().as_secs_f64() * 1e3);
     }
-    Ok((median(rates), median(wp), median(os), steps))
+    Ok((median(wp), median(os)))
 }
 
 /// The scene as the open box: the same agents with neither obstacles nor
@@ -213,6 +267,55 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
             .flat_map(|k| opts.quadratures.iter().map(move |q| (k, q)))
         {
             let first = rows.len();
+            if variants.iter().any(|v| v.3.is_some()) {
+                // The kinds on one scene: timed together, batch by batch.
+                let mut fields = Vec::new();
+                for (label, scene, clutter, _) in &variants {
+                    let mut f = open_backend_with(
+                        kind.into(),
+                        scene.domain.grid(),
+                        scene.target,
+                        scene.subdomain_side(),
+                        None,
+                        clutter.clone(),
+                    )
+                    .map_err(|e| Error::Other(format!("bench: {label}: {e}")))?;
+                    f.set_quadrature(quad);
+                    fields.push(f);
+                }
+                let info = fields[0].info();
+                eprintln!(
+                    "bench: {name} under {} kinds, interleaved, on {} ({}), {quad} …",
+                    variants.len(),
+                    info.backend,
+                    info.adapter
+                );
+                let scenes: Vec<&Scene> = variants.iter().map(|v| &v.1).collect();
+                let res = bench_interleaved(&scenes, &mut fields, opts.seconds)?;
+                for ((label, scene, _, ctrl), (sps, wp, os, steps)) in variants.iter().zip(res) {
+                    rows.push(BenchRow {
+                        scene: label.clone(),
+                        backend: info.backend.as_str().into(),
+                        quadrature: quad.name().into(),
+                        adapter: info.adapter.clone(),
+                        agents: scene.agents.len(),
+                        voxels: scene.domain.grid().len(),
+                        steps_per_second: sps,
+                        sim_seconds_per_second: sps * scene.time.dt,
+                        waypoint_ms: wp,
+                        orientation_ms: os,
+                        steps,
+                        vs_open_box: None,
+                        controller: ctrl.map(|k| k.name().to_string()),
+                        vs_paper: None,
+                    });
+                }
+                for k in first + 1..rows.len() {
+                    rows[k].vs_paper =
+                        Some(rows[first].steps_per_second / rows[k].steps_per_second);
+                }
+                continue;
+            }
             for (label, scene, clutter, ctrl) in &variants {
                 let grid = scene.domain.grid();
                 let mut field = match open_backend_with(
@@ -252,13 +355,6 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                     controller: ctrl.map(|k| k.name().to_string()),
                     vs_paper: None,
                 });
-            }
-            // A baseline's rows against the paper row before them.
-            for k in first + 1..rows.len() {
-                if rows[k].controller.is_some() && rows[first].controller.is_none() {
-                    rows[k].vs_paper =
-                        Some(rows[first].steps_per_second / rows[k].steps_per_second);
-                }
             }
             // The obstacle scene's row, then its twin's: the ratio.
             if rows.len() == first + 2 && variants.len() == 2 {
