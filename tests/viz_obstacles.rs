@@ -143,8 +143,8 @@ fn building_run(tmp: &Path) -> PathBuf {
 fn check_grey_slice(run: &Path, png: &Path) {
     use covsim::viz::slice::{extract_slice, layout, voxel_of_pixel, Axis, SOLID_GREY};
     let img = image::open(png).unwrap().to_rgba8();
-    let s = covsim::viz::rundir::read_summary(run).unwrap();
-    let field = covsim::viz::rundir::read_field(run, Some(&s.grid)).unwrap();
+    let s = covsim::output::reader::read_summary(run).unwrap();
+    let field = covsim::output::reader::read_field(run, Some(&s.grid)).unwrap();
     let v = voxels::read(run, s.grid.shape).unwrap();
     let slice = extract_slice(&field, &s.grid, Axis::Z, 4.0)
         .unwrap()
@@ -223,9 +223,9 @@ fn the_3d_view_draws_solids_as_lit_opaque_faces() {
     };
     let tmp = tempfile::tempdir().unwrap();
     let run = building_run(tmp.path());
-    let s = covsim::viz::rundir::read_summary(&run).unwrap();
+    let s = covsim::output::reader::read_summary(&run).unwrap();
     let g = &s.grid;
-    let field = covsim::viz::rundir::read_field(&run, Some(g)).unwrap();
+    let field = covsim::output::reader::read_field(&run, Some(g)).unwrap();
     let v = voxels::read(&run, g.shape).unwrap().unwrap();
     // The faces are what is tested: a covered field draws no fog in front
     // of them (the run's own, 20 s in, has its shell uncovered).

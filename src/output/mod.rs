@@ -1,5 +1,6 @@
 //! Run outputs (docs/model.md §10): `summary.json`, `metrics.csv`, `trajectory.csv`,
-//! `field.npy` (and, among obstacles, `voxels.npy`), written into the run directory.
+//! `field.npy` (and, among obstacles, `voxels.npy`), written into the run directory,
+//! and [`reader`], which reads them back for `viz`.
 
 pub use crate::atomic;
 mod ckwriter;
@@ -7,6 +8,7 @@ pub mod columns;
 pub mod lock;
 pub mod npy;
 pub mod progress;
+pub mod reader;
 pub mod records;
 pub mod rows;
 pub mod run;

@@ -24,7 +24,7 @@ use crate::sweep::fit::FitReport;
 use crate::sweep::stats::{describe, Description};
 use crate::viz::compare::fmt_opt_seconds as sec;
 use crate::viz::report::PAPER;
-use crate::viz::rundir::read_trajectory;
+use crate::output::reader::read_trajectory;
 
 const SEED: u64 = 0xca1b_0029;
 /// The paper's Fig. 6: local mode for the first ~2,000 s.
@@ -456,7 +456,7 @@ fn modes_section(
         }
         let sub = img.join(format!("member-{k}-{rep}"));
         let files = crate::viz::plots::plot_run_to(&dir, &sub)?;
-        let sm = crate::viz::rundir::read_summary(&dir)?;
+        let sm = crate::output::reader::read_summary(&dir)?;
         let _ = writeln!(
             s,
             "{what} (`{}`): t_90 {} s, t_999 {} s, stopped at {} s; mode switches per agent {}.\n",

@@ -17,7 +17,7 @@ use crate::viz::gpu_slice::GpuSlicer;
 use crate::viz::render3d::gpu::{Rays, Renderer3d};
 use crate::viz::render3d::volume::prepare_with;
 use crate::viz::render3d::{camera_for, render_frame, Agent3d, CameraSpec, Frame3d, TrailPoint};
-use crate::viz::rundir::{
+use crate::output::reader::{
     list_snapshots, read_npy_field, read_summary, read_trajectory, GridSummary, Summary, Trajectory,
 };
 use crate::viz::slice::{extract_slice, render_slice, Axis, SliceAgent, SliceStyle};
@@ -28,7 +28,7 @@ pub const MAX_RENDER_VOXELS: usize = 16 << 20;
 
 /// The agents' poses at the record nearest `t` (the last record when `None`).
 /// `trajectory.csv` must have a track for each agent of `summary` (see
-/// [`crate::viz::rundir::check_agent_count`]); an error otherwise.
+/// [`crate::output::reader::check_agent_count`]); an error otherwise.
 pub fn agents_at(
     summary: &Summary,
     traj: &Trajectory,
@@ -89,7 +89,7 @@ impl RunView {
         let grid = summary.grid.clone();
         let target = summary.target;
         let traj = read_trajectory(dir)?;
-        crate::viz::rundir::check_agent_count(dir, &summary, &traj)?;
+        crate::output::reader::check_agent_count(dir, &summary, &traj)?;
         let end_time = summary.sim_time;
         let voxels = crate::output::voxels::read(dir, grid.shape)?;
         Ok(RunView {

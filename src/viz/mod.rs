@@ -1,8 +1,8 @@
 //! Seeing the coverage (issue 4): the paper's figures as plots, slice
 //! renders, ParaView export and the reproduction report.
 //!
-//! - [`rundir`]: reading a run directory (docs/model.md §10) with input errors that name
-//!   the file and key.
+//! - The run directory is read by [`crate::output::reader`] (beside its
+//!   writers), with input errors that name the file and key.
 //! - [`plots`]: `covsim plot RUN_DIR` → `RUN_DIR/plots/{error,effort,separation,modes,trajectories}.png`.
 //! - [`ensemble`]: `covsim plot SWEEP_DIR` → box-and-strip times, effort and
 //!   the E/E0 band per configuration; `covsim report --sweep` → docs/ensembles.md.
@@ -41,7 +41,6 @@ pub mod render;
 pub mod render3d;
 pub mod report;
 pub mod report3d;
-pub mod rundir;
 pub mod slice;
 pub mod study;
 pub use crate::output::vti;
@@ -63,24 +62,5 @@ pub fn plot_dir(
         ensemble::plot_sweep(&data, out, &[], "")
     } else {
         plots::plot_run_to(dir, out)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn snapshot_round_trip() {
-        let dir = tempfile::tempdir().unwrap();
-        let field: Vec<f32> = (0..24).map(|i| i as f32 * 0.5).collect();
-        write_snapshot(dir.path(), 12.5, &field, [2, 3, 4]).unwrap();
-        let p = dir.path().join("snapshots/field_t00000012.5.npy");
-        let (v, shape) = rundir::read_npy_field(&p).unwrap();
-        assert_eq!(shape, [2, 3, 4]);
-        assert_eq!(v, field);
-        let snaps = rundir::list_snapshots(dir.path()).unwrap();
-        assert_eq!(snaps.len(), 1);
-        assert_eq!(snaps[0].t, 12.5);
     }
 }

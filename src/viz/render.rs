@@ -18,7 +18,7 @@ use crate::viz::gpu_slice::GpuSlicer;
 use crate::viz::render3d::camera::parse_camera;
 use crate::viz::render3d::gpu::{Rays, Renderer3d};
 use crate::viz::render3d::{check_size, CameraSpec};
-use crate::viz::rundir::{
+use crate::output::reader::{
     check_agent_count, list_snapshots, read_field, read_npy_field, read_summary, read_trajectory,
 };
 use crate::viz::slice::{extract_slice, render_slice, Axis, SliceStyle};

@@ -45,7 +45,7 @@ pub fn write_views(dir: &Path, key: &str, img_dir: &Path) -> Result<Views3d, Err
         Ok(r) => r,
         Err(e) => return skip(e),
     };
-    if crate::viz::rundir::list_snapshots(dir)?.is_empty() {
+    if crate::output::reader::list_snapshots(dir)?.is_empty() {
         return Ok(Views3d::Skipped(format!(
             "no 3-D views: {} has no snapshots (make it with --snapshot-every {SNAPSHOT_EVERY})",
             dir.display()

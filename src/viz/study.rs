@@ -74,8 +74,8 @@ pub struct StudyRow {
 
 /// The commands of `trajectory.csv` at `path`, per agent (in file order);
 /// read with the run directory's CSV reader.
-pub use crate::viz::rundir::read_commands_file as read_commands;
-pub use crate::viz::rundir::CommandRow;
+pub use crate::output::reader::read_commands_file as read_commands;
+pub use crate::output::reader::CommandRow;
 
 /// The share of steps of `agents` (recorded at every step) up to `t_end` whose
 /// command flips the sign of a velocity component larger than `threshold`

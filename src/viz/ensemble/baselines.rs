@@ -60,7 +60,7 @@ fn kind_of(data: &EnsembleData, c: usize) -> Option<String> {
 
 /// The team's cumulative effort at `t` from `metrics.csv`: the first row
 /// at or after `t` (records are `record_every` apart).
-fn effort_at(m: &crate::viz::rundir::Metrics, t: f64) -> Option<f64> {
+fn effort_at(m: &crate::output::reader::Metrics, t: f64) -> Option<f64> {
     let k = m.t.iter().position(|&x| x >= t - 1e-9)?;
     Some(m.effort.iter().map(|e| e[k]).sum())
 }
@@ -70,7 +70,7 @@ fn load_levels(data: &EnsembleData) -> Result<Vec<MemberLevels>, Error> {
     let mut out = Vec::new();
     for r in &data.collected.rows {
         let name = &plan.members[r.config * plan.replicates + r.replicate];
-        let m = crate::viz::rundir::read_metrics(&data.dir.join("runs").join(name))?;
+        let m = crate::output::reader::read_metrics(&data.dir.join("runs").join(name))?;
         let t: [Option<f64>; 3] = std::array::from_fn(|l| level_time(r, l));
         out.push(MemberLevels {
             config: r.config,

@@ -23,7 +23,7 @@ use crate::error::Error;
 use crate::sweep::collect::{gather, Collected, MemberRow};
 use crate::sweep::stats::quantile_sorted;
 use crate::sweep::Plan;
-use crate::viz::rundir::read_metrics;
+use crate::output::reader::read_metrics;
 
 pub use figures::{plot_sweep, SWEEP_FIGURES};
 

@@ -23,7 +23,7 @@
 use crate::error::Error;
 use crate::viz::draw::{draw_err, fmt_num, save_rgb, series_legend, text};
 use crate::viz::font::ensure_font;
-use crate::viz::rundir::{
+use crate::output::reader::{
     read_metrics, read_summary, read_trajectory, Metrics, Summary, Trajectory,
 };
 use plotters::coord::Shift;

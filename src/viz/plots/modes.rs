@@ -4,7 +4,7 @@
 use super::{render_png, titled, RunData, HEIGHT, WIDTH};
 use crate::error::Error;
 use crate::viz::draw::{draw_err, text, time_mesh};
-use crate::viz::rundir::Mode;
+use crate::output::reader::Mode;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 use std::path::Path;

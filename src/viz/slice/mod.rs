@@ -29,7 +29,7 @@ mod render;
 use crate::error::Error;
 use crate::model::sensing::Sensor;
 use crate::output::voxels::VoxelClasses;
-use crate::viz::rundir::{GridSummary, Mode};
+use crate::output::reader::{GridSummary, Mode};
 
 pub use layout::{layout, voxel_of_pixel, SliceLayout};
 pub use render::{render_slice, render_slice_with, SliceImage};

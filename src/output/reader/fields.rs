@@ -105,6 +105,20 @@ mod tests {
     }
 
     #[test]
+    fn snapshot_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let field: Vec<f32> = (0..24).map(|i| i as f32 * 0.5).collect();
+        crate::output::snapshots::write_snapshot(dir.path(), 12.5, &field, [2, 3, 4]).unwrap();
+        let p = dir.path().join("snapshots/field_t00000012.5.npy");
+        let (v, shape) = read_npy_field(&p).unwrap();
+        assert_eq!(shape, [2, 3, 4]);
+        assert_eq!(v, field);
+        let snaps = list_snapshots(dir.path()).unwrap();
+        assert_eq!(snaps.len(), 1);
+        assert_eq!(snaps[0].t, 12.5);
+    }
+
+    #[test]
     fn fields_go_through_the_one_npy_reader() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("f.npy");
