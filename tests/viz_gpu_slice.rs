@@ -6,9 +6,9 @@
 mod viz_common;
 
 use covsim::field::gpu::test_adapter_or_skip;
+use covsim::output::reader::{read_summary, read_trajectory, GridSummary};
 use covsim::viz::frames::agents_at;
 use covsim::viz::gpu_slice::GpuSlicer;
-use covsim::output::reader::{read_summary, read_trajectory, GridSummary};
 use covsim::viz::slice::{extract_slice, render_slice, Axis, SliceStyle};
 use viz_common::*;
 

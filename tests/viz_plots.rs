@@ -3,10 +3,10 @@
 
 mod viz_common;
 
+use covsim::output::reader::{read_metrics, read_summary, read_trajectory, Mode};
 use covsim::viz::compare::{compare_runs, load_runs, markdown_table};
 use covsim::viz::plots::{plot_run, RunData, FIGURES};
 use covsim::viz::report::{write_report, PAPER};
-use covsim::output::reader::{read_metrics, read_summary, read_trajectory, Mode};
 use viz_common::*;
 
 #[test]

@@ -3,9 +3,9 @@
 
 mod viz_common;
 
+use covsim::output::reader::{read_summary, read_trajectory, GridSummary};
 use covsim::viz::colormap::{scaled, viridis};
 use covsim::viz::draw::OVERLAY_PALETTE;
-use covsim::output::reader::{read_summary, read_trajectory, GridSummary};
 use covsim::viz::slice::{extract_slice, layout, render_slice, Axis, SliceAgent, SliceStyle};
 use covsim::viz::{render_files, RenderOptions};
 use covsim::viz::{write_npy, write_snapshot};

@@ -18,13 +18,14 @@ use std::path::{Path, PathBuf};
 use super::calibration_fig::{ranked, tornado, Bar};
 use crate::error::Error;
 use crate::model::automaton::Mode;
+use crate::output::reader::read_trajectory;
 use crate::output::summary::Summary;
+use crate::scene::schema::SceneFile;
 use crate::sweep::collect::{gather, Collected};
 use crate::sweep::fit::FitReport;
 use crate::sweep::stats::{describe, Description};
 use crate::viz::compare::fmt_opt_seconds as sec;
 use crate::viz::report::PAPER;
-use crate::output::reader::read_trajectory;
 
 const SEED: u64 = 0xca1b_0029;
 /// The paper's Fig. 6: local mode for the first ~2,000 s.
@@ -209,17 +210,14 @@ pub fn write_calibration_report(
         wall,
         wall / 3600.0
     );
-    let time = toml::from_str::<toml::Table>(&c.plan.base_scene)
+    // The base scene plan.json records, as the typed scene file.
+    let plan_json = oat.join(crate::sweep::Plan::FILE_NAME);
+    let time = crate::scene::parse_toml::<SceneFile>(&c.plan.base_scene, &plan_json)
         .ok()
-        .and_then(|t| t.get("time").cloned());
-    let num = |k: &str| {
-        time.as_ref()
-            .and_then(|t| t.get(k))
-            .and_then(|v| v.as_float())
-    };
+        .and_then(|s| s.time);
     let (stop_error, t_max) = (
-        num("stop_error").unwrap_or(1e-10),
-        num("t_max").unwrap_or(f64::NAN),
+        time.as_ref().and_then(|t| t.stop_error).unwrap_or(1e-10),
+        time.as_ref().and_then(|t| t.t_max).unwrap_or(f64::NAN),
     );
     let full = stop_error <= 1e-10;
     let _ = writeln!(s, "Members stop at `E/E0 ≤ {stop_error:e}` or at {} s{}; a level a member did not reach is counted as not reached, never averaged.\n", sec(Some(t_max)),

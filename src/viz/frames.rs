@@ -12,14 +12,14 @@ use image::RgbaImage;
 
 use crate::error::Error;
 use crate::field::gpu::{AdapterSelector, GpuContext};
+use crate::output::reader::{
+    list_snapshots, read_npy_field, read_summary, read_trajectory, GridSummary, Summary, Trajectory,
+};
 use crate::output::voxels::VoxelClasses;
 use crate::viz::gpu_slice::GpuSlicer;
 use crate::viz::render3d::gpu::{Rays, Renderer3d};
 use crate::viz::render3d::volume::prepare_with;
 use crate::viz::render3d::{camera_for, render_frame, Agent3d, CameraSpec, Frame3d, TrailPoint};
-use crate::output::reader::{
-    list_snapshots, read_npy_field, read_summary, read_trajectory, GridSummary, Summary, Trajectory,
-};
 use crate::viz::slice::{extract_slice, render_slice, Axis, SliceAgent, SliceStyle};
 
 /// Default cap on the voxels the 3-D view keeps (one byte each on the GPU);

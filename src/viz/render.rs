@@ -8,6 +8,9 @@
 use std::path::PathBuf;
 
 use crate::error::Error;
+use crate::output::reader::{
+    check_agent_count, list_snapshots, read_field, read_npy_field, read_summary, read_trajectory,
+};
 use crate::viz::animate::{Animation, Container};
 use crate::viz::draw::{fmt_num, save_rgba};
 use crate::viz::frames::{
@@ -18,9 +21,6 @@ use crate::viz::gpu_slice::GpuSlicer;
 use crate::viz::render3d::camera::parse_camera;
 use crate::viz::render3d::gpu::{Rays, Renderer3d};
 use crate::viz::render3d::{check_size, CameraSpec};
-use crate::output::reader::{
-    check_agent_count, list_snapshots, read_field, read_npy_field, read_summary, read_trajectory,
-};
 use crate::viz::slice::{extract_slice, render_slice, Axis, SliceStyle};
 
 /// What `render` and `animate` draw.

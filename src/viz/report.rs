@@ -13,11 +13,12 @@
 
 use crate::error::Error;
 use crate::model::sensing::footprint_integral;
+use crate::output::reader::Mode;
+use crate::scene::schema::{AgentKeys, SceneFile};
 use crate::viz::compare::{compare_figure, effort_percentages, fmt_opt_seconds};
 use crate::viz::draw::{fmt_num, fmt_seconds};
 pub use crate::viz::paper::{PaperTrial, PAPER};
 use crate::viz::plots::{plot_run, RunData, FIGURES};
-use crate::viz::rundir::Mode;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -75,43 +76,32 @@ fn local_share_until(run: &RunData, t1: f64) -> Vec<f64> {
         .collect()
 }
 
-/// A scene value from `scene.toml` as text: `agent_defaults` keys fall back
-/// from the first agent, then to the documented default.
-fn scene_value(
-    scene: Option<&toml::Table>,
-    section: &str,
-    key: &str,
-    default: &str,
-) -> (String, bool) {
-    let Some(t) = scene else {
-        return (default.to_string(), false);
-    };
-    let show = |v: &toml::Value| -> String {
-        match v {
-            toml::Value::Float(f) => fmt_num(*f),
-            toml::Value::Integer(i) => i.to_string(),
-            other => other.to_string(),
-        }
-    };
-    if section == "agent_defaults" {
-        if let Some(v) = t
-            .get("agents")
-            .and_then(|a| a.as_array())
-            .and_then(|a| a.first())
-            .and_then(|a| a.get(key))
-        {
-            return (show(v), true);
-        }
-    }
-    match t.get(section).and_then(|s| s.get(key)) {
-        Some(v) => (show(v), true),
+/// A scene key the report shows: its value where the scene writes it
+/// (`agent_defaults` keys from the first agent, then from
+/// `[agent_defaults]`).
+type SceneKey = fn(&SceneFile) -> Option<f64>;
+
+/// An `agent_defaults` key: the first agent's, then `[agent_defaults]`'s.
+fn agent_key(s: &SceneFile, key: fn(&AgentKeys) -> Option<f64>) -> Option<f64> {
+    let first = s.agents.as_ref().and_then(|a| a.first()).and_then(key);
+    first.or_else(|| s.agent_defaults.as_ref().and_then(key))
+}
+
+/// A scene value from `scene.toml` as text, or `default` (and `false`)
+/// where the scene does not write it.
+fn scene_value(scene: Option<&SceneFile>, key: SceneKey, default: &str) -> (String, bool) {
+    match scene.and_then(key) {
+        Some(v) => (fmt_num(v), true),
         None => (default.to_string(), false),
     }
 }
 
-fn read_scene(dir: &Path) -> Option<toml::Table> {
-    let text = std::fs::read_to_string(dir.join("scene.toml")).ok()?;
-    toml::from_str::<toml::Table>(&text).ok()
+/// `DIR/scene.toml` as the typed scene file ([`SceneFile`], read by
+/// [`crate::scene::parse_toml`]); `None` when it is missing or not a scene.
+fn read_scene(dir: &Path) -> Option<SceneFile> {
+    let path = dir.join("scene.toml");
+    let text = std::fs::read_to_string(&path).ok()?;
+    crate::scene::parse_toml(&text, &path).ok()
 }
 
 /// Regenerate the reproduction report from `runs_dir` into `out`
@@ -459,41 +449,45 @@ fn render_markdown(
     let _ = writeln!(s, "Values {src}; docs/model.md explains each choice.\n");
     let _ = writeln!(s, "| quantity | ours | default |");
     let _ = writeln!(s, "|---|---|---|");
-    let rows: [(&str, &str, &str, &str); 11] = [
+    let rows: [(&str, SceneKey, &str); 11] = [
         (
             "half-angle α (deg)",
-            "agent_defaults",
-            "half_angle_deg",
+            |s| agent_key(s, |a| a.half_angle_deg),
             "90",
         ),
-        ("time step dt (s)", "time", "dt", "0.1"),
-        ("voxel edge h (m)", "domain", "voxel", "1"),
-        ("navigation speed U_max (m/s)", "planner", "u_max", "2"),
+        ("time step dt (s)", |s| s.time.as_ref()?.dt, "0.1"),
+        ("voxel edge h (m)", |s| s.domain.as_ref()?.voxel, "1"),
+        (
+            "navigation speed U_max (m/s)",
+            |s| s.planner.as_ref()?.u_max,
+            "2",
+        ),
         (
             "bump radius R_z (m)",
-            "agent_defaults",
-            "rz",
+            |s| agent_key(s, |a| a.rz),
             "(r_i + r_j + R_i)/2 = 8.5",
         ),
-        ("hold time t_h* (s)", "planner", "hold_time", "1"),
-        ("stall time (s)", "planner", "stall_time", "10"),
-        ("stall distance (m)", "planner", "stall_distance", "0.5"),
-        ("subdomain ℓ (m)", "planner", "subdomain", "10"),
+        ("hold time t_h* (s)", |s| s.planner.as_ref()?.hold_time, "1"),
+        ("stall time (s)", |s| s.planner.as_ref()?.stall_time, "10"),
+        (
+            "stall distance (m)",
+            |s| s.planner.as_ref()?.stall_distance,
+            "0.5",
+        ),
+        ("subdomain ℓ (m)", |s| s.planner.as_ref()?.subdomain, "10"),
         (
             "speed cap max_speed (m/s)",
-            "agent_defaults",
-            "max_speed",
+            |s| agent_key(s, |a| a.max_speed),
             "10",
         ),
         (
             "rate cap max_rate (rad/s)",
-            "agent_defaults",
-            "max_rate",
+            |s| agent_key(s, |a| a.max_rate),
             "1",
         ),
     ];
-    for (label, section, key, default) in rows {
-        let (v, found) = scene_value(scene.as_ref(), section, key, default);
+    for (label, key, default) in rows {
+        let (v, found) = scene_value(scene.as_ref(), key, default);
         let v = if found { v } else { format!("{v} (default)") };
         let _ = writeln!(s, "| {label} | {v} | {default} |");
     }

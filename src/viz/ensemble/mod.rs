@@ -20,10 +20,10 @@ pub mod report;
 use std::path::{Path, PathBuf};
 
 use crate::error::Error;
+use crate::output::reader::read_metrics;
 use crate::sweep::collect::{gather, Collected, MemberRow};
 use crate::sweep::stats::quantile_sorted;
 use crate::sweep::Plan;
-use crate::output::reader::read_metrics;
 
 pub use figures::{plot_sweep, SWEEP_FIGURES};
 

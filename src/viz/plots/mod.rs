@@ -21,11 +21,11 @@
 //! `trajectories.rs`.
 
 use crate::error::Error;
-use crate::viz::draw::{draw_err, fmt_num, save_rgb, series_legend, text};
-use crate::viz::font::ensure_font;
 use crate::output::reader::{
     read_metrics, read_summary, read_trajectory, Metrics, Summary, Trajectory,
 };
+use crate::viz::draw::{draw_err, fmt_num, save_rgb, series_legend, text};
+use crate::viz::font::ensure_font;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};

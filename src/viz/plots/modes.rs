@@ -3,8 +3,8 @@
 
 use super::{render_png, titled, RunData, HEIGHT, WIDTH};
 use crate::error::Error;
-use crate::viz::draw::{draw_err, text, time_mesh};
 use crate::output::reader::Mode;
+use crate::viz::draw::{draw_err, text, time_mesh};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 use std::path::Path;

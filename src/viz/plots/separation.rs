@@ -4,8 +4,8 @@
 
 use super::{legend, pair_sub, render_png, segments, subscript, titled, RunData, HEIGHT, WIDTH};
 use crate::error::Error;
-use crate::viz::draw::{color, draw_err, fmt_num, fmt_seconds, line_mark, time_chart, time_mesh};
 use crate::output::reader::AgentParamsSummary;
+use crate::viz::draw::{color, draw_err, fmt_num, fmt_seconds, line_mark, time_chart, time_mesh};
 use plotters::prelude::*;
 use std::path::Path;
 

@@ -4,8 +4,8 @@
 
 use super::{render_png, segments, RunData, HEIGHT, WIDTH};
 use crate::error::Error;
-use crate::viz::draw::{color, draw_err, fmt_num, fmt_seconds, font, text};
 use crate::output::reader::GridSummary;
+use crate::viz::draw::{color, draw_err, fmt_num, fmt_seconds, font, text};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};

@@ -28,8 +28,8 @@ mod render;
 
 use crate::error::Error;
 use crate::model::sensing::Sensor;
-use crate::output::voxels::VoxelClasses;
 use crate::output::reader::{GridSummary, Mode};
+use crate::output::voxels::VoxelClasses;
 
 pub use layout::{layout, voxel_of_pixel, SliceLayout};
 pub use render::{render_slice, render_slice_with, SliceImage};
