@@ -499,6 +499,40 @@ pub fn abbreviate(names: &[String]) -> String {
 mod tests {
     use super::*;
 
+    #[test]
+    fn members_lines_quote_only_what_needs_it() {
+        let values = vec![
+            "[1.0, 2.0]".to_string(),
+            "\"midpoint\"".into(),
+            "2.5".into(),
+        ];
+        let line = MembersLine {
+            config: 1,
+            replicate: 0,
+            values: &values,
+            levels: [Some(Num(2113.0)), Some(Num(0.1)), None, None],
+            effort: vec![Some(Num(1e-7))],
+            weighted_effort: vec![None],
+            min_separation_margin: Some(Num(-0.5)),
+            collisions: 2,
+            min_obstacle_clearance: None,
+            obstacle_collisions: 0,
+            wall_seconds: Num(1.25),
+        };
+        let mut w = crate::output::rows::writer(Vec::new());
+        w.serialize(&line).unwrap();
+        let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+        assert_eq!(
+            text,
+            "1,0,\"[1.0, 2.0]\",\"\"\"midpoint\"\"\",2.5,2113,0.1,,,0.0000001,,-0.5,2,,0,1.25\n"
+        );
+        let keys = vec!["a,b".to_string()];
+        assert_eq!(
+            MembersLine::header(&keys, 1)[..4],
+            ["config", "replicate", "a,b", "t_90"]
+        );
+    }
+
     fn plan(configs: usize) -> Plan {
         Plan {
             format: 1,
