@@ -443,6 +443,14 @@ fn markdown(
                 sec(censored_median(&v))
             )
         };
+        if by_rep(levels, w, get).iter().all(|x| x.1.is_none()) {
+            // Nobody got there: no winner to name (the horizon came first).
+            let _ = writeln!(
+                s,
+                "- **{title}: no kind** gets there in any member before its horizon."
+            );
+            continue;
+        }
         let mut line = format!("- **{title}: {}** wins", kinds[w]);
         let _ = write!(line, ": {}", fmt(w));
         if let Some(r) = r {
