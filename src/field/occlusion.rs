@@ -297,6 +297,21 @@ impl VisTable {
         }
     }
 
+    /// [`VisTable::get`] of voxel `v` whose place in the table's box (C
+    /// order, as a window over the same box indexes it) is `slot`.
+    #[inline]
+    pub fn get_slot(&self, occ: &Occluder, slot: usize, v: [usize; 3]) -> bool {
+        if self.all {
+            return true;
+        }
+        debug_assert_eq!(self.slot(v), Some(slot));
+        match self.data.get(slot) {
+            Some(&SEEN) => true,
+            Some(&HIDDEN) => false,
+            _ => occ.visible(self.apex.as_ref().expect("a prepared table"), v),
+        }
+    }
+
     /// `V` of voxel `v` (in the grid): from the table when known, else
     /// from `occ` (not stored).
     #[inline]

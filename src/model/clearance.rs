@@ -208,7 +208,11 @@ impl Clearance {
             let ci = g.min[a] + (i as f64 + 0.5) * h;
             ((p[a] - ci).abs() - h / 2.0).max(0.0)
         };
-        let mut best = f64::INFINITY;
+        // The nearest cube is no farther than `ub`: starting the search
+        // there (a hair above, for rounding) skips only rows and voxels
+        // farther than the nearest, so the same voxel is found first.
+        let mut best = ub * ub * (1.0 + 1e-9) + 1e-12 * h * h;
+        let mut found = false;
         let mut at = [0usize; 3];
         let words = self.solid.words();
         for k in lo(2)..=hi(2, nz) {
@@ -234,12 +238,13 @@ impl Clearance {
                     let d2 = dx * dx + dyz;
                     if d2 < best {
                         best = d2;
+                        found = true;
                         at = [i - row, j, k];
                     }
                 }
             }
         }
-        if best == f64::INFINITY {
+        if !found {
             // Unreachable: the transform's own voxel lies inside the box.
             return Near {
                 dist: lb.max(0.0),

@@ -213,6 +213,7 @@ pub fn local_safety(
     cmd: Command,
     h: f64,
 ) -> Command {
+    use crate::model::navigation::SAFETY_RATE;
     let d_safe = plan_radius(a.body_radius, h);
     // Farther than this, no velocity the caps allow can bind (under an
     // unbounded cap, none as fast as this command).
@@ -221,9 +222,17 @@ pub fn local_safety(
     } else {
         cmd.lin.iter().map(|x| x * x).sum::<f64>().sqrt()
     };
-    let reach = d_safe + v_max / crate::model::navigation::SAFETY_RATE + h;
-    let d = near(world, p, reach).0;
-    if d >= reach {
+    let reach = d_safe + v_max / SAFETY_RATE + h;
+    // The barrier binds only where `v·n < −γ (d − d_safe)`, so never at a
+    // clearance of `d_safe + |v|/γ` or more (with a margin for the
+    // rounding of `v·n`): there the gradient's six queries are skipped and
+    // the command is the one they would have left (the same bits).
+    let v = world_velocity(att, &cmd);
+    let free = d_safe + v.length() * (1.0 + 1e-9) / SAFETY_RATE + 1e-9;
+    // Exact up to the cap: a value above it is a lower bound, above `free`
+    // or `reach` as well.
+    let d = near(world, p, free.min(reach)).0;
+    if d >= reach || d >= free {
         return cmd;
     }
     let dl = 0.5 * h;
@@ -233,7 +242,6 @@ pub fn local_safety(
         lo[k] -= dl;
         (near(world, hi, reach + dl).0 - near(world, lo, reach + dl).0) / (2.0 * dl)
     }));
-    let v = world_velocity(att, &cmd);
     match solid_safety(v, d, grad, d_safe) {
         (w, true) => Command {
             lin: world_to_body(att, w).to_array(),

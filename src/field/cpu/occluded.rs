@@ -237,7 +237,8 @@ impl Local {
                 let v = [l - row.base + lo[0], row.j + lo[1], row.k + lo[2]];
                 let g = grid.index(v[0], v[1], v[2]);
                 idx[t] = g as u32;
-                if !self.vis.get(occ, v) {
+                // The window and the table share one box: `l` is its slot.
+                if !self.vis.get_slot(occ, l, v) {
                     s[t] = 0.0;
                 }
                 if let Some(sub) = sub.as_deref_mut() {
