@@ -358,12 +358,22 @@ mod tests {
             Arc::new(Clutter::new(solid.clone(), active).unwrap()),
         );
         let mut checked = (0, 0);
-        for t in 0..40 {
-            let p = [
+        let top = grid.max();
+        for t in 0..46 {
+            let mut p = [
                 -2.0 + 0.37 * t as f64 % 20.0,
                 1.0 + (1.3 * t as f64) % 18.0,
                 0.5 + (0.77 * t as f64) % 15.0,
             ];
+            // On the domain's upper faces and corner too (the boxes are
+            // clipped there).
+            if t >= 40 {
+                for (a, x) in p.iter_mut().enumerate() {
+                    if (t + a) % 3 != 0 {
+                        *x = top[a];
+                    }
+                }
+            }
             let mut tab = VisTable::default();
             let bx = VisTable::box_around(&grid, p, 4.0);
             tab.prepare(&occ, &grid, p, bx, 8.0 / grid.h + 2.0);
