@@ -11,8 +11,6 @@
 
 use std::time::{Duration, Instant};
 
-use covsim::field::cpu::CpuField;
-use covsim::field::gpu::GpuField;
 use covsim::field::{open_backend_with, BackendKind};
 use covsim::model::kinematics::{r1, Command};
 use covsim::output::columns::MetricsColumns;
@@ -30,21 +28,6 @@ use pyo3::types::PyDict;
 use crate::convert::{bad_arg, json_to_py, to_py};
 use crate::scene::{scene_arg, PyScene};
 use crate::views;
-
-// The field behind `Simulation`'s `Box<dyn CoverageField>` is one of these
-// two (`open_backend` makes nothing else) or, in a GPU `EnvCore`, a member
-// of its batch (`BatchedField`). The first two are `Send + Sync`, the
-// third `Send` (its reply channel's receiver is not `Sync`, but is only
-// read through `&mut`), which the trait object does not say. Checked here,
-// so that a change to any of them breaks the build instead of the argument
-// for `Stepper` below.
-const _: () = {
-    const fn send_sync<T: Send + Sync>() {}
-    const fn send<T: Send>() {}
-    send_sync::<CpuField>();
-    send_sync::<GpuField>();
-    send::<covsim::field::gpu::batch::BatchedField>();
-};
 
 /// Where a simulation is between its two phases.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,18 +47,6 @@ pub(crate) struct Stepper {
     metrics: MetricsColumns,
     wall: f64,
 }
-
-// SAFETY: `Simulation<'static>` owns its field as `Box<dyn CoverageField>`,
-// whose concrete type is `CpuField` or `GpuField` (made by `open_backend`)
-// or `BatchedField` (made by `EnvCore`), all `Send` (asserted above); every
-// other part of `Simulation` (`Arc<Scene>`, plain state, a ChaCha RNG) is
-// `Send + Sync` by itself. Only the trait object hides it. PyO3 serializes
-// `&mut` access to the object.
-unsafe impl Send for Stepper {}
-// SAFETY: as above; `&Stepper` only reads, and every `CoverageField` query
-// takes `&mut` (a `BatchedField`'s receiver, its one part that is not
-// `Sync`, is only used by queries).
-unsafe impl Sync for Stepper {}
 
 impl Stepper {
     /// A fresh run of `scene` on a new field of `kind`, recording every
@@ -842,6 +813,3 @@ pub fn _simulation_from_image(
 
 /// A simulation on its way out of [`crate::pool::run`].
 struct SendSim(Simulation<'static>);
-// SAFETY: as for `Stepper`: the field is a `CpuField` or `GpuField` (made
-// by `open_backend`).
-unsafe impl Send for SendSim {}

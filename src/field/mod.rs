@@ -105,12 +105,6 @@ impl std::fmt::Display for Backend {
     }
 }
 
-impl PartialEq<&str> for Backend {
-    fn eq(&self, other: &&str) -> bool {
-        self.as_str() == *other
-    }
-}
-
 /// Backend and device a field runs on, for `summary.json`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BackendInfo {
@@ -156,7 +150,11 @@ pub fn sample_from(q: &[f32], idx: &[usize]) -> Result<Vec<f32>, Error> {
 ///
 /// Every query reads the field as left by the last [`CoverageField::deposit`];
 /// a backend may defer the deposit's work until the next query.
-pub trait CoverageField {
+///
+/// A field is `Send + Sync` (both backends are), so a simulation that owns
+/// one may move to another thread and be shared behind a lock, as Python's
+/// `covsim.Simulation` is (PyO3 asks both of a class).
+pub trait CoverageField: Send + Sync {
     /// The backend and its device.
     fn info(&self) -> BackendInfo;
 
