@@ -4,6 +4,7 @@
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
 mod common;
+mod vti_reader;
 
 use std::path::Path;
 use std::process::Command;
@@ -147,7 +148,7 @@ fn snapshots_and_vti_export_from_the_cli() {
     let (_, last) =
         covsim::output::npy::read_f32(&dir.path().join("snapshots").join(&snaps[4])).unwrap();
     assert_eq!(q, last);
-    let vti = covsim::viz::vti::read_vti(&dir.path().join("field.vti")).unwrap();
+    let vti = vti_reader::read_vti(&dir.path().join("field.vti")).unwrap();
     assert_eq!(vti.name, "coverage");
     assert_eq!(vti.cells, [40, 40, 20]);
     assert_eq!(vti.values, q);

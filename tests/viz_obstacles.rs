@@ -5,6 +5,7 @@
 //! opaque faces.
 
 mod trust_util;
+mod vti_reader;
 
 use std::path::{Path, PathBuf};
 
@@ -86,7 +87,7 @@ fn the_run_directory_records_solid_and_region_and_vti_carries_them() {
     assert!(!v.class((4 * 20 + 10) * 30 + 8).in_region());
     assert!(shell > 300, "{shell}");
     // field.vti: coverage, then solid and region as UInt8 0/1 cell arrays.
-    let vti = covsim::viz::vti::read_vti(&out.join("field.vti")).unwrap();
+    let vti = vti_reader::read_vti(&out.join("field.vti")).unwrap();
     let names: Vec<&str> = vti.masks.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(
         (vti.name.as_str(), names),
@@ -121,7 +122,7 @@ fn a_scene_without_obstacles_writes_no_voxels_and_only_coverage() {
     assert!(!out.join("voxels.npy").exists());
     let s = summary(&out);
     assert!(s["files"].get("voxels.npy").is_none());
-    let vti = covsim::viz::vti::read_vti(&out.join("field.vti")).unwrap();
+    let vti = vti_reader::read_vti(&out.join("field.vti")).unwrap();
     assert!(vti.masks.is_empty());
     assert_eq!(voxels::read(&out, [20, 40, 40]).unwrap(), None);
 }

@@ -1,6 +1,10 @@
 //! `field.vti`: VTK ImageData that ParaView opens; values round-trip exactly.
 
-use covsim::viz::vti::{base64_decode, read_vti, write_vti, write_vti_ascii};
+mod vti_reader;
+
+use base64::Engine;
+use covsim::viz::vti::{write_vti, write_vti_ascii};
+use vti_reader::read_vti;
 
 /// A field whose value encodes its (i, j, k): any transposition shows.
 fn field(shape: [usize; 3]) -> Vec<f32> {
@@ -85,7 +89,9 @@ fn xml_is_what_paraview_expects() {
     // The base64 block: an 8-byte little-endian byte count, then the floats.
     let start = text.find("format=\"binary\">").unwrap() + "format=\"binary\">".len();
     let end = text.find("</DataArray>").unwrap();
-    let raw = base64_decode(text[start..end].trim()).unwrap();
+    let raw = base64::engine::general_purpose::STANDARD
+        .decode(text[start..end].trim())
+        .unwrap();
     assert_eq!(u64::from_le_bytes(raw[..8].try_into().unwrap()), 4 * 24);
     assert_eq!(raw.len(), 8 + 4 * 24);
     assert_eq!(f32::from_le_bytes(raw[8..12].try_into().unwrap()), f[0]);
@@ -98,7 +104,7 @@ fn bad_inputs() {
     assert!(write_vti(&path, &[0.0; 5], [0.0; 3], 1.0, [1, 2, 3]).is_err());
     assert!(write_vti(&path, &[0.0; 6], [0.0; 3], 0.0, [1, 2, 3]).is_err());
     std::fs::write(&path, "<VTKFile type=\"PolyData\">").unwrap();
-    assert!(read_vti(&path).unwrap_err().is_input());
+    assert!(read_vti(&path).unwrap_err().contains("ImageData"));
     assert!(write_vti(
         &dir.path().join("no/such/dir/x.vti"),
         &[0.0; 6],

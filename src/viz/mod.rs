@@ -9,7 +9,7 @@
 //! - [`compare`]: `covsim compare RUN_DIR...` → one overlay figure and a markdown table.
 //! - [`slice`](mod@slice) + [`colormap`]: `covsim render` → a slice of `Q` (a pure
 //!   function of plain inputs, so a GPU twin can be compared with it).
-//! - [`vti`]: VTK ImageData export (`covsim run --export vti`) and its reader.
+//! - [`vti`]: VTK ImageData export (`covsim run --export vti`).
 //! - [`report`]: `covsim report` → `docs/reproduction.md` next to the paper's table.
 //! - [`render`]: `covsim render` and `covsim animate` as library calls,
 //!   with their plain options ([`RenderOptions`], [`AnimateOptions`]); the

@@ -133,7 +133,7 @@ fn member_scene(
     );
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let path = dir.join("member.toml");
-    let out = toml::to_string(&doc).map_err(|e| Error::Other(e.to_string()))?;
+    let out = toml::to_string(&doc)?;
     std::fs::write(&path, out).map_err(|e| Error::io(&path, e))?;
     Scene::load(&path)
 }
@@ -325,58 +325,6 @@ pub fn study_markdown(o: &StudyOptions, rows: &[StudyRow], figures: &[(String, S
         s.push_str(&format!("\n## {title}\n\n![{title}]({file})\n"));
     }
     s
-}
-
-/// Agent 1's body velocity `u` over the first `t_end` seconds of the short
-/// runs `(label, dir)`, one panel each: chatter shows as a sign flip per step.
-pub fn velocity_figure(runs: &[(String, PathBuf)], t_end: f64, path: &Path) -> Result<(), Error> {
-    use crate::viz::draw::{color, draw_err, time_chart, time_mesh};
-    use crate::viz::plots::{render_png, titled};
-    use plotters::prelude::*;
-    let tracks: Vec<(String, Vec<(f64, f64)>)> = runs
-        .iter()
-        .map(|(label, dir)| {
-            let rows = read_commands(&dir.join("trajectory.csv"))?;
-            let pts = rows
-                .first()
-                .map(|r| {
-                    r.iter()
-                        .filter(|c| c.t <= t_end)
-                        .map(|c| (c.t, c.vel[0]))
-                        .collect()
-                })
-                .unwrap_or_default();
-            Ok((label.clone(), pts))
-        })
-        .collect::<Result<_, Error>>()?;
-    let lim = tracks
-        .iter()
-        .flat_map(|(_, p)| p.iter().map(|v| v.1.abs()))
-        .fold(0.1f64, f64::max)
-        * 1.1;
-    let n = tracks.len().max(1) as u32;
-    render_png(path, 1600, 300 * n + 80, |root| {
-        let area = titled(
-            root,
-            "Agent 1: body velocity u, every step",
-            Some("chatter is a sign flip from one step to the next"),
-        )?;
-        let panels = area.split_evenly((n as usize, 1));
-        for (k, ((label, pts), panel)) in tracks.iter().zip(panels.iter()).enumerate() {
-            let mut chart = time_chart(panel, t_end, -lim..lim, Some(30), Some(label))?;
-            time_mesh(&mut chart, 18.0)
-                .y_desc("u (m/s)")
-                .draw()
-                .map_err(draw_err)?;
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().copied(),
-                    color(k).stroke_width(1),
-                ))
-                .map_err(draw_err)?;
-        }
-        Ok(())
-    })
 }
 
 /// Run the study and write its report and figures.
