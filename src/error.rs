@@ -53,6 +53,32 @@ pub enum Error {
         /// Simulated time, s.
         time: f64,
     },
+    /// A call into the GPU API (wgpu) failed: what was asked, and wgpu's error.
+    #[error("gpu: {what}: {source}")]
+    GpuApi {
+        /// What covsim asked of the GPU.
+        what: String,
+        /// wgpu's error.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A thread (a sweep's, a bench's, the checkpoint writer's) could not be
+    /// started or its pool built.
+    #[error("{what}: {source}")]
+    Thread {
+        /// Which thread.
+        what: String,
+        /// The operating system's (or rayon's) error.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A thread pool (rayon's) could not be built.
+    #[error("{0}")]
+    ThreadPool(#[from] rayon::ThreadPoolBuildError),
+    /// Writing JSON failed (`summary.json`, `plan.json`, `sweep.json`, reports).
+    #[error("{0}")]
+    Json(#[from] serde_json::Error),
+    /// Writing TOML failed (sweep files a fit writes, study scenes).
+    #[error("{0}")]
+    TomlWrite(#[from] toml::ser::Error),
     /// Anything else.
     #[error("{0}")]
     Other(String),
@@ -77,6 +103,25 @@ impl Error {
             file: file.into(),
             key: key.into(),
             msg: msg.into(),
+        }
+    }
+
+    /// Shorthand for an [`Error::Thread`].
+    pub fn thread(what: &str, e: impl std::error::Error + Send + Sync + 'static) -> Error {
+        Error::Thread {
+            what: what.into(),
+            source: Box::new(e),
+        }
+    }
+
+    /// The text of a GPU error without its `gpu: ` prefix (for handing one
+    /// error to every member of a batch as [`Error::Gpu`]); any other error's
+    /// whole text.
+    pub fn gpu_message(&self) -> String {
+        match self {
+            Error::Gpu(m) => m.clone(),
+            Error::GpuApi { what, source } => format!("{what}: {source}"),
+            other => other.to_string(),
         }
     }
 

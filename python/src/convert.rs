@@ -64,8 +64,13 @@ pub fn to_py(py: Python<'_>, e: Error) -> PyErr {
             err
         }
         Error::Io { .. } => PyOSError::new_err(text),
-        Error::Gpu(_) => GpuError::new_err(text),
-        Error::NonFinite { .. } | Error::Other(_) => SimulationError::new_err(text),
+        Error::Gpu(_) | Error::GpuApi { .. } => GpuError::new_err(text),
+        Error::NonFinite { .. }
+        | Error::Other(_)
+        | Error::Thread { .. }
+        | Error::ThreadPool(_)
+        | Error::Json(_)
+        | Error::TomlWrite(_) => SimulationError::new_err(text),
     }
 }
 

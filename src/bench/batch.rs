@@ -20,14 +20,35 @@ use crate::model::sensing::Sensor;
 use crate::scene::Scene;
 use crate::sim::simulation::Simulation;
 
+/// What ran a batch row's members (`bench.json`'s `backend`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BatchBackend {
+    /// One member, with the CPU backend's threads (`cpu`).
+    Cpu,
+    /// One member per core on the CPU backend, one thread each (`cpu-cores`).
+    CpuCores,
+    /// The members batched on one GPU (`gpu`).
+    Gpu,
+}
+
+impl std::fmt::Display for BatchBackend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            BatchBackend::Cpu => "cpu",
+            BatchBackend::CpuCores => "cpu-cores",
+            BatchBackend::Gpu => "gpu",
+        })
+    }
+}
+
 /// One batch size on one backend.
 #[derive(Clone, Debug, Serialize)]
 pub struct BatchRow {
     /// Scene file name.
     pub scene: String,
-    /// `gpu` (batched), `cpu` (one member, with the CPU backend's threads) or `cpu-cores`
-    /// (one member per core, one thread each, at once).
-    pub backend: String,
+    /// What ran the members.
+    pub backend: BatchBackend,
     /// Adapter or CPU name.
     pub adapter: String,
     /// Members stepped together.
@@ -166,7 +187,7 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
     let field_ns = nanos.get().saturating_sub(f0);
     Ok(BatchRow {
         scene: name.into(),
-        backend: "cpu".into(),
+        backend: BatchBackend::Cpu,
         adapter,
         members: 1,
         cohorts: 0,
@@ -280,7 +301,7 @@ fn gpu_row(
     let timed_rounds = (stats.rounds as f64 - warm_rounds).max(1.0);
     Ok(BatchRow {
         scene: name.into(),
-        backend: "gpu".into(),
+        backend: BatchBackend::Gpu,
         adapter: ctx.adapter().label(),
         members,
         cohorts,
@@ -327,7 +348,7 @@ fn cpu_cores_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Er
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(1)
                         .build()
-                        .map_err(|e| Error::Other(e.to_string()));
+                        .map_err(Error::from);
                     // The barrier is met whatever failed, so that no thread
                     // waits forever.
                     match pool {
@@ -356,7 +377,7 @@ fn cpu_cores_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Er
     let adapter = adapter.into_inner().unwrap_or_default();
     Ok(BatchRow {
         scene: name.into(),
-        backend: "cpu-cores".into(),
+        backend: BatchBackend::CpuCores,
         adapter: format!("{adapter}, {jobs} members at once"),
         members: jobs,
         cohorts: 0,
@@ -413,7 +434,7 @@ pub fn run_batch_bench(
 /// (server host µs per member-step) member-steps/s (less, counting the
 /// submissions' host work, which depends on the driver).
 fn ceilings(rows: &[BatchRow]) -> String {
-    let Some(cpu) = rows.iter().find(|r| r.backend == "cpu") else {
+    let Some(cpu) = rows.iter().find(|r| r.backend == BatchBackend::Cpu) else {
         return String::new();
     };
     let mut s = String::new();
@@ -427,8 +448,8 @@ fn ceilings(rows: &[BatchRow]) -> String {
             cpu.member_host_us_per_member_step / cpu.outside_field_us_per_step
         ));
     }
-    let cores = rows.iter().find(|r| r.backend == "cpu-cores");
-    for r in rows.iter().filter(|r| r.backend == "gpu") {
+    let cores = rows.iter().find(|r| r.backend == BatchBackend::CpuCores);
+    for r in rows.iter().filter(|r| r.backend == BatchBackend::Gpu) {
         if let Some(c) = cores {
             s.push_str(&format!(
                 "\n- {} members on the GPU{}: {:.2}× the CPU backend on all {} cores ({:.0} against \
@@ -473,7 +494,7 @@ fn in_cohorts(r: &BatchRow) -> String {
 pub fn markdown(rows: &[BatchRow]) -> String {
     let cpu = rows
         .iter()
-        .find(|r| r.backend == "cpu")
+        .find(|r| r.backend == BatchBackend::Cpu)
         .map(|r| r.member_steps_per_second);
     let mut s = String::from(
         "| scene | backend | members | cohorts | member-steps/s | vs one CPU member | submissions per member-step | server host µs per member-step | server µs in submissions | member host µs per member-step |\n|---|---|---|---|---|---|---|---|---|---|\n",
@@ -482,7 +503,7 @@ pub fn markdown(rows: &[BatchRow]) -> String {
         let vs = cpu.map_or("—".into(), |c| {
             format!("{:.2}×", r.member_steps_per_second / c)
         });
-        let (host, submit) = if r.backend == "gpu" {
+        let (host, submit) = if r.backend == BatchBackend::Gpu {
             (
                 format!("{:.1}", r.server_host_us_per_member_step),
                 format!("{:.1}", r.server_submit_us_per_member_step),

@@ -86,7 +86,7 @@ fn cpu_sequential(scene: &Scene, members: usize, steps: usize) -> Result<f64, Er
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
-        .map_err(|e| Error::Other(e.to_string()))?;
+        ?;
     let t0 = Instant::now();
     pool.install(|| -> Result<(), Error> {
         for _ in 0..members {
@@ -110,7 +110,7 @@ fn cpu_parallel(scene: &Scene, members: usize, steps: usize) -> Result<f64, Erro
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(1)
                         .build()
-                        .map_err(|e| Error::Other(e.to_string()))?;
+                        ?;
                     pool.install(|| {
                         while next.fetch_add(1, Ordering::Relaxed) < members {
                             steps_on(scene, cpu_field(scene)?.as_mut(), steps)?;

@@ -46,7 +46,7 @@ pub struct BenchRow {
     /// Scene file name.
     pub scene: String,
     /// `cpu` or `gpu`.
-    pub backend: String,
+    pub backend: Backend,
     /// Quadrature of the gradient terms (`byparts`, `midpoint`).
     pub quadrature: String,
     /// Adapter or CPU name.
@@ -341,7 +341,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                 let (sps, wp, os, steps) = bench_one(scene, field.as_mut(), opts.seconds)?;
                 rows.push(BenchRow {
                     scene: label.clone(),
-                    backend: info.backend.as_str().into(),
+                    backend: info.backend,
                     quadrature: quad.name().into(),
                     adapter: info.adapter,
                     agents: scene.agents.len(),
@@ -374,9 +374,9 @@ pub fn markdown(rows: &[BenchRow]) -> String {
     for r in rows {
         let cpu = rows
             .iter()
-            .find(|c| c.scene == r.scene && c.backend == "cpu" && c.quadrature == r.quadrature);
-        let ratio = match (r.backend.as_str(), cpu) {
-            ("gpu", Some(c)) => format!("{:.2}×", r.steps_per_second / c.steps_per_second),
+            .find(|c| c.scene == r.scene && c.backend == Backend::Cpu && c.quadrature == r.quadrature);
+        let ratio = match (r.backend, cpu) {
+            (Backend::Gpu, Some(c)) => format!("{:.2}×", r.steps_per_second / c.steps_per_second),
             _ => "—".into(),
         };
         let mid = rows
@@ -437,5 +437,5 @@ pub fn markdown(rows: &[BenchRow]) -> String {
 
 /// The rows as pretty JSON, as `covsim bench --json` writes them.
 pub fn json_text<T: serde::Serialize>(rows: &[T]) -> Result<String, Error> {
-    serde_json::to_string_pretty(rows).map_err(|e| Error::Other(e.to_string()))
+    Ok(serde_json::to_string_pretty(rows)?)
 }

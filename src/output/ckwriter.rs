@@ -53,7 +53,7 @@ impl CheckpointWriter {
         let h = std::thread::Builder::new()
             .name("covsim-checkpoint".into())
             .spawn(job)
-            .map_err(|e| Error::Other(format!("cannot start the checkpoint writer: {e}")))?;
+            .map_err(|e| Error::thread("cannot start the checkpoint writer", e))?;
         self.pending = Some(h);
         Ok(())
     }

@@ -278,7 +278,7 @@ pub fn resume(
     } = r;
     debug_assert_eq!(lock.dir(), opts.out_dir.as_path());
     let info = field.info();
-    if info.backend.as_str() != ck.backend {
+    if info.backend != ck.backend {
         eprintln!(
             "note: the checkpoint was written on the {} backend, resuming on {}: the result is not bit for bit the run done in one go",
             ck.backend, info.backend

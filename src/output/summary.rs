@@ -367,7 +367,7 @@ impl Summary {
 
     /// Write `summary.json` atomically.
     pub fn write(&self, path: &Path) -> Result<(), Error> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| Error::Other(e.to_string()))?;
+        let text = serde_json::to_string_pretty(self)?;
         write_atomic(path, |w| {
             use std::io::Write;
             w.write_all(text.as_bytes())?;

@@ -40,7 +40,7 @@ use std::path::Path;
 
 use super::state::{AgentState, SimState};
 use crate::error::Error;
-use crate::field::{IncrementalSums, Subdomains};
+use crate::field::{Backend, IncrementalSums, Subdomains};
 use crate::model::quadrature::Quadrature;
 use crate::scene::Scene;
 
@@ -68,8 +68,8 @@ pub struct Checkpoint {
     pub quadrature: Quadrature,
     /// The scene file of the original run, as `summary.json` names it.
     pub scene_source: String,
-    /// Backend that wrote it (`"cpu"`, `"gpu"`).
-    pub backend: String,
+    /// Backend that wrote it (stored as `"cpu"` or `"gpu"`).
+    pub backend: Backend,
     /// Horizon of the run, s (after any `--t-max`).
     pub t_max: f64,
     /// Record interval of the run, s.
@@ -188,7 +188,7 @@ struct Head {
     fingerprint: u64,
     quadrature: Quadrature,
     scene_source: String,
-    backend: String,
+    backend: Backend,
     t_max: f64,
     record_every: f64,
     wall_seconds: f64,
@@ -202,7 +202,7 @@ impl Checkpoint {
         e.u64(self.fingerprint);
         e.u64(self.quadrature.code() as u64);
         e.str(&self.scene_source);
-        e.str(&self.backend);
+        e.str(self.backend.as_str());
         e.f64(self.t_max);
         e.f64(self.record_every);
         e.f64(self.wall_seconds);
@@ -403,7 +403,10 @@ impl Checkpoint {
                         .ok_or_else(|| format!("unknown quadrature code {c}"))?
                 },
                 scene_source: d.str()?,
-                backend: d.str()?,
+                backend: {
+                    let b = d.str()?;
+                    Backend::parse(&b).ok_or_else(|| format!("unknown backend {b:?}"))?
+                },
                 t_max: d.f64()?,
                 record_every: d.f64()?,
                 wall_seconds: d.f64()?,

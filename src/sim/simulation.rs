@@ -472,7 +472,7 @@ impl Checkpoint {
             fingerprint: scene_fingerprint(scene),
             quadrature: scene.quadrature,
             scene_source,
-            backend: sim.backend().backend.as_str().into(),
+            backend: sim.backend().backend,
             t_max: sim.t_max(),
             record_every,
             wall_seconds,

@@ -92,10 +92,7 @@ impl SweepExecutor for GpuBatchExecutor {
             let (proxies, server) = match serve_cohorts(ctx.clone(), fields, self.cohorts) {
                 Ok(x) => x,
                 Err(e) => {
-                    let msg = match &e {
-                        Error::Gpu(m) => m.clone(),
-                        other => other.to_string(),
-                    };
+                    let msg = e.gpu_message();
                     for (t, _) in runs {
                         done(t, Err(Error::Gpu(msg.clone())));
                     }

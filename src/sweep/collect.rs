@@ -125,7 +125,7 @@ pub fn collect(dir: &Path) -> Result<Collected, Error> {
     let members = dir.join("members.csv");
     let csv = members_csv(&c.plan, &c.rows).map_err(|e| Error::io(&members, e.into()))?;
     crate::atomic::write_atomic(&members, |w| std::io::Write::write_all(w, &csv))?;
-    let json = serde_json::to_string_pretty(&c.report).map_err(|e| Error::Other(e.to_string()))?;
+    let json = serde_json::to_string_pretty(&c.report)?;
     crate::atomic::write_atomic(&dir.join("sweep.json"), |w| {
         std::io::Write::write_all(w, json.as_bytes())?;
         std::io::Write::write_all(w, b"\n")

@@ -272,7 +272,7 @@ impl SweepExecutor for PoolExecutor {
                                 .num_threads(1)
                                 .use_current_thread()
                                 .build()
-                                .map_err(|e| Error::Other(format!("sweep thread: {e}")))?;
+                                .map_err(|e| Error::thread("sweep thread", e))?;
                             pool.install(|| loop {
                                 if stop.load(Ordering::Relaxed) {
                                     break;
@@ -283,7 +283,7 @@ impl SweepExecutor for PoolExecutor {
                             });
                             Ok(())
                         })
-                        .map_err(|e| Error::Other(format!("sweep thread: {e}")))
+                        .map_err(|e| Error::thread("sweep thread", e))
                 })
                 .collect();
             let mut first = Ok(());

@@ -373,7 +373,7 @@ fn stage_file(
         })
         .collect();
     t.insert("vary".into(), toml::Value::Array(vary));
-    let body = toml::to_string(&t).map_err(|e| Error::Other(e.to_string()))?;
+    let body = toml::to_string(&t)?;
     Ok(format!(
         "# Written by covsim sweep {} ({what}); do not edit: rerun that sweep.\n{body}",
         sweep.file.display()
@@ -501,7 +501,7 @@ pub fn run_fit(
         settings,
         best: best.and_then(|c| scored("best", &c, &fit, t_max).into_iter().next()),
     };
-    let json = serde_json::to_string_pretty(&report).map_err(|e| Error::Other(e.to_string()))?;
+    let json = serde_json::to_string_pretty(&report)?;
     crate::atomic::write_atomic(&out_dir.join("fit.json"), |w| {
         std::io::Write::write_all(w, json.as_bytes())
     })?;

@@ -170,7 +170,7 @@ impl Plan {
     /// format-1 plan that agrees is rewritten in this format.
     pub fn write_or_check(&self, dir: &Path, sweep: &Sweep) -> Result<(), Error> {
         let p = dir.join(Plan::FILE_NAME);
-        let text = serde_json::to_string_pretty(self).map_err(|e| Error::Other(e.to_string()))?;
+        let text = serde_json::to_string_pretty(self)?;
         if !p.exists() {
             let tmp = dir.join(format!(".plan.json.{}.tmp", std::process::id()));
             std::fs::write(&tmp, &text).map_err(|e| Error::io(&tmp, e))?;

@@ -18,7 +18,9 @@ pub const LAVAPIPE_HINT: &str = "GPU renders need a wgpu adapter; without a GPU 
 /// Open a device for rendering on the adapter `selector` picks.
 pub fn open(selector: &AdapterSelector) -> Result<Arc<GpuContext>, Error> {
     GpuContext::new(selector).map_err(|e| match e {
-        Error::Gpu(m) => Error::Gpu(format!("{m}; {LAVAPIPE_HINT}")),
+        e @ (Error::Gpu(_) | Error::GpuApi { .. }) => {
+            Error::Gpu(format!("{}; {LAVAPIPE_HINT}", e.gpu_message()))
+        }
         other => other,
     })
 }
@@ -42,8 +44,13 @@ pub struct Pipeline {
     pub bgl: wgpu::BindGroupLayout,
 }
 
-fn gpu_err(what: &str, e: impl std::fmt::Display) -> Error {
-    Error::Gpu(format!("{what}: {e}"))
+/// wgpu's error `e` in asking `what` (its text kept as the source: some
+/// wgpu errors are not `Sync`).
+fn gpu_err(what: &str, e: impl std::error::Error) -> Error {
+    Error::GpuApi {
+        what: what.into(),
+        source: e.to_string().into(),
+    }
 }
 
 /// Compile `source` and build the pipeline of its entry point `entry` whose

@@ -419,10 +419,7 @@ impl Server {
             }
             Err(e) => {
                 // Every member of the round gets the error.
-                let msg = match &e {
-                    Error::Gpu(m) => m.clone(),
-                    other => other.to_string(),
-                };
+                let msg = e.gpu_message();
                 for (tx, n) in answer {
                     let _ = tx.send((0..n).map(|_| Err(Error::Gpu(msg.clone()))).collect());
                 }

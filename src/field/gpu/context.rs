@@ -82,8 +82,13 @@ pub struct GpuContext {
     submitted: AtomicU64,
 }
 
-fn gpu_err(what: &str, e: impl std::fmt::Display) -> Error {
-    Error::Gpu(format!("{what}: {e}"))
+/// wgpu's error `e` in asking `what` (its text kept as the source: some
+/// wgpu errors are not `Sync`).
+fn gpu_err(what: &str, e: impl std::error::Error) -> Error {
+    Error::GpuApi {
+        what: what.into(),
+        source: e.to_string().into(),
+    }
 }
 
 impl GpuContext {

@@ -97,7 +97,7 @@ where
                 Err(e) => refused.extend(share.into_iter().map(|(_, item)| {
                     (
                         item,
-                        Error::Other(format!("starting a GPU driver thread: {e}")),
+                        Error::thread("starting a GPU driver thread", e),
                     )
                 })),
             }
@@ -166,7 +166,7 @@ fn run_driver<M, R>(
                 // The field goes here: the member leaves the batch.
                 refused.push((
                     item,
-                    Error::Other(format!("a GPU batch member's stack: {e}")),
+                    Error::thread("a GPU batch member's stack", e),
                 ));
                 continue;
             }
