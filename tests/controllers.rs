@@ -7,7 +7,7 @@
 //! speed, random waypoints inside `D` with a scan at each, no local mode
 //! without ζ0, Lloyd's agents in their own cells).
 
-mod trust_util;
+use crate::trust_util;
 
 use covsim::field::cpu::CpuField;
 use covsim::model::automaton::Mode;

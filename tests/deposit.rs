@@ -3,7 +3,7 @@
 //! gains `dt Σ S` of the agents' sensing functions, whether it was
 //! uncovered, covered, inside a neighbour's ball, or next to a face of `D`.
 
-mod common;
+use crate::common;
 
 use covsim::field::{AgentView, Ball, Grid};
 use covsim::model::quadrature::Quadrature;

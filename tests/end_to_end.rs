@@ -3,8 +3,8 @@
 //! automaton is visited, and the output files have the columns of docs/model.md §10.
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
-mod common;
-mod vti_reader;
+use crate::common;
+use crate::vti_reader;
 
 use std::path::Path;
 use std::process::Command;

@@ -4,7 +4,7 @@
 //! --sweep`, whose numbers must equal those recomputed here from
 //! `members.csv`.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::{Path, PathBuf};
 

@@ -29,7 +29,7 @@
 //! Besides (not counted): every shipped scene and sweep file still
 //! validates under the new rules.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

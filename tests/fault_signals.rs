@@ -13,7 +13,7 @@
 
 #![cfg(unix)]
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};

@@ -7,7 +7,7 @@
 //! Without an adapter the test prints why it skips; with `COVSIM_REQUIRE_GPU=1`
 //! it fails.
 
-mod trust_util;
+use crate::trust_util;
 
 use covsim::field::gpu::batch::{drive_collect, serve, serve_cohorts, BatchStats};
 use covsim::field::gpu::{

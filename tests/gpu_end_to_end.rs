@@ -3,7 +3,7 @@
 //! different flight), and a full `covsim run --backend gpu` reaches full
 //! coverage without a collision, like the CPU.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

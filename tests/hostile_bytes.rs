@@ -4,7 +4,7 @@
 //! structural checks behind it are reached too. Each property states how many
 //! cases ran.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};

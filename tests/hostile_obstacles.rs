@@ -4,7 +4,7 @@
 //! mask and mesh files at random: building the world never panics, and what
 //! it refuses names the scene and the key.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::Path;
 

@@ -4,7 +4,7 @@
 //! key; nothing panics, and huge grids are refused before any allocation.
 //! A property test mutates a valid scene at random: the parser never panics.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::{Path, PathBuf};
 

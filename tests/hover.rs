@@ -2,7 +2,7 @@
 //! seconds the field is `Q = T·S(q0, ·)` at every voxel, on every backend.
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
-mod common;
+use crate::common;
 
 use covsim::field::{AgentView, Grid};
 use covsim::model::sensing::{sensing, Sensor};

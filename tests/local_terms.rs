@@ -6,7 +6,7 @@
 //! under by parts it leaves only the lattice's band at the ball's surface.
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
-mod common;
+use crate::common;
 
 use covsim::field::{AgentView, Ball, Grid};
 use covsim::model::quadrature::Quadrature;

@@ -4,7 +4,7 @@
 //! a solid; a run with obstacles resumes bit for bit; the clearance monitor
 //! agrees with a brute-force distance over the recorded trajectory.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::{Path, PathBuf};
 

@@ -6,7 +6,7 @@
 //! tested in tests/gpu_occlusion.rs).
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 

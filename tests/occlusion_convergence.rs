@@ -7,7 +7,7 @@
 //! the observed order of both at least 1.5. About 8 minutes of one core.
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
-mod continuum;
+use crate::continuum;
 
 use std::sync::Arc;
 

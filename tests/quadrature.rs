@@ -6,8 +6,8 @@
 //! reference loop bit for bit up to rounding on every instruction set.
 #![allow(clippy::needless_range_loop)] // index loops over x/y/z read like the math
 
-mod common;
-mod continuum;
+use crate::common;
+use crate::continuum;
 
 use continuum::{continuum_terms, sample};
 use covsim::field::batch_kernel::Isa;

@@ -3,7 +3,7 @@
 //! both exited 0 and left `summary.json` of one scene, `scene.toml` of the
 //! other and a `trajectory.csv` mixing the rows of both.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::Path;
 use std::time::{Duration, Instant};

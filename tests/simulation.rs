@@ -2,7 +2,7 @@
 //! `covsim run` writes, and a run resumed from a checkpoint's bytes continues
 //! bit for bit.
 
-mod trust_util;
+use crate::trust_util;
 
 use covsim::field::{open_backend, BackendKind, CoverageField};
 use covsim::output::npy::read_f32;

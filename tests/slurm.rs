@@ -6,7 +6,7 @@
 //! single node on this machine, as root). Without them the test says why it
 //! skips, unless `COVSIM_REQUIRE_SLURM=1` (as in CI), which makes it fail.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::Path;
 use std::process::Command;

@@ -5,7 +5,7 @@
 //! ones, a member another process holds is refused, levels not reached are
 //! empty cells counted apart, and bad sweep files are one-line errors.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::Path;
 use std::time::{Duration, Instant};

@@ -4,7 +4,7 @@
 //! balanced, seeds) and `[fit]` (stages, the best setting, the refinement's
 //! boxes), on the quick scene.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::Path;
 

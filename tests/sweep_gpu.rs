@@ -5,7 +5,7 @@
 //! its submissions. Skips without an
 //! adapter (unless `COVSIM_REQUIRE_GPU=1`).
 
-mod trust_util;
+use crate::trust_util;
 
 use trust_util::*;
 

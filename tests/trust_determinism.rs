@@ -1,7 +1,7 @@
 //! Determinism (issue 6): the same scene, seed and backend give identical
 //! outputs on the CPU, and a checkpoint round-trips every bit of the state.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::sync::atomic::AtomicBool;
 

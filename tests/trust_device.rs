@@ -2,7 +2,7 @@
 //! `--backend gpu` either runs on an adapter or fails with one clear line and
 //! exit 1 (never a panic, never exit 2); `--backend auto` always runs.
 
-mod trust_util;
+use crate::trust_util;
 
 use trust_util::*;
 

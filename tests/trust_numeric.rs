@@ -2,7 +2,7 @@
 //! naming the agent, the time and the quantity, after writing what was
 //! simulated, and nothing non-finite is written as data.
 
-mod trust_util;
+use crate::trust_util;
 
 use trust_util::*;
 

@@ -3,7 +3,7 @@
 //! run done in one go; checkpoints of another scene, another version, or
 //! corrupt ones are refused with exit 2 and the outputs left untouched.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

@@ -2,7 +2,7 @@
 //! exit 0 on a good run directory, exit 2 with one line naming the file on a
 //! bad or incomplete one.
 
-mod viz_common;
+use crate::viz_common;
 
 use std::process::{Command, Output};
 use viz_common::*;

@@ -3,7 +3,7 @@
 //! for several planes, sizes, scales and a field whose values sit on the
 //! colour table's boundaries. Skips (saying why) without an adapter.
 
-mod viz_common;
+use crate::viz_common;
 
 use covsim::field::gpu::test_adapter_or_skip;
 use covsim::output::reader::{read_summary, read_trajectory, GridSummary};

@@ -4,8 +4,8 @@
 //! cell arrays, slices draw solids grey, and the 3-D view draws them as lit,
 //! opaque faces.
 
-mod trust_util;
-mod vti_reader;
+use crate::trust_util;
+use crate::vti_reader;
 
 use std::path::{Path, PathBuf};
 

@@ -1,7 +1,7 @@
 //! `covsim plot`, `compare` and `report` on synthetic run directories with
 //! known contents; reading a bad run directory gives input errors.
 
-mod viz_common;
+use crate::viz_common;
 
 use covsim::output::reader::{read_metrics, read_summary, read_trajectory, Mode};
 use covsim::viz::compare::{compare_runs, load_runs, markdown_table};

@@ -1,7 +1,7 @@
 //! Slice renders: pixels carry the colormap's colour of the voxel under them,
 //! agents and footprints are drawn where they should be, frames, bad input.
 
-mod viz_common;
+use crate::viz_common;
 
 use covsim::output::reader::{read_summary, read_trajectory, GridSummary};
 use covsim::viz::colormap::{scaled, viridis};

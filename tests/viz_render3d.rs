@@ -4,7 +4,7 @@
 //! time order, a 256 MB field renders downsampled. Each test says why it
 //! skips without an adapter (and fails under `COVSIM_REQUIRE_GPU=1`).
 
-mod viz_common;
+use crate::viz_common;
 
 use covsim::field::gpu::test_adapter_or_skip;
 use covsim::viz::render3d::camera::Camera;

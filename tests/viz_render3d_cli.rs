@@ -4,7 +4,7 @@
 //! 2; `.mp4` without ffmpeg is one line and exit 1; a slice GIF has one frame
 //! per snapshot.
 
-mod viz_common;
+use crate::viz_common;
 
 use std::process::Command;
 use viz_common::*;

@@ -1,6 +1,6 @@
 //! `field.vti`: VTK ImageData that ParaView opens; values round-trip exactly.
 
-mod vti_reader;
+use crate::vti_reader;
 
 use base64::Engine;
 use covsim::viz::vti::{write_vti, write_vti_ascii};
