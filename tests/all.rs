@@ -73,12 +73,16 @@ fn every_test_file_is_a_module() {
     let mut missing = Vec::new();
     for e in std::fs::read_dir(&dir).unwrap() {
         let p = e.unwrap().path();
-        let Some(stem) = p.file_stem().and_then(|s| s.to_str()) else { continue };
-        if p.extension().is_some_and(|x| x == "rs") && stem != "all" {
-            if !me.contains(&format!("\nmod {stem};\n")) {
-                missing.push(stem.to_string());
-            }
+        let Some(stem) = p.file_stem().and_then(|s| s.to_str()) else {
+            continue;
+        };
+        let listed = me.contains(&format!("\nmod {stem};\n"));
+        if p.extension().is_some_and(|x| x == "rs") && stem != "all" && !listed {
+            missing.push(stem.to_string());
         }
     }
-    assert!(missing.is_empty(), "tests/all.rs does not list: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "tests/all.rs does not list: {missing:?}"
+    );
 }

@@ -52,15 +52,30 @@ fn every_step_walk_anchor_names_its_function() {
                 .collect();
             wrong.push(format!(
                 "{name}: {file}#L{line} does not define fn {fname} (it is at {})",
-                if found.is_empty() { "no line of that file".to_string() } else { found.join(", ") }
+                if found.is_empty() {
+                    "no line of that file".to_string()
+                } else {
+                    found.join(", ")
+                }
             ));
         }
     }
-    assert!(wrong.is_empty(), "ARCHITECTURE.md anchors out of date:\n{}", wrong.join("\n"));
+    assert!(
+        wrong.is_empty(),
+        "ARCHITECTURE.md anchors out of date:\n{}",
+        wrong.join("\n")
+    );
 }
 
 #[test]
 fn the_anchor_parser_reads_links() {
     let a = anchors("see [`Simulation::step`](src/sim/simulation.rs#L320) and [`x`](docs/a.md)");
-    assert_eq!(a, vec![("Simulation::step".into(), "src/sim/simulation.rs".into(), 320)]);
+    assert_eq!(
+        a,
+        vec![(
+            "Simulation::step".into(),
+            "src/sim/simulation.rs".into(),
+            320
+        )]
+    );
 }

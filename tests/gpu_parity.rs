@@ -999,7 +999,7 @@ fn adapters_and_info() {
     let g = grid([12, 12, 12], 1.0, [0.0; 3]);
     let f = GpuField::new(g, 0.5, 6, None, &sel).unwrap();
     let info = f.info();
-    assert_eq!(info.backend, "gpu");
+    assert_eq!(info.backend, covsim::field::Backend::Gpu);
     assert!(
         info.adapter.ends_with(']') && info.adapter.contains(" ["),
         "{}",

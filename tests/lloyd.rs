@@ -3,8 +3,6 @@
 //! (`field::voronoi::voronoi_moments_reference`: every voxel, every site,
 //! f64) on small grids, and the whole-cell and limited-range centroids.
 
-use crate::common;
-
 use covsim::field::voronoi::voronoi_moments_reference;
 use covsim::field::{CoverageField, Grid};
 use covsim::model::lloyd::{CellMoments, Site};

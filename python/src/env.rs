@@ -237,7 +237,7 @@ impl PyEnvCore {
                 scene: st.sim.scene().clone(),
             };
             let sub = &mut self.subs[b];
-            sub.sim = Some(Py::new(py, PySimulation { inner: st, scene })?);
+            sub.sim = Some(Py::new(py, PySimulation::of(st, scene))?);
             sub.member = member;
             sub.episode += 1;
             sub.done = false;
@@ -468,7 +468,7 @@ impl PyEnvCore {
                     .map_err(|_| runtime("a simulation of the environment is in use"))?,
             );
         }
-        let mut steppers: Vec<&mut Stepper> = guards.iter_mut().map(|g| &mut g.inner).collect();
+        let mut steppers: Vec<&mut Stepper> = guards.iter_mut().map(|g| g.stepper()).collect();
         let mut obs = vec![0f32; b * n * d];
         let mut rewards = vec![0f64; b * n];
         let spec = &*self.spec;
@@ -598,7 +598,7 @@ impl PyEnvCore {
                     .map_err(|_| runtime("a simulation of the environment is in use"))?,
             );
         }
-        let mut steppers: Vec<&mut Stepper> = guards.iter_mut().map(|g| &mut g.inner).collect();
+        let mut steppers: Vec<&mut Stepper> = guards.iter_mut().map(|g| g.stepper()).collect();
         let mut out = vec![0f32; b * s];
         let spec = &*self.spec;
         let r: Result<(), Error> = crate::pool::run(py, || {

@@ -9,6 +9,7 @@
 //! are kept in memory at the CLI's default rate (every `record_every`
 //! simulated seconds and at the last decision).
 
+use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use covsim::field::{open_backend_with, BackendKind};
@@ -203,7 +204,10 @@ fn reason_str(r: Option<StopReason>) -> Option<&'static str> {
 /// simulated seconds and at the last decision, as ``metrics.csv`` does.
 #[pyclass(name = "Simulation", module = "covsim")]
 pub struct PySimulation {
-    pub(crate) inner: Stepper,
+    // A mutex makes the class `Sync`, as PyO3 asks, without an `unsafe impl`:
+    // a `Simulation` is `Send` (its field is a `CoverageField: Send`) but not
+    // `Sync`. Methods with `&mut self` (every step) take it without locking.
+    inner: Mutex<Stepper>,
     pub(crate) scene: PyScene,
 }
 
@@ -218,12 +222,30 @@ pub(crate) fn backend_kind(py: Python<'_>, name: &str) -> PyResult<BackendKind> 
 }
 
 impl PySimulation {
+    /// `st` as a `covsim.Simulation` of `scene`.
+    pub(crate) fn of(st: Stepper, scene: PyScene) -> PySimulation {
+        PySimulation {
+            inner: Mutex::new(st),
+            scene,
+        }
+    }
+
+    /// The stepper, for a method with `&mut self` (no lock taken).
+    pub(crate) fn stepper(&mut self) -> &mut Stepper {
+        self.inner.get_mut().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The stepper, for a method with `&self`.
+    fn locked(&self) -> MutexGuard<'_, Stepper> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     /// Run `n` steps (all, when `None`) with the GIL released, checking for
     /// signals between slices.
     fn run_steps(&mut self, py: Python<'_>, n: Option<u64>) -> PyResult<Option<&'static str>> {
         let mut left = n.unwrap_or(u64::MAX);
         loop {
-            let st = &mut self.inner;
+            let st = self.stepper();
             let (done, out) = crate::pool::run(py, || st.steps(left, SLICE));
             left -= done;
             match out {
@@ -236,7 +258,7 @@ impl PySimulation {
     }
 
     fn n(&self) -> usize {
-        self.inner.sim.agents().len()
+        self.locked().sim.agents().len()
     }
 
     /// A read-only bool mask `(nz, ny, nx)` of the scene's world: `on(world,
@@ -247,7 +269,8 @@ impl PySimulation {
         on: fn(&covsim::scene::world::World, usize) -> bool,
         default: bool,
     ) -> PyResult<Bound<'py, PyArray3<bool>>> {
-        let sc = self.inner.sim.scene();
+        let guard = self.locked();
+        let sc = guard.sim.scene();
         let g = sc.domain.grid();
         let world = sc.world().map_err(|e| to_py(py, e))?;
         let v: Vec<bool> = match world.as_deref() {
@@ -284,7 +307,7 @@ impl PySimulation {
         let sc = ps.scene.clone();
         let inner = crate::pool::run(py, || Stepper::open(sc, kind, record_every))
             .map_err(|e| to_py(py, e))?;
-        Ok(PySimulation { inner, scene: ps })
+        Ok(PySimulation::of(inner, ps))
     }
 
     /// Take ``n`` steps (fewer if the run stops), with the GIL released.
@@ -293,7 +316,7 @@ impl PySimulation {
     #[pyo3(signature = (n = 1))]
     fn step(&mut self, py: Python<'_>, n: u64) -> PyResult<Option<&'static str>> {
         if n == 0 {
-            return Ok(reason_str(self.inner.stop_reason()));
+            return Ok(reason_str(self.stepper().stop_reason()));
         }
         self.run_steps(py, Some(n))
     }
@@ -317,13 +340,13 @@ impl PySimulation {
     /// ``advance()`` integrates to ``t + dt``. Raises ``SimulationError`` if
     /// this instant is already decided.
     fn decide(&mut self, py: Python<'_>) -> PyResult<Option<&'static str>> {
-        if self.inner.phase != Phase::Ready {
+        if self.stepper().phase != Phase::Ready {
             return Err(to_py(
                 py,
                 Error::Other("decide(): this instant is already decided; advance() first".into()),
             ));
         }
-        let st = &mut self.inner;
+        let st = self.stepper();
         let r = crate::pool::run(py, || st.decide()).map_err(|e| to_py(py, e))?;
         Ok(reason_str(r))
     }
@@ -332,13 +355,14 @@ impl PySimulation {
     /// after ``decide()``. Raises ``SimulationError`` without a decision, or
     /// after one that stopped the run (unless ``t_max`` was raised since).
     fn advance(&mut self, py: Python<'_>) -> PyResult<()> {
-        match self.inner.phase {
-            Phase::Decided(Some(r)) if !self.inner.may_continue(r) => Err(to_py(
+        let phase = self.stepper().phase;
+        match phase {
+            Phase::Decided(Some(r)) if !self.stepper().may_continue(r) => Err(to_py(
                 py,
                 Error::Other(format!("advance(): the run stopped ({})", r.as_str())),
             )),
             Phase::Decided(_) => {
-                let st = &mut self.inner;
+                let st = self.stepper();
                 crate::pool::run(py, || st.advance()).map_err(|e| to_py(py, e))
             }
             Phase::Ready => Err(to_py(py, Error::Other("advance(): decide() first".into()))),
@@ -380,7 +404,7 @@ impl PySimulation {
                 lin: [a[[i, 0]], a[[i, 1]], a[[i, 2]]],
                 rates: [a[[i, 3]], a[[i, 4]], a[[i, 5]]],
             };
-            self.inner
+            self.stepper()
                 .sim
                 .override_command(i, cmd)
                 .map_err(|e| to_py(py, e))?;
@@ -397,78 +421,78 @@ impl PySimulation {
     /// Simulated time, s.
     #[getter]
     fn t(&self) -> f64 {
-        self.inner.sim.time()
+        self.locked().sim.time()
     }
 
     /// Steps taken.
     #[getter]
     fn steps(&self) -> u64 {
-        self.inner.sim.steps()
+        self.locked().sim.steps()
     }
 
     /// The horizon, s: the scene's ``time.t_max`` until set here or by
     /// ``run(t_max=…)`` (``covsim run --t-max``).
     #[getter]
     fn t_max(&self) -> f64 {
-        self.inner.sim.t_max()
+        self.locked().sim.t_max()
     }
 
     #[setter(t_max)]
     fn set_t_max(&mut self, py: Python<'_>, t: f64) -> PyResult<()> {
-        if !(t.is_finite() && t >= self.inner.sim.time()) {
+        if !(t.is_finite() && t >= self.stepper().sim.time()) {
             return Err(bad_arg(
                 py,
                 "t_max",
                 format!(
                     "must be a finite time not before the current {} s, got {t}",
-                    self.inner.sim.time()
+                    self.stepper().sim.time()
                 ),
             ));
         }
-        self.inner.sim.set_t_max(t);
+        self.stepper().sim.set_t_max(t);
         Ok(())
     }
 
     /// ``E/E0`` at the last decision (1.0 before the first).
     #[getter]
     fn error_norm(&self) -> f64 {
-        self.inner.sim.error_norm()
+        self.locked().sim.error_norm()
     }
 
     /// ``E(0)``, the error of the start field.
     #[getter]
     fn e0(&self) -> f64 {
-        self.inner.sim.state().e0
+        self.locked().sim.state().e0
     }
 
     /// ``E`` at the last decision.
     #[getter]
     fn error(&self) -> f64 {
-        self.inner.sim.state().error
+        self.locked().sim.state().error
     }
 
     /// Why the run stopped (``"full_coverage"``, ``"t_max"``), or ``None``.
     #[getter]
     fn stop_reason(&self) -> Option<&'static str> {
-        reason_str(self.inner.stop_reason())
+        reason_str(self.locked().stop_reason())
     }
 
     /// Whether the current instant is decided and not yet advanced.
     #[getter]
     fn decided(&self) -> bool {
-        matches!(self.inner.phase, Phase::Decided(_))
+        matches!(self.locked().phase, Phase::Decided(_))
     }
 
     /// ``"cpu"`` or ``"gpu"``.
     #[getter]
     fn backend(&self) -> &'static str {
-        self.inner.sim.backend().backend.as_str()
+        self.locked().sim.backend().backend.as_str()
     }
 
     /// The adapter (or CPU) name.
     #[getter]
     fn adapter(&self) -> String {
-        self.inner.sim.backend().adapter
+        self.locked().sim.backend().adapter
     }
 
     /// Number of agents.
@@ -481,8 +505,8 @@ impl PySimulation {
     /// order, read-only (``field.npy`` of ``covsim run``).
     #[getter]
     fn field<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let g = self.inner.sim.scene().domain.grid();
-        let st = &mut self.inner;
+        let g = self.stepper().sim.scene().domain.grid();
+        let st = self.stepper();
         let q = crate::pool::run(py, || st.read_field()).map_err(|e| to_py(py, e))?;
         let a = Array3::from_shape_vec((g.n[2], g.n[1], g.n[0]), q)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?
@@ -517,7 +541,8 @@ impl PySimulation {
     /// ``e_hat`` ``(N,)``, ``waypoint`` ``(N, 3)`` (``p*``, m).
     #[getter]
     fn agents<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let ag = self.inner.sim.agents();
+        let guard = self.locked();
+        let ag = guard.sim.agents();
         let n = ag.len();
         let rows3 = |f: &dyn Fn(usize) -> [f64; 3]| {
             Array2::from_shape_fn((n, 3), |(i, k)| f(i)[k]).into_pyarray(py)
@@ -560,7 +585,8 @@ impl PySimulation {
     /// ``(N, 3, 3)``: each agent's rotation ``R1(Ω)`` from body to world
     /// frame (eq. 1); a body vector ``b`` is ``R @ b`` in the world.
     fn rotations<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f64>> {
-        let ag = self.inner.sim.agents();
+        let guard = self.locked();
+        let ag = guard.sim.agents();
         let r: Vec<glam::DMat3> = ag.iter().map(|a| r1(a.att)).collect();
         // Row j, column k of agent i's matrix.
         Array3::from_shape_fn((ag.len(), 3, 3), |(i, j, k)| r[i].col(k)[j]).into_pyarray(py)
@@ -570,7 +596,8 @@ impl PySimulation {
     /// (eq. 12, 15–21). ``a1..a5`` are zero for agents that did not need
     /// them (outside local mode and away from their target).
     fn local_terms<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let ag = self.inner.sim.agents();
+        let guard = self.locked();
+        let ag = guard.sim.agents();
         Array2::from_shape_fn((ag.len(), 7), |(i, k)| {
             if k == 0 {
                 ag[i].e_hat
@@ -584,9 +611,9 @@ impl PySimulation {
     /// The dict of ``summary.json`` for the run so far (``wall_seconds``:
     /// time spent stepping). ``stop_reason`` is ``None`` while the run goes on.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let stopped = self.inner.stop_reason();
+        let stopped = self.locked().stop_reason();
         let status = stopped.map_or(StopStatus::Interrupted, StopStatus::from);
-        let s = Summary::of(&self.inner.sim, self.inner.wall, status);
+        let s = Summary::of(&self.locked().sim, self.locked().wall, status);
         let mut v = serde_json::to_value(&s)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         if stopped.is_none() {
@@ -599,7 +626,7 @@ impl PySimulation {
     /// ``error_norm``, ``min_separation_margin`` ``(rows,)`` (``inf`` with
     /// one agent), and ``mode`` (uint8 codes), ``effort`` ``(rows, N)``.
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let m = &self.inner.metrics;
+        let m = &self.locked().metrics;
         let (rows, n) = (m.len(), m.agents);
         let d = PyDict::new(py);
         d.set_item("t", m.t.clone().into_pyarray(py))?;
@@ -650,11 +677,11 @@ impl PySimulation {
             }
         }
         let n = self.n();
-        let idx = views::patch_indices(&self.inner.sim, k, extent);
+        let idx = views::patch_indices(&self.stepper().sim, k, extent);
         let flat: Vec<usize> = idx.iter().flatten().copied().collect();
-        let st = &mut self.inner;
+        let st = self.stepper();
         let vals = crate::pool::run(py, || st.sample(&flat)).map_err(|e| to_py(py, e))?;
-        let sc = self.inner.sim.scene();
+        let sc = self.stepper().sim.scene();
         let world = sc.world().map_err(|e| to_py(py, e))?;
         let out = views::patch_values_in(&idx, vals, sc.target, world.as_deref());
         let arr = Array4::from_shape_vec((n, k, k, k), out)
@@ -684,10 +711,10 @@ impl PySimulation {
                 format!("expected \"x\", \"y\" or \"z\", got {axis:?}"),
             )
         })?;
-        let (grid, agents, opts) = views::slice_inputs(&self.inner.sim, width, height, vmax);
+        let (grid, agents, opts) = views::slice_inputs(&self.stepper().sim, width, height, vmax);
         let n = self.n();
         let at = at.unwrap_or_else(|| {
-            self.inner
+            self.stepper()
                 .sim
                 .agents()
                 .iter()
@@ -695,7 +722,7 @@ impl PySimulation {
                 .sum::<f64>()
                 / n as f64
         });
-        let st = &mut self.inner;
+        let st = self.stepper();
         let img = crate::pool::run(py, || {
             let q = st.read_field()?;
             let slice = extract_slice(&q, &grid, ax, at)?;
@@ -719,12 +746,15 @@ impl PySimulation {
             .import("covsim._covsim")?
             .getattr("_simulation_from_image")?;
         let backend = self.backend();
-        let every = self.inner.record_stride as f64 * self.inner.sim.scene().time.dt;
-        let st = &mut self.inner;
+        let every = {
+            let s = self.stepper();
+            s.record_stride as f64 * s.sim.scene().time.dt
+        };
         let source = self.scene.scene.source.display().to_string();
+        let st = self.stepper();
         let img = crate::pool::run(py, || st.image(source, every)).map_err(|e| to_py(py, e))?;
         let bytes = pyo3::types::PyBytes::new(py, &img.to_bytes());
-        let m = &self.inner.metrics;
+        let m = &self.stepper().metrics;
         let metrics = (
             m.t.clone(),
             m.error_norm.clone(),
@@ -735,10 +765,10 @@ impl PySimulation {
         let args = (
             self.scene.clone(),
             backend,
-            self.inner.record_stride,
+            self.stepper().record_stride,
             bytes,
             metrics,
-            self.inner.wall,
+            self.stepper().wall,
         );
         (restore, args).into_pyobject(py).map(|t| t.into_any())
     }
@@ -808,7 +838,7 @@ pub fn _simulation_from_image(
     };
     let dt = sim.scene().time.dt;
     let inner = Stepper::around(sim, record_stride.max(1) as f64 * dt, cols, wall);
-    Ok(PySimulation { inner, scene })
+    Ok(PySimulation::of(inner, scene))
 }
 
 /// A simulation on its way out of [`crate::pool::run`].

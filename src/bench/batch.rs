@@ -94,15 +94,17 @@ pub struct BatchRow {
 /// field's calls (the queries the simulation makes per step).
 struct Timed {
     field: Box<dyn CoverageField>,
-    nanos: std::rc::Rc<std::cell::Cell<u64>>,
+    nanos: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl Timed {
     fn time<T>(&mut self, f: impl FnOnce(&mut dyn CoverageField) -> T) -> T {
         let c0 = thread_cpu_ns();
         let out = f(&mut *self.field);
-        self.nanos
-            .set(self.nanos.get() + thread_cpu_ns().saturating_sub(c0));
+        self.nanos.fetch_add(
+            thread_cpu_ns().saturating_sub(c0),
+            std::sync::atomic::Ordering::Relaxed,
+        );
         out
     }
 }
@@ -168,7 +170,7 @@ const WARMUP: usize = 3;
 fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
     let field = cpu_field(scene)?;
     let adapter = field.info().adapter;
-    let nanos = std::rc::Rc::new(std::cell::Cell::new(0));
+    let nanos = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
     let timed = Timed {
         field,
         nanos: nanos.clone(),
@@ -177,14 +179,16 @@ fn cpu_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Error> {
     for _ in 0..WARMUP {
         sim.step()?;
     }
-    let f0 = nanos.get();
+    let f0 = nanos.load(std::sync::atomic::Ordering::Relaxed);
     let (t0, c0) = (Instant::now(), thread_cpu_ns());
     for _ in 0..steps {
         sim.step()?;
     }
     let secs = t0.elapsed().as_secs_f64();
     let cpu_ns = thread_cpu_ns().saturating_sub(c0);
-    let field_ns = nanos.get().saturating_sub(f0);
+    let field_ns = nanos
+        .load(std::sync::atomic::Ordering::Relaxed)
+        .saturating_sub(f0);
     Ok(BatchRow {
         scene: name.into(),
         backend: BatchBackend::Cpu,
@@ -342,13 +346,13 @@ fn cpu_cores_row(name: &str, scene: &Scene, steps: usize) -> Result<BatchRow, Er
                         for _ in 0..WARMUP {
                             sim.step()?;
                         }
-                        Ok(sim)
+                        Ok::<_, Error>(sim)
                     };
                     // One thread per member: the steps run in a one-thread pool.
                     let pool = rayon::ThreadPoolBuilder::new()
                         .num_threads(1)
                         .build()
-                        .map_err(Error::from);
+                        .map_err(Error::ThreadPool);
                     // The barrier is met whatever failed, so that no thread
                     // waits forever.
                     match pool {

@@ -83,10 +83,7 @@ fn gpu_field(ctx: &std::sync::Arc<GpuContext>, scene: &Scene) -> Result<GpuField
 
 /// Seconds for `members` members on one thread, one after another.
 fn cpu_sequential(scene: &Scene, members: usize, steps: usize) -> Result<f64, Error> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        ?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let t0 = Instant::now();
     pool.install(|| -> Result<(), Error> {
         for _ in 0..members {
@@ -107,10 +104,7 @@ fn cpu_parallel(scene: &Scene, members: usize, steps: usize) -> Result<f64, Erro
             .map(|_| {
                 let next = &next;
                 s.spawn(move || -> Result<(), Error> {
-                    let pool = rayon::ThreadPoolBuilder::new()
-                        .num_threads(1)
-                        .build()
-                        ?;
+                    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
                     pool.install(|| {
                         while next.fetch_add(1, Ordering::Relaxed) < members {
                             steps_on(scene, cpu_field(scene)?.as_mut(), steps)?;

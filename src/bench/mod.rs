@@ -372,9 +372,9 @@ pub fn markdown(rows: &[BenchRow]) -> String {
         "| scene | agents | voxels | backend | quadrature | steps/s | sim s / wall s | waypoint ms | orientation ms | GPU/CPU steps | time per step vs midpoint | vs open box |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
-        let cpu = rows
-            .iter()
-            .find(|c| c.scene == r.scene && c.backend == Backend::Cpu && c.quadrature == r.quadrature);
+        let cpu = rows.iter().find(|c| {
+            c.scene == r.scene && c.backend == Backend::Cpu && c.quadrature == r.quadrature
+        });
         let ratio = match (r.backend, cpu) {
             (Backend::Gpu, Some(c)) => format!("{:.2}×", r.steps_per_second / c.steps_per_second),
             _ => "—".into(),

@@ -30,7 +30,7 @@ use crate::model::sensing::{SensorFrame, D_MIN, PHI_SMALL};
 /// Points per chunk (and partial sums per reduction).
 pub const LANES: usize = 8;
 
-pub(crate) use super::isa::IsaKind;
+use super::isa::isa_dispatch;
 pub use super::isa::{Isa, ISA_ENV};
 
 /// Four columns of points, a structure of arrays whose storage is kept
@@ -315,18 +315,6 @@ fn terms_impl(f: &SensorFrame, pts: &Points, s_out: &mut [f32]) -> LocalIntegral
     LocalIntegrals::from_array(std::array::from_fn(|k| lanes_sum(&acc[k])))
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn terms_avx2(f: &SensorFrame, pts: &Points, s_out: &mut [f32]) -> LocalIntegrals {
-    terms_impl(f, pts, s_out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn terms_avx512(f: &SensorFrame, pts: &Points, s_out: &mut [f32]) -> LocalIntegrals {
-    terms_impl(f, pts, s_out)
-}
-
 /// The footprint's sums `Σ h'(w)∇_p S`, `Σ h'(w)∂S/∂Θ`, `Σ h'(w)∂S/∂Ψ`,
 /// `Σ h''(w)S²`, `Σ h'(w)S` over `pts` (not yet times `h³`), with `S` at each
 /// point written to `s_out` (`pts.len()` long; the point count must be a
@@ -337,15 +325,7 @@ pub fn footprint_terms(
     pts: &Points,
     s_out: &mut [f32],
 ) -> LocalIntegrals {
-    match isa.kind() {
-        // SAFETY: an `Isa` only comes from `Isa::detect` or
-        // `Isa::available`, which check that the CPU has the feature.
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx2 => unsafe { terms_avx2(f, pts, s_out) },
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx512 => unsafe { terms_avx512(f, pts, s_out) },
-        _ => terms_impl(f, pts, s_out),
-    }
+    isa_dispatch!(isa, fn(f: &SensorFrame, pts: &Points, s_out: &mut [f32]) -> LocalIntegrals => terms_impl)
 }
 
 /// Footprint voxels already covered (`Q ≥ C*`): columns `x, y, z` (m, as
@@ -408,29 +388,10 @@ fn s_impl(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn s_avx2(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
-    s_impl(f, pts, s_out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn s_avx512(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
-    s_impl(f, pts, s_out)
-}
-
 /// `S` (eq. 3–5) in `f32` at each covered point, written to `s_out`
 /// (`pts.len()` long, a multiple of [`LANES`]).
 pub fn footprint_s(isa: Isa, f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) {
-    match isa.kind() {
-        // SAFETY: as in `footprint_terms`.
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx2 => unsafe { s_avx2(f, pts, s_out) },
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx512 => unsafe { s_avx512(f, pts, s_out) },
-        _ => s_impl(f, pts, s_out),
-    }
+    isa_dispatch!(isa, fn(f: &SensorFrame, pts: &CoveredPoints, s_out: &mut [f32]) => s_impl)
 }
 
 /// `asin(s)` for `|s| ≤ 0.5` with `z = s²`, in `f32` (Cephes' `asinf`).
@@ -557,29 +518,10 @@ fn scores_impl(f: &SensorFrame, d: &Directions) -> f64 {
     lanes_sum(&acc) + d.apex_weight * apex_value(f)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn scores_avx2(f: &SensorFrame, d: &Directions) -> f64 {
-    scores_impl(f, d)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn scores_avx512(f: &SensorFrame, d: &Directions) -> f64 {
-    scores_impl(f, d)
-}
-
 /// `Σ h'(w) S` over `d` for the sensor frame `f` (eq. 32's objective, not
 /// yet times `h³`), with `S` in `f32`.
 pub fn direction_scores(isa: Isa, f: &SensorFrame, d: &Directions) -> f64 {
-    match isa.kind() {
-        // SAFETY: as in `footprint_terms`.
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx2 => unsafe { scores_avx2(f, d) },
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx512 => unsafe { scores_avx512(f, d) },
-        _ => scores_impl(f, d),
-    }
+    isa_dispatch!(isa, fn(f: &SensorFrame, d: &Directions) -> f64 => scores_impl)
 }
 
 #[cfg(test)]

@@ -6,8 +6,9 @@
 //! order, so AVX-512, AVX2 and plain builds give the same bits.
 
 use super::batch_kernel::{
-    accumulate, acos_poly, apex_value, lanes_sum, Columns, Isa, IsaKind, Points, BLOCK, LANES,
+    accumulate, acos_poly, apex_value, lanes_sum, Columns, Isa, Points, BLOCK, LANES,
 };
+use crate::field::isa::isa_dispatch;
 use crate::model::coverage::LocalIntegrals;
 use crate::model::sensing::{SensorFrame, D_MIN};
 
@@ -101,18 +102,6 @@ fn terms_impl(f: &SensorFrame, pts: &Points, grads: &Grads, s_out: &mut [f32]) -
     LocalIntegrals::from_array(std::array::from_fn(|k| lanes_sum(&acc[k])))
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn terms_avx2(f: &SensorFrame, pts: &Points, grads: &Grads, s_out: &mut [f32]) -> LocalIntegrals {
-    terms_impl(f, pts, grads, s_out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn terms_avx512(f: &SensorFrame, pts: &Points, grads: &Grads, s_out: &mut [f32]) -> LocalIntegrals {
-    terms_impl(f, pts, grads, s_out)
-}
-
 /// The by-parts sums over `pts` with their gradients `grads` (not yet times
 /// `h³`), `S` at each point written to `s_out`; every length a multiple of
 /// [`LANES`] (see [`Points::pad`], [`Grads::pad`]).
@@ -123,13 +112,5 @@ pub fn footprint_terms_by_parts(
     grads: &Grads,
     s_out: &mut [f32],
 ) -> LocalIntegrals {
-    match isa.kind() {
-        // SAFETY: an `Isa` only comes from `Isa::detect` or
-        // `Isa::available`, which check that the CPU has the feature.
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx2 => unsafe { terms_avx2(f, pts, grads, s_out) },
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx512 => unsafe { terms_avx512(f, pts, grads, s_out) },
-        _ => terms_impl(f, pts, grads, s_out),
-    }
+    isa_dispatch!(isa, fn(f: &SensorFrame, pts: &Points, grads: &Grads, s_out: &mut [f32]) -> LocalIntegrals => terms_impl)
 }

@@ -21,6 +21,46 @@ pub(crate) enum IsaKind {
     Avx512,
 }
 
+/// The one dispatch of a kernel over the instruction sets: `isa_dispatch!(isa,
+/// fn(a: A, b: B) -> R => plain, avx2, avx512)` compiles the kernel once per
+/// set, each a `#[target_feature]` copy calling its expression (`avx2`,
+/// `avx512`; usually one generic or `#[inline(always)]` body, instantiated
+/// for that set) with the arguments `a, b` (variables of those names at the
+/// call site), and calls the copy `isa` names; `plain` is called as it is.
+/// `isa_dispatch!(isa, fn(…) -> R => body)` uses one body for all three.
+///
+/// The `unsafe` call is sound because an [`Isa`] only ever names
+/// instructions the CPU has (it comes from [`Isa::detect`] or
+/// [`Isa::available`]). Every kernel of the CPU backend dispatches through
+/// here, and `field/cpu/tests.rs` checks that every set gives the same bits.
+macro_rules! isa_dispatch {
+    ($isa:expr, fn($($a:ident: $t:ty),* $(,)?) $(-> $ret:ty)? => $body:expr) => {
+        $crate::field::isa::isa_dispatch!($isa, fn($($a: $t),*) $(-> $ret)? => $body, $body, $body)
+    };
+    ($isa:expr, fn($($a:ident: $t:ty),* $(,)?) $(-> $ret:ty)? => $plain:expr, $avx2:expr, $avx512:expr) => {{
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn on_avx2($($a: $t),*) $(-> $ret)? {
+            $avx2($($a),*)
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f")]
+        fn on_avx512($($a: $t),*) $(-> $ret)? {
+            $avx512($($a),*)
+        }
+        match $isa.kind() {
+            // SAFETY: an `Isa` only comes from `Isa::detect` or
+            // `Isa::available`, which check that the CPU has the feature.
+            #[cfg(target_arch = "x86_64")]
+            $crate::field::isa::IsaKind::Avx2 => unsafe { on_avx2($($a),*) },
+            #[cfg(target_arch = "x86_64")]
+            $crate::field::isa::IsaKind::Avx512 => unsafe { on_avx512($($a),*) },
+            _ => $plain($($a),*),
+        }
+    }};
+}
+pub(crate) use isa_dispatch;
+
 /// An instruction set this CPU has, for the kernels to run with. Opaque: the
 /// only values are those of [`Isa::detect`] and [`Isa::available`] (which
 /// [`Isa::from_env`] and [`Isa::named`] choose among), which check the CPU, so safe code cannot ask a kernel for an instruction the

@@ -151,10 +151,10 @@ pub fn sample_from(q: &[f32], idx: &[usize]) -> Result<Vec<f32>, Error> {
 /// Every query reads the field as left by the last [`CoverageField::deposit`];
 /// a backend may defer the deposit's work until the next query.
 ///
-/// A field is `Send + Sync` (both backends are), so a simulation that owns
-/// one may move to another thread and be shared behind a lock, as Python's
-/// `covsim.Simulation` is (PyO3 asks both of a class).
-pub trait CoverageField: Send + Sync {
+/// A field is `Send` (every backend is), so a simulation that owns one may
+/// move to another thread, as sweeps' members and Python's `covsim.Simulation`
+/// (stepped in a pool with the GIL released) do.
+pub trait CoverageField: Send {
     /// The backend and its device.
     fn info(&self) -> BackendInfo;
 

@@ -36,9 +36,10 @@ pub fn file_name(key: &str, t: f64) -> String {
 pub fn write_views(dir: &Path, key: &str, img_dir: &Path) -> Result<Views3d, Error> {
     let skip = |e: Error| -> Result<Views3d, Error> {
         match e {
-            e @ (Error::Gpu(_) | Error::GpuApi { .. }) => {
-                Ok(Views3d::Skipped(format!("no 3-D views: {}", e.gpu_message())))
-            }
+            e @ (Error::Gpu(_) | Error::GpuApi { .. }) => Ok(Views3d::Skipped(format!(
+                "no 3-D views: {}",
+                e.gpu_message()
+            ))),
             e if e.is_input() => Ok(Views3d::Skipped(format!("no 3-D views: {e}"))),
             e => Err(e),
         }

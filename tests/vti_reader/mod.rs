@@ -42,7 +42,10 @@ fn attrs(e: &BytesStart) -> Result<HashMap<String, String>, String> {
 fn numbers<T: std::str::FromStr>(s: &str, n: usize, key: &str) -> Result<Vec<T>, String> {
     let v: Vec<T> = s
         .split_whitespace()
-        .map(|x| x.parse::<T>().map_err(|_| format!("{key}: bad number {x:?}")))
+        .map(|x| {
+            x.parse::<T>()
+                .map_err(|_| format!("{key}: bad number {x:?}"))
+        })
         .collect::<Result<_, _>>()?;
     if v.len() != n {
         return Err(format!("{key}: expected {n} numbers, found {s:?}"));

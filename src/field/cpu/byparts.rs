@@ -17,9 +17,10 @@
 use super::gather::{balls_far, GatherArgs};
 use super::split::{keep, split, PACK_SLACK};
 use super::{prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
-use crate::field::batch_kernel::{Isa, IsaKind};
+use crate::field::batch_kernel::Isa;
 use crate::field::byparts_kernel::footprint_terms_by_parts;
 use crate::field::footprint::{for_each_ball_row, front_of, Row};
+use crate::field::isa::isa_dispatch;
 use crate::field::{AgentView, Ball, Grid};
 use crate::model::coverage::{penalty_prime, LocalIntegrals};
 use crate::model::quadrature::{by_parts_terms, central_gradient};
@@ -199,35 +200,17 @@ pub fn local_terms_one_by_parts(
     let fr = SensorFrame::new(&view.sensor);
     fp.sensor = Some(view.sensor);
     let args = (grid, q, target, view, lookup, ks);
-    match isa.kind() {
-        // SAFETY: an `Isa` only comes from `Isa::detect` or
-        // `Isa::available`, which check that the CPU has the feature.
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
-        _ => gather::<false, false>(args, &fr, scratch, fp),
-    }
+    let fr = &fr;
+    isa_dispatch!(isa, fn(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) =>
+        gather::<false, false>, gather::<false, true>, gather::<true, false>);
     let Scratch {
         pts, cov, grads, ..
     } = scratch;
     let Footprint { s_u, s_c, .. } = fp;
-    let mut terms = footprint_terms_by_parts(isa, &fr, pts, grads, s_u);
-    crate::field::batch_kernel::footprint_s(isa, &fr, cov, s_c);
-    terms.add(&face_terms(grid, q, target, view, &fr, ks));
+    let mut terms = footprint_terms_by_parts(isa, fr, pts, grads, s_u);
+    crate::field::batch_kernel::footprint_s(isa, fr, cov, s_c);
+    terms.add(&face_terms(grid, q, target, view, fr, ks));
     terms.scaled(grid.cell_volume())
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn gather_avx2(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather::<false, true>(args, fr, scratch, fp)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather::<true, false>(args, fr, scratch, fp)
 }
 
 /// The footprint gather of one slab: points, gradients, split and deposit

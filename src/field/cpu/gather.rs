@@ -9,10 +9,9 @@
 
 use super::split::PACK_SLACK;
 use super::{mark_augmented, prefetch, Footprint, Scratch, SubLookup, PREFETCH_ROWS};
-use crate::field::batch_kernel::{
-    footprint_s, footprint_terms, CoveredPoints, Isa, IsaKind, Points,
-};
+use crate::field::batch_kernel::{footprint_s, footprint_terms, CoveredPoints, Isa, Points};
 use crate::field::footprint::{for_each_ball_row, front_of, Row};
+use crate::field::isa::isa_dispatch;
 use crate::field::{AgentView, Ball, Grid};
 use crate::model::coverage::LocalIntegrals;
 use crate::model::sensing::SensorFrame;
@@ -36,19 +35,13 @@ pub fn local_terms_one(
     let fr = SensorFrame::new(&view.sensor);
     fp.sensor = Some(view.sensor);
     let args = (grid, q, target, view, lookup, ks);
-    match isa.kind() {
-        // SAFETY: an `Isa` only comes from `Isa::detect` or
-        // `Isa::available`, which check that the CPU has the feature.
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx2 => unsafe { gather_avx2(args, &fr, scratch, fp) },
-        #[cfg(target_arch = "x86_64")]
-        IsaKind::Avx512 => unsafe { gather_avx512(args, &fr, scratch, fp) },
-        _ => gather::<false, false>(args, &fr, scratch, fp),
-    }
+    let fr = &fr;
+    isa_dispatch!(isa, fn(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) =>
+        gather::<false, false>, gather::<false, true>, gather::<true, false>);
     let Scratch { pts, cov, .. } = scratch;
     let Footprint { s_u, s_c, .. } = fp;
-    let terms = footprint_terms(isa, &fr, pts, s_u);
-    footprint_s(isa, &fr, cov, s_c);
+    let terms = footprint_terms(isa, fr, pts, s_u);
+    footprint_s(isa, fr, cov, s_c);
     terms.scaled(grid.cell_volume())
 }
 
@@ -71,18 +64,6 @@ pub(super) fn balls_far(grid: &Grid, view: &AgentView) -> bool {
         let reach = b.radius + s.range + 2.0 * grid.h;
         d2 > reach * reach
     })
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn gather_avx2(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather::<false, true>(args, fr, scratch, fp)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn gather_avx512(args: GatherArgs, fr: &SensorFrame, scratch: &mut Scratch, fp: &mut Footprint) {
-    gather::<true, false>(args, fr, scratch, fp)
 }
 
 /// The midpoint gather of one slab: the split and deposit lists (padded to

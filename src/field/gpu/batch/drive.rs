@@ -97,7 +97,7 @@ where
                 Err(e) => refused.extend(share.into_iter().map(|(_, item)| {
                     (
                         item,
-                        Error::thread("starting a GPU driver thread", e),
+                        Error::Other(format!("starting a GPU driver thread: {e}")),
                     )
                 })),
             }
@@ -164,10 +164,7 @@ fn run_driver<M, R>(
             Ok(s) => s,
             Err(e) => {
                 // The field goes here: the member leaves the batch.
-                refused.push((
-                    item,
-                    Error::thread("a GPU batch member's stack", e),
-                ));
+                refused.push((item, Error::thread("a GPU batch member's stack", e)));
                 continue;
             }
         };

@@ -313,6 +313,15 @@ pub(super) struct Driven<'y> {
     _leave: Leave,
 }
 
+// SAFETY: a `Driven` holds its coroutine's `Yielder` (not `Sync`, so a
+// reference to it is not `Send`), and `CoverageField: Send` asks `Send` of
+// it. A `Driven` is private to `field::gpu::batch`; `drive.rs` makes it
+// inside the coroutine's body from the yielder that body receives, hands it
+// to `Simulation::with_field` on that same stack, and drops it before the body
+// returns. Nothing in this module moves it to another thread, and the
+// coroutine itself is resumed only by the driver thread that made it.
+unsafe impl Send for Driven<'_> {}
+
 impl Driven<'_> {
     /// The member's half and how it asks: suspend, resumed with the reply.
     fn parts(
