@@ -170,8 +170,6 @@ const KNOWN_CYCLES: &[&[&str]] = &[
         "sim/state.rs",
         "sim/step.rs",
     ],
-    // issue 29's sweep designs: the file's axes built, the builder reading the file's types.
-    &["sweep/build.rs", "sweep/file.rs"],
 ];
 
 #[test]

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use super::design::{latin_hypercube, plain, Axis, Factor, Level};
-use super::file::{combinations, Combine, VaryKeys, MAX_MEMBERS};
+use serde::Deserialize;
 use crate::error::Error;
 use crate::scene::Scene;
 
@@ -377,4 +377,115 @@ pub(super) fn lhs(
         lhs: Some((samples as usize, seed as u64)),
         ..Made::default()
     })
+}
+
+/// How the `[[vary]]` lists combine into configurations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Combine {
+    /// Every combination (the first list slowest).
+    Grid,
+    /// Element `i` of every list together.
+    Zip,
+    /// One factor at a time around the base scene ([`super::design`]).
+    Oat,
+    /// A Latin hypercube of `[lhs] samples` settings ([`super::design`]).
+    Lhs,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct VaryKeys {
+    pub(super) key: Option<String>,
+    pub(super) values: Option<Vec<toml::Value>>,
+    pub(super) factor: Option<String>,
+    pub(super) labels: Option<Vec<String>>,
+    pub(super) range: Option<Vec<f64>>,
+    pub(super) log: Option<bool>,
+}
+
+/// At most this many members (a typo such as `replicates = 100000` is an
+/// error, not a full disk).
+pub const MAX_MEMBERS: usize = 100_000;
+
+/// The index into each list of every configuration, in order. An error
+/// names the list whose length does not fit (`zip`).
+pub(super) fn combinations(
+    lists: &[Vec<toml::Value>],
+    combine: Combine,
+) -> Result<Vec<Vec<usize>>, (usize, String)> {
+    match combine {
+        Combine::Grid => {
+            let mut out: Vec<Vec<usize>> = vec![vec![]];
+            for (i, l) in lists.iter().enumerate() {
+                if out.len().saturating_mul(l.len()) > MAX_MEMBERS {
+                    return Err((
+                        i,
+                        format!("the grid has more than {MAX_MEMBERS} configurations"),
+                    ));
+                }
+                out = out
+                    .into_iter()
+                    .flat_map(|p| {
+                        (0..l.len()).map(move |j| {
+                            let mut q = p.clone();
+                            q.push(j);
+                            q
+                        })
+                    })
+                    .collect();
+            }
+            Ok(out)
+        }
+        Combine::Zip | Combine::Oat | Combine::Lhs => {
+            let n = lists.first().map_or(1, Vec::len);
+            if let Some(i) = lists.iter().position(|l| l.len() != n) {
+                return Err((
+                    i,
+                    format!(
+                        "has {} values, vary[0].values has {n}: combine = \"zip\" needs lists of one length",
+                        lists[i].len()
+                    ),
+                ));
+            }
+            Ok((0..n).map(|j| vec![j; lists.len()]).collect())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(n: usize) -> Vec<toml::Value> {
+        (0..n).map(|i| toml::Value::Integer(i as i64)).collect()
+    }
+
+    #[test]
+    fn grid_and_zip_enumerate_in_order() {
+        let g = combinations(&[v(2), v(3)], Combine::Grid).unwrap();
+        assert_eq!(
+            g,
+            vec![
+                vec![0, 0],
+                vec![0, 1],
+                vec![0, 2],
+                vec![1, 0],
+                vec![1, 1],
+                vec![1, 2]
+            ]
+        );
+        let z = combinations(&[v(3), v(3)], Combine::Zip).unwrap();
+        assert_eq!(z, vec![vec![0, 0], vec![1, 1], vec![2, 2]]);
+        assert_eq!(
+            combinations(&[], Combine::Grid).unwrap(),
+            vec![Vec::<usize>::new()]
+        );
+        assert_eq!(
+            combinations(&[], Combine::Zip).unwrap(),
+            vec![Vec::<usize>::new()]
+        );
+        let e = combinations(&[v(3), v(2)], Combine::Zip).unwrap_err();
+        assert_eq!(e.0, 1);
+    }
 }

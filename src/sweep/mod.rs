@@ -47,7 +47,8 @@ use crate::scene::Scene;
 pub use batch::GpuBatchExecutor;
 pub use command::{sweep, SweepOptions};
 pub use exec::{MemberOutcome, MemberRunOptions, MemberStatus, PoolExecutor, SweepExecutor};
-pub use file::{Combine, Config, Perturb, Sweep};
+pub use build::{Combine, MAX_MEMBERS};
+pub use file::{Config, Perturb, Sweep};
 pub use plan::{Plan, PlanOptions};
 
 /// One member: a configuration and a replicate.
