@@ -159,18 +159,8 @@ fn file_of(files: &std::collections::BTreeMap<Vec<String>, usize>, p: &[String])
         .find_map(|n| files.get(&p[..n]).copied())
 }
 
-/// The cycles still to break: the controllers (issue 28) take the step's
-/// context and navigation while the step calls them, and the state holds
-/// the controllers' state. A cycle among other files, or one that grows
-/// beyond these, fails.
-const KNOWN_CYCLES: &[&[&str]] = &[
-    &[
-        "sim/controller/mod.rs",
-        "sim/obstacles.rs",
-        "sim/state.rs",
-        "sim/step.rs",
-    ],
-];
+/// Cycles allowed between files: none (issue 30). A cycle among any files fails.
+const KNOWN_CYCLES: &[&[&str]] = &[];
 
 #[test]
 fn no_import_cycle_between_files() {

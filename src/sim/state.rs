@@ -170,7 +170,7 @@ pub struct SimState {
     /// Seeded RNG (deadlock leader draw).
     pub rng: ChaCha8Rng,
     /// The controller's own state (`sim::controller`).
-    pub control: super::controller::ControlState,
+    pub control: super::controller::tables::ControlState,
 }
 
 impl SimState {
@@ -197,7 +197,7 @@ impl SimState {
                 obstacle_collisions: 0,
             },
             rng: ChaCha8Rng::seed_from_u64(scene.seed),
-            control: super::controller::ControlState::new(scene),
+            control: super::controller::tables::ControlState::new(scene),
         }
     }
 

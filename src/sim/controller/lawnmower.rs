@@ -11,61 +11,14 @@ use crate::error::Error;
 use crate::model::automaton::Mode;
 use crate::model::control::{attitude_error, attitude_rates};
 use crate::model::kinematics::{distance, Command};
-use crate::model::lawnmower::{design, split_lanes, Route, SwathSensor, LANE_ALIGN};
-use crate::scene::controller::LawnmowerParams;
+use crate::model::lawnmower::LANE_ALIGN;
 use crate::scene::Scene;
+pub use crate::sim::controller::tables::routes;
 use crate::sim::controller::{subdomain_of, ControlState, Tables};
 use crate::sim::obstacles;
 use crate::sim::state::SimState;
-use crate::sim::step::{navigate, StepContext};
+use crate::sim::context::{navigate, StepContext};
 
-/// Each agent's route through its slab, from the scene's keys and the
-/// swath design of its own sensor.
-pub fn routes(scene: &Scene, p: &LawnmowerParams) -> Vec<Route> {
-    let sensors: Vec<SwathSensor> = scene
-        .agents
-        .iter()
-        .map(|a| SwathSensor {
-            range: a.range,
-            half_angle: a.half_angle,
-            target: scene.target,
-            max_speed: a.max_speed,
-            dt: scene.time.dt,
-        })
-        .collect();
-    let swaths: Vec<_> = sensors
-        .iter()
-        .map(|s| design(s, p.lane_spacing, p.layer_spacing, p.speed))
-        .collect();
-    let starts: Vec<[f64; 3]> = scene.agents.iter().map(|a| a.position).collect();
-    // A speed the scene sets is kept; a designed one is redesigned for the
-    // spacings fitted to the slab.
-    let refit = vec![p.speed.is_none(); starts.len()];
-    let mut routes = crate::model::lawnmower::routes(
-        scene.domain.min,
-        scene.domain.max,
-        &starts,
-        &swaths,
-        &sensors,
-        &refit,
-        scene.planner.theta_max,
-    );
-    // Among solids: each lane cut to its pieces in the free space the agent
-    // reaches (every point of them keeps r + CONTACT_CLEARANCE); the
-    // connectors between pieces are routed round the solids in flight.
-    if let Some(w) = scene
-        .world()
-        .ok()
-        .flatten()
-        .filter(|w| w.clearance().is_some())
-    {
-        let h = scene.domain.voxel;
-        for (i, r) in routes.iter_mut().enumerate() {
-            r.lanes = split_lanes(&r.lanes, h / 2.0, h, r.start, |q| w.reaches_point(i, q));
-        }
-    }
-    routes
-}
 
 /// Advance every agent along its route: past a lane once at its end, past
 /// a connector once at its end with the camera along the next lane.

@@ -20,7 +20,7 @@ use crate::scene::World;
 use crate::sim::controller::subdomain_of;
 use crate::sim::obstacles;
 use crate::sim::state::SimState;
-use crate::sim::step::{navigate, StepContext};
+use crate::sim::context::{navigate, StepContext};
 
 /// How far (voxels) a centroid among solids is moved to reachable free space.
 const SNAP_VOXELS: usize = 16;

@@ -8,7 +8,7 @@
 //! to `D`, contact filter, deadlock rule and stop rules. A kind that flies
 //! to a target sets the agent's `p_star`, `att_star` and `waypoint` (the
 //! subdomain holding the target), puts it in global mode and takes its
-//! command from `sim::step::navigate` (eq. 33–37, the paper's navigation
+//! command from `sim::context::navigate` (eq. 33–37, the paper's navigation
 //! and avoidance), so that avoidance and deadlock handling apply to it as
 //! they do to the automaton.
 
@@ -16,59 +16,16 @@ pub mod automaton;
 pub mod lawnmower;
 pub mod lloyd;
 pub mod random;
+pub mod tables;
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+pub use tables::{ControlState, Tables};
 
 use super::state::SimState;
-use super::step::StepContext;
+use super::context::StepContext;
 use crate::error::Error;
 use crate::field::{Ball, CoverageField, Grid, Subdomains};
 use crate::model::kinematics::Command;
-use crate::scene::{Controller, Scene};
-
-/// What a controller derives from the scene once (kept in the step's context).
-#[derive(Clone, Debug)]
-pub enum Tables {
-    /// Nothing (the automaton, random waypoints, Lloyd).
-    None,
-    /// Each agent's lanes.
-    Lawnmower(Vec<crate::model::lawnmower::Route>),
-}
-
-impl Tables {
-    /// The tables of `scene`'s controller.
-    pub fn new(scene: &Scene) -> Tables {
-        match &scene.controller {
-            Controller::Lawnmower(p) => Tables::Lawnmower(lawnmower::routes(scene, p)),
-            _ => Tables::None,
-        }
-    }
-}
-
-/// A controller's own state beyond the agents' (carried by checkpoints).
-#[derive(Clone, Debug, PartialEq)]
-pub enum ControlState {
-    /// None (the automaton, Lloyd).
-    None,
-    /// Each agent's segment of its route (`model::lawnmower::Route::segment`).
-    Lawnmower(Vec<u64>),
-    /// The generator of the waypoints.
-    Random(Box<ChaCha8Rng>),
-}
-
-impl ControlState {
-    /// The start state of `scene`'s controller.
-    pub fn new(scene: &Scene) -> ControlState {
-        match &scene.controller {
-            Controller::Lawnmower(_) => ControlState::Lawnmower(vec![0; scene.agents.len()]),
-            Controller::Random(p) => {
-                ControlState::Random(Box::new(ChaCha8Rng::seed_from_u64(p.seed)))
-            }
-            _ => ControlState::None,
-        }
-    }
-}
+use crate::scene::Controller;
 
 /// Whether agent `i` needs `a1..a5` this step (only the paper's local mode does).
 pub fn needs_gradient(ctx: &StepContext, st: &SimState, i: usize) -> bool {
