@@ -13,6 +13,8 @@ mod viz_common;
 mod vti_reader;
 
 mod architecture;
+mod baselines_obstacles;
+mod calibration_levels;
 mod controllers;
 mod deposit;
 mod end_to_end;

@@ -4,7 +4,7 @@
 //! lawnmower's lanes lie in the free space its agent reaches (the block
 //! cuts them), and the run flies round the block rather than into it.
 
-mod trust_util;
+use crate::trust_util;
 
 use std::path::Path;
 

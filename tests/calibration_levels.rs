@@ -5,7 +5,7 @@
 //! full coverage; a negative hold time and a `-inf` or `nan` cap are still
 //! refused, naming the key.
 
-mod trust_util;
+use crate::trust_util;
 
 use covsim::field::cpu::CpuField;
 use covsim::model::automaton::Mode;

@@ -295,7 +295,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                 for ((label, scene, _, ctrl), (sps, wp, os, steps)) in variants.iter().zip(res) {
                     rows.push(BenchRow {
                         scene: label.clone(),
-                        backend: info.backend.as_str().into(),
+                        backend: info.backend,
                         quadrature: quad.name().into(),
                         adapter: info.adapter.clone(),
                         agents: scene.agents.len(),

@@ -10,26 +10,20 @@ use rand::Rng;
 use super::context::obstacles_of;
 use super::controller;
 use super::obstacles;
-use super::state::{AgentState, SimState};
+use super::state::SimState;
 use crate::error::Error;
-use crate::field::{AgentView, Ball, CoverageField, Grid, Subdomains};
+use crate::field::{AgentView, Ball, CoverageField};
 pub use super::context::{
     augmentation_balls, navigate, scene_u_max, sensors, waypoint_occupied, StepContext,
 };
 use crate::model::automaton::Mode;
-use crate::model::control::{
-    attitude_rates, cap, effort_rate, weighted_effort_rate, world_to_body,
-};
+use crate::model::control::{cap, effort_rate, weighted_effort_rate};
 use crate::model::coverage::command_coefficients;
 use crate::model::kinematics::distance as dist;
 use glam::DVec3;
 
-use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity, Command};
-use crate::model::navigation::{
-    contact_filter, navigation_velocity, solid_contact_filter, Obstacle, CONTACT_CLEARANCE,
-};
-use crate::model::planner::orientation_candidates;
-use crate::model::sensing::Sensor;
+use crate::model::kinematics::{attitude_step, clip_to_box, world_velocity};
+use crate::model::navigation::{contact_filter, solid_contact_filter, CONTACT_CLEARANCE};
 use crate::scene::{Scene, StallRule};
 
 fn check_finite(vals: &[f64], quantity: &str, agent: usize, t: f64) -> Result<(), Error> {

@@ -12,7 +12,6 @@ use crate::model::automaton::Mode;
 use crate::model::control::{attitude_error, attitude_rates};
 use crate::model::kinematics::{distance, Command};
 use crate::model::lawnmower::LANE_ALIGN;
-use crate::scene::Scene;
 pub use crate::sim::controller::tables::routes;
 use crate::sim::controller::{subdomain_of, ControlState, Tables};
 use crate::sim::obstacles;
