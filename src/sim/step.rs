@@ -8,14 +8,14 @@
 use rand::Rng;
 
 use super::context::obstacles_of;
+pub use super::context::{
+    augmentation_balls, navigate, scene_u_max, sensors, waypoint_occupied, StepContext,
+};
 use super::controller;
 use super::obstacles;
 use super::state::SimState;
 use crate::error::Error;
 use crate::field::{AgentView, Ball, CoverageField};
-pub use super::context::{
-    augmentation_balls, navigate, scene_u_max, sensors, waypoint_occupied, StepContext,
-};
 use crate::model::automaton::Mode;
 use crate::model::control::{cap, effort_rate, weighted_effort_rate};
 use crate::model::coverage::command_coefficients;

@@ -5,9 +5,9 @@
 use std::path::Path;
 
 use super::design::{latin_hypercube, plain, Axis, Factor, Level};
-use serde::Deserialize;
 use crate::error::Error;
 use crate::scene::Scene;
+use serde::Deserialize;
 
 /// One configuration's values.
 #[derive(Clone, Debug)]

@@ -27,10 +27,10 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::build::VaryKeys;
+pub use super::build::{Combine, MAX_MEMBERS};
 use crate::error::Error;
 use crate::scene::overrides::inline;
-pub use super::build::{Combine, MAX_MEMBERS};
-use super::build::VaryKeys;
 use crate::scene::{parse_toml, Scene};
 
 /// The file as written.
@@ -70,8 +70,6 @@ struct TimeKeys {
     t_max: Option<f64>,
     stop_error: Option<f64>,
 }
-
-
 
 /// The perturbation of replicates 1.. (docs: [`super::perturb`]).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -145,7 +143,6 @@ pub struct Sweep {
     /// `[fit]`: the targets and the refinement (`combine = "lhs"` only).
     pub fit: Option<super::fit::Fit>,
 }
-
 
 impl Sweep {
     /// Read and validate a sweep file; every configuration's scene is

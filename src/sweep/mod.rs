@@ -45,9 +45,9 @@ use crate::output::progress::Bar;
 use crate::output::summary::StopStatus;
 use crate::scene::Scene;
 pub use batch::GpuBatchExecutor;
+pub use build::{Combine, MAX_MEMBERS};
 pub use command::{sweep, SweepOptions};
 pub use exec::{MemberOutcome, MemberRunOptions, MemberStatus, PoolExecutor, SweepExecutor};
-pub use build::{Combine, MAX_MEMBERS};
 pub use file::{Config, Perturb, Sweep};
 pub use plan::{Plan, PlanOptions};
 

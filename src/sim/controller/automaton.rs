@@ -13,9 +13,9 @@ use crate::model::kinematics::Command;
 use crate::model::planner::{best_orientation, choose_waypoint};
 use crate::model::sensing::Sensor;
 use crate::scene::WaypointRule;
+use crate::sim::context::{navigate, scene_u_max, waypoint_occupied, StepContext};
 use crate::sim::obstacles;
 use crate::sim::state::SimState;
-use crate::sim::context::{navigate, scene_u_max, waypoint_occupied, StepContext};
 
 /// Whether agent `i` needs `a1..a5` this step: in local mode, or where a
 /// guard can enter it (global and scan enter local only at their target).

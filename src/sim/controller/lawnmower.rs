@@ -12,12 +12,11 @@ use crate::model::automaton::Mode;
 use crate::model::control::{attitude_error, attitude_rates};
 use crate::model::kinematics::{distance, Command};
 use crate::model::lawnmower::LANE_ALIGN;
+use crate::sim::context::{navigate, StepContext};
 pub use crate::sim::controller::tables::routes;
 use crate::sim::controller::{subdomain_of, ControlState, Tables};
 use crate::sim::obstacles;
 use crate::sim::state::SimState;
-use crate::sim::context::{navigate, StepContext};
-
 
 /// Advance every agent along its route: past a lane once at its end, past
 /// a connector once at its end with the camera along the next lane.

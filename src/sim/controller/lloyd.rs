@@ -17,10 +17,10 @@ use crate::model::lloyd::{look, speed, Site};
 use crate::model::planner::best_orientation;
 use crate::scene::controller::LloydParams;
 use crate::scene::World;
+use crate::sim::context::{navigate, StepContext};
 use crate::sim::controller::subdomain_of;
 use crate::sim::obstacles;
 use crate::sim::state::SimState;
-use crate::sim::context::{navigate, StepContext};
 
 /// How far (voxels) a centroid among solids is moved to reachable free space.
 const SNAP_VOXELS: usize = 16;

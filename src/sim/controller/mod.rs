@@ -20,8 +20,8 @@ pub mod tables;
 
 pub use tables::{ControlState, Tables};
 
-use super::state::SimState;
 use super::context::StepContext;
+use super::state::SimState;
 use crate::error::Error;
 use crate::field::{Ball, CoverageField, Grid, Subdomains};
 use crate::model::kinematics::Command;

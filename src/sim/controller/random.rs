@@ -12,11 +12,11 @@ use crate::error::Error;
 use crate::field::{Ball, CoverageField};
 use crate::model::automaton::{at_target, small, Mode};
 use crate::scene::controller::RandomParams;
+use crate::sim::context::{waypoint_occupied, StepContext};
 use crate::sim::controller::automaton::orient_at_waypoint;
 use crate::sim::controller::{subdomain_of, ControlState};
 use crate::sim::obstacles;
 use crate::sim::state::SimState;
-use crate::sim::context::{waypoint_occupied, StepContext};
 
 /// Draws of a waypoint among solids before the last one is taken as it is.
 const MAX_DRAWS: usize = 10_000;

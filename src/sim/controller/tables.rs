@@ -54,7 +54,6 @@ impl ControlState {
     }
 }
 
-
 /// Each agent's route through its slab, from the scene's keys and the
 /// swath design of its own sensor.
 pub fn routes(scene: &Scene, p: &LawnmowerParams) -> Vec<Route> {
