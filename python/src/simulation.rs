@@ -611,9 +611,10 @@ impl PySimulation {
     /// The dict of ``summary.json`` for the run so far (``wall_seconds``:
     /// time spent stepping). ``stop_reason`` is ``None`` while the run goes on.
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let stopped = self.locked().stop_reason();
+        let g = self.locked();
+        let stopped = g.stop_reason();
         let status = stopped.map_or(StopStatus::Interrupted, StopStatus::from);
-        let s = Summary::of(&self.locked().sim, self.locked().wall, status);
+        let s = Summary::of(&g.sim, g.wall, status);
         let mut v = serde_json::to_value(&s)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         if stopped.is_none() {
