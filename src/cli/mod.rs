@@ -57,11 +57,16 @@ pub fn positive_arg(name: &str, v: Option<f64>) -> Result<(), Error> {
 /// resumes from its last periodic checkpoint.
 pub fn stop_flag() -> Result<Arc<AtomicBool>, Error> {
     let stop = Arc::new(AtomicBool::new(false));
-    for sig in [
+    // Windows has no SIGHUP (signal-hook gives it SIGINT and SIGTERM only).
+    #[cfg(unix)]
+    let signals = [
         signal_hook::consts::SIGINT,
         signal_hook::consts::SIGTERM,
         signal_hook::consts::SIGHUP,
-    ] {
+    ];
+    #[cfg(not(unix))]
+    let signals = [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM];
+    for sig in signals {
         signal_hook::flag::register(sig, Arc::clone(&stop))
             .map_err(|e| Error::Other(e.to_string()))?;
     }
