@@ -9,13 +9,52 @@
 
 use std::f64::consts::PI;
 
-use covsim::field::gpu::{
-    local_terms_together, test_adapter_or_skip, GpuContext, GpuField, GpuOptions,
-};
+use covsim::error::Error;
+use covsim::field::gpu::{test_adapter_or_skip, GpuContext, GpuField, GpuOptions};
+use std::sync::Arc;
 use covsim::field::{AgentView, Ball, CoverageField, Grid, StepTerms, SubdomainSum};
 use covsim::model::sensing::Sensor;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+/// The local terms of several fields of one context, in one submission with
+/// one read-back: `fields[i]` gets `views[i]`. Each result equals what
+/// `CoverageField::local_terms`
+/// gives for that field alone, bit for bit.
+fn local_terms_together(
+    fields: &mut [&mut GpuField],
+    views: &[&[AgentView]],
+) -> Result<Vec<StepTerms>, Error> {
+    if fields.len() != views.len() {
+        return Err(Error::Gpu(format!(
+            "{} fields but {} lists of agents",
+            fields.len(),
+            views.len()
+        )));
+    }
+    let Some(first) = fields.first() else {
+        return Ok(Vec::new());
+    };
+    let ctx: Arc<GpuContext> = first.context().clone();
+    let mut rec = ctx.recording();
+    let mut tickets = Vec::with_capacity(fields.len());
+    let run = || -> Result<Vec<StepTerms>, Error> {
+        for (f, v) in fields.iter_mut().zip(views) {
+            tickets.push(f.encode_local_terms(&mut rec, v)?);
+        }
+        let out = rec.submit()?;
+        fields
+            .iter_mut()
+            .zip(tickets)
+            .map(|(f, t)| f.collect_local_terms(&out, t))
+            .collect()
+    };
+    let r = run();
+    if r.is_err() {
+        fields.iter_mut().for_each(|f| f.leave());
+    }
+    r
+}
 
 /// One field's test case: its grid, target, subdomain side and initial field.
 struct Case {

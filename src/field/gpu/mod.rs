@@ -54,7 +54,6 @@ pub mod source;
 mod store;
 mod sum_tree;
 
-use std::sync::Arc;
 
 pub use adapter::{list_adapters, probe, AdapterDesc, AdapterSelector};
 pub use chunks::ChunkPlan;
@@ -123,45 +122,6 @@ impl GpuField {
     pub fn adapter(&self) -> &AdapterDesc {
         self.context().adapter()
     }
-}
-
-/// The local terms of several fields of one context, in one submission with
-/// one read-back: `fields[i]` gets `views[i]`. Each result equals what
-/// [`CoverageField::local_terms`](crate::field::CoverageField::local_terms)
-/// gives for that field alone, bit for bit.
-pub fn local_terms_together(
-    fields: &mut [&mut GpuField],
-    views: &[&[AgentView]],
-) -> Result<Vec<StepTerms>, Error> {
-    if fields.len() != views.len() {
-        return Err(Error::Gpu(format!(
-            "{} fields but {} lists of agents",
-            fields.len(),
-            views.len()
-        )));
-    }
-    let Some(first) = fields.first() else {
-        return Ok(Vec::new());
-    };
-    let ctx: Arc<GpuContext> = first.context().clone();
-    let mut rec = ctx.recording();
-    let mut tickets = Vec::with_capacity(fields.len());
-    let run = || -> Result<Vec<StepTerms>, Error> {
-        for (f, v) in fields.iter_mut().zip(views) {
-            tickets.push(f.encode_local_terms(&mut rec, v)?);
-        }
-        let out = rec.submit()?;
-        fields
-            .iter_mut()
-            .zip(tickets)
-            .map(|(f, t)| f.collect_local_terms(&out, t))
-            .collect()
-    };
-    let r = run();
-    if r.is_err() {
-        fields.iter_mut().for_each(|f| f.leave());
-    }
-    r
 }
 
 /// For tests: the selector of any adapter (software included) when wgpu sees
