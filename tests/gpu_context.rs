@@ -11,11 +11,11 @@ use std::f64::consts::PI;
 
 use covsim::error::Error;
 use covsim::field::gpu::{test_adapter_or_skip, GpuContext, GpuField, GpuOptions};
-use std::sync::Arc;
 use covsim::field::{AgentView, Ball, CoverageField, Grid, StepTerms, SubdomainSum};
 use covsim::model::sensing::Sensor;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
 
 /// The local terms of several fields of one context, in one submission with
 /// one read-back: `fields[i]` gets `views[i]`. Each result equals what

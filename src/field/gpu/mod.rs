@@ -54,7 +54,6 @@ pub mod source;
 mod store;
 mod sum_tree;
 
-
 pub use adapter::{list_adapters, probe, AdapterDesc, AdapterSelector};
 pub use chunks::ChunkPlan;
 pub use context::{Finished, GpuContext, Mapped, Readback, Recording};
@@ -64,7 +63,6 @@ pub use field::{
     VoronoiMomentsTicket,
 };
 
-use super::{AgentView, StepTerms};
 use crate::error::Error;
 use crate::model::grid::Grid;
 
