@@ -108,6 +108,36 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
+/// The row of `scene` (named `label`) timed on `info`'s backend with `quad`:
+/// `(steps/s, waypoint ms, orientation ms, steps)` from [`bench_one`] or
+/// [`bench_interleaved`], and the controller kind when the row is one of
+/// `--controllers`.
+fn row(
+    label: &str,
+    scene: &Scene,
+    info: &crate::field::BackendInfo,
+    quad: Quadrature,
+    (sps, wp, os, steps): (f64, f64, f64, usize),
+    ctrl: Option<ControllerKind>,
+) -> BenchRow {
+    BenchRow {
+        scene: label.to_string(),
+        backend: info.backend,
+        quadrature: quad.name().into(),
+        adapter: info.adapter.clone(),
+        agents: scene.agents.len(),
+        voxels: scene.domain.grid().len(),
+        steps_per_second: sps,
+        sim_seconds_per_second: sps * scene.time.dt,
+        waypoint_ms: wp,
+        orientation_ms: os,
+        steps,
+        vs_open_box: None,
+        controller: ctrl.map(|k| k.name().to_string()),
+        vs_paper: None,
+    }
+}
+
 /// Time one scene on one field.
 fn bench_one(
     scene: &Scene,
@@ -293,22 +323,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                 let scenes: Vec<&Scene> = variants.iter().map(|v| &v.1).collect();
                 let res = bench_interleaved(&scenes, &mut fields, opts.seconds)?;
                 for ((label, scene, _, ctrl), (sps, wp, os, steps)) in variants.iter().zip(res) {
-                    rows.push(BenchRow {
-                        scene: label.clone(),
-                        backend: info.backend,
-                        quadrature: quad.name().into(),
-                        adapter: info.adapter.clone(),
-                        agents: scene.agents.len(),
-                        voxels: scene.domain.grid().len(),
-                        steps_per_second: sps,
-                        sim_seconds_per_second: sps * scene.time.dt,
-                        waypoint_ms: wp,
-                        orientation_ms: os,
-                        steps,
-                        vs_open_box: None,
-                        controller: ctrl.map(|k| k.name().to_string()),
-                        vs_paper: None,
-                    });
+                    rows.push(row(label, scene, &info, quad, (sps, wp, os, steps), *ctrl));
                 }
                 for k in first + 1..rows.len() {
                     rows[k].vs_paper =
@@ -339,22 +354,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<Vec<BenchRow>, Error> {
                     info.backend, info.adapter
                 );
                 let (sps, wp, os, steps) = bench_one(scene, field.as_mut(), opts.seconds)?;
-                rows.push(BenchRow {
-                    scene: label.clone(),
-                    backend: info.backend,
-                    quadrature: quad.name().into(),
-                    adapter: info.adapter,
-                    agents: scene.agents.len(),
-                    voxels: grid.len(),
-                    steps_per_second: sps,
-                    sim_seconds_per_second: sps * scene.time.dt,
-                    waypoint_ms: wp,
-                    orientation_ms: os,
-                    steps,
-                    vs_open_box: None,
-                    controller: ctrl.map(|k| k.name().to_string()),
-                    vs_paper: None,
-                });
+                rows.push(row(label, scene, &info, quad, (sps, wp, os, steps), *ctrl));
             }
             // The obstacle scene's row, then its twin's: the ratio.
             if rows.len() == first + 2 && variants.len() == 2 {

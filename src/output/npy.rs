@@ -29,21 +29,21 @@ pub fn write_npy(path: &Path, field: &[f32], shape_zyx: [usize; 3]) -> Result<()
 
 /// Write `data` with `shape` (C order) as a `float32` `.npy`, atomically.
 pub fn write_f32(path: &Path, shape: &[usize], data: &[f32]) -> Result<(), Error> {
-    let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
-    write_atomic(path, |w| {
-        let mut wr = npyz::WriteOptions::new()
-            .default_dtype()
-            .shape(&shape)
-            .writer(&mut *w)
-            .begin_nd()?;
-        wr.extend(data.iter().copied())?;
-        wr.finish()?;
-        w.flush()
-    })
+    write_typed(path, shape, data)
 }
 
 /// Write `data` with `shape` (C order) as a `uint8` `.npy`, atomically.
 pub fn write_u8(path: &Path, shape: &[usize], data: &[u8]) -> Result<(), Error> {
+    write_typed(path, shape, data)
+}
+
+/// The one `.npy` writer: `data` with `shape` (C order), its dtype from `T`,
+/// atomically.
+fn write_typed<T: npyz::AutoSerialize + Copy>(
+    path: &Path,
+    shape: &[usize],
+    data: &[T],
+) -> Result<(), Error> {
     let shape: Vec<u64> = shape.iter().map(|&s| s as u64).collect();
     write_atomic(path, |w| {
         let mut wr = npyz::WriteOptions::new()
